@@ -1,0 +1,278 @@
+//! Gait analysis from foot–floor contact forces and the base trajectory: touchdown and liftoff
+//! events, duty factor and footfall phase per leg, stride frequency, speed, drift, heading,
+//! posture, falls, cost of transport Σ|τ·q̇| / (m g v) and Froude number v² / (g h).
+//!
+//! Contact is decided with hysteresis on the normal force (on above [`ON_N`], off below
+//! [`OFF_N`]); an air phase shorter than [`MIN_AIR_S`] is a bounce, not a new step. Metrics are
+//! taken over a window that skips the start-up transient ([`Analyzer::window_start`]).
+//! Pure: fed one sample per control tick, no MuJoCo access.
+
+use serde::Serialize;
+use std::f64::consts::TAU;
+
+/// Normal force above which a foot is in contact, N.
+pub const ON_N: f64 = 5.0;
+/// Normal force below which a foot is off the ground, N.
+pub const OFF_N: f64 = 1.0;
+/// Shortest air phase that counts as a step, s.
+pub const MIN_AIR_S: f64 = 0.03;
+/// Gravity, m/s².
+pub const G: f64 = 9.81;
+
+/// One sample of the robot's state.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Sample {
+    pub t: f64,
+    /// Normal force per foot from the floor, N.
+    pub foot_normal: [f64; 4],
+    /// Base position in the world, m.
+    pub base_pos: [f64; 3],
+    /// Roll, pitch, yaw of the base, rad (yaw unwrapped by the analyzer).
+    pub rpy: [f64; 3],
+    /// Mechanical power Σ|τ_i q̇_i| of the leg joints, W.
+    pub power: f64,
+    /// A part of the robot other than the feet touches the ground.
+    pub body_contact: bool,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Foot {
+    contact: bool,
+    /// Time of the last liftoff (for bounce rejection).
+    last_liftoff: f64,
+    /// Time the current contact began.
+    since: f64,
+}
+
+/// A touchdown or liftoff event.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Event {
+    pub leg: usize,
+    pub t: f64,
+    pub touchdown: bool,
+}
+
+/// Accumulates samples; [`Analyzer::summary`] computes the metrics.
+#[derive(Clone, Debug)]
+pub struct Analyzer {
+    window_start: f64,
+    feet: [Foot; 4],
+    /// Touchdown times per leg (after bounce merging).
+    touchdowns: [Vec<f64>; 4],
+    contact_time: [f64; 4],
+    window_time: f64,
+    energy: f64,
+    last_t: Option<f64>,
+    first: Option<Sample>,
+    at_window: Option<Sample>,
+    last: Option<Sample>,
+    yaw_unwrapped: f64,
+    height_sum: f64,
+    roll_sq: f64,
+    pitch_sq: f64,
+    max_tilt: f64,
+    fell_at: Option<f64>,
+    /// Hip height used for falls and the Froude number, m.
+    nominal_height: f64,
+    /// Robot mass, kg.
+    mass: f64,
+}
+
+/// Summary of the analysed part of a run (the posture and gait fields of the `run` summary).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct GaitMetrics {
+    pub fell: bool,
+    pub fell_at_s: Option<f64>,
+    pub mean_forward_speed_mps: f64,
+    pub distance_m: f64,
+    pub lateral_drift_m: f64,
+    pub yaw_change_deg: f64,
+    pub duty_factor: [f64; 4],
+    pub footfall_phase: [f64; 4],
+    pub stride_frequency_hz: f64,
+    pub strides: usize,
+    pub cost_of_transport: Option<f64>,
+    pub froude: f64,
+    pub mean_body_height_m: f64,
+    pub roll_rms_deg: f64,
+    pub pitch_rms_deg: f64,
+    pub analysis_window_s: [f64; 2],
+}
+
+impl Analyzer {
+    /// `window_start`: sim time from which metrics are taken, s; `nominal_height`: hip height, m;
+    /// `mass`: robot mass, kg.
+    pub fn new(window_start: f64, nominal_height: f64, mass: f64) -> Self {
+        // Preallocate event storage for long runs so that the step loop does not allocate
+        // (about 10 strides per second per leg at most, 10 minutes).
+        let cap = 8192;
+        Analyzer {
+            window_start,
+            feet: [Foot::default(); 4],
+            touchdowns: std::array::from_fn(|_| Vec::with_capacity(cap)),
+            contact_time: [0.0; 4],
+            window_time: 0.0,
+            energy: 0.0,
+            last_t: None,
+            first: None,
+            at_window: None,
+            last: None,
+            yaw_unwrapped: 0.0,
+            height_sum: 0.0,
+            roll_sq: 0.0,
+            pitch_sq: 0.0,
+            max_tilt: 0.0,
+            fell_at: None,
+            nominal_height,
+            mass,
+        }
+    }
+
+    pub fn window_start(&self) -> f64 {
+        self.window_start
+    }
+
+    /// Feed one sample; returns the events it caused (touchdown/liftoff per leg).
+    pub fn push(&mut self, s: Sample) -> [Option<Event>; 4] {
+        let mut events = [None; 4];
+        let dt = self.last_t.map_or(0.0, |t| s.t - t);
+        // Unwrap yaw.
+        let mut s = s;
+        if let Some(prev) = self.last {
+            let mut dy = s.rpy[2] - prev.rpy[2];
+            dy = (dy + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+            self.yaw_unwrapped += dy;
+        } else {
+            self.yaw_unwrapped = s.rpy[2];
+        }
+        s.rpy[2] = self.yaw_unwrapped;
+        for (leg, foot) in self.feet.iter_mut().enumerate() {
+            let f = s.foot_normal[leg];
+            if !foot.contact && f > ON_N {
+                foot.contact = true;
+                foot.since = s.t;
+                // A short air phase is a bounce: keep the previous touchdown.
+                let bounce = !self.touchdowns[leg].is_empty() && s.t - foot.last_liftoff < MIN_AIR_S;
+                if !bounce {
+                    if self.touchdowns[leg].len() < self.touchdowns[leg].capacity() {
+                        self.touchdowns[leg].push(s.t);
+                    }
+                    events[leg] = Some(Event { leg, t: s.t, touchdown: true });
+                }
+            } else if foot.contact && f < OFF_N {
+                foot.contact = false;
+                foot.last_liftoff = s.t;
+                events[leg] = Some(Event { leg, t: s.t, touchdown: false });
+            }
+        }
+        if s.t >= self.window_start && self.fell_at.is_none() {
+            if self.at_window.is_none() {
+                self.at_window = Some(s);
+            }
+            self.window_time += dt;
+            for leg in 0..4 {
+                if self.feet[leg].contact {
+                    self.contact_time[leg] += dt;
+                }
+            }
+            self.energy += s.power * dt;
+            self.height_sum += s.base_pos[2] * dt;
+            self.roll_sq += s.rpy[0] * s.rpy[0] * dt;
+            self.pitch_sq += s.rpy[1] * s.rpy[1] * dt;
+        }
+        self.max_tilt = self.max_tilt.max(s.rpy[0].abs()).max(s.rpy[1].abs());
+        if self.fell_at.is_none() && (s.body_contact || s.base_pos[2] < 0.5 * self.nominal_height || s.rpy[0].abs() > 1.0 || s.rpy[1].abs() > 1.0) {
+            self.fell_at = Some(s.t);
+        }
+        if self.first.is_none() {
+            self.first = Some(s);
+        }
+        self.last = Some(s);
+        self.last_t = Some(s.t);
+        events
+    }
+
+    /// Whether a fall was detected (trunk low, tilted over 1 rad, or touching the ground).
+    pub fn fell(&self) -> bool {
+        self.fell_at.is_some()
+    }
+
+    /// Whether leg `leg` is currently in contact.
+    pub fn in_contact(&self, leg: usize) -> bool {
+        self.feet[leg].contact
+    }
+
+    /// Current unwrapped yaw, rad.
+    pub fn yaw(&self) -> f64 {
+        self.yaw_unwrapped
+    }
+
+    pub fn touchdowns(&self, leg: usize) -> &[f64] {
+        &self.touchdowns[leg]
+    }
+
+    /// The metrics over the window `[window_start, last sample]` (or up to the fall).
+    pub fn summary(&self) -> GaitMetrics {
+        let (Some(first), Some(last)) = (self.first, self.last) else {
+            return GaitMetrics::default();
+        };
+        let start = self.at_window.unwrap_or(first);
+        let end = last;
+        let span = (end.t - start.t).max(1e-12);
+        let yaw0 = first.rpy[2];
+        // Forward/lateral in the initial heading frame.
+        let (c, s) = (yaw0.cos(), yaw0.sin());
+        let along = |a: [f64; 3], b: [f64; 3]| ((b[0] - a[0]) * c + (b[1] - a[1]) * s, -(b[0] - a[0]) * s + (b[1] - a[1]) * c);
+        let (dist, lat) = along(first.base_pos, end.base_pos);
+        let (wdist, _) = along(start.base_pos, end.base_pos);
+        let speed = if self.window_time > 0.0 { wdist / span } else { 0.0 };
+
+        let w0 = start.t;
+        let w1 = end.t;
+        let in_window = |leg: usize| -> Vec<f64> { self.touchdowns[leg].iter().copied().filter(|&t| t >= w0 && t <= w1).collect() };
+        let lf = in_window(0);
+        let stride_frequency_hz = if lf.len() >= 2 { (lf.len() - 1) as f64 / (lf[lf.len() - 1] - lf[0]) } else { 0.0 };
+        // Footfall phase: where in each LF stride each leg lands, averaged on the circle.
+        let mut footfall_phase = [0.0; 4];
+        for (leg, phase) in footfall_phase.iter_mut().enumerate().skip(1) {
+            let tds = in_window(leg);
+            let (mut sx, mut sy) = (0.0, 0.0);
+            for w in lf.windows(2) {
+                if let Some(&t) = tds.iter().find(|&&t| t >= w[0] && t < w[1]) {
+                    let f = (t - w[0]) / (w[1] - w[0]);
+                    sx += (TAU * f).cos();
+                    sy += (TAU * f).sin();
+                }
+            }
+            *phase = if sx == 0.0 && sy == 0.0 { f64::NAN } else { sy.atan2(sx).rem_euclid(TAU) / TAU };
+            if *phase > 1.0 - 1e-12 {
+                *phase = 0.0;
+            }
+        }
+        let duty_factor = self.contact_time.map(|c| if self.window_time > 0.0 { c / self.window_time } else { 0.0 });
+        let mean_height = if self.window_time > 0.0 { self.height_sum / self.window_time } else { end.base_pos[2] };
+        let cost_of_transport = if wdist > 1e-3 && self.energy > 0.0 { Some(self.energy / (self.mass_g() * wdist)) } else { None };
+        GaitMetrics {
+            fell: self.fell_at.is_some(),
+            fell_at_s: self.fell_at,
+            mean_forward_speed_mps: speed,
+            distance_m: dist,
+            lateral_drift_m: lat,
+            yaw_change_deg: (end.rpy[2] - yaw0).to_degrees(),
+            duty_factor,
+            footfall_phase,
+            stride_frequency_hz,
+            strides: lf.len().saturating_sub(1),
+            cost_of_transport,
+            froude: speed * speed / (G * self.nominal_height),
+            mean_body_height_m: mean_height,
+            roll_rms_deg: (self.roll_sq / self.window_time.max(1e-12)).sqrt().to_degrees(),
+            pitch_rms_deg: (self.pitch_sq / self.window_time.max(1e-12)).sqrt().to_degrees(),
+            analysis_window_s: [w0, w1],
+        }
+    }
+
+    fn mass_g(&self) -> f64 {
+        self.mass * G
+    }
+}

@@ -1,0 +1,252 @@
+//! `quadcpg run`: the main job. Merge flags and the config file into one [`RunPlan`], load and
+//! bind the model, design the CPG, simulate, print the summary table and write it as JSON.
+
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use crate::config::{ConfigFile, GaitPreset};
+use crate::cpg;
+use crate::error::{positive, Error, Result};
+use crate::output;
+use crate::record::{Recorder, Recorders, RunMeta};
+use crate::robot::{Robot, RobotMap};
+use crate::sim::{self, Ending, RunPlan, Sim, Summary};
+
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Gait preset: walk, walk-diagonal, trot, pace, bound, gallop-transverse, gallop-rotary, pronk.
+    #[arg(long, default_value = "trot")]
+    pub gait: String,
+    /// CPG base frequency ω₁, rad/s (default: the gait's).
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
+    pub omega1: Option<f64>,
+    /// Simulated time, s.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// MJCF model (default: the built-in Go1-class model, models/quadruped.xml).
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
+    /// TOML name mapping for another quadruped model (see README).
+    #[arg(long, value_name = "PATH")]
+    pub robot: Option<PathBuf>,
+    /// TOML run configuration (see README for its sections and fields).
+    #[arg(long, value_name = "PATH")]
+    pub config: Option<PathBuf>,
+    /// Write the summary as JSON.
+    #[arg(long, value_name = "PATH")]
+    pub summary_json: Option<PathBuf>,
+    /// Seed of the CPG's initial state.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Physics timestep, s.
+    #[arg(long, value_name = "DT", allow_negative_numbers = true)]
+    pub timestep: Option<f64>,
+    /// Physics steps per control tick.
+    #[arg(long, value_name = "N")]
+    pub substeps: Option<u32>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Do not save the default recording under runs/ when no sink is given.
+    #[arg(long)]
+    pub no_record: bool,
+    #[command(flatten)]
+    pub rerun: crate::record::rerun::RerunArgs,
+    #[command(flatten)]
+    pub mcap: crate::record::mcap::McapArgs,
+}
+
+/// The validated plan plus where its pieces come from.
+pub struct Prepared {
+    pub model: mujoco_rs::prelude::MjModel,
+    pub robot: Robot,
+    pub plan: RunPlan,
+    pub meta: RunMeta,
+}
+
+/// Merge flags, config and presets; load and bind the model. No simulation yet.
+pub fn prepare(args: &RunArgs) -> Result<Prepared> {
+    let cfg = match &args.config {
+        Some(p) => ConfigFile::from_file(p)?,
+        None => ConfigFile::default(),
+    };
+    let gait: cpg::Gait = args.gait.parse()?;
+    let gait_name = gait.name().to_string();
+    let mut preset = GaitPreset::for_gait(&gait_name);
+    preset.apply(&cfg.gait);
+    if let Some(w) = args.omega1 {
+        preset.omega1 = w;
+    }
+    preset.validate().map_err(|e| match args.omega1 {
+        Some(_) if e.to_string().starts_with("omega1") => Error::input(e.to_string().replacen("omega1", "--omega1", 1)),
+        _ => e,
+    })?;
+    let duration = args.duration.or(cfg.sim.duration).unwrap_or(20.0);
+    positive("--duration", duration)?;
+    if duration > 1.0e6 {
+        return Err(Error::input(format!("--duration must be at most 1e6 s, got {duration}")));
+    }
+    let substeps = args.substeps.or(cfg.sim.substeps).unwrap_or(1);
+    if substeps == 0 {
+        return Err(Error::input("--substeps (sim.substeps) must be an integer >= 1"));
+    }
+    let seed = args.seed.or(cfg.sim.seed).unwrap_or(1);
+    let rate = cfg.record.rate_hz.unwrap_or(50.0);
+    positive("record.rate_hz", rate)?;
+    let initial_amplitude = cfg.cpg.initial_amplitude.unwrap_or(0.1);
+    if !(initial_amplitude > 0.0 && initial_amplitude <= 1.0) {
+        return Err(Error::input(format!("cpg.initial_amplitude must be in (0, 1], got {initial_amplitude}")));
+    }
+
+    let mut spec = cpg::DesignSpec::for_gait(gait);
+    spec.omega1 = preset.omega1;
+    if let Some(mu) = cfg.cpg.mu {
+        spec.mu = positive("cpg.mu", mu)?;
+    }
+    if let Some(k) = cfg.cpg.kmax {
+        spec.kmax = positive("cpg.kmax", k)?;
+    }
+    if let Some(m) = &cfg.cpg.method {
+        spec.method = m.parse()?;
+    }
+    let design = cpg::design(&spec)?;
+
+    let map = match &args.robot {
+        Some(p) => RobotMap::from_file(p)?,
+        None => RobotMap::builtin(),
+    };
+    if args.robot.is_some() && args.model.is_none() {
+        return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
+    }
+    let mut model = sim::load_model(args.model.as_deref())?;
+    let timestep = sim::prepare_model(&mut model, args.timestep.or(cfg.sim.timestep))?;
+    if timestep > 0.05 {
+        return Err(Error::input(format!("--timestep must be at most 0.05 s, got {timestep}")));
+    }
+    let robot = Robot::bind(&model, &map).map_err(|e| match &args.model {
+        Some(p) => Error::input(format!("{e}: {}", p.display())),
+        None => e,
+    })?;
+    let plan = RunPlan {
+        gait: gait_name.clone(),
+        preset,
+        design: design.clone(),
+        timestep,
+        substeps,
+        duration,
+        seed,
+        initial_amplitude,
+        record_rate_hz: rate,
+        settle_s: (duration / 3.0).min(3.0),
+    };
+    let model_path = args.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
+    let meta = RunMeta {
+        gait: gait_name,
+        model_path,
+        config: serde_json::to_value(&plan).unwrap_or_default(),
+        design: serde_json::to_value(&design).unwrap_or_default(),
+        rate_hz: rate,
+    };
+    Ok(Prepared { model, robot, plan, meta })
+}
+
+/// A flag set by SIGINT and SIGTERM; the step loop polls it.
+pub fn stop_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
+    }
+    flag
+}
+
+pub fn execute(args: &RunArgs) -> Result<()> {
+    if let Some(p) = &args.summary_json {
+        output::check_writable("--summary-json", p, true)?;
+    }
+    args.rerun.validate(args.force)?;
+    args.mcap.validate(args.force)?;
+    let prepared = prepare(args)?;
+    let mut recorders = Recorders::new();
+    // With no sink at all, the main job saves a Rerun recording under runs/.
+    let default_rrd = (!args.rerun.any() && args.mcap.mcap.is_none() && !args.no_record).then(|| default_rrd_path(&prepared.plan.gait));
+    if let Some(p) = &default_rrd {
+        std::fs::create_dir_all("runs").map_err(|e| Error::io("cannot create folder", Path::new("runs"), e))?;
+        output::check_writable("recording", p, true)?;
+    }
+    if let Some(r) = args.rerun.recorder(default_rrd.as_deref())? {
+        recorders.push("rerun", r);
+    }
+    if let Some(r) = args.mcap.recorder(args.force)? {
+        recorders.push("mcap", r);
+    }
+    let stop = stop_flag();
+    let (summary, ending) = simulate(&prepared, &mut recorders, &stop)?;
+    for e in &recorders.errors {
+        eprintln!("quadcpg: warning: {e}");
+    }
+    if !args.quiet {
+        print_summary(&summary);
+    }
+    if let Some(p) = &args.summary_json {
+        write_summary(p, &summary)?;
+    }
+    if let Some(p) = default_rrd.filter(|p| p.exists()) {
+        if !args.quiet {
+            println!("\nrecording saved; open it with:  rerun {}", p.display());
+        }
+    }
+    if ending == Ending::Interrupted {
+        return Err(Error::runtime(format!("interrupted at t = {:.3} s (partial summary above)", summary.duration_s)));
+    }
+    Ok(())
+}
+
+/// `runs/<gait>-<unix seconds>.rrd`.
+fn default_rrd_path(gait: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    PathBuf::from("runs").join(format!("{gait}-{secs}.rrd"))
+}
+
+/// Run a prepared plan into `rec`.
+pub fn simulate(p: &Prepared, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
+    let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
+    sim.run(rec, &p.meta, stop)
+}
+
+pub fn write_summary(path: &Path, s: &Summary) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(s).map_err(|e| Error::runtime(e.to_string()))?;
+    text.push('\n');
+    output::write_atomic("summary", path, text.as_bytes())
+}
+
+fn fmt4(v: [f64; 4], digits: usize) -> String {
+    v.iter().map(|x| format!("{x:.digits$}")).collect::<Vec<_>>().join("  ")
+}
+
+pub fn print_summary(s: &Summary) {
+    let m = &s.metrics;
+    let rows: Vec<(&str, String)> = vec![
+        ("gait", s.gait.clone()),
+        ("omega1", format!("{:.3} rad/s (locked rhythm {:.3} Hz)", s.omega1, s.locked_frequency_hz)),
+        ("duration", format!("{:.2} s sim, {:.2} s wall, {:.1}x real time", s.duration_s, s.wall_s, s.realtime_factor)),
+        ("fell", if m.fell { format!("YES at t = {:.2} s", m.fell_at_s.unwrap_or(0.0)) } else { "no".into() }),
+        ("forward speed", format!("{:.3} m/s (window {:.1}-{:.1} s)", m.mean_forward_speed_mps, m.analysis_window_s[0], m.analysis_window_s[1])),
+        ("distance", format!("{:.3} m forward, {:+.3} m lateral drift", m.distance_m, m.lateral_drift_m)),
+        ("yaw change", format!("{:+.1} deg", m.yaw_change_deg)),
+        ("stride frequency", format!("{:.3} Hz over {} strides", m.stride_frequency_hz, m.strides)),
+        ("duty factor", format!("{}   (LF RF LH RH)", fmt4(m.duty_factor, 3))),
+        ("footfall phase", format!("{}   target {}", fmt4(m.footfall_phase, 3), fmt4(s.target_footfall_phase, 3))),
+        ("body height", format!("{:.3} m, roll {:.1} deg rms, pitch {:.1} deg rms", m.mean_body_height_m, m.roll_rms_deg, m.pitch_rms_deg)),
+        ("cost of transport", m.cost_of_transport.map_or("n/a (no forward progress)".into(), |c| format!("{c:.3}"))),
+        ("Froude number", format!("{:.4}", m.froude)),
+        ("sim steps", format!("{}", s.sim_steps)),
+    ];
+    for (k, v) in rows {
+        println!("{k:>18}  {v}");
+    }
+}

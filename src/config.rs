@@ -1,0 +1,232 @@
+//! Run configuration: the `--config` TOML file and the per-gait locomotion presets it overrides.
+//!
+//! Every field is optional; what is missing comes from the preset of the chosen gait
+//! ([`GaitPreset::for_gait`]). Unknown fields are errors that name the line and column.
+//! Units are SI and are part of each field's name or documentation.
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+/// Parse TOML into `T`, reporting `file:line:column: message` on one line.
+pub fn parse_toml<T: DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
+    toml::from_str(text).map_err(|e| {
+        let msg = e.message().replace('\n', " ");
+        match e.span() {
+            Some(span) => {
+                let (line, col) = line_col(text, span.start);
+                Error::input(format!("{}:{line}:{col}: {msg}", path.display()))
+            }
+            None => Error::input(format!("{}: {msg}", path.display())),
+        }
+    })
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+/// The `--config` file.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    #[serde(default)]
+    pub sim: SimSection,
+    #[serde(default)]
+    pub gait: GaitSection,
+    #[serde(default)]
+    pub cpg: CpgSection,
+    #[serde(default)]
+    pub record: RecordSection,
+}
+
+impl ConfigFile {
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read config: {e}: {}", path.display())))?;
+        parse_toml(&text, path)
+    }
+}
+
+/// `[sim]`: physics and control timing.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SimSection {
+    /// Physics timestep, s (default: the model's, 0.002 for the built-in model).
+    pub timestep: Option<f64>,
+    /// Physics steps per control tick, an integer ≥ 1 (default 1: control at the physics rate).
+    pub substeps: Option<u32>,
+    /// Simulated duration, s (default 20; `--duration` overrides).
+    pub duration: Option<f64>,
+    /// Seed of the CPG's initial state (default 1).
+    pub seed: Option<u64>,
+}
+
+/// `[gait]`: the leg mapping and joint PD of the chosen gait (defaults per gait).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GaitSection {
+    /// Base frequency ω₁ of the CPG, rad/s (`--omega1` overrides).
+    pub omega1: Option<f64>,
+    /// Stance fraction of the stride, in (0, 1).
+    pub duty_factor: Option<f64>,
+    /// Foot stroke relative to the hip, m.
+    pub step_length: Option<f64>,
+    /// Swing height, m.
+    pub step_height: Option<f64>,
+    /// Hip height above the ground in stance, m.
+    pub body_height: Option<f64>,
+    /// Forward offset of the foot path from the hip, m.
+    pub foot_x_offset: Option<f64>,
+    /// Joint stiffness, N·m/rad.
+    pub kp: Option<f64>,
+    /// Joint damping, N·m·s/rad.
+    pub kd: Option<f64>,
+    /// Heading correction: relative step-length difference per rad of yaw error (0 = off).
+    pub heading_gain: Option<f64>,
+}
+
+/// `[cpg]`: oscillator parameters (see `quadcpg design`).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CpgSection {
+    /// Growth rate μ, 1/s.
+    pub mu: Option<f64>,
+    /// Gain bound for the designer, 1/s.
+    pub kmax: Option<f64>,
+    /// Design method: "exact" (default) or "paper".
+    pub method: Option<String>,
+    /// Initial oscillator amplitude as a fraction of √μ (the soft start), in (0, 1].
+    pub initial_amplitude: Option<f64>,
+}
+
+/// `[record]`: logging rate for recorders.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSection {
+    /// Frames per second of sim time (default 50).
+    pub rate_hz: Option<f64>,
+}
+
+/// Locomotion parameters of one gait: leg mapping, PD and rhythm. SI units.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct GaitPreset {
+    /// CPG base frequency ω₁, rad/s.
+    pub omega1: f64,
+    pub duty_factor: f64,
+    /// m
+    pub step_length: f64,
+    /// m
+    pub step_height: f64,
+    /// m
+    pub body_height: f64,
+    /// m
+    pub foot_x_offset: f64,
+    /// N·m/rad
+    pub kp: f64,
+    /// N·m·s/rad
+    pub kd: f64,
+    /// 1/rad
+    pub heading_gain: f64,
+}
+
+impl GaitPreset {
+    /// Defaults per gait name, tuned on the built-in Go1-class model (README, "Gaits").
+    pub fn for_gait(name: &str) -> Self {
+        use std::f64::consts::TAU;
+        let base = GaitPreset {
+            omega1: TAU * 2.5,
+            duty_factor: 0.5,
+            step_length: 0.15,
+            step_height: 0.05,
+            body_height: 0.26,
+            foot_x_offset: 0.0,
+            kp: 200.0,
+            kd: 3.0,
+            heading_gain: 1.0,
+        };
+        match name {
+            "walk" | "walk-diagonal" => GaitPreset {
+                omega1: TAU * 1.75,
+                duty_factor: 0.75,
+                step_length: 0.20,
+                step_height: 0.03,
+                body_height: 0.24,
+                kp: 120.0,
+                kd: 1.0,
+                ..base
+            },
+            "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.07, kp: 150.0, kd: 1.0, ..base },
+            "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.10, step_height: 0.05, body_height: 0.24, kp: 300.0, kd: 2.0, ..base },
+            "gallop-transverse" | "gallop-rotary" => {
+                GaitPreset { omega1: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.05, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
+            }
+            "pronk" => GaitPreset { omega1: TAU * 3.0, step_length: 0.08, step_height: 0.05, kp: 300.0, kd: 2.0, ..base },
+            _ => base,
+        }
+    }
+
+    /// Apply the `[gait]` section of a config file.
+    pub fn apply(&mut self, s: &GaitSection) {
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
+        }
+        set!(omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain);
+    }
+
+    /// Check every field; the error names it.
+    pub fn validate(&self) -> Result<()> {
+        use crate::error::{finite, positive};
+        positive("omega1", self.omega1)?;
+        if !(self.duty_factor > 0.0 && self.duty_factor < 1.0) {
+            return Err(Error::input(format!("gait.duty_factor must be in (0, 1), got {}", self.duty_factor)));
+        }
+        if !(self.step_length.is_finite() && self.step_length >= 0.0 && self.step_length < 0.6) {
+            return Err(Error::input(format!("gait.step_length must be in [0, 0.6) m, got {}", self.step_length)));
+        }
+        if !(self.step_height.is_finite() && self.step_height >= 0.0 && self.step_height < 0.3) {
+            return Err(Error::input(format!("gait.step_height must be in [0, 0.3) m, got {}", self.step_height)));
+        }
+        positive("gait.body_height", self.body_height)?;
+        finite("gait.foot_x_offset", self.foot_x_offset)?;
+        positive("gait.kp", self.kp)?;
+        if !(self.kd.is_finite() && self.kd >= 0.0) {
+            return Err(Error::input(format!("gait.kd must be a finite number >= 0, got {}", self.kd)));
+        }
+        if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
+            return Err(Error::input(format!("gait.heading_gain must be a finite number >= 0, got {}", self.heading_gain)));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_field_names_line_and_column() {
+        let err = parse_toml::<ConfigFile>("[sim]\ntimestep = 0.002\n[gait]\nstep_lenght = 0.1\n", Path::new("c.toml")).unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.starts_with("c.toml:4:1:"), "{msg}");
+        assert!(msg.contains("step_lenght") && !msg.contains('\n'), "{msg}");
+    }
+
+    #[test]
+    fn wrong_type_is_an_input_error() {
+        let err = parse_toml::<ConfigFile>("[gait]\nkp = \"stiff\"\n", Path::new("c.toml")).unwrap_err();
+        assert_eq!(err.exit_code(), 2);
+        assert!(err.to_string().contains("c.toml:2:"), "{err}");
+    }
+
+    #[test]
+    fn presets_validate() {
+        for g in ["walk", "walk-diagonal", "trot", "pace", "bound", "gallop-transverse", "gallop-rotary", "pronk", "paper"] {
+            GaitPreset::for_gait(g).validate().unwrap();
+        }
+    }
+}

@@ -1,0 +1,231 @@
+//! Leg mapping: a leg's CPG phase → a foot trajectory in the hip's sagittal plane → hip and knee
+//! targets by planar two-link inverse kinematics. Abduction is held.
+//!
+//! Conventions (those of the Go1 and of `models/quadruped.xml`): x forward, z up, the thigh
+//! pitches about +y, so a positive hip angle swings the foot backward and the knee is negative
+//! (folded backward). With thigh length l1, calf length l2, hip angle q1 and knee angle q2 the foot
+//! sits at
+//!
+//! ```text
+//! x = −l1 sin q1 − l2 sin(q1 + q2),    z = −l1 cos q1 − l2 cos(q1 + q2)
+//! ```
+//!
+//! Phase convention (NOTES §5): leg i touches down when its phase φ_i ≡ 0 (mod 2π). The stride
+//! fraction s = φ/2π ∈ [0, 1) is stance for s < D (duty factor) and swing after.
+
+use std::f64::consts::{PI, TAU};
+
+/// Foot trajectory parameters, SI units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trajectory {
+    /// Stride length of the foot relative to the hip, m (stance sweeps +L/2 → −L/2).
+    pub step_length: f64,
+    /// Peak swing height above the stance line, m.
+    pub step_height: f64,
+    /// Vertical distance from the hip joint to the ground during stance, m.
+    pub body_height: f64,
+    /// Fraction of the stride the foot is on the ground, in (0, 1).
+    pub duty_factor: f64,
+    /// Foot sphere radius, m (the foot centre sits this far above the ground).
+    pub foot_radius: f64,
+    /// Forward offset of the foot path centre from the hip, m.
+    pub x_offset: f64,
+}
+
+/// A foot target in the hip frame: position (x, z) and its rate with respect to phase (per rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FootTarget {
+    pub x: f64,
+    pub z: f64,
+    /// dx/dφ, m/rad.
+    pub dx: f64,
+    /// dz/dφ, m/rad.
+    pub dz: f64,
+    /// Whether the phase is in stance.
+    pub stance: bool,
+}
+
+impl Trajectory {
+    /// The foot target at phase `phi` (rad, any value), scaled by `amplitude` in [0, 1]
+    /// (the soft start: step length and height grow with the oscillator's amplitude).
+    pub fn foot(&self, phi: f64, amplitude: f64) -> FootTarget {
+        let s = phi.rem_euclid(TAU) / TAU;
+        let d = self.duty_factor;
+        let len = self.step_length * amplitude;
+        let h = self.step_height * amplitude;
+        let z0 = -(self.body_height - self.foot_radius);
+        if s < d {
+            // Stance: straight line backwards at constant speed.
+            let u = s / d;
+            FootTarget {
+                x: self.x_offset + len * (0.5 - u),
+                z: z0,
+                dx: -len / (d * TAU),
+                dz: 0.0,
+                stance: true,
+            }
+        } else {
+            // Swing: cycloid forward (zero speed at lift-off and touchdown), raised cosine arc.
+            let u = (s - d) / (1.0 - d);
+            let du = 1.0 / ((1.0 - d) * TAU);
+            let w = TAU * u;
+            FootTarget {
+                x: self.x_offset + len * (-0.5 + u - w.sin() / TAU),
+                z: z0 + h * 0.5 * (1.0 - w.cos()),
+                dx: len * (1.0 - w.cos()) * du,
+                dz: h * 0.5 * TAU * w.sin() * du,
+                stance: false,
+            }
+        }
+    }
+}
+
+/// Planar two-link leg: thigh and calf lengths, m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoLink {
+    pub thigh: f64,
+    pub calf: f64,
+}
+
+impl TwoLink {
+    /// Forward kinematics: foot (x, z) in the hip frame from hip and knee angles.
+    pub fn forward(&self, q1: f64, q2: f64) -> (f64, f64) {
+        let (l1, l2) = (self.thigh, self.calf);
+        (-l1 * q1.sin() - l2 * (q1 + q2).sin(), -l1 * q1.cos() - l2 * (q1 + q2).cos())
+    }
+
+    /// Jacobian d(x, z)/d(q1, q2) as [[dx/dq1, dx/dq2], [dz/dq1, dz/dq2]].
+    pub fn jacobian(&self, q1: f64, q2: f64) -> [[f64; 2]; 2] {
+        let (l1, l2) = (self.thigh, self.calf);
+        let c12 = (q1 + q2).cos();
+        let s12 = (q1 + q2).sin();
+        [
+            [-l1 * q1.cos() - l2 * c12, -l2 * c12],
+            [l1 * q1.sin() + l2 * s12, l2 * s12],
+        ]
+    }
+
+    /// Inverse kinematics with the knee bent backward (q2 < 0). A target out of reach is moved to
+    /// the nearest reachable distance; the flag says so.
+    pub fn inverse(&self, x: f64, z: f64) -> ([f64; 2], bool) {
+        let (l1, l2) = (self.thigh, self.calf);
+        let d_min = (l1 - l2).abs() + 1e-6;
+        let d_max = l1 + l2 - 1e-6;
+        let d = x.hypot(z);
+        let clamped = d.clamp(d_min, d_max);
+        let cos_q2 = ((clamped * clamped - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
+        let q2 = -cos_q2.acos();
+        // The foot vector (−x, −z) makes angle q1 + atan2(l2 sin q2, l1 + l2 cos q2) with −z.
+        let q1 = (-x).atan2(-z) - (l2 * q2.sin()).atan2(l1 + l2 * q2.cos());
+        ([wrap_pi(q1), q2], clamped != d)
+    }
+
+    /// Joint velocities for a foot velocity (vx, vz) at joint angles q: J⁻¹ v (zero if singular).
+    pub fn joint_rates(&self, q: [f64; 2], vx: f64, vz: f64) -> [f64; 2] {
+        let j = self.jacobian(q[0], q[1]);
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        if det.abs() < 1e-9 {
+            return [0.0, 0.0];
+        }
+        [(j[1][1] * vx - j[0][1] * vz) / det, (-j[1][0] * vx + j[0][0] * vz) / det]
+    }
+}
+
+/// Wrap an angle to (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(TAU) - PI;
+    if w <= -PI { w + TAU } else { w }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LEG: TwoLink = TwoLink { thigh: 0.213, calf: 0.213 };
+
+    #[test]
+    fn home_pose_is_foot_under_hip() {
+        let (x, z) = LEG.forward(0.9, -1.8);
+        assert!(x.abs() < 1e-12);
+        assert!((z + 2.0 * 0.213 * 0.9f64.cos()).abs() < 1e-12);
+        let (q, clamped) = LEG.inverse(x, z);
+        assert!(!clamped);
+        assert!((q[0] - 0.9).abs() < 1e-9 && (q[1] + 1.8).abs() < 1e-9, "{q:?}");
+    }
+
+    #[test]
+    fn inverse_then_forward_round_trips() {
+        let leg = TwoLink { thigh: 0.2, calf: 0.25 };
+        for i in 0..50 {
+            for j in 0..50 {
+                let x = -0.15 + 0.3 * i as f64 / 49.0;
+                let z = -0.12 - 0.28 * j as f64 / 49.0;
+                let (q, clamped) = leg.inverse(x, z);
+                if clamped {
+                    continue;
+                }
+                assert!(q[1] < 0.0);
+                let (fx, fz) = leg.forward(q[0], q[1]);
+                assert!((fx - x).abs() < 1e-9 && (fz - z).abs() < 1e-9, "{x} {z} -> {fx} {fz}");
+            }
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let (q1, q2) = (0.7, -1.5);
+        let j = LEG.jacobian(q1, q2);
+        let h = 1e-6;
+        let (xp, zp) = LEG.forward(q1 + h, q2);
+        let (xm, zm) = LEG.forward(q1 - h, q2);
+        assert!((j[0][0] - (xp - xm) / (2.0 * h)).abs() < 1e-8);
+        assert!((j[1][0] - (zp - zm) / (2.0 * h)).abs() < 1e-8);
+        let (xp, zp) = LEG.forward(q1, q2 + h);
+        let (xm, zm) = LEG.forward(q1, q2 - h);
+        assert!((j[0][1] - (xp - xm) / (2.0 * h)).abs() < 1e-8);
+        assert!((j[1][1] - (zp - zm) / (2.0 * h)).abs() < 1e-8);
+    }
+
+    #[test]
+    fn trajectory_is_continuous_and_its_rate_is_its_derivative() {
+        let t = Trajectory { step_length: 0.2, step_height: 0.06, body_height: 0.27, duty_factor: 0.6, foot_radius: 0.02, x_offset: 0.01 };
+        let n = 20000;
+        let mut prev = t.foot(0.0, 1.0);
+        for i in 1..=n {
+            let phi = TAU * i as f64 / n as f64;
+            let f = t.foot(phi, 1.0);
+            // Position is continuous across the whole cycle (stance/swing joins included).
+            assert!((f.x - prev.x).abs() < 2e-4 && (f.z - prev.z).abs() < 2e-4, "jump at {phi}");
+            let h = 1e-7;
+            let (a, b) = (t.foot(phi - h, 1.0), t.foot(phi + h, 1.0));
+            if a.stance == b.stance {
+                assert!(((b.x - a.x) / (2.0 * h) - f.dx).abs() < 1e-5);
+                assert!(((b.z - a.z) / (2.0 * h) - f.dz).abs() < 1e-5);
+            }
+            prev = f;
+        }
+        // Stance covers D of the cycle, on the ground, moving backward by L.
+        let s0 = t.foot(0.0, 1.0);
+        let s1 = t.foot(TAU * 0.6 - 1e-9, 1.0);
+        assert!((s0.x - s1.x - 0.2).abs() < 1e-6);
+        assert!((s0.z + 0.25).abs() < 1e-12 && s0.stance);
+        let top = t.foot(TAU * 0.8, 1.0);
+        assert!((top.z - (-0.25 + 0.06)).abs() < 1e-12 && !top.stance);
+    }
+
+    #[test]
+    fn joint_rates_invert_the_jacobian() {
+        let q = [0.8, -1.6];
+        let j = LEG.jacobian(q[0], q[1]);
+        let r = LEG.joint_rates(q, 0.3, -0.1);
+        assert!((j[0][0] * r[0] + j[0][1] * r[1] - 0.3).abs() < 1e-12);
+        assert!((j[1][0] * r[0] + j[1][1] * r[1] + 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrap_pi_range() {
+        assert_eq!(wrap_pi(PI), PI);
+        assert!((wrap_pi(-PI) - PI).abs() < 1e-15);
+        assert!((wrap_pi(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,61 @@
+//! The `quadcpg` binary: parse, call the library, print one line per error, return an exit code.
+
+use clap::{Parser, Subcommand};
+use quadcpg::commands;
+
+#[derive(Parser)]
+#[command(name = "quadcpg", version, about = "Quadruped locomotion driven by a Stuart–Landau CPG, simulated in MuJoCo")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Design CPG gains and frequencies for a gait and report its equilibria.
+    Design(commands::design::DesignArgs),
+    /// Integrate the CPG network alone and write its phases as CSV and a plot.
+    Cpg(commands::cpg::CpgArgs),
+    /// Simulate the quadruped in MuJoCo with a CPG gait and report how it moved.
+    Run(commands::run::RunArgs),
+    /// Show a run recorded with `run --mcap` in Rerun, as if live (default: --spawn).
+    Replay(commands::mcap_tools::ReplayArgs),
+    /// Print an MCAP file's channels, message counts, duration and stored config and design.
+    Inspect(commands::mcap_tools::InspectArgs),
+    /// Repair the MCAP file of a killed run (its .NAME.partial) into a complete file.
+    Recover(commands::mcap_tools::RecoverArgs),
+}
+
+fn main() {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+                    let _ = e.print();
+                    std::process::exit(if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand { 2 } else { 0 });
+                }
+                _ => {
+                    // clap's message is several lines (usage, hints); keep the first, which names the flag.
+                    let text = e.to_string();
+                    let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
+                    eprintln!("quadcpg: {}", first.trim_start_matches("error: "));
+                    std::process::exit(2);
+                }
+            }
+        }
+    };
+    let result = match &cli.command {
+        Command::Design(args) => commands::design::execute(args),
+        Command::Cpg(args) => commands::cpg::execute(args),
+        Command::Run(args) => commands::run::execute(args),
+        Command::Replay(args) => commands::mcap_tools::execute_replay(args),
+        Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
+        Command::Recover(args) => commands::mcap_tools::execute_recover(args),
+    };
+    if let Err(e) = result {
+        eprintln!("quadcpg: {e}");
+        std::process::exit(e.exit_code());
+    }
+}

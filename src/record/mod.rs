@@ -1,0 +1,150 @@
+//! One recorder trait, many sinks: Rerun, MCAP, an in-memory sink for tests, or nothing (`()`).
+//!
+//! The simulation owner calls [`Recorder::begin`] once with the model's static [`Scene`], then
+//! [`Recorder::record`] with a borrowed [`Frame`] at the recording rate (never inside physics
+//! substeps), and [`Recorder::finish`] exactly once, also after an error or a signal, so that
+//! files are finalized with what was recorded. Recorders never touch MuJoCo.
+
+pub mod mcap;
+pub mod memory;
+pub mod rerun;
+pub mod scene;
+
+pub use memory::MemoryRecorder;
+pub use scene::{BodyInfo, GeomInfo, MeshData, Scene, Shape};
+
+use crate::error::Result;
+
+/// Contact state of one foot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct FootFrame {
+    pub contact: bool,
+    /// Contact point in the world, m (the foot centre when not in contact).
+    pub pos: [f64; 3],
+    /// Force of the ground on the foot in the world frame, N.
+    pub force: [f64; 3],
+}
+
+/// Everything recorded at one instant, borrowed from the simulation owner.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame<'a> {
+    /// Sim time, s.
+    pub t: f64,
+    /// World position of every body (index = MuJoCo body id), m.
+    pub body_pos: &'a [[f64; 3]],
+    /// World orientation of every body, quaternion (w, x, y, z).
+    pub body_quat: &'a [[f64; 4]],
+    /// CPG phases φ1..φ4, rad (unwrapped).
+    pub phases: [f64; 4],
+    /// Phase differences d12, d23, d34 wrapped to (−π, π], rad.
+    pub phase_diffs: [f64; 3],
+    /// Their design targets, rad.
+    pub target_diffs: [f64; 3],
+    /// Oscillator states z_i = (Re, Im).
+    pub osc: [[f64; 2]; 4],
+    /// Joint targets, measured angles (rad), velocities (rad/s) and torques (N·m), in binding order.
+    pub q_des: [f64; 12],
+    pub q: [f64; 12],
+    pub qd: [f64; 12],
+    pub tau: [f64; 12],
+    pub feet: [FootFrame; 4],
+    /// Base velocity along its heading, m/s.
+    pub forward_speed: f64,
+    /// CPG base frequency ω₁ in force, rad/s.
+    pub omega1: f64,
+    /// Name of the gait in force (changes during transitions).
+    pub gait: &'a str,
+}
+
+/// Static facts about a run, given to [`Recorder::begin`].
+#[derive(Clone, Debug, Default)]
+pub struct RunMeta {
+    pub gait: String,
+    pub model_path: String,
+    /// The resolved run plan, as JSON.
+    pub config: serde_json::Value,
+    /// The CPG design, as JSON.
+    pub design: serde_json::Value,
+    /// Recording rate, frames per second of sim time.
+    pub rate_hz: f64,
+}
+
+/// A sink for recorded runs. Every method has a no-op default.
+pub trait Recorder {
+    fn begin(&mut self, _scene: &Scene, _meta: &RunMeta) -> Result<()> {
+        Ok(())
+    }
+    fn record(&mut self, _frame: &Frame<'_>) -> Result<()> {
+        Ok(())
+    }
+    /// Finalize; `summary` is the run summary as JSON (partial if the run was interrupted).
+    fn finish(&mut self, _summary: &serde_json::Value) -> Result<()> {
+        Ok(())
+    }
+    /// Whether this sink wants frames at all (lets the owner skip building them).
+    fn active(&self) -> bool {
+        true
+    }
+}
+
+/// The null sink: recording off costs nothing.
+impl Recorder for () {
+    fn active(&self) -> bool {
+        false
+    }
+}
+
+/// Several sinks at once. A sink that fails is reported once and dropped; the others go on.
+#[derive(Default)]
+pub struct Recorders {
+    sinks: Vec<(String, Box<dyn Recorder>)>,
+    /// Errors of sinks that were dropped, reported at the end.
+    pub errors: Vec<String>,
+}
+
+impl Recorders {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    pub fn push(&mut self, name: impl Into<String>, r: Box<dyn Recorder>) {
+        self.sinks.push((name.into(), r));
+    }
+    pub fn is_empty(&self) -> bool {
+        self.sinks.is_empty()
+    }
+}
+
+impl Recorder for Recorders {
+    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
+        for (_, s) in &mut self.sinks {
+            s.begin(scene, meta)?;
+        }
+        Ok(())
+    }
+    fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
+        let mut failed = None;
+        for (i, (name, s)) in self.sinks.iter_mut().enumerate() {
+            if let Err(e) = s.record(frame) {
+                self.errors.push(format!("{name} recording stopped at t = {:.3} s: {e}", frame.t));
+                failed = Some(i);
+            }
+        }
+        if let Some(i) = failed {
+            let (_, mut s) = self.sinks.remove(i);
+            let _ = s.finish(&serde_json::Value::Null);
+        }
+        Ok(())
+    }
+    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
+        let mut first_err = None;
+        for (_, s) in &mut self.sinks {
+            if let Err(e) = s.finish(summary) {
+                first_err.get_or_insert(e);
+            }
+        }
+        first_err.map_or(Ok(()), Err)
+    }
+    fn active(&self) -> bool {
+        self.sinks.iter().any(|(_, s)| s.active())
+    }
+}

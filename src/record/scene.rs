@@ -1,0 +1,105 @@
+//! The model's static geometry, read once from MuJoCo for recorders: bodies (name, parent) and
+//! every geom (shape, size, pose in its body's frame, colour), meshes included.
+
+use mujoco_rs::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// A geom's shape in MuJoCo's conventions: half sizes, capsules and cylinders centred on their
+/// body-frame origin along local +z.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Shape {
+    /// Infinite when a half size is 0; `half` gives the drawn extent, m.
+    Plane { half: [f64; 2] },
+    Sphere { radius: f64 },
+    Capsule { radius: f64, half_length: f64 },
+    Cylinder { radius: f64, half_length: f64 },
+    Box { half: [f64; 3] },
+    Ellipsoid { radii: [f64; 3] },
+    /// Index into [`Scene::meshes`].
+    Mesh { mesh: usize },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BodyInfo {
+    pub name: String,
+    /// Parent body id (the world body is its own parent).
+    pub parent: usize,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct GeomInfo {
+    pub name: String,
+    pub body: usize,
+    pub shape: Shape,
+    /// Position in the body frame, m.
+    pub pos: [f64; 3],
+    /// Orientation in the body frame, (w, x, y, z).
+    pub quat: [f64; 4],
+    pub rgba: [f32; 4],
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct MeshData {
+    pub vertices: Vec<[f32; 3]>,
+    pub faces: Vec<[u32; 3]>,
+}
+
+/// Static description of the model for recorders.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Scene {
+    pub bodies: Vec<BodyInfo>,
+    pub geoms: Vec<GeomInfo>,
+    pub meshes: Vec<MeshData>,
+    /// Foot geom ids, LF, RF, LH, RH.
+    pub feet: [usize; 4],
+    /// The floating base body.
+    pub base_body: usize,
+    /// Joint names in binding order (LF abduction, hip, knee, RF …).
+    pub joint_names: Vec<String>,
+}
+
+impl Scene {
+    pub fn from_model(model: &MjModel, robot: &crate::robot::Robot) -> Self {
+        let nbody = model.nbody() as usize;
+        let bodies = (0..nbody)
+            .map(|b| BodyInfo {
+                name: model.id_to_name(MjtObjBase::mjOBJ_BODY, b).map_or_else(|| format!("body{b}"), str::to_string),
+                parent: model.body_parentid()[b] as usize,
+            })
+            .collect();
+        let mut meshes = Vec::new();
+        for m in 0..model.nmesh() as usize {
+            let (va, vn) = (model.mesh_vertadr()[m] as usize, model.mesh_vertnum()[m] as usize);
+            let (fa, fnum) = (model.mesh_faceadr()[m] as usize, model.mesh_facenum()[m] as usize);
+            let verts = &model.mesh_vert()[va..va + vn];
+            let faces = &model.mesh_face()[fa..fa + fnum];
+            meshes.push(MeshData {
+                vertices: verts.to_vec(),
+                faces: faces.iter().map(|f| [f[0] as u32, f[1] as u32, f[2] as u32]).collect(),
+            });
+        }
+        let mut geoms = Vec::new();
+        for g in 0..model.ngeom() as usize {
+            let s = model.geom_size()[g];
+            let shape = match model.geom_type()[g] {
+                MjtGeom::mjGEOM_PLANE => Shape::Plane { half: [if s[0] > 0.0 { s[0] } else { 20.0 }, if s[1] > 0.0 { s[1] } else { 20.0 }] },
+                MjtGeom::mjGEOM_SPHERE => Shape::Sphere { radius: s[0] },
+                MjtGeom::mjGEOM_CAPSULE => Shape::Capsule { radius: s[0], half_length: s[1] },
+                MjtGeom::mjGEOM_CYLINDER => Shape::Cylinder { radius: s[0], half_length: s[1] },
+                MjtGeom::mjGEOM_BOX => Shape::Box { half: s },
+                MjtGeom::mjGEOM_ELLIPSOID => Shape::Ellipsoid { radii: s },
+                MjtGeom::mjGEOM_MESH if model.geom_dataid()[g] >= 0 => Shape::Mesh { mesh: model.geom_dataid()[g] as usize },
+                _ => continue, // heightfields, SDFs: not drawn
+            };
+            geoms.push(GeomInfo {
+                name: model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).map_or_else(|| format!("geom{g}"), str::to_string),
+                body: model.geom_bodyid()[g] as usize,
+                shape,
+                pos: model.geom_pos()[g],
+                quat: model.geom_quat()[g],
+                rgba: model.geom_rgba()[g],
+            });
+        }
+        Scene { bodies, geoms, meshes, feet: robot.foot_geom, base_body: robot.base_body, joint_names: robot.joint_names.to_vec() }
+    }
+}

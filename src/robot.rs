@@ -1,0 +1,287 @@
+//! Robot binding: resolve the base body, the 12 leg joints, their actuators and the 4 feet of an
+//! MJCF quadruped by name, once, before the step loop (order LF, RF, LH, RH; per leg abduction,
+//! hip, knee). The built-in model needs no mapping; another quadruped with three hinge joints per
+//! leg is bound through a small TOML file (`--robot PATH`, see [`RobotMap`]).
+//!
+//! Leg geometry for the inverse kinematics (thigh and calf lengths, hip position) is measured from
+//! the compiled model, not configured, and the joint conventions of [`crate::leg`] are checked.
+
+use mujoco_rs::mujoco_c::{mjtBias, mjtDyn, mjtGain, mjtJoint, mjtTrn};
+use mujoco_rs::prelude::*;
+use serde::Deserialize;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::leg::TwoLink;
+
+/// Leg names in the paper's order (1 = LF, 2 = RF, 3 = LH, 4 = RH).
+pub const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
+/// Joint names within a leg.
+pub const JOINTS: [&str; 3] = ["abduction", "hip", "knee"];
+
+/// Names of one leg's parts.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LegNames {
+    /// Hinge joints: abduction, hip (thigh pitch), knee.
+    pub joints: [String; 3],
+    /// Actuators driving those joints; found through their transmission when omitted.
+    #[serde(default)]
+    pub actuators: Option<[String; 3]>,
+    /// The foot: a geom name, or a body name whose first sphere (or any) geom is the foot.
+    pub foot: String,
+}
+
+/// Name mapping of a quadruped MJCF (the `--robot` TOML file).
+///
+/// ```toml
+/// base = "trunk"          # the floating base body
+/// home_key = "home"       # optional keyframe to start from
+/// [LF]
+/// joints = ["FL_hip_joint", "FL_thigh_joint", "FL_calf_joint"]
+/// foot = "FL"             # geom or body
+/// # RF, LH, RH likewise
+/// ```
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotMap {
+    pub base: String,
+    #[serde(default)]
+    pub home_key: Option<String>,
+    #[serde(rename = "LF")]
+    pub lf: LegNames,
+    #[serde(rename = "RF")]
+    pub rf: LegNames,
+    #[serde(rename = "LH")]
+    pub lh: LegNames,
+    #[serde(rename = "RH")]
+    pub rh: LegNames,
+}
+
+impl RobotMap {
+    /// The mapping of the built-in `models/quadruped.xml`.
+    pub fn builtin() -> Self {
+        let leg = |l: &str| LegNames {
+            joints: [format!("{l}_abd"), format!("{l}_hip"), format!("{l}_knee")],
+            actuators: None,
+            foot: format!("{l}_foot"),
+        };
+        RobotMap { base: "trunk".into(), home_key: Some("home".into()), lf: leg("LF"), rf: leg("RF"), lh: leg("LH"), rh: leg("RH") }
+    }
+
+    /// Read a mapping file; errors name the file, and the line and column for bad TOML.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read robot mapping: {e}: {}", path.display())))?;
+        crate::config::parse_toml(&text, path)
+    }
+
+    fn legs(&self) -> [&LegNames; 4] {
+        [&self.lf, &self.rf, &self.lh, &self.rh]
+    }
+}
+
+/// Everything the step loop needs, resolved once.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    pub base_body: usize,
+    /// qpos address of the free joint (position 3, quaternion 4).
+    pub base_qpos: usize,
+    /// dof address of the free joint (linear 3 world frame, angular 3 body frame).
+    pub base_dof: usize,
+    pub joint_id: [usize; 12],
+    pub qpos_adr: [usize; 12],
+    pub dof_adr: [usize; 12],
+    pub actuator: [usize; 12],
+    /// Torque limits per joint, N·m: (min, max).
+    pub torque_range: [[f64; 2]; 12],
+    pub joint_range: [[f64; 2]; 12],
+    pub foot_geom: [usize; 4],
+    pub foot_radius: [f64; 4],
+    /// Planar leg geometry per leg, m.
+    pub leg: [TwoLink; 4],
+    /// Hip (thigh joint) position in the base frame, m.
+    pub hip_pos: [[f64; 3]; 4],
+    /// Total mass, kg.
+    pub mass: f64,
+    /// Root body id of the robot's kinematic tree (geoms of other roots are ground).
+    pub root_body: usize,
+    pub home_key: Option<usize>,
+    /// Names for recorders and reports, in binding order.
+    pub joint_names: [String; 12],
+}
+
+impl Robot {
+    /// Bind `map` to `model`; the error lists everything that is missing or unusable.
+    pub fn bind(model: &MjModel, map: &RobotMap) -> Result<Self> {
+        let mut missing: Vec<String> = Vec::new();
+        let base_body = model.name_to_id(MjtObjBase::mjOBJ_BODY, &map.base);
+        if base_body.is_none() {
+            missing.push(format!("base body '{}'", map.base));
+        }
+        let mut joint_id = [0usize; 12];
+        let mut actuator = [usize::MAX; 12];
+        let mut foot_geom = [0usize; 4];
+        let mut joint_names: [String; 12] = Default::default();
+        let trn = model.actuator_trnid();
+        let trntype = model.actuator_trntype();
+        for (l, names) in map.legs().iter().enumerate() {
+            for j in 0..3 {
+                let name = &names.joints[j];
+                joint_names[3 * l + j] = name.clone();
+                match model.name_to_id(MjtObjBase::mjOBJ_JOINT, name) {
+                    None => missing.push(format!("{} {} joint '{name}'", LEGS[l], JOINTS[j])),
+                    Some(id) => {
+                        joint_id[3 * l + j] = id;
+                        if model.jnt_type()[id] != mjtJoint::mjJNT_HINGE {
+                            missing.push(format!("{} {} joint '{name}' is not a hinge", LEGS[l], JOINTS[j]));
+                        }
+                        let found = match &names.actuators {
+                            Some(acts) => match model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, &acts[j]) {
+                                None => {
+                                    missing.push(format!("{} {} actuator '{}'", LEGS[l], JOINTS[j], acts[j]));
+                                    continue;
+                                }
+                                Some(a) => Some(a),
+                            },
+                            None => (0..model.nu() as usize).find(|&a| trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == id),
+                        };
+                        match found {
+                            None => missing.push(format!("an actuator for {} {} joint '{name}'", LEGS[l], JOINTS[j])),
+                            Some(a) => actuator[3 * l + j] = a,
+                        }
+                    }
+                }
+            }
+            let foot = &names.foot;
+            let geom = model.name_to_id(MjtObjBase::mjOBJ_GEOM, foot).or_else(|| {
+                let body = model.name_to_id(MjtObjBase::mjOBJ_BODY, foot)?;
+                let geoms: Vec<usize> = (0..model.ngeom() as usize).filter(|&g| model.geom_bodyid()[g] as usize == body).collect();
+                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeom::mjGEOM_SPHERE).or(geoms.first().copied())
+            });
+            match geom {
+                None => missing.push(format!("{} foot geom or body '{foot}'", LEGS[l])),
+                Some(g) => foot_geom[l] = g,
+            }
+        }
+        if !missing.is_empty() {
+            return Err(Error::input(format!("the model cannot be used: missing {}", missing.join(", "))));
+        }
+        let base_body = base_body.unwrap_or(0);
+
+        // The base must float on a free joint.
+        let jadr = model.body_jntadr()[base_body];
+        if jadr < 0 || model.jnt_type()[jadr as usize] != mjtJoint::mjJNT_FREE {
+            return Err(Error::input(format!("the model cannot be used: base body '{}' has no free joint", map.base)));
+        }
+        let base_qpos = model.jnt_qposadr()[jadr as usize] as usize;
+        let base_dof = model.jnt_dofadr()[jadr as usize] as usize;
+
+        // Actuators must be plain torque motors on their joint (gain fixed, no bias, no dynamics).
+        let mut bad = Vec::new();
+        let mut torque_range = [[f64::NEG_INFINITY, f64::INFINITY]; 12];
+        for i in 0..12 {
+            let a = actuator[i];
+            let name = model.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a).unwrap_or("?").to_string();
+            let motor = model.actuator_gaintype()[a] == mjtGain::mjGAIN_FIXED
+                && model.actuator_biastype()[a] == mjtBias::mjBIAS_NONE
+                && model.actuator_dyntype()[a] == mjtDyn::mjDYN_NONE
+                && trntype[a] == mjtTrn::mjTRN_JOINT
+                && trn[a][0] as usize == joint_id[i];
+            if !motor {
+                bad.push(name);
+                continue;
+            }
+            let gain = model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0];
+            if gain == 0.0 {
+                bad.push(name);
+                continue;
+            }
+            if model.actuator_ctrllimited()[a] != 0 {
+                let r = model.actuator_ctrlrange()[a];
+                let (lo, hi) = (r[0] * gain, r[1] * gain);
+                torque_range[i] = [lo.min(hi), lo.max(hi)];
+            }
+        }
+        if !bad.is_empty() {
+            return Err(Error::input(format!(
+                "the model cannot be used: actuators {} are not torque motors on their joint (quadcpg computes torques itself; \
+                 replace position/velocity actuators by <motor>)",
+                bad.join(", ")
+            )));
+        }
+
+        let qpos_adr = joint_id.map(|j| model.jnt_qposadr()[j] as usize);
+        let dof_adr = joint_id.map(|j| model.jnt_dofadr()[j] as usize);
+        let joint_range = std::array::from_fn(|i| {
+            let j = joint_id[i];
+            if model.jnt_limited()[j] != 0 { model.jnt_range()[j] } else { [f64::NEG_INFINITY, f64::INFINITY] }
+        });
+        let foot_radius = foot_geom.map(|g| model.geom_size()[g][0]);
+        let root_body = model.body_rootid()[base_body] as usize;
+        let mass = model.body_subtreemass()[root_body];
+
+        // Measure the legs with all leg joints at zero and the base at the origin.
+        let mut data = MjData::new(model);
+        let qpos = data.qpos_mut();
+        qpos[base_qpos..base_qpos + 7].copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        for &a in &qpos_adr {
+            qpos[a] = 0.0;
+        }
+        data.forward_kinematics();
+        let mut leg = [TwoLink { thigh: 0.0, calf: 0.0 }; 4];
+        let mut hip_pos = [[0.0; 3]; 4];
+        for l in 0..4 {
+            let hip = data.xanchor()[joint_id[3 * l + 1]];
+            let knee = data.xanchor()[joint_id[3 * l + 2]];
+            let foot = data.geom_xpos()[foot_geom[l]];
+            let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            let (t, c) = (sub(knee, hip), sub(foot, knee));
+            let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            leg[l] = TwoLink { thigh: norm(t), calf: norm(c) };
+            hip_pos[l] = hip;
+            // The IK assumes a straight leg pointing down at zero angles, pitch joints about +y.
+            let straight = t[2] < 0.0 && c[2] < 0.0 && t[0].abs() < 0.2 * norm(t) && c[0].abs() < 0.2 * norm(c);
+            let hip_axis = data.xaxis()[joint_id[3 * l + 1]];
+            let knee_axis = data.xaxis()[joint_id[3 * l + 2]];
+            if !straight || hip_axis[1] < 0.9 || knee_axis[1] < 0.9 {
+                return Err(Error::input(format!(
+                    "the model cannot be used: {} leg does not follow the convention (zero angles = straight leg pointing down, \
+                     hip and knee axes along +y)",
+                    LEGS[l]
+                )));
+            }
+        }
+        let home_key = match &map.home_key {
+            None => None,
+            Some(k) => Some(
+                model
+                    .name_to_id(MjtObjBase::mjOBJ_KEY, k)
+                    .ok_or_else(|| Error::input(format!("the model cannot be used: missing keyframe '{k}'")))?,
+            ),
+        };
+        Ok(Robot {
+            base_body,
+            base_qpos,
+            base_dof,
+            joint_id,
+            qpos_adr,
+            dof_adr,
+            actuator,
+            torque_range,
+            joint_range,
+            foot_geom,
+            foot_radius,
+            leg,
+            hip_pos,
+            mass,
+            root_body,
+            home_key,
+            joint_names,
+        })
+    }
+
+    /// Whether geom `g` belongs to the robot (anything else that touches a foot is ground).
+    pub fn owns_geom(&self, model: &MjModel, g: usize) -> bool {
+        model.body_rootid()[model.geom_bodyid()[g] as usize] as usize == self.root_body
+    }
+}
