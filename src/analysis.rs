@@ -3,7 +3,9 @@
 //! posture, falls, cost of transport Σ|τ·q̇| / (m g v) and Froude number v² / (g h).
 //!
 //! Contact is decided with hysteresis on the normal force (on above [`ON_N`], off below
-//! [`OFF_N`]); an air phase shorter than [`MIN_AIR_S`] is a bounce, not a new step. Metrics are
+//! [`OFF_N`]); an air phase shorter than [`MIN_AIR_S`] is a bounce, not a new step, and a contact
+//! shorter than [`MIN_CONTACT_S`] is a scuff during swing (its touchdown event is reported once the
+//! contact has lasted that long, stamped with its start). Metrics are
 //! taken over a window that skips the start-up transient ([`Analyzer::window_start`]).
 //! Pure: fed one sample per control tick, no MuJoCo access.
 
@@ -16,6 +18,8 @@ pub const ON_N: f64 = 5.0;
 pub const OFF_N: f64 = 1.0;
 /// Shortest air phase that counts as a step, s.
 pub const MIN_AIR_S: f64 = 0.03;
+/// Shortest ground contact that counts as a step (shorter ones are scuffs), s.
+pub const MIN_CONTACT_S: f64 = 0.03;
 /// Gravity, m/s².
 pub const G: f64 = 9.81;
 
@@ -42,6 +46,8 @@ struct Foot {
     last_liftoff: f64,
     /// Time the current contact began.
     since: f64,
+    /// A contact began but has not lasted MIN_CONTACT_S yet.
+    pending: bool,
 }
 
 /// A touchdown or liftoff event.
@@ -153,16 +159,23 @@ impl Analyzer {
                 foot.since = s.t;
                 // A short air phase is a bounce: keep the previous touchdown.
                 let bounce = !self.touchdowns[leg].is_empty() && s.t - foot.last_liftoff < MIN_AIR_S;
-                if !bounce {
-                    if self.touchdowns[leg].len() < self.touchdowns[leg].capacity() {
-                        self.touchdowns[leg].push(s.t);
-                    }
-                    events[leg] = Some(Event { leg, t: s.t, touchdown: true });
-                }
+                foot.pending = !bounce;
             } else if foot.contact && f < OFF_N {
                 foot.contact = false;
-                foot.last_liftoff = s.t;
-                events[leg] = Some(Event { leg, t: s.t, touchdown: false });
+                if foot.pending {
+                    // Lifted again before MIN_CONTACT_S: a scuff during swing, not a step.
+                    foot.pending = false;
+                } else {
+                    foot.last_liftoff = s.t;
+                    events[leg] = Some(Event { leg, t: s.t, touchdown: false });
+                }
+            }
+            if foot.pending && s.t - foot.since >= MIN_CONTACT_S {
+                foot.pending = false;
+                if self.touchdowns[leg].len() < self.touchdowns[leg].capacity() {
+                    self.touchdowns[leg].push(foot.since);
+                }
+                events[leg] = Some(Event { leg, t: foot.since, touchdown: true });
             }
         }
         if s.t >= self.window_start && self.fell_at.is_none() {

@@ -65,15 +65,16 @@ impl Trajectory {
                 stance: true,
             }
         } else {
-            // Swing: cycloid forward (zero speed at lift-off and touchdown), raised cosine arc.
+            // Swing: cycloid forward (zero speed at lift-off and touchdown), half-sine arc (a
+            // definite descent at touchdown, so that small posture errors shift it little).
             let u = (s - d) / (1.0 - d);
             let du = 1.0 / ((1.0 - d) * TAU);
             let w = TAU * u;
             FootTarget {
                 x: self.x_offset + len * (-0.5 + u - w.sin() / TAU),
-                z: z0 + h * 0.5 * (1.0 - w.cos()),
+                z: z0 + h * (PI * u).sin(),
                 dx: len * (1.0 - w.cos()) * du,
-                dz: h * 0.5 * TAU * w.sin() * du,
+                dz: h * PI * (PI * u).cos() * du,
                 stance: false,
             }
         }

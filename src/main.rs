@@ -24,6 +24,8 @@ enum Command {
     Inspect(commands::mcap_tools::InspectArgs),
     /// Repair the MCAP file of a killed run (its .NAME.partial) into a complete file.
     Recover(commands::mcap_tools::RecoverArgs),
+    /// Measure the pipeline against bare mj_step, with and without recording.
+    Bench(commands::bench::BenchArgs),
 }
 
 fn main() {
@@ -50,6 +52,7 @@ fn main() {
         Command::Design(args) => commands::design::execute(args),
         Command::Cpg(args) => commands::cpg::execute(args),
         Command::Run(args) => commands::run::execute(args),
+        Command::Bench(args) => commands::bench::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
         Command::Recover(args) => commands::mcap_tools::execute_recover(args),

@@ -156,7 +156,7 @@ impl Robot {
             let geom = model.name_to_id(MjtObjBase::mjOBJ_GEOM, foot).or_else(|| {
                 let body = model.name_to_id(MjtObjBase::mjOBJ_BODY, foot)?;
                 let geoms: Vec<usize> = (0..model.ngeom() as usize).filter(|&g| model.geom_bodyid()[g] as usize == body).collect();
-                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeom::mjGEOM_SPHERE).or(geoms.first().copied())
+                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE).or(geoms.first().copied())
             });
             match geom {
                 None => missing.push(format!("{} foot geom or body '{foot}'", LEGS[l])),
@@ -196,7 +196,7 @@ impl Robot {
                 bad.push(name);
                 continue;
             }
-            if model.actuator_ctrllimited()[a] != 0 {
+            if model.actuator_ctrllimited()[a] {
                 let r = model.actuator_ctrlrange()[a];
                 let (lo, hi) = (r[0] * gain, r[1] * gain);
                 torque_range[i] = [lo.min(hi), lo.max(hi)];
@@ -214,7 +214,7 @@ impl Robot {
         let dof_adr = joint_id.map(|j| model.jnt_dofadr()[j] as usize);
         let joint_range = std::array::from_fn(|i| {
             let j = joint_id[i];
-            if model.jnt_limited()[j] != 0 { model.jnt_range()[j] } else { [f64::NEG_INFINITY, f64::INFINITY] }
+            if model.jnt_limited()[j] { model.jnt_range()[j] } else { [f64::NEG_INFINITY, f64::INFINITY] }
         });
         let foot_radius = foot_geom.map(|g| model.geom_size()[g][0]);
         let root_body = model.body_rootid()[base_body] as usize;

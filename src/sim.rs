@@ -97,6 +97,8 @@ pub struct Sim<'m> {
     ik_clamped: u64,
     badqacc0: i32,
     next_record: f64,
+    /// When set, the ctrl of every physics step is appended here (preallocated; for `bench`).
+    ctrl_log: Option<Vec<f64>>,
 }
 
 /// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
@@ -167,6 +169,7 @@ impl<'m> Sim<'m> {
             ik_clamped: 0,
             badqacc0,
             next_record: 0.0,
+            ctrl_log: None,
         };
         sim.targets();
         // Put the joints at their first targets (a standing pose) before the first step.
@@ -176,6 +179,16 @@ impl<'m> Sim<'m> {
         }
         sim.data.forward();
         Ok(sim)
+    }
+
+    /// Keep the ctrl vector of every physics step of the next `steps` steps (preallocated now).
+    pub fn enable_ctrl_log(&mut self, steps: usize) {
+        self.ctrl_log = Some(Vec::with_capacity(steps * self.model.nu() as usize));
+    }
+
+    /// The logged ctrl vectors, `nu` values per physics step.
+    pub fn take_ctrl_log(&mut self) -> Vec<f64> {
+        self.ctrl_log.take().unwrap_or_default()
     }
 
     /// Sim time, s.
@@ -237,6 +250,11 @@ impl<'m> Sim<'m> {
             }
         }
         for _ in 0..self.plan.substeps {
+            if let Some(log) = &mut self.ctrl_log {
+                if log.len() + self.data.ctrl().len() <= log.capacity() {
+                    log.extend_from_slice(self.data.ctrl());
+                }
+            }
             self.data.step();
             self.steps += 1;
         }
@@ -478,5 +496,5 @@ fn initial_phases(d: &Design) -> [f64; 4] {
 /// Footfall fractions (LF = 0) implied by the target phase differences: p_j = p_i + d_ij / 2π.
 pub fn footfall_of(d: &Design) -> [f64; 4] {
     let ph = initial_phases(d);
-    ph.map(|p| (-p / std::f64::consts::TAU).rem_euclid(1.0)).map(|p| if p > 1.0 - 1e-9 { 0.0 } else { p })
+    ph.map(|p| (-p / std::f64::consts::TAU).rem_euclid(1.0) + 0.0).map(|p| if p > 1.0 - 1e-9 { 0.0 } else { p })
 }

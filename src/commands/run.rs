@@ -61,6 +61,29 @@ pub struct RunArgs {
     pub mcap: crate::record::mcap::McapArgs,
 }
 
+impl RunArgs {
+    /// Defaults for `gait` and `duration` (built-in model, no recording): for benchmarks and tests.
+    pub fn for_gait(gait: &str, duration: f64) -> Self {
+        RunArgs {
+            gait: gait.into(),
+            omega1: None,
+            duration: Some(duration),
+            model: None,
+            robot: None,
+            config: None,
+            summary_json: None,
+            seed: None,
+            timestep: None,
+            substeps: None,
+            quiet: true,
+            force: false,
+            no_record: true,
+            rerun: Default::default(),
+            mcap: Default::default(),
+        }
+    }
+}
+
 /// The validated plan plus where its pieces come from.
 pub struct Prepared {
     pub model: mujoco_rs::prelude::MjModel,

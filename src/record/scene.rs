@@ -82,13 +82,13 @@ impl Scene {
         for g in 0..model.ngeom() as usize {
             let s = model.geom_size()[g];
             let shape = match model.geom_type()[g] {
-                MjtGeom::mjGEOM_PLANE => Shape::Plane { half: [if s[0] > 0.0 { s[0] } else { 20.0 }, if s[1] > 0.0 { s[1] } else { 20.0 }] },
-                MjtGeom::mjGEOM_SPHERE => Shape::Sphere { radius: s[0] },
-                MjtGeom::mjGEOM_CAPSULE => Shape::Capsule { radius: s[0], half_length: s[1] },
-                MjtGeom::mjGEOM_CYLINDER => Shape::Cylinder { radius: s[0], half_length: s[1] },
-                MjtGeom::mjGEOM_BOX => Shape::Box { half: s },
-                MjtGeom::mjGEOM_ELLIPSOID => Shape::Ellipsoid { radii: s },
-                MjtGeom::mjGEOM_MESH if model.geom_dataid()[g] >= 0 => Shape::Mesh { mesh: model.geom_dataid()[g] as usize },
+                MjtGeomBase::mjGEOM_PLANE => Shape::Plane { half: [if s[0] > 0.0 { s[0] } else { 20.0 }, if s[1] > 0.0 { s[1] } else { 20.0 }] },
+                MjtGeomBase::mjGEOM_SPHERE => Shape::Sphere { radius: s[0] },
+                MjtGeomBase::mjGEOM_CAPSULE => Shape::Capsule { radius: s[0], half_length: s[1] },
+                MjtGeomBase::mjGEOM_CYLINDER => Shape::Cylinder { radius: s[0], half_length: s[1] },
+                MjtGeomBase::mjGEOM_BOX => Shape::Box { half: s },
+                MjtGeomBase::mjGEOM_ELLIPSOID => Shape::Ellipsoid { radii: s },
+                MjtGeomBase::mjGEOM_MESH if model.geom_dataid()[g] >= 0 => Shape::Mesh { mesh: model.geom_dataid()[g] as usize },
                 _ => continue, // heightfields, SDFs: not drawn
             };
             geoms.push(GeomInfo {

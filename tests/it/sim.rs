@@ -8,23 +8,7 @@ use quadcpg::pd::JointCommand;
 use std::sync::atomic::AtomicBool;
 
 fn run_args(gait: &str, duration: f64) -> RunArgs {
-    RunArgs {
-        gait: gait.into(),
-        omega1: None,
-        duration: Some(duration),
-        model: None,
-        robot: None,
-        config: None,
-        summary_json: None,
-        seed: None,
-        timestep: None,
-        substeps: None,
-        quiet: true,
-        force: false,
-        no_record: true,
-        rerun: Default::default(),
-        mcap: Default::default(),
-    }
+    RunArgs::for_gait(gait, duration)
 }
 
 /// A hinge with known inertia, no gravity, no damping, driven by PD through a motor:

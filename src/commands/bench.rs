@@ -1,0 +1,178 @@
+//! `quadcpg bench`: the cost of the whole pipeline against MuJoCo's own stepping.
+//!
+//! Per repetition (interleaved, medians reported):
+//! 1. **pipeline**: CPG → mapping → PD → step → observe, recording off, for `--duration` s of sim
+//!    time, keeping the ctrl of every physics step in a preallocated buffer;
+//! 2. **bare**: the same initial state, that ctrl replayed through bare `mj_step` (the physical
+//!    limit: the same trajectory without a controller); `replay_matches` says whether it ended in
+//!    bitwise the same state;
+//! 3. **recording**: the pipeline again with a Rerun file and an MCAP file at their default rates.
+//!
+//! Modelled on MuJoCo's `testspeed`: shared model, keyframe reset, precomputed work, steps/s.
+
+use clap::Args;
+use mujoco_rs::prelude::*;
+use serde::Serialize;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use crate::commands::run::{prepare, RunArgs};
+use crate::error::{positive, Error, Result};
+use crate::record::{Recorder, Recorders};
+use crate::sim::Sim;
+
+#[derive(Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Sim time per measurement, s.
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Interleaved repetitions (medians are reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeat: u32,
+    /// Gait to run.
+    #[arg(long, default_value = "trot")]
+    pub gait: String,
+    /// Skip the recording measurement.
+    #[arg(long)]
+    pub no_recording: bool,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+pub struct BenchReport {
+    pub gait: String,
+    pub duration_s: f64,
+    pub repeat: u32,
+    pub steps: u64,
+    pub pipeline_steps_per_s: f64,
+    pub bare_steps_per_s: f64,
+    /// pipeline / bare.
+    pub ratio: f64,
+    pub recording_steps_per_s: Option<f64>,
+    /// recording / pipeline.
+    pub recording_ratio: Option<f64>,
+    pub replay_matches: bool,
+    pub pipeline_samples: Vec<f64>,
+    pub bare_samples: Vec<f64>,
+    pub recording_samples: Vec<f64>,
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    let n = s.len();
+    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+}
+
+pub fn execute(args: &BenchArgs) -> Result<()> {
+    positive("--duration", args.duration)?;
+    if args.repeat == 0 {
+        return Err(Error::input("--repeat must be at least 1"));
+    }
+    let run_args = RunArgs::for_gait(&args.gait, args.duration);
+    let p = prepare(&run_args)?;
+    let stop = AtomicBool::new(false);
+    let mut pipeline = Vec::new();
+    let mut bare = Vec::new();
+    let mut recording = Vec::new();
+    let mut replay_matches = true;
+    let mut steps = 0;
+    let tmp = std::env::temp_dir().join(format!("quadcpg-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).map_err(|e| Error::io("cannot create folder", &tmp, e))?;
+    for rep in 0..args.repeat {
+        // 1. Pipeline, ctrl logged.
+        let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
+        let n_steps = (p.plan.duration / p.plan.timestep).round() as usize + 1;
+        sim.enable_ctrl_log(n_steps);
+        let qpos0 = sim.data.qpos().to_vec();
+        let qvel0 = sim.data.qvel().to_vec();
+        let t0 = sim.data.time();
+        let start = Instant::now();
+        sim.run(&mut (), &p.meta, &stop)?;
+        let dt = start.elapsed().as_secs_f64();
+        steps = sim.steps();
+        pipeline.push(steps as f64 / dt);
+        let log = sim.take_ctrl_log();
+
+        // 2. Bare mj_step with the same ctrl from the same state.
+        let mut data = MjData::new(&p.model);
+        data.qpos_mut().copy_from_slice(&qpos0);
+        data.qvel_mut().copy_from_slice(&qvel0);
+        data.set_time(t0);
+        let nu = p.model.nu() as usize;
+        let start = Instant::now();
+        for c in log.chunks_exact(nu) {
+            data.ctrl_mut().copy_from_slice(c);
+            data.step();
+        }
+        let dt = start.elapsed().as_secs_f64();
+        bare.push((log.len() / nu) as f64 / dt);
+        replay_matches &= data.qpos() == sim.data.qpos() && data.qvel() == sim.data.qvel();
+
+        // 3. Pipeline with Rerun (file) and MCAP recording at their default rates.
+        if !args.no_recording {
+            let mut recs = Recorders::new();
+            let rrd = tmp.join(format!("bench-{rep}.rrd"));
+            let mcap = tmp.join(format!("bench-{rep}.mcap"));
+            let rerun_args = crate::record::rerun::RerunArgs { rrd: Some(rrd.clone()), ..Default::default() };
+            if let Some(r) = rerun_args.recorder(None)? {
+                recs.push("rerun", r);
+            }
+            let mcap_args = crate::record::mcap::McapArgs { mcap: Some(mcap.clone()), ..Default::default() };
+            if let Some(r) = mcap_args.recorder(true)? {
+                recs.push("mcap", r);
+            }
+            let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
+            let start = Instant::now();
+            sim.run(&mut recs as &mut dyn Recorder, &p.meta, &stop)?;
+            let dt = start.elapsed().as_secs_f64();
+            recording.push(sim.steps() as f64 / dt);
+            let _ = std::fs::remove_file(&rrd);
+            let _ = std::fs::remove_file(&mcap);
+        }
+        if !args.json {
+            eprintln!(
+                "rep {}/{}: pipeline {:.0}, bare {:.0}{} steps/s",
+                rep + 1,
+                args.repeat,
+                pipeline[rep as usize],
+                bare[rep as usize],
+                recording.last().map_or(String::new(), |r| format!(", recording {r:.0}"))
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (pm, bm) = (median(&pipeline), median(&bare));
+    let rm = (!recording.is_empty()).then(|| median(&recording));
+    let report = BenchReport {
+        gait: p.plan.gait.clone(),
+        duration_s: args.duration,
+        repeat: args.repeat,
+        steps,
+        pipeline_steps_per_s: pm,
+        bare_steps_per_s: bm,
+        ratio: pm / bm,
+        recording_steps_per_s: rm,
+        recording_ratio: rm.map(|r| r / pm),
+        replay_matches,
+        pipeline_samples: pipeline,
+        bare_samples: bare,
+        recording_samples: recording,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?);
+    } else {
+        println!("pipeline   {:>10.0} steps/s  ({:.3} x bare mj_step)", pm, report.ratio);
+        println!("bare       {:>10.0} steps/s", bm);
+        if let (Some(r), Some(q)) = (rm, report.recording_ratio) {
+            println!("recording  {:>10.0} steps/s  ({:.3} x pipeline; Rerun file + MCAP at default rates)", r, q);
+        }
+        println!("replay matches the pipeline's trajectory bit for bit: {}", if replay_matches { "yes" } else { "NO" });
+    }
+    Ok(())
+}
