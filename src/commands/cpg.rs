@@ -1,0 +1,353 @@
+//! `quadcpg cpg`: integrate the full Stuart–Landau network (10)–(13) of a design from seeded random
+//! initial states (uniform in the disc |z| ≤ 2) with RK4, write the phases φ (15) and phase
+//! differences (23)–(25) as CSV and a plot like the paper's Fig. 3, and summarise the lock.
+//! Files are written under a temporary name and renamed when complete.
+
+use std::f64::consts::TAU;
+use std::path::{Path, PathBuf};
+
+use super::design::SpecArgs;
+use crate::cpg::{phase_error, wrap, Design, Network, SplitMix64};
+use crate::error::{positive, Error, Result};
+
+/// `quadcpg cpg` arguments.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CpgArgs {
+    #[command(flatten)]
+    pub spec: SpecArgs,
+    /// Integration time (s) [default: 20/margin, between 5 and 200 strides].
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
+    pub duration: Option<f64>,
+    /// RK4 step (s) [default: min(1 ms, 0.05/fastest rate)].
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
+    pub dt: Option<f64>,
+    /// Seed of the random initial state.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Radius of the disc the initial states are drawn from.
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    pub radius: f64,
+    /// Record every N-th step in the CSV and plot.
+    #[arg(long, default_value_t = 10)]
+    pub every: usize,
+    /// CSV output: t,phi1..phi4,d12,d23,d34,r1..r4 (s, rad).
+    #[arg(long, value_name = "PATH")]
+    pub csv: Option<PathBuf>,
+    /// Plot output, PNG or SVG by extension.
+    #[arg(long, value_name = "PATH")]
+    pub plot: Option<PathBuf>,
+}
+
+/// One recorded sample.
+#[derive(Clone, Copy, Debug)]
+struct Row {
+    t: f64,
+    phi: [f64; 4],
+    d: [f64; 3],
+    r: [f64; 4],
+}
+
+/// The temporary sibling of `path` (same directory and extension, so encoders that look at the
+/// extension still work).
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp{ext}", std::process::id()))
+}
+
+/// Check that `path` can be created (creating and removing its temporary sibling).
+fn preflight(what: &str, path: &Path) -> Result<()> {
+    if path.file_name().is_none() || path.is_dir() {
+        return Err(Error::input(format!("{what}: not a file path: {}", path.display())));
+    }
+    let tmp = temp_path(path);
+    std::fs::File::create(&tmp).map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
+}
+
+fn commit(what: &str, tmp: &Path, path: &Path) -> Result<()> {
+    std::fs::rename(tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(tmp);
+        Error::io(format!("cannot write {what}"), path, e)
+    })
+}
+
+fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
+    use std::fmt::Write;
+    let mut s = String::with_capacity(rows.len() * 160 + 64);
+    s.push_str("t,phi1,phi2,phi3,phi4,d12,d23,d34,r1,r2,r3,r4\n");
+    for r in rows {
+        let _ = write!(s, "{}", r.t);
+        for v in r.phi.iter().chain(&r.d).chain(&r.r) {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
+    }
+    let tmp = temp_path(path);
+    std::fs::write(&tmp, s).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io("cannot write CSV", path, e)
+    })?;
+    commit("CSV", &tmp, path)
+}
+
+/// Register a TrueType font for plot text once; false when none is found (text is then left out).
+/// Looks at $QUADCPG_FONT, then common system locations.
+fn ensure_font() -> bool {
+    use std::sync::OnceLock;
+    static FONT: OnceLock<bool> = OnceLock::new();
+    *FONT.get_or_init(|| {
+        let mut candidates: Vec<PathBuf> = Vec::new();
+        if let Some(p) = std::env::var_os("QUADCPG_FONT") {
+            if p.is_empty() {
+                return false; // explicit opt-out
+            }
+            candidates.push(PathBuf::from(p));
+        }
+        for p in [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+            "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
+            "/Library/Fonts/Arial.ttf",
+            "/System/Library/Fonts/Supplemental/Arial.ttf",
+            "C:\\Windows\\Fonts\\arial.ttf",
+        ] {
+            candidates.push(PathBuf::from(p));
+        }
+        for p in candidates {
+            if let Ok(bytes) = std::fs::read(&p) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// Phase differences against time with dashed targets, like the paper's Fig. 3. Each d_e is drawn
+/// in (d*_e − π, d*_e + π] so that a lock at ±π does not jump across the plot.
+pub fn plot(path: &Path, title: &str, target: [f64; 3], samples: &[(f64, [f64; 3])]) -> Result<()> {
+    let is_svg = match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
+        Some(e) if e == "svg" => true,
+        Some(e) if e == "png" => false,
+        _ => return Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", path.display()))),
+    };
+    let tmp = temp_path(path);
+    let res = if is_svg {
+        draw(plotters::backend::SVGBackend::new(&tmp, (960, 540)), title, target, samples)
+    } else {
+        draw(plotters::backend::BitMapBackend::new(&tmp, (960, 540)), title, target, samples)
+    };
+    if let Err(msg) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display())));
+    }
+    commit("plot", &tmp, path)
+}
+
+fn draw<DB: plotters::prelude::DrawingBackend>(
+    backend: DB,
+    title: &str,
+    target: [f64; 3],
+    samples: &[(f64, [f64; 3])],
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    let text = ensure_font();
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let t_end = samples.last().map_or(1.0, |s| s.0).max(1e-9);
+    let lo = target.iter().fold(f64::INFINITY, |m, &x| m.min(x)) - std::f64::consts::PI;
+    let hi = target.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)) + std::f64::consts::PI;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(16);
+    if text {
+        builder.caption(title, ("sans-serif", 22)).x_label_area_size(44).y_label_area_size(64);
+    }
+    let mut chart = builder.build_cartesian_2d(0.0..t_end, lo..hi).map_err(|e| e.to_string())?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc("phase difference (rad)")
+            .label_style(("sans-serif", 16))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    } else {
+        chart.configure_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
+    }
+    let colors = [RGBColor(0xd6, 0x27, 0x28), RGBColor(0x1f, 0x77, 0xb4), RGBColor(0x2c, 0xa0, 0x2c)];
+    let names = ["d12", "d23", "d34"];
+    for e in 0..3 {
+        let c = colors[e];
+        let series = LineSeries::new(samples.iter().map(|(t, d)| (*t, target[e] + wrap(d[e] - target[e]))), c.stroke_width(2));
+        let drawn = chart.draw_series(series).map_err(|er| er.to_string())?;
+        if text {
+            drawn.label(names[e]).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+    }
+    for &d in &target {
+        chart
+            .draw_series(DashedLineSeries::new([(0.0, d), (t_end, d)], 8, 6, BLACK.stroke_width(1)))
+            .map_err(|er| er.to_string())?;
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// Result of an integration run.
+pub struct Run {
+    pub steps: usize,
+    pub dt: f64,
+    pub final_diffs: [f64; 3],
+    pub final_error: f64,
+    /// Time after which the error stayed below 0.05 rad / 1e-3 rad (None: never).
+    pub lock_005: Option<f64>,
+    pub lock_1e3: Option<f64>,
+    /// Measured rhythm over the last 10 % (rad/s).
+    pub rhythm: f64,
+}
+
+fn default_duration(d: &Design) -> f64 {
+    let stride = TAU / d.locked_frequency;
+    if d.margin > 0.0 {
+        (20.0 / d.margin).clamp(5.0 * stride, 200.0 * stride)
+    } else {
+        50.0 * stride
+    }
+}
+
+fn default_dt(d: &Design) -> f64 {
+    let rate = d.omega.iter().chain(d.k.iter()).fold(d.mu, |m, x| m.max(x.abs()));
+    (0.05 / rate).min(1e-3)
+}
+
+/// Run `quadcpg cpg`.
+pub fn execute(args: &CpgArgs) -> Result<()> {
+    let design = args.spec.design()?;
+    let duration = match args.duration {
+        Some(t) => positive("--duration", t)?,
+        None => default_duration(&design),
+    };
+    let dt = match args.dt {
+        Some(h) => positive("--dt", h)?,
+        None => default_dt(&design),
+    };
+    positive("--radius", args.radius)?;
+    if args.every == 0 {
+        return Err(Error::input("--every must be at least 1"));
+    }
+    let steps = (duration / dt).round();
+    if !(1.0..=2e8).contains(&steps) {
+        return Err(Error::input(format!("--duration / --dt gives {steps} steps; need between 1 and 2e8")));
+    }
+    let steps = steps as usize;
+    if let Some(p) = &args.csv {
+        preflight("CSV", p)?;
+    }
+    if let Some(p) = &args.plot {
+        if !matches!(p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(), Some("png" | "svg")) {
+            return Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", p.display())));
+        }
+        preflight("plot", p)?;
+    }
+
+    let mut net = Network::new(&design);
+    let mut rng = SplitMix64::new(args.seed);
+    net.randomize_with(&mut rng, args.radius);
+    let record = |net: &Network| Row { t: net.time(), phi: net.phases(), d: net.phase_diffs(), r: net.amplitudes() };
+    let mut rows = vec![record(&net)];
+    let (mut last_out_005, mut last_out_1e3) = (Some(0.0), Some(0.0));
+    let mut acc = 0.0;
+    let mut prev = net.phases()[0];
+    let t_tail = 0.9 * steps as f64 * dt;
+    let mut acc_tail: Option<(f64, f64)> = None;
+    for n in 1..=steps {
+        net.step(dt);
+        if !net.is_finite() {
+            return Err(Error::runtime(format!("the CPG network diverged at t = {:.4} s; use a smaller --dt", net.time())));
+        }
+        let phi = net.phases();
+        acc += wrap(phi[0] - prev);
+        prev = phi[0];
+        if acc_tail.is_none() && net.time() >= t_tail {
+            acc_tail = Some((net.time(), acc));
+        }
+        let err = phase_error(net.phase_diffs(), design.target);
+        if err >= 0.05 {
+            last_out_005 = Some(net.time());
+        }
+        if err >= 1e-3 {
+            last_out_1e3 = Some(net.time());
+        }
+        if n % args.every == 0 || n == steps {
+            rows.push(record(&net));
+        }
+    }
+    let t_end = net.time();
+    let rhythm = match acc_tail {
+        Some((t0, a0)) if t_end > t0 => (acc - a0) / (t_end - t0),
+        _ => acc / t_end,
+    };
+    let final_diffs = net.phase_diffs();
+    let final_error = phase_error(final_diffs, design.target);
+    let lock = |last: Option<f64>| match last {
+        Some(t) if t >= t_end - 0.5 * dt => None,
+        Some(t) => Some(t),
+        None => Some(0.0),
+    };
+    let run = Run { steps, dt, final_diffs, final_error, lock_005: lock(last_out_005), lock_1e3: lock(last_out_1e3), rhythm };
+
+    if let Some(p) = &args.csv {
+        write_csv(p, &rows)?;
+    }
+    if let Some(p) = &args.plot {
+        let samples: Vec<(f64, [f64; 3])> = rows.iter().map(|r| (r.t, r.d)).collect();
+        let title = format!("{} ({} design): phase differences, seed {}", design.gait, design.method, args.seed);
+        plot(p, &title, design.target, &samples)?;
+    }
+    print_summary(&design, args, &run, rows.len());
+    Ok(())
+}
+
+fn print_summary(d: &Design, args: &CpgArgs, run: &Run, rows: usize) {
+    let stride = TAU / d.locked_frequency;
+    let when = |t: Option<f64>| match t {
+        Some(t) => format!("from t = {t:.3} s ({:.1} strides)", t / stride),
+        None => "not reached".to_string(),
+    };
+    println!(
+        "{} ({} design): {} RK4 steps of {:.3e} s from seed {} (|z0| <= {})",
+        d.gait, d.method, run.steps, run.dt, args.seed, args.radius
+    );
+    println!(
+        "final d12,d23,d34 = ({:.4}, {:.4}, {:.4}) rad; target ({:.4}, {:.4}, {:.4}); error {:.2e} rad",
+        run.final_diffs[0], run.final_diffs[1], run.final_diffs[2], d.target[0], d.target[1], d.target[2], run.final_error
+    );
+    println!("within 0.05 rad {}; within 1e-3 rad {}", when(run.lock_005), when(run.lock_1e3));
+    println!("rhythm Ω measured {:.4} rad/s, designed {:.4} rad/s; margin {:.4} 1/s", run.rhythm, d.locked_frequency, d.margin);
+    if let Some(p) = &args.csv {
+        println!("wrote {} rows: {}", rows, p.display());
+    }
+    if let Some(p) = &args.plot {
+        println!("wrote plot: {}", p.display());
+    }
+}

@@ -1,0 +1,506 @@
+//! The gait designer: from a target (d12*, d23*, d34*) choose the chain gains k and the natural
+//! frequencies ω so that the network locks to the target.
+//!
+//! * [`Method::Paper`] is section 5 of the paper: gains by the sign rule (NOTES §4)
+//!   `k_e = sign(cos d*_e)·kmax` — the corner of the box |k_e| ≤ kmax, where the margin of (43) is
+//!   largest — then δω by (44)–(46) and ω by (47)–(49); Ω = ω1 − k1 sin d12*. Exact for the
+//!   reduced model (26)–(28) only.
+//! * [`Method::Exact`] (the default) puts the lock of the *full* network (10)–(13) exactly on the
+//!   target: amplitudes from the real parts of the locked-state equations, ω from the imaginary
+//!   parts (see [`super::full`]), and reports the margin measured on the full model.
+//!
+//! **Walks.** Both walks have d23* = ±π/2, where cos d23* = 0 and (43) has a zero eigenvalue for
+//! every k. Two routes exist in the full model: asymmetric real gains (k1 ≠ k3) or phase-rotated
+//! coupling k_e e^{iα_e}. We use *real* gains. The first-order (phase-reduced) Jacobian with
+//! rotations has columns (−(a_e + c_e); a_e above, c_e below) with a_e = k_e cos(α_e − d_e),
+//! c_e = k_e cos(α_e + d_e); at d = (π, ±π/2, π) its determinant is −2κ1κ3(a2 + c2) with
+//! a2 + c2 = 2 k2 cos α2 cos d23 = 0, so rotation does not lift the degeneracy at first order
+//! either: both routes rely on the amplitude dynamics, with margins of order k²/μ. In a quick
+//! search at kmax = μ the best rotated coupling gave 0.133 μ against 0.099 μ for real gains —
+//! not worth a fourth design parameter per edge, losing the paper's sign rule, and complex δω
+//! bookkeeping. Real gains keep `k_phase = 0`, the reduced analysis (43) meaningful for every
+//! other edge, and the search small.
+//!
+//! **Gain search (exact method, no user k).** Start from the sign-rule corner (both signs for an
+//! edge with cos d*_e = 0). If every |cos d*_e| ≥ 0.5 and the corner is stable, keep it (the
+//! reduced margin is maximal there and the full model agrees to first order). Otherwise seed with
+//! the corner and three "one edge at half gain" points per sign pattern, then a greedy pattern
+//! search on the magnitudes |k_e|/kmax ∈ [1/16, 1] with step 1/4 halved to 1/32, maximising the
+//! full-model margin. Deterministic, ≈ 30 evaluations of ≈ 8 µs for a walk, one for the others.
+//!
+//! **Units and scaling.** t in s; μ, k, margins in 1/s; ω, Ω in rad/s. The defaults μ = 10 1/s,
+//! kmax = 20 1/s do not depend on ω₁: shifting every ω by a constant is an exact symmetry, so k,
+//! δω, the amplitudes and the margin are the same for every ω₁ and only Ω = ω₁ + const moves.
+//! Scaling μ, kmax (and Ω) by s scales every margin by s (t → t/s); at the defaults the trot
+//! locks with a margin ≈ 10 1/s and the walks ≈ 2.7 1/s: a few strides at 1–4 Hz.
+
+use serde::Serialize;
+use std::str::FromStr;
+
+use super::full;
+use super::gait::Gait;
+use super::network::{phase_error, Graph, Params, C64, LEGS};
+use super::reduced::{self, Equilibrium};
+use crate::error::{finite, positive, Error, Result};
+
+/// Default Stuart–Landau growth rate μ (1/s): amplitudes relax at ≈ 2μ = 20 1/s.
+pub const DEFAULT_MU: f64 = 10.0;
+/// Default gain bound kmax (1/s).
+pub const DEFAULT_KMAX: f64 = 20.0;
+/// |cos d*_e| below this counts as zero (the edge is degenerate in (43)).
+pub const COS_EPS: f64 = 1e-9;
+
+/// Which design to compute.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Amplitude-corrected design of the full network; margin measured on it.
+    #[default]
+    Exact,
+    /// The paper's reduced design (44)–(49).
+    Paper,
+}
+
+impl Method {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Exact => "exact",
+            Method::Paper => "paper",
+        }
+    }
+}
+
+impl FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "exact" => Ok(Method::Exact),
+            "paper" => Ok(Method::Paper),
+            _ => Err(Error::input(format!("unknown design method '{s}'; known methods: exact, paper"))),
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What to design. All fields public; start from [`DesignSpec::for_gait`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DesignSpec {
+    /// The gait (gives the name; `target` is authoritative).
+    pub gait: Gait,
+    /// Target phase differences (d12*, d23*, d34*) in rad.
+    pub target: [f64; 3],
+    /// Gain bound for the automatic choice, 1/s (default 20; unused when `k` is given).
+    pub kmax: f64,
+    /// ω₁ in rad/s (default: the gait's [`Gait::default_omega1`]); ignored when `rhythm` is set.
+    pub omega1: f64,
+    /// The locked rhythm Ω wanted (rad/s): when set, ω₁ is chosen to give it (Ω − ω₁ is a
+    /// constant of the design) and `omega1` is ignored. Default `None`: `omega1` as given. Set it
+    /// when you mean a stride frequency: for the gallops (d12* ∉ {0, π}) Ω ≠ ω₁ — at the defaults
+    /// Ω = ω₁ − 18.3 rad/s (transverse) and ω₁ − 18.7 rad/s (rotary).
+    pub rhythm: Option<f64>,
+    /// μ in 1/s (default 10).
+    pub mu: f64,
+    /// b, dimensionless (default 0).
+    pub b: f64,
+    /// User gains k (1/s); `None` = choose them.
+    pub k: Option<[f64; 3]>,
+    pub method: Method,
+}
+
+impl DesignSpec {
+    /// The defaults for a gait: μ = 10 1/s, kmax = 20 1/s, b = 0, exact method,
+    /// ω₁ = [`Gait::default_omega1`], `rhythm: None`.
+    /// `Paper` gets the paper's values exactly: μ = 1, b = 0, ω₁ = 0.5, k = (−0.5, 0.5, −0.5).
+    pub fn for_gait(gait: Gait) -> Self {
+        let mut spec = DesignSpec {
+            gait,
+            target: gait.target(),
+            kmax: DEFAULT_KMAX,
+            omega1: gait.default_omega1(),
+            rhythm: None,
+            mu: DEFAULT_MU,
+            b: 0.0,
+            k: None,
+            method: Method::Exact,
+        };
+        if gait == Gait::Paper {
+            spec.mu = 1.0;
+            spec.kmax = 0.5;
+            spec.k = Some([-0.5, 0.5, -0.5]);
+        }
+        spec
+    }
+
+    /// A custom target (rad) with the default parameters.
+    pub fn from_target(target: [f64; 3]) -> Self {
+        Self::for_gait(Gait::Custom(target))
+    }
+
+    fn validate(&self) -> Result<()> {
+        for (n, d) in ["d12*", "d23*", "d34*"].iter().zip(self.target) {
+            finite(&format!("target {n}"), d)?;
+        }
+        positive("kmax", self.kmax)?;
+        positive("mu", self.mu)?;
+        finite("b", self.b)?;
+        finite("omega1", self.omega1)?;
+        if let Some(w) = self.rhythm {
+            positive("locked frequency Ω", w)?;
+        }
+        if let Some(k) = self.k {
+            for (e, v) in k.iter().enumerate() {
+                finite(&format!("k{}", e + 1), *v)?;
+                if *v == 0.0 {
+                    return Err(Error::input(format!(
+                        "k{} = 0 leaves the chain disconnected (det(LK) = 4 k1 k2 k3 = 0): every gain must be nonzero",
+                        e + 1
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for DesignSpec {
+    fn default() -> Self {
+        Self::for_gait(Gait::Trot)
+    }
+}
+
+/// A finished design: every number needed to run the network, and its analysis.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Design {
+    pub gait: String,
+    pub method: Method,
+    /// Target phase differences (rad), as given.
+    pub target: [f64; 3],
+    /// Footfall fractions (LF, RF, LH, RH) of the target.
+    pub footfall: [f64; 4],
+    /// μ (1/s).
+    pub mu: f64,
+    pub b: f64,
+    /// Gain bound used by the search (1/s).
+    pub kmax: f64,
+    /// Chain gains k1, k2, k3 (1/s).
+    pub k: [f64; 3],
+    /// Coupling phase α_e (rad): the term is k_e e^{iα_e}(z_j − z_i); zero for this designer.
+    pub k_phase: [f64; 3],
+    /// δω12, δω23, δω34 = ω1 − ω2, ω2 − ω3, ω3 − ω4 (rad/s).
+    pub delta_omega: [f64; 3],
+    /// ω1..ω4 (rad/s).
+    pub omega: [f64; 4],
+    /// ω₁ (rad/s).
+    pub omega1: f64,
+    /// Ω, the locked rhythm (rad/s): of the full network's lock (both methods).
+    pub locked_frequency: f64,
+    /// Full-model margin at the lock: −max Re λ over the non-symmetry eigenvalues (1/s); NaN
+    /// (JSON null) if the paper design has no lock near its target.
+    pub margin: f64,
+    /// Reduced-model margin at the target: −max Re λ(A*) of (43) (1/s).
+    pub margin_reduced: f64,
+    /// Amplitudes r1..r4 of the full network's lock.
+    pub amplitudes: [f64; 4],
+    /// Phase differences of the full network's lock (rad): the target for the exact method.
+    pub lock_phase_diffs: [f64; 3],
+    /// Largest |lock − target| (rad, on the circle).
+    pub lock_error: f64,
+    /// Full-model eigenvalues at the lock without the symmetry's zero, `[re, im]`, by Re descending.
+    pub full_eigenvalues: Vec<[f64; 2]>,
+    /// Every equilibrium of the reduced model (26)–(28) for these k (target first).
+    pub equilibria: Vec<Equilibrium>,
+    /// The target is the only stable equilibrium of the reduced model.
+    pub unique_stable_reduced: bool,
+    /// The full network's lock is exponentially stable (margin > 0).
+    pub stable: bool,
+    /// Locked state at t = 0 (leg 1 at θ = 0), `[re, im]` per leg.
+    pub locked_state: [[f64; 2]; 4],
+}
+
+impl Design {
+    /// Network parameters (chain graph).
+    pub fn params(&self) -> Params {
+        Params { mu: self.mu, b: self.b, omega: self.omega, graph: Graph::chain(self.k, self.k_phase) }
+    }
+
+    /// The full network's locked state at t = 0.
+    pub fn locked_state(&self) -> [C64; LEGS] {
+        self.locked_state.map(|[re, im]| C64::new(re, im))
+    }
+
+    /// Ω − ω₁: constant for a design, whatever ω₁ (rad/s).
+    pub fn frequency_offset(&self) -> f64 {
+        self.locked_frequency - self.omega1
+    }
+
+    /// The ω₁ that gives locked rhythm `big_omega` (rad/s).
+    pub fn omega1_for(&self, big_omega: f64) -> f64 {
+        big_omega - self.frequency_offset()
+    }
+
+    /// The same design at another ω₁ (every ω and Ω shifted; exact symmetry). Rejects Ω ≤ 0.
+    pub fn with_omega1(&self, omega1: f64) -> Result<Design> {
+        finite("omega1", omega1)?;
+        let shift = omega1 - self.omega1;
+        let mut d = self.clone();
+        d.omega1 = omega1;
+        d.omega = self.omega.map(|w| w + shift);
+        d.locked_frequency += shift;
+        check_rhythm(&d)?;
+        Ok(d)
+    }
+}
+
+fn check_rhythm(d: &Design) -> Result<()> {
+    if d.locked_frequency > 0.0 {
+        return Ok(());
+    }
+    Err(Error::input(format!(
+        "locked frequency Ω = {:.4} rad/s must be > 0: with these gains Ω = ω1 {:+.4} rad/s, so ω1 must exceed {:.4} rad/s (got {:.4})",
+        d.locked_frequency,
+        d.frequency_offset(),
+        -d.frequency_offset(),
+        d.omega1
+    )))
+}
+
+fn edge_name(e: usize) -> &'static str {
+    ["d12*", "d23*", "d34*"][e]
+}
+
+/// Design k and ω for `spec`. Errors are bad input (exit 2): non-finite numbers, kmax or μ ≤ 0,
+/// a target the method cannot make stable (with the reason), or Ω ≤ 0.
+pub fn design(spec: &DesignSpec) -> Result<Design> {
+    spec.validate()?;
+    let d = match spec.method {
+        Method::Paper => design_paper(spec)?,
+        Method::Exact => design_exact(spec)?,
+    };
+    match spec.rhythm {
+        Some(w) => d.with_omega1(d.omega1_for(w)),
+        None => {
+            check_rhythm(&d)?;
+            Ok(d)
+        }
+    }
+}
+
+fn sign_rule(spec: &DesignSpec) -> Result<[f64; 3]> {
+    let mut k = [0.0; 3];
+    for e in 0..3 {
+        let c = spec.target[e].cos();
+        if c.abs() < COS_EPS {
+            return Err(Error::input(format!(
+                "{} = {:.4} rad makes cos {} = 0: the reduced design has a zero eigenvalue for every k; use --method exact",
+                edge_name(e),
+                spec.target[e],
+                edge_name(e)
+            )));
+        }
+        k[e] = c.signum() * spec.kmax;
+    }
+    Ok(k)
+}
+
+fn design_paper(spec: &DesignSpec) -> Result<Design> {
+    let k = match spec.k {
+        Some(k) => k,
+        None => sign_rule(spec)?,
+    };
+    let dw = reduced::delta_omega(spec.target, k);
+    let omega = reduced::omegas(spec.omega1, dw);
+    let big_omega = reduced::locked_frequency(spec.omega1, spec.target, k);
+    let params = Params { mu: spec.mu, b: spec.b, omega, graph: Graph::chain(k, [0.0; 3]) };
+    let (lock_d, amps, freq, state, eig) = match full::find_lock(&params, spec.target, big_omega) {
+        Some(l) => (l.phase_diffs, l.amplitudes, l.frequency, l.state, full::lock_eigenvalues(&params, &l.state, l.frequency)),
+        None => {
+            let r = [spec.mu.sqrt(); LEGS];
+            (spec.target, r, big_omega, full::locked_state(spec.b, spec.target, &r), [(f64::NAN, f64::NAN); 7])
+        }
+    };
+    Ok(finish(spec, k, dw, omega, freq, amps, lock_d, state, eig))
+}
+
+/// Full-model evaluation of real chain gains k at the target: amplitudes, ω − Ω, margin.
+struct Eval {
+    k: [f64; 3],
+    r: [f64; LEGS],
+    offsets: [f64; LEGS],
+    margin: f64,
+}
+
+fn evaluate(spec: &DesignSpec, k: [f64; 3], guess: Option<[f64; LEGS]>) -> Option<Eval> {
+    let mut p = Params { mu: spec.mu, b: spec.b, omega: [0.0; LEGS], graph: Graph::chain(k, [0.0; 3]) };
+    let r = full::amplitudes_near(&p, spec.target, guess)?;
+    let offsets = full::frequency_offsets(&p, spec.target, &r);
+    p.omega = offsets; // the frame rotating at Ω: ω_j − Ω
+    let w = full::locked_state(spec.b, spec.target, &r);
+    let margin = full::lock_margin(&p, &w, 0.0);
+    margin.is_finite().then_some(Eval { k, r, offsets, margin })
+}
+
+fn better(a: &Option<Eval>, b: &Option<Eval>) -> bool {
+    match (a, b) {
+        (Some(x), Some(y)) => x.margin > y.margin,
+        (Some(_), None) => true,
+        _ => false,
+    }
+}
+
+/// The gain search documented at the top of this module.
+fn search_gains(spec: &DesignSpec) -> Option<Eval> {
+    let cos = spec.target.map(f64::cos);
+    let free: Vec<usize> = (0..3).filter(|&e| cos[e].abs() < COS_EPS).collect();
+    let mut best: Option<Eval> = None;
+    let mut best_signs = [1.0; 3];
+    let patterns = 1usize << free.len();
+    for pat in 0..patterns {
+        let mut s = cos.map(f64::signum);
+        for (n, &e) in free.iter().enumerate() {
+            s[e] = if pat & (1 << n) == 0 { 1.0 } else { -1.0 };
+        }
+        let cand = evaluate(spec, s.map(|x| x * spec.kmax), None);
+        if better(&cand, &best) {
+            best = cand;
+            best_signs = s;
+        }
+    }
+    let near_degenerate = cos.iter().any(|c| c.abs() < 0.5);
+    if !near_degenerate && best.as_ref().is_some_and(|b| b.margin > 0.0) {
+        return best;
+    }
+    // Seeds: one edge at half gain, for the best sign pattern (every pattern if none has a lock).
+    let pats: Vec<[f64; 3]> = if best.is_some() {
+        vec![best_signs]
+    } else {
+        (0..patterns)
+            .map(|pat| {
+                let mut s = cos.map(f64::signum);
+                for (n, &e) in free.iter().enumerate() {
+                    s[e] = if pat & (1 << n) == 0 { 1.0 } else { -1.0 };
+                }
+                s
+            })
+            .collect()
+    };
+    for s in pats {
+        for half in 0..3 {
+            let mut m = [1.0; 3];
+            m[half] = 0.5;
+            let cand = evaluate(spec, std::array::from_fn(|e| s[e] * m[e] * spec.kmax), None);
+            if better(&cand, &best) {
+                best = cand;
+                best_signs = s;
+            }
+        }
+    }
+    let mut cur = best?;
+    let mut m = std::array::from_fn::<f64, 3, _>(|e| cur.k[e].abs() / spec.kmax);
+    let mut h = 0.25;
+    while h >= 1.0 / 32.0 {
+        let mut improved = false;
+        for e in 0..3 {
+            for dir in [-1.0, 1.0] {
+                let mut t = m;
+                t[e] = (t[e] + dir * h).clamp(1.0 / 16.0, 1.0);
+                if t[e] == m[e] {
+                    continue;
+                }
+                if let Some(c) = evaluate(spec, std::array::from_fn(|q| best_signs[q] * t[q] * spec.kmax), Some(cur.r)) {
+                    if c.margin > cur.margin {
+                        cur = c;
+                        m = t;
+                        improved = true;
+                    }
+                }
+            }
+        }
+        if !improved {
+            h *= 0.5;
+        }
+    }
+    Some(cur)
+}
+
+fn design_exact(spec: &DesignSpec) -> Result<Design> {
+    let ev = match spec.k {
+        Some(k) => evaluate(spec, k, None).ok_or_else(|| {
+            Error::input(format!(
+                "gains k = ({}, {}, {}) admit no full-network lock at the target (an amplitude is driven to zero); lower |k| or raise mu",
+                k[0], k[1], k[2]
+            ))
+        })?,
+        None => {
+            let best = search_gains(spec);
+            match best {
+                Some(b) if b.margin > 0.0 => b,
+                other => {
+                    return Err(Error::input(format!(
+                        "target ({:.4}, {:.4}, {:.4}) rad cannot be made stable with real gains |k| <= kmax = {}: best full-model margin {} 1/s; raise kmax",
+                        spec.target[0],
+                        spec.target[1],
+                        spec.target[2],
+                        spec.kmax,
+                        other.map_or("none (no lock)".to_string(), |b| format!("{:.3e}", b.margin))
+                    )))
+                }
+            }
+        }
+    };
+    // Ω from ω1: ω1 = Ω + offset1.
+    let big_omega = spec.omega1 - ev.offsets[0];
+    let omega = ev.offsets.map(|o| big_omega + o);
+    let dw = [omega[0] - omega[1], omega[1] - omega[2], omega[2] - omega[3]];
+    let params = Params { mu: spec.mu, b: spec.b, omega, graph: Graph::chain(ev.k, [0.0; 3]) };
+    let state = full::locked_state(spec.b, spec.target, &ev.r);
+    let eig = full::lock_eigenvalues(&params, &state, big_omega);
+    Ok(finish(spec, ev.k, dw, omega, big_omega, ev.r, spec.target, state, eig))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    spec: &DesignSpec,
+    k: [f64; 3],
+    dw: [f64; 3],
+    omega: [f64; 4],
+    big_omega: f64,
+    amplitudes: [f64; 4],
+    lock_d: [f64; 3],
+    state: [C64; 4],
+    eig: [(f64, f64); 7],
+) -> Design {
+    let equilibria = reduced::equilibria(spec.target, k);
+    let unique = equilibria.iter().all(|q| q.stable == q.is_target);
+    let margin = -eig[0].0;
+    Design {
+        gait: spec.gait.name().to_string(),
+        method: spec.method,
+        target: spec.target,
+        footfall: super::gait::footfall_of(spec.target),
+        mu: spec.mu,
+        b: spec.b,
+        kmax: spec.kmax,
+        k,
+        k_phase: [0.0; 3],
+        delta_omega: dw,
+        omega,
+        omega1: spec.omega1,
+        locked_frequency: big_omega,
+        margin,
+        margin_reduced: reduced::margin(spec.target, k),
+        amplitudes,
+        lock_phase_diffs: lock_d,
+        lock_error: phase_error(lock_d, spec.target),
+        full_eigenvalues: eig.iter().map(|&(re, im)| [re, im]).collect(),
+        equilibria,
+        unique_stable_reduced: unique,
+        stable: margin > 0.0,
+        locked_state: state.map(|z| [z.re, z.im]),
+    }
+}
+
