@@ -17,7 +17,7 @@ pub const ON_N: f64 = 5.0;
 /// Normal force below which a foot is off the ground, N.
 pub const OFF_N: f64 = 1.0;
 /// Shortest air phase that counts as a step, s.
-pub const MIN_AIR_S: f64 = 0.03;
+pub const MIN_AIR_S: f64 = 0.05;
 /// Shortest ground contact that counts as a step (shorter ones are scuffs), s.
 pub const MIN_CONTACT_S: f64 = 0.03;
 /// Gravity, m/s².

@@ -88,6 +88,8 @@ pub struct GaitSection {
     pub kd: Option<f64>,
     /// Heading correction: relative step-length difference per rad of yaw error (0 = off).
     pub heading_gain: Option<f64>,
+    /// Lateral body sway away from the swinging legs, m (0 = off; used by the walk).
+    pub sway: Option<f64>,
 }
 
 /// `[cpg]`: oscillator parameters (see `quadcpg design`).
@@ -132,6 +134,8 @@ pub struct GaitPreset {
     pub kd: f64,
     /// 1/rad
     pub heading_gain: f64,
+    /// m
+    pub sway: f64,
 }
 
 impl GaitPreset {
@@ -148,16 +152,18 @@ impl GaitPreset {
             kp: 200.0,
             kd: 3.0,
             heading_gain: 1.0,
+            sway: 0.0,
         };
         match name {
             "walk" | "walk-diagonal" => GaitPreset {
                 omega1: TAU * 1.75,
                 duty_factor: 0.75,
                 step_length: 0.20,
-                step_height: 0.03,
+                step_height: 0.05,
                 body_height: 0.24,
-                kp: 120.0,
-                kd: 1.0,
+                kp: 60.0,
+                kd: 2.0,
+                sway: 0.03,
                 ..base
             },
             "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.07, kp: 150.0, kd: 1.0, ..base },
@@ -175,7 +181,7 @@ impl GaitPreset {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain);
+        set!(omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway);
     }
 
     /// Check every field; the error names it.
@@ -196,6 +202,9 @@ impl GaitPreset {
         positive("gait.kp", self.kp)?;
         if !(self.kd.is_finite() && self.kd >= 0.0) {
             return Err(Error::input(format!("gait.kd must be a finite number >= 0, got {}", self.kd)));
+        }
+        if !(self.sway.is_finite() && self.sway >= 0.0 && self.sway < 0.1) {
+            return Err(Error::input(format!("gait.sway must be in [0, 0.1) m, got {}", self.sway)));
         }
         if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
             return Err(Error::input(format!("gait.heading_gain must be a finite number >= 0, got {}", self.heading_gain)));

@@ -136,9 +136,9 @@ impl<'m> Sim<'m> {
         // Soft start: the target phase pattern, slightly perturbed, at a small amplitude.
         let locked_amp = plan.design.amplitudes;
         let mut rng = cpg::SplitMix64::new(plan.seed);
-        let phases = initial_phases(&plan.design);
+        let locked = plan.design.locked_state();
         let state = std::array::from_fn(|i| {
-            let th = phases[i] + 0.2 * (rng.next_f64() - 0.5);
+            let th = locked[i].arg() + 0.2 * (rng.next_f64() - 0.5);
             let r = plan.initial_amplitude * locked_amp[i];
             cpg::C64::new(r * th.cos(), r * th.sin())
         });
@@ -208,6 +208,20 @@ impl<'m> Sim<'m> {
         // Heading correction: lengthen the steps on the side the robot turned towards.
         let yaw = self.analyzer.yaw() - self.yaw0;
         let turn = (self.plan.preset.heading_gain * yaw).clamp(-0.5, 0.5);
+        // Lateral sway: shift the body away from the legs in (or near) swing. Each leg adds a
+        // raised cosine centred on its swing, signed by its side; legs of one side swinging in
+        // antiphase (trot, bound) cancel, so only walks and pace sway.
+        let mut sway = 0.0;
+        if self.plan.preset.sway > 0.0 {
+            let centre = 0.5 * (1.0 + self.plan.preset.duty_factor);
+            for (l, &phi) in phases.iter().enumerate() {
+                let side = if l % 2 == 0 { 1.0 } else { -1.0 };
+                let s = phi / std::f64::consts::TAU - centre;
+                sway -= side * 0.5 * (1.0 + (std::f64::consts::TAU * s).cos());
+            }
+            sway *= self.plan.preset.sway * amps.iter().zip(&self.locked_amp).map(|(a, r)| (a / r).min(1.0)).fold(1.0, f64::min);
+        }
+        let abduction = (-sway / self.plan.preset.body_height).clamp(-0.5, 0.5).asin();
         for l in 0..4 {
             let a = (amps[l] / self.locked_amp[l]).clamp(0.0, 1.0);
             let left = l % 2 == 0;
@@ -218,7 +232,7 @@ impl<'m> Sim<'m> {
             self.ik_clamped += clamped as u64;
             let rates = leg.joint_rates(q, f.dx * omega, f.dz * omega);
             let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
-            self.q_des[i] = 0.0;
+            self.q_des[i] = abduction;
             self.qd_des[i] = 0.0;
             self.q_des[j] = q[0];
             self.q_des[k] = q[1];
@@ -440,7 +454,7 @@ impl<'m> Sim<'m> {
             duration_s: t,
             interrupted,
             metrics: self.analyzer.summary(),
-            target_footfall_phase: footfall_of(&self.plan.design),
+            target_footfall_phase: self.plan.design.footfall,
             locked_frequency_hz: self.plan.design.locked_frequency / std::f64::consts::TAU,
             sim_steps: self.steps,
             wall_s,
@@ -485,16 +499,4 @@ fn quat_of(data: &MjData<&MjModel>, robot: &Robot) -> [f64; 4] {
     let q = data.qpos();
     let b = robot.base_qpos + 3;
     [q[b], q[b + 1], q[b + 2], q[b + 3]]
-}
-
-/// Oscillator angles that realise the design's target phase differences (φ1 = 0).
-fn initial_phases(d: &Design) -> [f64; 4] {
-    let t = d.target;
-    [0.0, -t[0], -t[0] - t[1], -t[0] - t[1] - t[2]]
-}
-
-/// Footfall fractions (LF = 0) implied by the target phase differences: p_j = p_i + d_ij / 2π.
-pub fn footfall_of(d: &Design) -> [f64; 4] {
-    let ph = initial_phases(d);
-    ph.map(|p| (-p / std::f64::consts::TAU).rem_euclid(1.0) + 0.0).map(|p| if p > 1.0 - 1e-9 { 0.0 } else { p })
 }

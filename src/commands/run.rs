@@ -127,7 +127,9 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
     }
 
     let mut spec = cpg::DesignSpec::for_gait(gait);
+    // The run's knob is ω₁ itself (the locked rhythm Ω follows from the design).
     spec.omega1 = preset.omega1;
+    spec.rhythm = None;
     if let Some(mu) = cfg.cpg.mu {
         spec.mu = positive("cpg.mu", mu)?;
     }
