@@ -117,7 +117,8 @@ pub struct RecordSection {
 /// Locomotion parameters of one gait: leg mapping, PD and rhythm. SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct GaitPreset {
-    /// CPG base frequency ω₁, rad/s.
+    /// CPG base frequency ω₁, rad/s, when given by the user; for a preset, the locked rhythm Ω
+    /// it steps at (equal to ω₁ except for the gallops).
     pub omega1: f64,
     pub duty_factor: f64,
     /// m

@@ -92,6 +92,17 @@ pub struct Prepared {
     pub meta: RunMeta,
 }
 
+impl Prepared {
+    /// The same plan at another ω₁ (rad/s): the design shifted exactly (Ω − ω₁ is a constant of
+    /// the design), everything else unchanged. Errors if Ω would not be positive.
+    pub fn plan_with_omega1(&self, omega1: f64) -> Result<RunPlan> {
+        let mut plan = self.plan.clone();
+        plan.design = plan.design.with_omega1(omega1)?;
+        plan.preset.omega1 = omega1;
+        Ok(plan)
+    }
+}
+
 /// Merge flags, config and presets; load and bind the model. No simulation yet.
 pub fn prepare(args: &RunArgs) -> Result<Prepared> {
     let cfg = match &args.config {
@@ -127,9 +138,15 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
     }
 
     let mut spec = cpg::DesignSpec::for_gait(gait);
-    // The run's knob is ω₁ itself (the locked rhythm Ω follows from the design).
-    spec.omega1 = preset.omega1;
-    spec.rhythm = None;
+    let omega1_given = args.omega1.is_some() || cfg.gait.omega1.is_some();
+    if omega1_given {
+        // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
+        spec.omega1 = preset.omega1;
+        spec.rhythm = None;
+    } else {
+        // Preset: step at the preset's rhythm (Ω = ω₁ except for the gallops, where Ω − ω₁ ≠ 0).
+        spec.rhythm = Some(preset.omega1);
+    }
     if let Some(mu) = cfg.cpg.mu {
         spec.mu = positive("cpg.mu", mu)?;
     }
