@@ -167,8 +167,8 @@ impl GaitPreset {
                 sway: 0.03,
                 ..base
             },
-            "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.07, kp: 150.0, kd: 1.0, ..base },
-            "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.10, step_height: 0.05, body_height: 0.24, kp: 300.0, kd: 2.0, ..base },
+            "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, ..base },
+            "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base },
             "gallop-transverse" | "gallop-rotary" => {
                 GaitPreset { omega1: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.05, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
             }
