@@ -1,0 +1,528 @@
+//! MCAP sink: records a run as an MCAP file that Foxglove and other MCAP tools understand and
+//! that [`read`] turns back into the [`Scene`] and [`Frame`]s (`quadcpg replay`).
+//!
+//! Content (timestamps are sim time in ns, log and publish time alike):
+//!
+//! | topic | schema (encoding) | what |
+//! |---|---|---|
+//! | `/tf` | `foxglove.FrameTransforms` (protobuf) | every body's world pose, parent `world`, child = body name |
+//! | `/robot` | `foxglove.SceneUpdate` (protobuf) | the geometry once: a frame-locked entity per body |
+//! | `/contacts` | `foxglove.SceneUpdate` (protobuf) | one arrow per foot in contact, 1 mm per N |
+//! | `/joint_states` | `foxglove.JointStates` (protobuf) | measured angle, velocity and torque per joint |
+//! | `/joint_targets` | `foxglove.JointStates` (protobuf) | the PD targets q* (position only) |
+//! | `/cpg` | `quadcpg.CpgState` (JSON, JSON schema) | phases, phase differences, targets, z, ω₁, gait |
+//! | `/feet` | `quadcpg.FeetState` (JSON) | contact flag, contact point and ground force per foot |
+//! | `/base` | `quadcpg.BaseState` (JSON) | forward speed and the base pose |
+//!
+//! Metadata records `quadcpg.run` (gait, model path, rate, config and design as JSON),
+//! `quadcpg.config` and `quadcpg.design` (the same, one key per leaf), `quadcpg.summary` (at the
+//! end); the [`Scene`] is the attachment `scene.json`.
+//!
+//! Never lose a recording: the file is written under [`output::partial_path`] and renamed when
+//! [`Recorder::finish`] completes it (also after SIGINT/SIGTERM, which end the run loop). Chunks
+//! (zstd) are buffered in memory and written whole, at least every [`FLUSH_INTERVAL_S`] of sim
+//! time, so a killed run leaves a file of complete chunks that `quadcpg recover` repairs.
+
+pub mod read;
+pub mod recover;
+mod scene_update;
+
+use clap::Args;
+use foxglove::messages::{FrameTransform, FrameTransforms, JointState, JointStates, Quaternion, SceneUpdate, Timestamp, Vector3};
+use foxglove::Encode;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use super::{Frame, Recorder, RunMeta, Scene};
+use crate::error::{Error, Result};
+use crate::output;
+
+/// Body poses.
+pub const TOPIC_TF: &str = "/tf";
+/// Robot geometry (once).
+pub const TOPIC_ROBOT: &str = "/robot";
+/// Foot force arrows.
+pub const TOPIC_CONTACTS: &str = "/contacts";
+pub const TOPIC_JOINT_STATES: &str = "/joint_states";
+pub const TOPIC_JOINT_TARGETS: &str = "/joint_targets";
+pub const TOPIC_CPG: &str = "/cpg";
+pub const TOPIC_FEET: &str = "/feet";
+pub const TOPIC_BASE: &str = "/base";
+/// The fixed frame of `/tf`.
+pub const WORLD_FRAME: &str = "world";
+/// Attachment holding the [`Scene`] as JSON.
+pub const SCENE_ATTACHMENT: &str = "scene.json";
+pub const META_RUN: &str = "quadcpg.run";
+pub const META_CONFIG: &str = "quadcpg.config";
+pub const META_DESIGN: &str = "quadcpg.design";
+pub const META_SUMMARY: &str = "quadcpg.summary";
+/// A chunk ends at least this often, s of sim time: a killed run loses less than this.
+pub const FLUSH_INTERVAL_S: f64 = 0.5;
+/// Leg names in binding order.
+pub const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
+/// Set to print `mcap: recording t = …` on stderr before every frame is written (tests use it to
+/// know how far a child process got before it was killed).
+pub const TRACE_ENV: &str = "QUADCPG_MCAP_TRACE";
+
+/// MCAP flags of `run`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct McapArgs {
+    /// Record the run as MCAP (Foxglove schemas, zstd chunks); see `quadcpg inspect`/`replay`.
+    #[arg(long, value_name = "PATH")]
+    pub mcap: Option<PathBuf>,
+}
+
+impl McapArgs {
+    /// Check the path before the simulation starts (`force`: overwrite an existing file).
+    pub fn validate(&self, force: bool) -> Result<()> {
+        let Some(path) = &self.mcap else { return Ok(()) };
+        let partial = output::partial_path(path);
+        if !force && partial.is_file() {
+            return Err(Error::input(format!(
+                "--mcap: an unfinished recording is in the way (repair it with `quadcpg recover`, or use --force): {}",
+                partial.display()
+            )));
+        }
+        output::check_writable("--mcap", path, force)
+    }
+
+    pub fn recorder(&self, force: bool) -> Result<Option<Box<dyn Recorder>>> {
+        Ok(self.mcap.as_ref().map(|p| Box::new(McapRecorder::new(p, force)) as Box<dyn Recorder>))
+    }
+}
+
+/// Payload of `/cpg` (`quadcpg.CpgState`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CpgMsg<'a> {
+    /// Sim time, s (the log time rounds it to ns).
+    pub t: f64,
+    pub phases: [f64; 4],
+    pub phase_diffs: [f64; 3],
+    pub target_diffs: [f64; 3],
+    pub osc: [[f64; 2]; 4],
+    pub omega1: f64,
+    pub gait: std::borrow::Cow<'a, str>,
+}
+
+/// One foot in `/feet`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FootMsg<'a> {
+    pub leg: std::borrow::Cow<'a, str>,
+    pub contact: bool,
+    pub pos: [f64; 3],
+    pub force: [f64; 3],
+}
+
+/// Payload of `/feet` (`quadcpg.FeetState`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FeetMsg<'a> {
+    pub feet: Vec<FootMsg<'a>>,
+}
+
+/// Payload of `/base` (`quadcpg.BaseState`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BaseMsg {
+    pub forward_speed: f64,
+    pub position: [f64; 3],
+    pub orientation: [f64; 4],
+}
+
+const CPG_SCHEMA: &str = r#"{
+  "title": "quadcpg.CpgState",
+  "description": "State of the Stuart-Landau CPG network at one instant",
+  "type": "object",
+  "properties": {
+    "t": {"type": "number", "description": "sim time, s"},
+    "phases": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4, "description": "oscillator phases phi1..phi4, rad, unwrapped"},
+    "phase_diffs": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "phase differences d12, d23, d34 wrapped to (-pi, pi], rad"},
+    "target_diffs": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "design targets of the phase differences, rad"},
+    "osc": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}, "minItems": 4, "maxItems": 4, "description": "oscillator states z_i = (Re, Im)"},
+    "omega1": {"type": "number", "description": "CPG base frequency omega1, rad/s"},
+    "gait": {"type": "string", "description": "gait in force"}
+  },
+  "required": ["t", "phases", "phase_diffs", "target_diffs", "osc", "omega1", "gait"]
+}"#;
+
+const FEET_SCHEMA: &str = r#"{
+  "title": "quadcpg.FeetState",
+  "description": "Foot contacts, in leg order LF, RF, LH, RH",
+  "type": "object",
+  "properties": {
+    "feet": {"type": "array", "minItems": 4, "maxItems": 4, "items": {
+      "type": "object",
+      "properties": {
+        "leg": {"type": "string"},
+        "contact": {"type": "boolean", "description": "the foot touches the ground"},
+        "pos": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "contact point in the world (foot centre when in the air), m"},
+        "force": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "force of the ground on the foot, world frame, N"}
+      },
+      "required": ["leg", "contact", "pos", "force"]
+    }}
+  },
+  "required": ["feet"]
+}"#;
+
+const BASE_SCHEMA: &str = r#"{
+  "title": "quadcpg.BaseState",
+  "description": "The floating base",
+  "type": "object",
+  "properties": {
+    "forward_speed": {"type": "number", "description": "base velocity along its heading, m/s"},
+    "position": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "world position, m"},
+    "orientation": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4, "description": "world orientation, quaternion (w, x, y, z)"}
+  },
+  "required": ["forward_speed", "position", "orientation"]
+}"#;
+
+/// The writer options shared by the sink and `recover`: zstd chunks buffered in memory and
+/// written whole (no seeking back into a half-written chunk), single-threaded compression.
+pub(crate) fn write_options() -> ::mcap::WriteOptions {
+    ::mcap::WriteOptions::new()
+        .compression(Some(::mcap::Compression::Zstd))
+        .compression_threads(0)
+        .disable_seeking(true)
+        .library(format!("quadcpg {}", env!("CARGO_PKG_VERSION")))
+}
+
+/// Sim time in s to MCAP time in ns.
+pub fn to_nanos(t: f64) -> u64 {
+    if t.is_finite() && t > 0.0 {
+        (t * 1e9).round() as u64
+    } else {
+        0
+    }
+}
+
+fn stamp(ns: u64) -> Timestamp {
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+/// Flatten a JSON value into `prefix.key = value` pairs (leaves as JSON text, strings bare).
+pub(crate) fn flatten_json(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, v) in m {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten_json(&key, v, out);
+            }
+        }
+        serde_json::Value::String(s) => {
+            out.insert(prefix.to_string(), s.clone());
+        }
+        other => {
+            out.insert(if prefix.is_empty() { "value".into() } else { prefix.to_string() }, other.to_string());
+        }
+    }
+}
+
+fn mcap_err(what: &str, path: &Path, e: ::mcap::McapError) -> Error {
+    match e {
+        ::mcap::McapError::Io(io) => Error::io(what, path, io),
+        other => Error::runtime(format!("{what}: {other}: {}", path.display())),
+    }
+}
+
+struct Channels {
+    tf: u16,
+    robot: u16,
+    contacts: u16,
+    joints: u16,
+    targets: u16,
+    cpg: u16,
+    feet: u16,
+    base: u16,
+}
+
+struct Open {
+    w: McapWriter,
+    ch: Channels,
+    seq: u32,
+    last_flush_t: f64,
+    /// Encoded `/robot` update, written with the first frame's time.
+    robot: Option<Vec<u8>>,
+    tf: FrameTransforms,
+    joints: JointStates,
+    targets: JointStates,
+    buf: Vec<u8>,
+    base_body: usize,
+}
+
+/// The MCAP [`Recorder`]. Opens `.NAME.partial` in `begin`, renames it to NAME in `finish`.
+pub struct McapRecorder {
+    path: PathBuf,
+    partial: PathBuf,
+    force: bool,
+    trace: bool,
+    open: Option<Open>,
+}
+
+impl McapRecorder {
+    pub fn new(path: &Path, force: bool) -> Self {
+        McapRecorder {
+            path: path.to_path_buf(),
+            partial: output::partial_path(path),
+            force,
+            trace: std::env::var_os(TRACE_ENV).is_some_and(|v| !v.is_empty()),
+            open: None,
+        }
+    }
+
+    fn err(&self, e: ::mcap::McapError) -> Error {
+        mcap_err("cannot write MCAP", &self.partial, e)
+    }
+
+    fn start(&self, scene: &Scene, meta: &RunMeta) -> std::result::Result<Open, ::mcap::McapError> {
+        let file = File::create(&self.partial)?;
+        let mut w = write_options().create(BufWriter::with_capacity(1 << 16, file))?;
+        // Static records first, outside any chunk, so that even a killed run keeps them.
+        let scene_json = serde_json::to_vec(scene).map_err(std::io::Error::other)?;
+        w.attach(&::mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: SCENE_ATTACHMENT.into(),
+            media_type: "application/json".into(),
+            data: scene_json.into(),
+        })?;
+        let mut run = BTreeMap::new();
+        run.insert("quadcpg_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+        run.insert("gait".to_string(), meta.gait.clone());
+        run.insert("model_path".to_string(), meta.model_path.clone());
+        run.insert("rate_hz".to_string(), meta.rate_hz.to_string());
+        run.insert("config".to_string(), meta.config.to_string());
+        run.insert("design".to_string(), meta.design.to_string());
+        run.insert("scene".to_string(), SCENE_ATTACHMENT.to_string());
+        w.write_metadata(&::mcap::records::Metadata { name: META_RUN.into(), metadata: run })?;
+        for (name, v) in [(META_CONFIG, &meta.config), (META_DESIGN, &meta.design)] {
+            let mut m = BTreeMap::new();
+            flatten_json("", v, &mut m);
+            w.write_metadata(&::mcap::records::Metadata { name: name.into(), metadata: m })?;
+        }
+
+        let ch = Channels {
+            tf: proto_channel::<FrameTransforms>(&mut w, TOPIC_TF)?,
+            robot: proto_channel::<SceneUpdate>(&mut w, TOPIC_ROBOT)?,
+            contacts: proto_channel::<SceneUpdate>(&mut w, TOPIC_CONTACTS)?,
+            joints: proto_channel::<JointStates>(&mut w, TOPIC_JOINT_STATES)?,
+            targets: proto_channel::<JointStates>(&mut w, TOPIC_JOINT_TARGETS)?,
+            cpg: json_channel(&mut w, TOPIC_CPG, "quadcpg.CpgState", CPG_SCHEMA)?,
+            feet: json_channel(&mut w, TOPIC_FEET, "quadcpg.FeetState", FEET_SCHEMA)?,
+            base: json_channel(&mut w, TOPIC_BASE, "quadcpg.BaseState", BASE_SCHEMA)?,
+        };
+        w.flush()?;
+
+        let tf = FrameTransforms {
+            transforms: scene
+                .bodies
+                .iter()
+                .skip(1)
+                .map(|b| FrameTransform {
+                    timestamp: None,
+                    parent_frame_id: WORLD_FRAME.into(),
+                    child_frame_id: b.name.clone(),
+                    translation: Some(Vector3::default()),
+                    rotation: Some(Quaternion { w: 1.0, ..Default::default() }),
+                })
+                .collect(),
+        };
+        let joints = JointStates {
+            timestamp: None,
+            joints: (0..12)
+                .map(|i| JointState {
+                    name: scene.joint_names.get(i).cloned().unwrap_or_else(|| format!("joint{i}")),
+                    ..Default::default()
+                })
+                .collect(),
+        };
+        let mut robot = Vec::new();
+        scene_update::robot(scene).encode(&mut robot).map_err(|e| std::io::Error::other(e.to_string()))?;
+        Ok(Open {
+            w,
+            ch,
+            seq: 0,
+            last_flush_t: 0.0,
+            robot: Some(robot),
+            tf,
+            targets: joints.clone(),
+            joints,
+            buf: Vec::with_capacity(4096),
+            base_body: scene.base_body,
+        })
+    }
+}
+
+type McapWriter = ::mcap::Writer<BufWriter<File>>;
+
+/// A protobuf channel with `T`'s well-known Foxglove schema embedded.
+fn proto_channel<T: Encode>(w: &mut McapWriter, topic: &str) -> std::result::Result<u16, ::mcap::McapError> {
+    let schema = T::get_schema().ok_or_else(|| std::io::Error::other(format!("no schema for {topic}")))?;
+    let id = w.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+    w.add_channel(id, topic, &T::get_message_encoding(), &BTreeMap::new())
+}
+
+/// A JSON channel with its JSON schema embedded.
+fn json_channel(w: &mut McapWriter, topic: &str, name: &str, schema: &str) -> std::result::Result<u16, ::mcap::McapError> {
+    let id = w.add_schema(name, "jsonschema", schema.as_bytes())?;
+    w.add_channel(id, topic, "json", &BTreeMap::new())
+}
+
+impl Open {
+    fn put(&mut self, channel: u16, ns: u64) -> std::result::Result<(), ::mcap::McapError> {
+        self.seq += 1;
+        let header = ::mcap::records::MessageHeader { channel_id: channel, sequence: self.seq, log_time: ns, publish_time: ns };
+        self.w.write_to_known_channel(&header, &self.buf)
+    }
+
+    fn proto(&mut self, channel: u16, ns: u64, msg: &impl Encode) -> std::result::Result<(), ::mcap::McapError> {
+        self.buf.clear();
+        msg.encode(&mut self.buf).map_err(|e| std::io::Error::other(e.to_string()))?;
+        self.put(channel, ns)
+    }
+
+    fn json(&mut self, channel: u16, ns: u64, msg: &impl Serialize) -> std::result::Result<(), ::mcap::McapError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(std::io::Error::other)?;
+        self.put(channel, ns)
+    }
+
+    fn frame(&mut self, f: &Frame<'_>) -> std::result::Result<(), ::mcap::McapError> {
+        let ns = to_nanos(f.t);
+        let ts = Some(stamp(ns));
+        if let Some(robot) = self.robot.take() {
+            self.buf = robot;
+            self.put(self.ch.robot, ns)?;
+        }
+        let mut tf = std::mem::take(&mut self.tf);
+        for (i, tr) in tf.transforms.iter_mut().enumerate() {
+            let b = i + 1;
+            let (Some(p), Some(q)) = (f.body_pos.get(b), f.body_quat.get(b)) else { continue };
+            tr.timestamp = ts;
+            tr.translation = Some(Vector3 { x: p[0], y: p[1], z: p[2] });
+            tr.rotation = Some(Quaternion { w: q[0], x: q[1], y: q[2], z: q[3] });
+        }
+        let r = self.proto(self.ch.tf, ns, &tf);
+        self.tf = tf;
+        r?;
+
+        let mut js = std::mem::take(&mut self.joints);
+        js.timestamp = ts;
+        for (i, j) in js.joints.iter_mut().enumerate() {
+            j.position = Some(f.q[i]);
+            j.velocity = Some(f.qd[i]);
+            j.effort = Some(f.tau[i]);
+        }
+        let r = self.proto(self.ch.joints, ns, &js);
+        self.joints = js;
+        r?;
+        let mut js = std::mem::take(&mut self.targets);
+        js.timestamp = ts;
+        for (i, j) in js.joints.iter_mut().enumerate() {
+            j.position = Some(f.q_des[i]);
+        }
+        let r = self.proto(self.ch.targets, ns, &js);
+        self.targets = js;
+        r?;
+
+        let contacts = scene_update::contacts(&f.feet, ts);
+        self.proto(self.ch.contacts, ns, &contacts)?;
+
+        let cpg = CpgMsg {
+            t: f.t,
+            phases: f.phases,
+            phase_diffs: f.phase_diffs,
+            target_diffs: f.target_diffs,
+            osc: f.osc,
+            omega1: f.omega1,
+            gait: f.gait.into(),
+        };
+        self.json(self.ch.cpg, ns, &cpg)?;
+        let feet = FeetMsg { feet: f.feet.iter().zip(LEGS).map(|(ft, leg)| FootMsg { leg: leg.into(), contact: ft.contact, pos: ft.pos, force: ft.force }).collect() };
+        self.json(self.ch.feet, ns, &feet)?;
+        let b = self.base_body;
+        let base = BaseMsg {
+            forward_speed: f.forward_speed,
+            position: f.body_pos.get(b).copied().unwrap_or_default(),
+            orientation: f.body_quat.get(b).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]),
+        };
+        self.json(self.ch.base, ns, &base)?;
+
+        // End the chunk at least every FLUSH_INTERVAL_S of sim time: what a kill can lose.
+        if f.t - self.last_flush_t >= FLUSH_INTERVAL_S - 1e-9 {
+            self.w.flush()?;
+            self.last_flush_t = f.t;
+        }
+        Ok(())
+    }
+}
+
+impl Recorder for McapRecorder {
+    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
+        if self.open.is_some() {
+            return Err(Error::runtime(format!("internal: MCAP recording begun twice: {}", self.path.display())));
+        }
+        match self.start(scene, meta) {
+            Ok(open) => {
+                self.open = Some(open);
+                Ok(())
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(&self.partial);
+                Err(self.err(e))
+            }
+        }
+    }
+
+    fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
+        let Some(open) = &mut self.open else { return Ok(()) };
+        // Before writing: a process killed at any point has written no frame after the last
+        // one it announced.
+        if self.trace {
+            eprintln!("mcap: recording t = {:.6}", frame.t);
+        }
+        open.frame(frame).map_err(|e| self.err(e))
+    }
+
+    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
+        let Some(mut open) = self.open.take() else { return Ok(()) };
+        let res = (|| -> std::result::Result<(), ::mcap::McapError> {
+            if !summary.is_null() {
+                let mut m = BTreeMap::new();
+                flatten_json("", summary, &mut m);
+                m.insert("json".into(), summary.to_string());
+                open.w.write_metadata(&::mcap::records::Metadata { name: META_SUMMARY.into(), metadata: m })?;
+            }
+            open.w.finish()?;
+            Ok(())
+        })();
+        res.map_err(|e| self.err(e))?;
+        let file = open.w.into_inner().into_inner().map_err(|e| Error::io("cannot write MCAP", &self.partial, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io("cannot write MCAP", &self.partial, e))?;
+        drop(file);
+        if !self.force && self.path.exists() {
+            return Err(Error::runtime(format!(
+                "--mcap: a file appeared under the final name during the run; the recording is left at {}",
+                self.partial.display()
+            )));
+        }
+        std::fs::rename(&self.partial, &self.path).map_err(|e| Error::io("cannot rename finished MCAP", &self.path, e))
+    }
+}
+
+/// A recorder dropped without `finish` (another sink failed to begin, or a panic): finish the
+/// file if it holds frames, else remove it.
+impl Drop for McapRecorder {
+    fn drop(&mut self) {
+        match &self.open {
+            Some(open) if open.seq > 0 => {
+                let _ = self.finish(&serde_json::Value::Null);
+            }
+            Some(_) => {
+                self.open = None;
+                let _ = std::fs::remove_file(&self.partial);
+            }
+            None => {}
+        }
+    }
+}
