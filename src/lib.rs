@@ -21,6 +21,7 @@ pub mod output;
 pub mod pd;
 pub mod record;
 pub mod robot;
+pub mod schedule;
 pub mod sim;
 
 pub use error::{Error, Result};

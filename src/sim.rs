@@ -22,6 +22,7 @@ use crate::error::{Error, Result};
 use crate::leg::{Trajectory, TwoLink};
 use crate::pd::JointCommand;
 use crate::record::{FootFrame, Frame, Recorder, RunMeta, Scene};
+use crate::schedule::{Blend, Schedule, SpeedControl, Transition, LOCK_TOL};
 use crate::robot::Robot;
 
 /// Joint speed beyond which the simulation is considered diverged, rad/s.
@@ -49,6 +50,10 @@ pub struct RunPlan {
     pub record_rate_hz: f64,
     /// Analysis window start, s.
     pub settle_s: f64,
+    /// ω₁ ramp with gait changes (`--omega1-ramp`, `--transition`).
+    pub schedule: Option<Schedule>,
+    /// Closed-loop ω₁ for a commanded speed (`--speed`).
+    pub speed: Option<SpeedControl>,
 }
 
 /// The `run` summary (its field names are a contract; see README).
@@ -66,6 +71,12 @@ pub struct Summary {
     pub wall_s: f64,
     pub realtime_factor: f64,
     pub ik_clamped_ticks: u64,
+    /// ω₁ at the start (differs from `omega1`, the final one, under a schedule or `--speed`).
+    pub omega1_initial: f64,
+    /// Gait changes of a schedule, with the strides each took.
+    pub transitions: Vec<Transition>,
+    /// Commanded speed of `--speed`, m/s.
+    pub speed_command_mps: Option<f64>,
 }
 
 /// How a run ended.
@@ -82,8 +93,17 @@ pub struct Sim<'m> {
     pub robot: Robot,
     pub plan: RunPlan,
     pub net: Network,
-    traj: [Trajectory; 4],
-    locked_amp: [f64; 4],
+    foot_radius: [f64; 4],
+    /// Parameters in force (they move during gait transitions).
+    blend: Blend,
+    /// ω₁ in force, rad/s.
+    omega1: f64,
+    /// Stage of the schedule in force, and the gait's name.
+    stage: usize,
+    gait: String,
+    speed_ctl: Option<SpeedControl>,
+    transitions: Vec<Transition>,
+    lock_since: Option<f64>,
     /// Actuator gain (ctrl → torque) per joint.
     gain: [f64; 12],
     pub analyzer: Analyzer,
@@ -124,14 +144,6 @@ impl<'m> Sim<'m> {
         data.forward();
         let yaw0 = rpy(quat_of(&data, &robot))[2];
         let preset = plan.preset;
-        let traj = std::array::from_fn(|l| Trajectory {
-            step_length: preset.step_length,
-            step_height: preset.step_height,
-            body_height: preset.body_height,
-            duty_factor: preset.duty_factor,
-            foot_radius: robot.foot_radius[l],
-            x_offset: preset.foot_x_offset,
-        });
         let mut net = Network::new(&plan.design);
         // Soft start: the target phase pattern, slightly perturbed, at a small amplitude.
         let locked_amp = plan.design.amplitudes;
@@ -149,14 +161,23 @@ impl<'m> Sim<'m> {
         });
         let badqacc0 = data.warning()[MjtWarning::mjWARN_BADQACC as usize].number;
         let analyzer = Analyzer::new(plan.settle_s, preset.body_height, robot.mass);
+        let foot_radius = robot.foot_radius;
+        let blend = Blend::new(&plan.design, &plan.preset);
+        let (omega1, gait, speed_ctl) = (plan.design.omega1, plan.gait.clone(), plan.speed);
         let mut sim = Sim {
             model,
             data,
             robot,
             plan,
             net,
-            traj,
-            locked_amp,
+            foot_radius,
+            blend,
+            omega1,
+            stage: 0,
+            gait,
+            speed_ctl,
+            transitions: Vec::new(),
+            lock_since: None,
             gain,
             analyzer,
             q_des: [0.0; 12],
@@ -204,29 +225,39 @@ impl<'m> Sim<'m> {
     fn targets(&mut self) {
         let phases = self.net.phases();
         let amps = self.net.amplitudes();
-        let omega = self.plan.design.locked_frequency;
+        let omega = self.omega1 + self.blend.rhythm_offset;
+        let preset = self.blend.preset;
+        let locked_amp = self.blend.amplitudes;
         // Heading correction: lengthen the steps on the side the robot turned towards.
         let yaw = self.analyzer.yaw() - self.yaw0;
-        let turn = (self.plan.preset.heading_gain * yaw).clamp(-0.5, 0.5);
+        let turn = (preset.heading_gain * yaw).clamp(-0.5, 0.5);
         // Lateral sway: shift the body away from the legs in (or near) swing. Each leg adds a
         // raised cosine centred on its swing, signed by its side; legs of one side swinging in
         // antiphase (trot, bound) cancel, so only walks and pace sway.
         let mut sway = 0.0;
-        if self.plan.preset.sway > 0.0 {
-            let centre = 0.5 * (1.0 + self.plan.preset.duty_factor);
+        if preset.sway > 0.0 {
+            let centre = 0.5 * (1.0 + preset.duty_factor);
             for (l, &phi) in phases.iter().enumerate() {
                 let side = if l % 2 == 0 { 1.0 } else { -1.0 };
                 let s = phi / std::f64::consts::TAU - centre;
                 sway -= side * 0.5 * (1.0 + (std::f64::consts::TAU * s).cos());
             }
-            sway *= self.plan.preset.sway * amps.iter().zip(&self.locked_amp).map(|(a, r)| (a / r).min(1.0)).fold(1.0, f64::min);
+            sway *= preset.sway * amps.iter().zip(&locked_amp).map(|(a, r)| (a / r).min(1.0)).fold(1.0, f64::min);
         }
-        let abduction = (-sway / self.plan.preset.body_height).clamp(-0.5, 0.5).asin();
+        let abduction = (-sway / preset.body_height).clamp(-0.5, 0.5).asin();
         for l in 0..4 {
-            let a = (amps[l] / self.locked_amp[l]).clamp(0.0, 1.0);
+            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
             let left = l % 2 == 0;
             let side = if left { 1.0 + turn } else { 1.0 - turn };
-            let f = self.traj[l].foot(phases[l], a * side);
+            let traj = Trajectory {
+                step_length: preset.step_length,
+                step_height: preset.step_height,
+                body_height: preset.body_height,
+                duty_factor: preset.duty_factor,
+                foot_radius: self.foot_radius[l],
+                x_offset: preset.foot_x_offset,
+            };
+            let f = traj.foot(phases[l], a * side);
             let leg: TwoLink = self.robot.leg[l];
             let (q, clamped) = leg.inverse(f.x, f.z);
             self.ik_clamped += clamped as u64;
@@ -244,9 +275,10 @@ impl<'m> Sim<'m> {
     /// One control tick: CPG, mapping, PD, `substeps` physics steps, observation.
     pub fn tick(&mut self) -> Result<()> {
         let dt_ctrl = self.plan.timestep * self.plan.substeps as f64;
+        self.adapt(dt_ctrl);
         self.net.step(dt_ctrl);
         self.targets();
-        let p = self.plan.preset;
+        let p = self.blend.preset;
         {
             let qpos = self.data.qpos();
             let qvel = self.data.qvel();
@@ -275,6 +307,55 @@ impl<'m> Sim<'m> {
         self.check()?;
         self.observe();
         Ok(())
+    }
+
+    /// Schedule and speed control: move ω₁ and the blended parameters, then the network's.
+    fn adapt(&mut self, dt: f64) {
+        if self.plan.schedule.is_none() && self.speed_ctl.is_none() {
+            return;
+        }
+        let t = self.data.time();
+        if let Some(sch) = &self.plan.schedule {
+            self.omega1 = sch.omega1(t);
+            let stage = sch.stage_at(self.omega1);
+            if stage != self.stage {
+                self.transitions.push(Transition {
+                    from: sch.stages[self.stage].gait.clone(),
+                    to: sch.stages[stage].gait.clone(),
+                    omega1: self.omega1,
+                    t_start: t,
+                    t_locked: None,
+                    strides: None,
+                });
+                self.stage = stage;
+                self.gait.clone_from(&sch.stages[stage].gait);
+                self.lock_since = None;
+            }
+            self.blend.relax(&sch.stages[stage].blend, dt / sch.tau_s);
+        }
+        if let Some(ctl) = &mut self.speed_ctl {
+            let d = self.robot.base_dof;
+            let yaw = self.analyzer.yaw();
+            let v = self.data.qvel()[d] * yaw.cos() + self.data.qvel()[d + 1] * yaw.sin();
+            self.omega1 = ctl.update(self.omega1, v, dt);
+        }
+        let (mu, b) = (self.plan.design.mu, self.plan.design.b);
+        self.net.set_params(self.blend.params(mu, b, self.omega1));
+        // A transition ends when the phase differences stay within LOCK_TOL of the new target
+        // for one stride.
+        if let Some(tr) = self.transitions.last_mut().filter(|tr| tr.t_locked.is_none()) {
+            let err = cpg::phase_error(self.net.phase_diffs(), self.blend.target);
+            let stride = std::f64::consts::TAU / (self.omega1 + self.blend.rhythm_offset).max(1e-6);
+            if err < LOCK_TOL {
+                let since = *self.lock_since.get_or_insert(t);
+                if t - since >= stride {
+                    tr.t_locked = Some(since);
+                    tr.strides = Some(self.analyzer.touchdowns(0).iter().filter(|&&x| x >= tr.t_start && x < since).count());
+                }
+            } else {
+                self.lock_since = None;
+            }
+        }
     }
 
     fn check(&self) -> Result<()> {
@@ -378,7 +459,7 @@ impl<'m> Sim<'m> {
             body_quat: self.data.xquat(),
             phases: self.net.phases(),
             phase_diffs: self.net.phase_diffs(),
-            target_diffs: self.plan.design.target,
+            target_diffs: self.blend.target,
             osc,
             q_des: self.q_des,
             q,
@@ -386,8 +467,8 @@ impl<'m> Sim<'m> {
             tau: self.tau,
             feet: self.feet,
             forward_speed,
-            omega1: self.plan.design.omega[0],
-            gait: &self.plan.gait,
+            omega1: self.omega1,
+            gait: &self.gait,
         };
         rec.record(&frame)
     }
@@ -450,16 +531,19 @@ impl<'m> Sim<'m> {
         let t = self.data.time();
         Summary {
             gait: self.plan.gait.clone(),
-            omega1: self.plan.design.omega[0],
+            omega1: self.omega1,
             duration_s: t,
             interrupted,
             metrics: self.analyzer.summary(),
             target_footfall_phase: self.plan.design.footfall,
-            locked_frequency_hz: self.plan.design.locked_frequency / std::f64::consts::TAU,
+            locked_frequency_hz: (self.omega1 + self.blend.rhythm_offset) / std::f64::consts::TAU,
             sim_steps: self.steps,
             wall_s,
             realtime_factor: if wall_s > 0.0 { t / wall_s } else { 0.0 },
             ik_clamped_ticks: self.ik_clamped,
+            omega1_initial: self.plan.design.omega1,
+            transitions: self.transitions.clone(),
+            speed_command_mps: self.plan.speed.map(|c| c.target_mps),
         }
     }
 }

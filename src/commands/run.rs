@@ -12,6 +12,7 @@ use crate::error::{positive, Error, Result};
 use crate::output;
 use crate::record::{Recorder, Recorders, RunMeta};
 use crate::robot::{Robot, RobotMap};
+use crate::schedule::{Blend, Schedule, SpeedControl, Stage};
 use crate::sim::{self, Ending, RunPlan, Sim, Summary};
 
 #[derive(Args, Debug, Clone)]
@@ -52,6 +53,18 @@ pub struct RunArgs {
     /// Overwrite existing output files.
     #[arg(long)]
     pub force: bool,
+    /// Ramp ω₁ linearly from A to B (rad/s) over the run.
+    #[arg(long, value_name = "A:B", allow_hyphen_values = true)]
+    pub omega1_ramp: Option<String>,
+    /// Change to GAIT when ω₁ reaches W rad/s (repeatable), e.g. `--transition trot@13.5`.
+    #[arg(long, value_name = "GAIT@W")]
+    pub transition: Vec<String>,
+    /// Relaxation time of the parameters during a gait change, s.
+    #[arg(long, value_name = "S", default_value_t = 0.5, allow_negative_numbers = true)]
+    pub transition_tau: f64,
+    /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
+    pub speed: Option<f64>,
     /// Do not save the default recording under runs/ when no sink is given.
     #[arg(long)]
     pub no_record: bool,
@@ -78,6 +91,10 @@ impl RunArgs {
             quiet: true,
             force: false,
             no_record: true,
+            omega1_ramp: None,
+            transition: Vec::new(),
+            transition_tau: 0.5,
+            speed: None,
             rerun: Default::default(),
             mcap: Default::default(),
         }
@@ -174,6 +191,19 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
         Some(p) => Error::input(format!("{e}: {}", p.display())),
         None => e,
     })?;
+    let schedule = schedule(args, &gait_name, &design, &preset, &cfg, &spec)?;
+    let speed = match args.speed {
+        None => None,
+        Some(v) => {
+            positive("--speed", v)?;
+            if schedule.is_some() {
+                return Err(Error::input("--speed cannot be combined with --omega1-ramp or --transition"));
+            }
+            let w = design.omega1;
+            Some(SpeedControl::new(v, 0.3 * w, 2.5 * w))
+        }
+    };
+    let settle_s = if speed.is_some() { duration / 2.0 } else { (duration / 3.0).min(3.0) };
     let plan = RunPlan {
         gait: gait_name.clone(),
         preset,
@@ -184,7 +214,9 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
         seed,
         initial_amplitude,
         record_rate_hz: rate,
-        settle_s: (duration / 3.0).min(3.0),
+        settle_s,
+        schedule,
+        speed,
     };
     let model_path = args.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {
@@ -195,6 +227,58 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
         rate_hz: rate,
     };
     Ok(Prepared { model, robot, plan, meta })
+}
+
+/// `A:B` → (A, B), finite.
+fn parse_pair(flag: &str, text: &str) -> Result<(f64, f64)> {
+    let bad = || Error::input(format!("{flag} expects A:B with two numbers, got '{text}'"));
+    let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    let a: f64 = a.trim().parse().map_err(|_| bad())?;
+    let b: f64 = b.trim().parse().map_err(|_| bad())?;
+    crate::error::finite(flag, a)?;
+    crate::error::finite(flag, b)?;
+    Ok((a, b))
+}
+
+/// The ω₁ schedule of `--omega1-ramp` and `--transition` (None without either).
+fn schedule(
+    args: &RunArgs,
+    gait: &str,
+    design: &cpg::Design,
+    preset: &GaitPreset,
+    cfg: &ConfigFile,
+    spec: &cpg::DesignSpec,
+) -> Result<Option<Schedule>> {
+    if args.omega1_ramp.is_none() && args.transition.is_empty() {
+        return Ok(None);
+    }
+    if !(args.transition_tau.is_finite() && args.transition_tau > 0.0) {
+        return Err(Error::input(format!("--transition-tau must be a finite number > 0, got {}", args.transition_tau)));
+    }
+    let (a, b) = match &args.omega1_ramp {
+        Some(r) => parse_pair("--omega1-ramp", r)?,
+        None => (design.omega1, design.omega1),
+    };
+    let mut stages = vec![Stage { gait: gait.to_string(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset) }];
+    for t in &args.transition {
+        let (g, w) = t.split_once('@').ok_or_else(|| Error::input(format!("--transition expects GAIT@W, got '{t}'")))?;
+        let w: f64 = w.trim().parse().map_err(|_| Error::input(format!("--transition expects GAIT@W with W a number, got '{t}'")))?;
+        crate::error::finite("--transition", w)?;
+        let g: cpg::Gait = g.trim().parse()?;
+        let mut p = GaitPreset::for_gait(g.name());
+        p.apply(&cfg.gait);
+        p.validate()?;
+        let mut sp = cpg::DesignSpec::for_gait(g);
+        sp.mu = spec.mu;
+        sp.kmax = spec.kmax;
+        sp.method = spec.method;
+        sp.rhythm = None;
+        sp.omega1 = w;
+        let d = cpg::design(&sp)?;
+        stages.push(Stage { gait: g.name().to_string(), from_omega1: w, blend: Blend::new(&d, &p) });
+    }
+    stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
+    Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: args.duration.or(cfg.sim.duration).unwrap_or(20.0), tau_s: args.transition_tau, stages }))
 }
 
 /// A flag set by SIGINT and SIGTERM; the step loop polls it.
@@ -288,6 +372,17 @@ pub fn print_summary(s: &Summary) {
         ("Froude number", format!("{:.4}", m.froude)),
         ("sim steps", format!("{}", s.sim_steps)),
     ];
+    let mut rows = rows;
+    if let Some(v) = s.speed_command_mps {
+        rows.push(("speed command", format!("{v:.3} m/s; omega1 {:.3} -> {:.3} rad/s", s.omega1_initial, s.omega1)));
+    }
+    for t in &s.transitions {
+        let how = match (t.t_locked, t.strides) {
+            (Some(tl), Some(n)) => format!("locked at t = {tl:.2} s after {n} strides"),
+            _ => "did not lock".into(),
+        };
+        rows.push(("transition", format!("{} -> {} at omega1 = {:.2} rad/s, t = {:.2} s: {how}", t.from, t.to, t.omega1, t.t_start)));
+    }
     for (k, v) in rows {
         println!("{k:>18}  {v}");
     }
