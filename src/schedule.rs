@@ -88,7 +88,7 @@ impl Blend {
 /// One gait of a schedule, in force from ω₁ = `from_omega1` upwards.
 #[derive(Clone, Debug, Serialize)]
 pub struct Stage {
-    pub gait: String,
+    pub gait: &'static str,
     /// rad/s
     pub from_omega1: f64,
     #[serde(skip)]
@@ -132,8 +132,8 @@ impl Schedule {
 /// A gait change as it happened.
 #[derive(Clone, Debug, Serialize)]
 pub struct Transition {
-    pub from: String,
-    pub to: String,
+    pub from: &'static str,
+    pub to: &'static str,
     /// ω₁ at the switch, rad/s.
     pub omega1: f64,
     /// Sim time of the switch, s.
@@ -213,8 +213,8 @@ mod tests {
             ramp_s: 10.0,
             tau_s: 0.5,
             stages: vec![
-                Stage { gait: "walk".into(), from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk) },
-                Stage { gait: "trot".into(), from_omega1: 14.0, blend: blend(Gait::Trot) },
+                Stage { gait: "walk", from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk) },
+                Stage { gait: "trot", from_omega1: 14.0, blend: blend(Gait::Trot) },
             ],
         };
         assert_eq!(s.omega1(5.0), 15.0);

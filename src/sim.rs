@@ -100,7 +100,7 @@ pub struct Sim<'m> {
     omega1: f64,
     /// Stage of the schedule in force, and the gait's name.
     stage: usize,
-    gait: String,
+    gait: &'static str,
     speed_ctl: Option<SpeedControl>,
     transitions: Vec<Transition>,
     lock_since: Option<f64>,
@@ -163,7 +163,8 @@ impl<'m> Sim<'m> {
         let analyzer = Analyzer::new(plan.settle_s, preset.body_height, robot.mass);
         let foot_radius = robot.foot_radius;
         let blend = Blend::new(&plan.design, &plan.preset);
-        let (omega1, gait, speed_ctl) = (plan.design.omega1, plan.gait.clone(), plan.speed);
+        let gait: cpg::Gait = plan.gait.parse()?;
+        let (omega1, gait, speed_ctl) = (plan.design.omega1, gait.name(), plan.speed);
         let mut sim = Sim {
             model,
             data,
@@ -176,7 +177,7 @@ impl<'m> Sim<'m> {
             stage: 0,
             gait,
             speed_ctl,
-            transitions: Vec::new(),
+            transitions: Vec::with_capacity(64),
             lock_since: None,
             gain,
             analyzer,
@@ -318,17 +319,17 @@ impl<'m> Sim<'m> {
         if let Some(sch) = &self.plan.schedule {
             self.omega1 = sch.omega1(t);
             let stage = sch.stage_at(self.omega1);
-            if stage != self.stage {
+            if stage != self.stage && self.transitions.len() < self.transitions.capacity() {
                 self.transitions.push(Transition {
-                    from: sch.stages[self.stage].gait.clone(),
-                    to: sch.stages[stage].gait.clone(),
+                    from: sch.stages[self.stage].gait,
+                    to: sch.stages[stage].gait,
                     omega1: self.omega1,
                     t_start: t,
                     t_locked: None,
                     strides: None,
                 });
                 self.stage = stage;
-                self.gait.clone_from(&sch.stages[stage].gait);
+                self.gait = sch.stages[stage].gait;
                 self.lock_since = None;
             }
             self.blend.relax(&sch.stages[stage].blend, dt / sch.tau_s);
@@ -468,7 +469,7 @@ impl<'m> Sim<'m> {
             feet: self.feet,
             forward_speed,
             omega1: self.omega1,
-            gait: &self.gait,
+            gait: self.gait,
         };
         rec.record(&frame)
     }

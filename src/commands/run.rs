@@ -259,7 +259,8 @@ fn schedule(
         Some(r) => parse_pair("--omega1-ramp", r)?,
         None => (design.omega1, design.omega1),
     };
-    let mut stages = vec![Stage { gait: gait.to_string(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset) }];
+    let initial: cpg::Gait = gait.parse()?;
+    let mut stages = vec![Stage { gait: initial.name(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset) }];
     for t in &args.transition {
         let (g, w) = t.split_once('@').ok_or_else(|| Error::input(format!("--transition expects GAIT@W, got '{t}'")))?;
         let w: f64 = w.trim().parse().map_err(|_| Error::input(format!("--transition expects GAIT@W with W a number, got '{t}'")))?;
@@ -275,7 +276,7 @@ fn schedule(
         sp.rhythm = None;
         sp.omega1 = w;
         let d = cpg::design(&sp)?;
-        stages.push(Stage { gait: g.name().to_string(), from_omega1: w, blend: Blend::new(&d, &p) });
+        stages.push(Stage { gait: g.name(), from_omega1: w, blend: Blend::new(&d, &p) });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
     Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: args.duration.or(cfg.sim.duration).unwrap_or(20.0), tau_s: args.transition_tau, stages }))

@@ -17,7 +17,7 @@ fn run_args(gait: &str, duration: f64) -> RunArgs {
 fn pd_matches_second_order_closed_form() {
     let inertia = 0.02;
     let xml = format!(
-        r#"<mujoco><option timestep="0.0001" gravity="0 0 0" integrator="RK4"/>
+        r#"<mujoco><option timestep="0.00001" gravity="0 0 0" integrator="RK4"/>
         <worldbody><body><joint name="j" type="hinge" axis="0 0 1" damping="0" armature="0"/>
         <inertial pos="0 0 0" mass="1" diaginertia="1 1 {inertia}"/></body></worldbody>
         <actuator><motor joint="j" ctrlrange="-1000 1000"/></actuator></mujoco>"#
@@ -31,7 +31,7 @@ fn pd_matches_second_order_closed_form() {
     assert!(zeta < 1.0);
     let wd = wn * (1.0 - zeta * zeta).sqrt();
     let mut max_err: f64 = 0.0;
-    for _ in 0..20000 {
+    for _ in 0..200000 {
         let (q, qd) = (data.qpos()[0], data.qvel()[0]);
         data.ctrl_mut()[0] = cmd.torque(q, qd, [-1000.0, 1000.0]);
         data.step();
@@ -39,8 +39,10 @@ fn pd_matches_second_order_closed_form() {
         let exact = target * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin()));
         max_err = max_err.max((data.qpos()[0] - exact).abs());
     }
-    // Zero-order hold of the torque over 0.1 ms steps: the error is O(dt), well under 1e-3 rad.
-    assert!(max_err < 1e-3, "max error {max_err}");
+    // The torque is held over each 10 µs step (zero-order hold), a delay of dt/2: the error is
+    // about q̇max·dt/2 per unit of phase, ≈ 14 rad/s · 5 µs · ω_n t ≈ 3e-4 rad over 2 s; well
+    // under the 0.7 rad step and any sign or factor error in the PD law.
+    assert!(max_err < 5e-4, "max error {max_err}");
 }
 
 /// The planar IK of `leg.rs` put into a MuJoCo two-link leg lands its foot on the target.
@@ -119,4 +121,79 @@ fn same_config_same_result_bit_for_bit() {
         serde_json::to_string(&v).unwrap()
     };
     assert_eq!(strip(&a), strip(&b));
+}
+
+/// Circular distance between two stride fractions.
+fn cycle_dist(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(1.0);
+    d.min(1.0 - d)
+}
+
+/// The issue's acceptance run: 60 s on flat ground, no fall, forward, footfalls as in the gait
+/// table (NOTES §5) within 0.05 of a cycle, heading kept within 30°.
+fn sixty_seconds(gait: &str, table: [f64; 4], min_speed: f64) {
+    let p = prepare(&run_args(gait, 60.0)).unwrap();
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    let m = &s.metrics;
+    assert!(!m.fell, "{gait} fell: {s:?}");
+    assert!(m.mean_forward_speed_mps >= min_speed, "{gait} speed {}", m.mean_forward_speed_mps);
+    assert!(m.yaw_change_deg.abs() < 30.0, "{gait} yaw {}", m.yaw_change_deg);
+    for leg in 0..4 {
+        let d = cycle_dist(m.footfall_phase[leg], table[leg]);
+        assert!(d <= 0.05, "{gait} leg {leg}: footfall {} vs {}", m.footfall_phase[leg], table[leg]);
+    }
+    assert!(m.strides > 50, "{gait}: only {} strides", m.strides);
+}
+
+#[test]
+fn trot_sixty_seconds_matches_the_gait_table() {
+    // NOTES §5: trot p = (0, .5, .5, 0); the default trot must reach 0.3 m/s.
+    sixty_seconds("trot", [0.0, 0.5, 0.5, 0.0], 0.3);
+}
+
+#[test]
+fn lateral_walk_sixty_seconds_matches_the_gait_table() {
+    // NOTES §5: lateral-sequence walk p = (0, .5, .75, .25).
+    sixty_seconds("walk", [0.0, 0.5, 0.75, 0.25], 0.05);
+}
+
+#[test]
+fn pace_and_bound_run_without_error() {
+    for g in ["pace", "bound"] {
+        let p = prepare(&run_args(g, 10.0)).unwrap();
+        let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+        assert!(s.metrics.distance_m > 0.5, "{g}: {s:?}");
+    }
+}
+
+#[test]
+fn walk_to_trot_transition_within_sixty_seconds_without_falling() {
+    let mut a = run_args("walk", 60.0);
+    a.omega1_ramp = Some("11:15.7".into());
+    a.transition = vec!["trot@13.5".into()];
+    let p = prepare(&a).unwrap();
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell, "{s:?}");
+    assert_eq!(s.transitions.len(), 1);
+    let t = &s.transitions[0];
+    assert_eq!((t.from, t.to), ("walk", "trot"));
+    // ω₁ crosses 13.5 at t = 60 (13.5 − 11) / 4.7 ≈ 31.9 s.
+    assert!((t.t_start - 60.0 * 2.5 / 4.7).abs() < 0.01, "{t:?}");
+    let strides = t.strides.expect("the trot locked");
+    assert!(strides <= 10, "{t:?}");
+    // The last tick samples the ramp one control step before its end.
+    assert!((s.omega1 - 15.7).abs() < 1e-3, "{}", s.omega1);
+}
+
+#[test]
+fn speed_command_is_held_in_closed_loop() {
+    for v in [0.5, 0.9] {
+        let mut a = run_args("trot", 30.0);
+        a.speed = Some(v);
+        let p = prepare(&a).unwrap();
+        let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+        assert!(!s.metrics.fell);
+        let err = (s.metrics.mean_forward_speed_mps - v).abs() / v;
+        assert!(err < 0.05, "commanded {v}, got {}", s.metrics.mean_forward_speed_mps);
+    }
 }
