@@ -1,3 +1,4 @@
 mod sim;
 mod mcap;
 mod cpg;
+mod rerun;

@@ -1,0 +1,398 @@
+//! Rerun sink: streams a run to the Rerun viewer (`--spawn`, `--connect`) and/or saves it as an
+//! `.rrd` recording (`--rrd`), on a `sim_time` timeline; the last stage of the pipeline
+//! (observe ─► recorders).
+//!
+//! On the simulation thread [`RerunRecorder::record`] only copies the borrowed [`Frame`] into a
+//! column buffer. Every [`BATCH_FRAMES`] frames (or, with a live viewer, every [`BATCH_WALL`] of
+//! wall time) the buffer goes through a bounded channel to a worker thread that owns the
+//! `RecordingStream` and sends one chunk per entity with `send_columns` (see [`worker`] for the
+//! entity paths). Memory stays flat in run length: at most [`QUEUE_BATCHES`] batches are in
+//! flight, the file sink streams to disk, and a viewer that stalls or goes away only loses its
+//! own messages ([`viewer`]). The `.rrd` is written under a temporary name and renamed when the
+//! recording is complete. Files are reproducible: no wall-clock timeline unless asked for, and
+//! a fixed recording id with `--recording-id`.
+
+pub mod viewer;
+pub mod worker;
+
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, SyncSender};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use ::rerun::external::re_uri::{ProxyUri, RedapUri};
+use ::rerun::sink::{FileSink, FileSinkOptions, GrpcSinkConnectionState, LogSink, MemorySinkStorage};
+use ::rerun::{RecordingStream, RecordingStreamBuilder};
+
+use super::{Frame, Recorder, RunMeta, Scene};
+use crate::error::{Error, Result};
+use crate::output;
+use viewer::{ViewerHandle, ViewerSink};
+use worker::{Batch, Row, ToWorker};
+
+/// Rerun application id of every recording.
+pub const APP_ID: &str = "quadcpg";
+/// Default viewer address of `--connect` without a URL.
+pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
+/// The message when `--spawn` cannot find the viewer.
+pub const VIEWER_MISSING: &str = "the Rerun viewer was not found on PATH; install it with `pip install rerun-sdk==0.36.3`";
+
+/// Frames per batch handed to the worker (5 s of sim time at the default 50 Hz). Each batch
+/// becomes one chunk per entity; fewer, larger chunks make smaller files and cost less.
+pub const BATCH_FRAMES: usize = 250;
+/// With a live viewer, a batch is also handed over once it is this old (wall time).
+pub const BATCH_WALL: Duration = Duration::from_millis(50);
+/// Batches queued for the worker before the simulation waits for it.
+pub const QUEUE_BATCHES: usize = 4;
+
+/// Rerun flags of `run` (and `replay`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct RerunArgs {
+    /// Open the Rerun viewer (the `rerun` binary on PATH) and stream the run to it.
+    #[arg(long)]
+    pub spawn: bool,
+    /// Stream to a running Rerun viewer at URL [default: rerun+http://127.0.0.1:9876/proxy].
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_CONNECT_URL)]
+    pub connect: Option<String>,
+    /// Save a Rerun recording (.rrd).
+    #[arg(long, value_name = "PATH")]
+    pub rrd: Option<PathBuf>,
+    /// Fixed recording id (reproducible files; the viewer merges recordings with the same id).
+    #[arg(long, value_name = "ID")]
+    pub recording_id: Option<String>,
+    /// Also log a wall-clock `log_time` timeline (off by default, so files depend only on the run).
+    #[arg(long)]
+    pub log_wall_time: bool,
+}
+
+/// How the stream is set up, independent of where it goes.
+#[derive(Clone, Debug)]
+pub struct RerunOptions {
+    pub recording_id: Option<String>,
+    pub log_wall_time: bool,
+    /// Frames per batch (≥ 1).
+    pub batch_frames: usize,
+}
+
+impl Default for RerunOptions {
+    fn default() -> Self {
+        RerunOptions { recording_id: None, log_wall_time: false, batch_frames: BATCH_FRAMES }
+    }
+}
+
+impl RerunArgs {
+    /// Whether any Rerun sink was asked for.
+    pub fn any(&self) -> bool {
+        self.spawn || self.connect.is_some() || self.rrd.is_some()
+    }
+
+    pub fn options(&self) -> RerunOptions {
+        RerunOptions { recording_id: self.recording_id.clone(), log_wall_time: self.log_wall_time, ..RerunOptions::default() }
+    }
+
+    /// Check paths and URLs before the simulation starts (errors are bad input, exit code 2).
+    pub fn validate(&self, force: bool) -> Result<()> {
+        if let Some(id) = &self.recording_id {
+            if id.trim().is_empty() {
+                return Err(Error::input("--recording-id must not be empty"));
+            }
+        }
+        if let Some(url) = &self.connect {
+            parse_proxy_url(url)?;
+        }
+        if self.spawn && find_on_path("rerun").is_none() {
+            return Err(Error::input(VIEWER_MISSING));
+        }
+        if let Some(p) = &self.rrd {
+            output::check_writable("--rrd", p, force)?;
+        }
+        Ok(())
+    }
+
+    /// Build the sink; `default_rrd` is where to save when no flag was given.
+    pub fn recorder(&self, default_rrd: Option<&Path>) -> Result<Option<Box<dyn Recorder>>> {
+        let rrd = self.rrd.as_deref().or(default_rrd);
+        if rrd.is_none() && !self.spawn && self.connect.is_none() {
+            return Ok(None);
+        }
+        let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
+        let mut viewers = Vec::new();
+        if self.spawn {
+            match spawn_viewer()? {
+                Some(uri) => {
+                    let (s, h) = ViewerSink::new(uri);
+                    sinks.push(Box::new(s));
+                    viewers.push(h);
+                }
+                None => eprintln!("quadcpg: warning: the Rerun viewer did not start (no display?); the run goes on without it"),
+            }
+        }
+        if let Some(url) = &self.connect {
+            let uri = parse_proxy_url(url)?;
+            if !reachable(&uri) {
+                eprintln!("quadcpg: warning: no Rerun viewer is listening yet; streaming to it if one appears: {url}");
+            }
+            let (s, h) = ViewerSink::new(uri);
+            sinks.push(Box::new(s));
+            viewers.push(h);
+        }
+        let mut file = None;
+        if let Some(path) = rrd {
+            let tmp = output::partial_path(path);
+            // No footer: its chunk manifest would grow in memory with the run's length. The file
+            // is a complete, valid recording without it (`rerun rrd optimize` can add one).
+            let sink = FileSink::with_options(&tmp, FileSinkOptions { write_footer: false }).map_err(|e| match e {
+                ::rerun::sink::FileSinkError::CreateFile { source, .. } => Error::io("cannot create the recording", path, source),
+                e => Error::runtime(format!("cannot create the recording ({e}): {}", path.display())),
+            })?;
+            sinks.push(Box::new(sink));
+            file = Some((tmp, path.to_path_buf()));
+        }
+        if sinks.is_empty() {
+            return Ok(None);
+        }
+        let opts = self.options();
+        let rec = builder(&opts).set_sinks(sinks).map_err(|e| Error::runtime(format!("cannot start the Rerun recording: {e}")))?;
+        Ok(Some(Box::new(RerunRecorder::start(rec, &opts, file, viewers)?)))
+    }
+}
+
+fn builder(opts: &RerunOptions) -> RecordingStreamBuilder {
+    // `enabled(true)`: the user asked for this sink, so the RERUN environment variable does not turn it off.
+    let mut b = RecordingStreamBuilder::new(APP_ID).enabled(true);
+    if let Some(id) = &opts.recording_id {
+        b = b.recording_id(id.clone());
+    }
+    b
+}
+
+/// Parse a `--connect` URL: it must name a viewer's proxy endpoint (`rerun+http://HOST:PORT/proxy`).
+pub fn parse_proxy_url(url: &str) -> Result<ProxyUri> {
+    match url.parse::<RedapUri>() {
+        Ok(RedapUri::Proxy(uri)) => Ok(uri),
+        Ok(_) => Err(Error::input(format!("--connect: not a viewer URL (expected rerun+http://HOST:PORT/proxy): {url}"))),
+        Err(e) => Err(Error::input(format!("--connect: invalid URL ({e}; expected rerun+http://HOST:PORT/proxy): {url}"))),
+    }
+}
+
+/// Whether something accepts TCP connections at the URL's host and port (a quick hint only).
+fn reachable(uri: &ProxyUri) -> bool {
+    use std::net::ToSocketAddrs;
+    let host = uri.origin.host.to_string();
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    let Ok(addrs) = (host, uri.origin.port).to_socket_addrs() else { return false };
+    addrs.into_iter().any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_millis(300)).is_ok())
+}
+
+/// The first executable called `name` on PATH.
+pub fn find_on_path(name: &str) -> Option<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(name))
+        .find(|p| p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false))
+}
+
+/// Start the viewer (or find one already listening) and return its address; `None` when it did
+/// not come up (e.g. no display): we stop waiting as soon as the viewer process has exited.
+fn spawn_viewer() -> Result<Option<ProxyUri>> {
+    let opts = ::rerun::SpawnOptions { wait_for_bind: false, hide_welcome_screen: true, ..Default::default() };
+    let info = ::rerun::spawn(&opts).map_err(|e| match e {
+        ::rerun::SpawnError::ExecutableNotFoundInPath { .. } => Error::input(VIEWER_MISSING),
+        e => Error::runtime(format!("cannot start the Rerun viewer: {}", e.to_string().lines().next().unwrap_or_default())),
+    })?;
+    let addr = std::net::SocketAddr::from(([127, 0, 0, 1], info.port));
+    let deadline = Instant::now() + Duration::from_secs(15);
+    loop {
+        if std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
+            return parse_proxy_url(&format!("rerun+http://127.0.0.1:{}/proxy", info.port)).map(Some);
+        }
+        if info.child_pid.is_some_and(|pid| !alive(pid)) || Instant::now() > deadline {
+            return Ok(None);
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Whether process `pid` runs (exists and is not a zombie).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| !s.rsplit(')').next().unwrap_or_default().trim_start().starts_with('Z'))
+        .unwrap_or(false)
+}
+
+/// The Rerun recorder (simulation-thread side). See the module docs.
+pub struct RerunRecorder {
+    tx: Option<SyncSender<ToWorker>>,
+    worker: Option<JoinHandle<std::result::Result<(), String>>>,
+    batch: Batch,
+    batch_frames: usize,
+    batch_started: Instant,
+    log_wall_time: bool,
+    nbody: usize,
+    last_gait: String,
+    /// (temporary, final) path of the `.rrd`.
+    file: Option<(PathBuf, PathBuf)>,
+    viewers: Vec<ViewerHandle>,
+    /// A viewer is attached: hand batches over by wall time too.
+    live: bool,
+    finished: bool,
+}
+
+impl RerunRecorder {
+    /// Run on an existing stream (its sinks already set).
+    pub fn start(rec: RecordingStream, opts: &RerunOptions, file: Option<(PathBuf, PathBuf)>, viewers: Vec<ViewerHandle>) -> Result<Self> {
+        // Nothing but sim time by default: files depend only on the run.
+        rec.set_log_time_enabled(opts.log_wall_time);
+        rec.set_log_tick_enabled(false);
+        let (tx, rx) = mpsc::sync_channel(QUEUE_BATCHES);
+        let log_wall_time = opts.log_wall_time;
+        let worker = std::thread::Builder::new()
+            .name("quadcpg-rerun".into())
+            .spawn(move || worker::run(rec, log_wall_time, rx))
+            .map_err(|e| Error::runtime(format!("cannot start the Rerun thread: {e}")))?;
+        Ok(RerunRecorder {
+            tx: Some(tx),
+            worker: Some(worker),
+            batch: Batch::default(),
+            batch_frames: opts.batch_frames.max(1),
+            batch_started: Instant::now(),
+            log_wall_time,
+            nbody: 0,
+            last_gait: String::new(),
+            file,
+            live: !viewers.is_empty(),
+            viewers,
+            finished: false,
+        })
+    }
+
+    /// A recorder into memory (for tests): the storage holds every message once finished.
+    pub fn memory(opts: &RerunOptions) -> Result<(Self, MemorySinkStorage)> {
+        let (rec, storage) = builder(opts).memory().map_err(|e| Error::runtime(format!("cannot start the Rerun recording: {e}")))?;
+        Ok((Self::start(rec, opts, None, Vec::new())?, storage))
+    }
+
+    fn worker_error(&mut self) -> Error {
+        self.tx = None;
+        let msg = match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(Err(e))) => e,
+            Some(Err(_)) => "the Rerun thread panicked".to_string(),
+            _ => "the Rerun thread stopped".to_string(),
+        };
+        Error::runtime(format!("rerun: {msg}"))
+    }
+
+    fn send(&mut self, msg: ToWorker) -> Result<()> {
+        let ok = self.tx.as_ref().is_some_and(|tx| tx.send(msg).is_ok());
+        if ok {
+            Ok(())
+        } else {
+            Err(self.worker_error())
+        }
+    }
+
+    fn send_batch(&mut self) -> Result<()> {
+        if self.batch.rows.is_empty() {
+            return Ok(());
+        }
+        let b = std::mem::replace(&mut self.batch, Batch::with_capacity(self.batch_frames, self.nbody));
+        self.send(ToWorker::Batch(Box::new(b)))
+    }
+
+    fn report_viewers(&self) {
+        for v in &self.viewers {
+            let gone = matches!(v.status(), GrpcSinkConnectionState::Disconnected(_));
+            let never = matches!(v.status(), GrpcSinkConnectionState::Connecting { .. });
+            if never {
+                eprintln!("quadcpg: warning: the Rerun viewer never connected; nothing was streamed to it: {}", v.url);
+            } else if gone {
+                eprintln!("quadcpg: warning: the Rerun viewer went away during the run; the run and its files are complete: {}", v.url);
+            } else if v.dropped() > 0 {
+                eprintln!(
+                    "quadcpg: warning: the Rerun viewer did not keep up ({} messages not delivered); the run and its files are complete: {}",
+                    v.dropped(),
+                    v.url
+                );
+            }
+        }
+    }
+}
+
+impl Recorder for RerunRecorder {
+    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
+        self.nbody = scene.bodies.len();
+        self.batch = Batch::with_capacity(self.batch_frames, self.nbody);
+        self.send(ToWorker::Begin(Box::new(scene.clone()), Box::new(meta.clone())))
+    }
+
+    fn record(&mut self, f: &Frame<'_>) -> Result<()> {
+        if self.live && self.batch.rows.is_empty() {
+            self.batch_started = Instant::now();
+        }
+        let wall_ns = if self.log_wall_time {
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
+        } else {
+            0
+        };
+        self.batch.rows.push(Row {
+            t: f.t,
+            wall_ns,
+            phases: f.phases,
+            diffs: f.phase_diffs,
+            targets: f.target_diffs,
+            osc: f.osc,
+            q_des: f.q_des,
+            q: f.q,
+            tau: f.tau,
+            feet: f.feet,
+            speed: f.forward_speed,
+            omega1: f.omega1,
+        });
+        let nb = self.nbody;
+        self.batch.nbody = nb;
+        for b in 0..nb {
+            let pos = f.body_pos.get(b).copied().unwrap_or_default();
+            let q = f.body_quat.get(b).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]);
+            self.batch.poses.push((pos, q));
+        }
+        if f.gait != self.last_gait {
+            self.last_gait = f.gait.to_string();
+            self.batch.gait.push((f.t, self.last_gait.clone()));
+        }
+        if self.batch.rows.len() >= self.batch_frames || (self.live && self.batch_started.elapsed() >= BATCH_WALL) {
+            self.send_batch()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
+        if self.finished {
+            return Ok(());
+        }
+        self.finished = true;
+        let sent = self.send_batch().and_then(|()| self.send(ToWorker::Finish(summary.clone())));
+        self.tx = None;
+        let worked = sent.and_then(|()| match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(Ok(()))) | None => Ok(()),
+            Some(Ok(Err(e))) => Err(Error::runtime(format!("rerun: {e}"))),
+            Some(Err(_)) => Err(Error::runtime("rerun: the Rerun thread panicked")),
+        });
+        self.report_viewers();
+        let Some((tmp, path)) = self.file.take() else { return worked };
+        match worked {
+            // The recording is complete: give it its name.
+            Ok(()) => std::fs::rename(&tmp, &path).map_err(|e| Error::io("cannot rename the recording", &path, e)),
+            Err(e) => Err(Error::runtime(format!("{e}; the incomplete recording is left at {}", tmp.display()))),
+        }
+    }
+}
+
+impl Drop for RerunRecorder {
+    fn drop(&mut self) {
+        // Not finished (a panic upstream): let the worker close the file; it stays under its
+        // temporary name.
+        self.tx = None;
+    }
+}
