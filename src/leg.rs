@@ -69,12 +69,14 @@ impl Trajectory {
             // definite descent at touchdown, so that small posture errors shift it little).
             let u = (s - d) / (1.0 - d);
             let du = 1.0 / ((1.0 - d) * TAU);
-            let w = TAU * u;
+            // One sincos of πu gives those of 2πu as well.
+            let (sh, ch) = (PI * u).sin_cos();
+            let (sw, cw) = (2.0 * sh * ch, 1.0 - 2.0 * sh * sh);
             FootTarget {
-                x: self.x_offset + len * (-0.5 + u - w.sin() / TAU),
-                z: z0 + h * (PI * u).sin(),
-                dx: len * (1.0 - w.cos()) * du,
-                dz: h * PI * (PI * u).cos() * du,
+                x: self.x_offset + len * (-0.5 + u - sw / TAU),
+                z: z0 + h * sh,
+                dx: len * (1.0 - cw) * du,
+                dz: h * PI * ch * du,
                 stance: false,
             }
         }
@@ -121,6 +123,30 @@ impl TwoLink {
         ([wrap_pi(q1), q2], clamped != d)
     }
 
+    /// [`TwoLink::inverse`] and [`TwoLink::joint_rates`] in one, sharing the trigonometry (the
+    /// hot path of the control tick): joint angles for foot (x, z), their rates for foot velocity
+    /// (vx, vz), and whether the target was out of reach.
+    pub fn inverse_with_rates(&self, x: f64, z: f64, vx: f64, vz: f64) -> ([f64; 2], [f64; 2], bool) {
+        let (l1, l2) = (self.thigh, self.calf);
+        let d = x.hypot(z);
+        let clamped = d.clamp((l1 - l2).abs() + 1e-6, l1 + l2 - 1e-6);
+        let c2 = ((clamped * clamped - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
+        let s2 = -(1.0 - c2 * c2).max(0.0).sqrt();
+        let q2 = -c2.acos();
+        let q1 = wrap_pi((-x).atan2(-z) - (l2 * s2).atan2(l1 + l2 * c2));
+        // Jacobian from the angles: rows d(x, z)/d(q1, q2) with s12, c12 of q1 + q2.
+        let (s1, c1) = q1.sin_cos();
+        let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
+        let j = [[-l1 * c1 - l2 * c12, -l2 * c12], [l1 * s1 + l2 * s12, l2 * s12]];
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        let rates = if det.abs() < 1e-9 {
+            [0.0, 0.0]
+        } else {
+            [(j[1][1] * vx - j[0][1] * vz) / det, (-j[1][0] * vx + j[0][0] * vz) / det]
+        };
+        ([q1, q2], rates, clamped != d)
+    }
+
     /// Joint velocities for a foot velocity (vx, vz) at joint angles q: J⁻¹ v (zero if singular).
     pub fn joint_rates(&self, q: [f64; 2], vx: f64, vz: f64) -> [f64; 2] {
         let j = self.jacobian(q[0], q[1]);
@@ -134,6 +160,9 @@ impl TwoLink {
 
 /// Wrap an angle to (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
     let w = (a + PI).rem_euclid(TAU) - PI;
     if w <= -PI { w + TAU } else { w }
 }
@@ -212,6 +241,22 @@ mod tests {
         assert!((s0.z + 0.25).abs() < 1e-12 && s0.stance);
         let top = t.foot(TAU * 0.8, 1.0);
         assert!((top.z - (-0.25 + 0.06)).abs() < 1e-12 && !top.stance);
+    }
+
+    #[test]
+    fn combined_inverse_agrees_with_the_separate_functions() {
+        let leg = TwoLink { thigh: 0.2, calf: 0.25 };
+        for i in 0..40 {
+            let x = -0.15 + 0.3 * i as f64 / 39.0;
+            for zz in [-0.15, -0.25, -0.35, -0.5] {
+                let (q, c) = leg.inverse(x, zz);
+                let (q2, r2, c2) = leg.inverse_with_rates(x, zz, 0.4, -0.2);
+                assert_eq!(c, c2);
+                assert!((q[0] - q2[0]).abs() < 1e-12 && (q[1] - q2[1]).abs() < 1e-12);
+                let r = leg.joint_rates(q, 0.4, -0.2);
+                assert!((r[0] - r2[0]).abs() < 1e-9 * (1.0 + r[0].abs()) && (r[1] - r2[1]).abs() < 1e-9 * (1.0 + r[1].abs()));
+            }
+        }
     }
 
     #[test]

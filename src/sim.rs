@@ -260,9 +260,8 @@ impl<'m> Sim<'m> {
             };
             let f = traj.foot(phases[l], a * side);
             let leg: TwoLink = self.robot.leg[l];
-            let (q, clamped) = leg.inverse(f.x, f.z);
+            let (q, rates, clamped) = leg.inverse_with_rates(f.x, f.z, f.dx * omega, f.dz * omega);
             self.ik_clamped += clamped as u64;
-            let rates = leg.joint_rates(q, f.dx * omega, f.dz * omega);
             let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
             self.q_des[i] = abduction;
             self.qd_des[i] = 0.0;

@@ -140,11 +140,15 @@ impl Params {
 
 /// Phase φ = θ − b log r of one oscillator (15), in (−π, π]; 0 at the origin.
 pub fn phase_of(z: C64, b: f64) -> f64 {
-    let r = z.norm();
-    if r == 0.0 {
+    if z.re == 0.0 && z.im == 0.0 {
         return 0.0;
     }
-    wrap(z.arg() - b * r.ln())
+    if b == 0.0 {
+        // atan2 is already in [−π, π]; only −π needs moving (the hot path of the step loop).
+        let a = z.im.atan2(z.re);
+        return if a <= -std::f64::consts::PI { std::f64::consts::PI } else { a };
+    }
+    wrap(z.arg() - b * z.norm().ln())
 }
 
 /// Phase differences (d12, d23, d34) of four phases, wrapped to (−π, π].
@@ -286,7 +290,7 @@ impl Network {
 
     /// Amplitudes r_i = |z_i|.
     pub fn amplitudes(&self) -> [f64; LEGS] {
-        [self.z[0].norm(), self.z[1].norm(), self.z[2].norm(), self.z[3].norm()]
+        self.z.map(|z| (z.re * z.re + z.im * z.im).sqrt())
     }
 
     /// True when every state component is finite.
