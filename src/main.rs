@@ -26,6 +26,10 @@ enum Command {
     Recover(commands::mcap_tools::RecoverArgs),
     /// Measure the pipeline against bare mj_step, with and without recording.
     Bench(commands::bench::BenchArgs),
+    /// Run gaits over a grid of ω₁ in parallel; tabulate and plot speed, cost of transport, falls.
+    Sweep(commands::sweep::SweepArgs),
+    /// Find the ω₁ at which a gait goes a wanted forward speed, and verify it by a run.
+    Tune(commands::tune::TuneArgs),
 }
 
 fn main() {
@@ -53,6 +57,8 @@ fn main() {
         Command::Cpg(args) => commands::cpg::execute(args),
         Command::Run(args) => commands::run::execute(args),
         Command::Bench(args) => commands::bench::execute(args),
+        Command::Sweep(args) => commands::sweep::execute(args),
+        Command::Tune(args) => commands::tune::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
         Command::Recover(args) => commands::mcap_tools::execute_recover(args),

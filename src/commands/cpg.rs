@@ -94,7 +94,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
 
 /// Register a TrueType font for plot text once; false when none is found (text is then left out).
 /// Looks at $QUADCPG_FONT, then common system locations.
-fn ensure_font() -> bool {
+pub fn ensure_font() -> bool {
     use std::sync::OnceLock;
     static FONT: OnceLock<bool> = OnceLock::new();
     *FONT.get_or_init(|| {

@@ -6,3 +6,5 @@ pub mod cpg;
 pub mod design;
 pub mod mcap_tools;
 pub mod run;
+pub mod sweep;
+pub mod tune;

@@ -2,3 +2,4 @@ mod sim;
 mod mcap;
 mod cpg;
 mod rerun;
+mod sweep;

@@ -1,0 +1,231 @@
+//! `sweep` and `tune`: the ω₁ grid, monotone parts, trot speed rising with ω₁, `tune` hitting a
+//! requested speed, parallel = sequential bit for bit, interruption, and bad input through the
+//! real binary (exit 2, one line).
+
+use quadcpg::commands::run::{prepare, RunArgs};
+use quadcpg::commands::sweep::{self, monotone_runs, parse_grid, to_csv, SweepArgs};
+use quadcpg::commands::tune::{tune, TuneArgs};
+use std::process::{Command, Output};
+use std::sync::atomic::AtomicBool;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_quadcpg"))
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("quadcpg-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn grid_is_inclusive_of_stop_within_tolerance() {
+    let g = parse_grid("--omega1", "0.1:0.3:0.1", 100).unwrap();
+    assert_eq!(g.len(), 3, "{g:?}");
+    assert_eq!(g[2], 0.3);
+    let g = parse_grid("--omega1", "1:2:0.3", 100).unwrap();
+    // START + i·STEP, not an accumulated sum.
+    assert_eq!(g, (0..4).map(|i| 1.0 + i as f64 * 0.3).collect::<Vec<_>>());
+    assert_eq!(parse_grid("--omega1", "5:5:1", 100).unwrap(), vec![5.0]);
+    for bad in ["3:2:1", "1:2:0", "1:2:-1", "nan:2:1", "1:inf:1", "1:2", "a:2:1", "1:1000:1"] {
+        let e = parse_grid("--omega1", bad, 100).unwrap_err();
+        assert_eq!(e.exit_code(), 2, "{bad}: {e}");
+        assert!(e.to_string().contains("--omega1"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn monotone_runs_break_at_unsteady_points_and_drops() {
+    let pts = [(1.0, Some(0.1)), (2.0, Some(0.2)), (3.0, None), (4.0, Some(0.3)), (5.0, Some(0.5)), (6.0, Some(0.7)), (7.0, Some(0.6))];
+    let runs = monotone_runs(&pts);
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    assert_eq!((runs[0].first, runs[0].last), (0, 1));
+    assert_eq!((runs[1].first, runs[1].last), (3, 5));
+    assert_eq!(runs[1].omega1, [4.0, 6.0]);
+    assert_eq!(runs[1].speed_mps, [0.3, 0.7]);
+    assert_eq!(sweep::longest_run(&runs), Some(runs[1]));
+    assert!(monotone_runs(&[(1.0, Some(1.0)), (2.0, Some(0.5))]).is_empty());
+}
+
+/// The README's claim: on the built-in model the trot speeds up steadily with ω₁ over 15–27 rad/s
+/// (measured with 20 s trials); checked here on a coarse grid inside it with shorter trials.
+#[test]
+fn trot_speed_rises_monotonically_with_omega1() {
+    let mut args = SweepArgs::for_grid("trot", "16:26:2", 12.0);
+    args.jobs = Some(2);
+    let report = sweep::sweep(&args, &AtomicBool::new(false)).unwrap();
+    assert_eq!(report.rows.len(), 6);
+    assert!(!report.interrupted);
+    let speeds: Vec<f64> = report.rows.iter().map(|r| r.good_speed().unwrap_or_else(|| panic!("not steady: {r:?}"))).collect();
+    for w in speeds.windows(2) {
+        assert!(w[1] > w[0], "not rising: {speeds:?}");
+    }
+    assert!(speeds[0] > 0.6 && speeds[5] > 1.3, "{speeds:?}");
+    let (_, run) = &sweep::monotone_ranges(&report.rows)[0];
+    assert_eq!(run.map(|m| (m.first, m.last)), Some((0, 5)));
+}
+
+#[test]
+fn tune_reaches_a_requested_trot_speed_within_10_percent() {
+    let mut args = TuneArgs::new("trot", 1.1, 12.0);
+    args.points = 9;
+    let r = tune(&args, &AtomicBool::new(false)).unwrap();
+    assert!(r.relative_error.abs() < 0.10, "{r:?}");
+    assert!((r.achieved_speed_mps - 1.1).abs() / 1.1 < 0.10);
+    assert!(r.omega1 > r.monotone_omega1[0] && r.omega1 < r.monotone_omega1[1], "{r:?}");
+    assert!(r.reachable_speed_mps[0] < 1.1 && 1.1 < r.reachable_speed_mps[1]);
+    assert!(r.evaluations >= args.points + 1);
+    // The JSON contract.
+    let v = serde_json::to_value(&r).unwrap();
+    for k in ["omega1", "achieved_speed_mps", "relative_error", "reachable_speed_mps", "evaluations"] {
+        assert!(v.get(k).is_some(), "{k} missing");
+    }
+}
+
+#[test]
+fn tune_out_of_reach_is_a_one_line_input_error_with_the_range() {
+    let out = bin().args(["tune", "--gait", "trot", "--speed", "9", "--duration", "4", "--points", "5"]).output().unwrap();
+    let err = one_line_exit_2(&out, "tune --speed 9");
+    assert!(err.contains("out of reach") && err.contains("m/s") && err.contains("--omega1-range"), "{err}");
+}
+
+/// Rows of a 2-job sweep equal, bit for bit, those of one-job sweep and of a plain loop.
+#[test]
+fn parallel_and_sequential_sweeps_are_bitwise_identical() {
+    let mut args = SweepArgs::for_grid("trot,walk", "10:16:2", 3.0);
+    let stop = AtomicBool::new(false);
+    args.jobs = Some(2);
+    let par = sweep::sweep(&args, &stop).unwrap();
+    args.jobs = Some(1);
+    let one = sweep::sweep(&args, &stop).unwrap();
+    let mut seq = Vec::new();
+    for gait in ["trot", "walk"] {
+        let p = prepare(&RunArgs::for_gait(gait, 3.0)).unwrap();
+        for w in [10.0, 12.0, 14.0, 16.0] {
+            seq.push(sweep::run_trial(&p, w, &stop).unwrap());
+        }
+    }
+    assert_eq!(par.rows.len(), 8);
+    assert_eq!(to_csv(&par.rows), to_csv(&one.rows));
+    assert_eq!(to_csv(&par.rows), to_csv(&seq));
+    assert_eq!(par.rows, seq);
+}
+
+#[test]
+fn sweep_binary_prints_a_table_and_writes_csv_and_plot() {
+    let dir = scratch("files");
+    let (csv, svg) = (dir.join("s.csv"), dir.join("s.svg"));
+    let out = bin()
+        .args(["sweep", "--gait", "trot", "--omega1", "15:17:1", "--duration", "2", "--jobs", "2", "--csv"])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("trot") && stdout.contains("3 of 3 trials"), "{stdout}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    for col in ["gait", "omega1", "mean_forward_speed_mps", "cost_of_transport", "fell", "stride_frequency_hz", "duty_factor_mean", "froude"] {
+        assert!(header.split(',').any(|c| c == col), "{col} not in {header}");
+    }
+    let omegas: Vec<&str> = lines.map(|l| l.split(',').nth(1).unwrap()).collect();
+    assert_eq!(omegas, ["15", "16", "17"]);
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+    // An existing output is refused before any trial (exit 2).
+    let again = bin().args(["sweep", "--omega1", "15:17:1", "--csv"]).arg(&csv).output().unwrap();
+    one_line_exit_2(&again, "existing --csv");
+}
+
+/// A trial whose physics diverges is a row (diverged, error), not a crash.
+#[test]
+fn a_diverging_trial_is_a_row() {
+    let dir = scratch("diverge");
+    let cfg = dir.join("stiff.toml");
+    std::fs::write(&cfg, "[sim]\ntimestep = 0.05\n[gait]\nkp = 20000.0\nkd = 500.0\n").unwrap();
+    let mut args = SweepArgs::for_grid("trot", "15:16:1", 2.0);
+    args.config = Some(cfg);
+    let report = sweep::sweep(&args, &AtomicBool::new(false)).unwrap();
+    assert_eq!(report.rows.len(), 2);
+    for r in &report.rows {
+        assert!(r.diverged && r.error.as_deref().unwrap_or("").contains("diverged"), "{r:?}");
+        assert!(r.mean_forward_speed_mps.is_none() && !r.steady());
+    }
+    assert!(to_csv(&report.rows).lines().nth(1).unwrap().contains(",true,false,\"physics diverged"));
+}
+
+/// SIGINT stops a sweep: the rows finished so far are written, the exit code is 1.
+#[test]
+fn interrupted_sweep_writes_partial_rows_and_fails() {
+    let dir = scratch("interrupt");
+    let csv = dir.join("partial.csv");
+    let child = bin()
+        .args(["sweep", "--gait", "trot", "--omega1", "10:40:0.5", "--duration", "10", "--jobs", "1", "--csv"])
+        .arg(&csv)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted") && !stderr.contains("panicked"), "{stderr}");
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count() - 1;
+    assert!(rows >= 1 && rows < 61, "{rows} rows");
+}
+
+fn one_line_exit_2(out: &Output, case: &str) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{case}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{case}: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{case}: {stderr}");
+    stderr
+}
+
+#[test]
+fn bad_input_exits_2_with_one_line() {
+    let dir = scratch("bad");
+    let missing = dir.join("no/such/folder/out.csv");
+    let missing = missing.to_str().unwrap();
+    let txt = dir.join("plot.txt");
+    let txt = txt.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["sweep", "--omega1", "20:10:1"], "STOP"),
+        (vec!["sweep", "--omega1", "10:20:0"], "STEP"),
+        (vec!["sweep", "--omega1", "10:20:-1"], "STEP"),
+        (vec!["sweep", "--omega1", "nan:20:1"], "START"),
+        (vec!["sweep", "--omega1", "10:inf:1"], "STOP"),
+        (vec!["sweep", "--omega1", "10:20"], "--omega1"),
+        (vec!["sweep", "--omega1", "-5:20:1"], "START"),
+        (vec!["sweep", "--gait", "trot,nosuch", "--omega1", "10:20:1"], "--gait"),
+        (vec!["sweep", "--omega1", "1:10001:1"], "--yes"),
+        (vec!["sweep", "--gait", "trot,walk", "--omega1", "1:5001:1"], "--yes"),
+        (vec!["sweep", "--omega1", "10:20:1", "--csv", missing], "--csv"),
+        (vec!["sweep", "--omega1", "10:20:1", "--plot", txt], "--plot"),
+        (vec!["sweep", "--omega1", "10:20:1", "--jobs", "0"], "--jobs"),
+        (vec!["sweep", "--omega1", "10:20:1", "--duration", "-1"], "--duration"),
+        (vec!["sweep", "--omega1", "10:20:1", "--duration", "nan"], "--duration"),
+        (vec!["tune", "--speed", "-1"], "--speed"),
+        (vec!["tune", "--speed", "nan"], "--speed"),
+        (vec!["tune", "--speed", "1", "--omega1-range", "20:10"], "--omega1-range"),
+        (vec!["tune", "--speed", "1", "--omega1-range", "0:10"], "--omega1-range"),
+        (vec!["tune", "--speed", "1", "--gait", "nosuch"], "--gait"),
+        (vec!["tune", "--speed", "1", "--gait", "trot,walk"], "--gait"),
+        (vec!["tune"], "--speed"),
+        (vec!["sweep"], "--omega1"),
+    ];
+    for (args, needle) in cases {
+        let out = bin().args(&args).output().unwrap();
+        let err = one_line_exit_2(&out, &args.join(" "));
+        assert!(err.contains(needle), "{}: {err}", args.join(" "));
+        assert!(out.stdout.is_empty(), "{}: printed {}", args.join(" "), String::from_utf8_lossy(&out.stdout));
+    }
+    assert!(!std::path::Path::new(txt).exists());
+}
