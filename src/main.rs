@@ -43,10 +43,17 @@ fn main() {
                     std::process::exit(if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand { 2 } else { 0 });
                 }
                 _ => {
-                    // clap's message is several lines (usage, hints); keep the first, which names the flag.
+                    // clap's message is several lines (usage, hints): keep its first paragraph,
+                    // which names the flag (and lists missing ones), on one line.
                     let text = e.to_string();
-                    let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
-                    eprintln!("quadcpg: {}", first.trim_start_matches("error: "));
+                    let first: Vec<&str> = text
+                        .lines()
+                        .skip_while(|l| l.trim().is_empty())
+                        .take_while(|l| !l.trim().is_empty())
+                        .map(str::trim)
+                        .collect();
+                    let msg = if first.is_empty() { "invalid arguments".to_string() } else { first.join(" ") };
+                    eprintln!("quadcpg: {}", msg.trim_start_matches("error: "));
                     std::process::exit(2);
                 }
             }

@@ -1,5 +1,6 @@
 mod sim;
+mod rerun;
 mod mcap;
 mod cpg;
-mod rerun;
+mod alloc;
 mod sweep;
