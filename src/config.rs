@@ -156,7 +156,8 @@ impl GaitPreset {
             sway: 0.0,
         };
         match name {
-            "walk" | "walk-diagonal" => GaitPreset {
+            "walk-diagonal" => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..GaitPreset::for_gait("walk") },
+            "walk" => GaitPreset {
                 omega1: TAU * 1.75,
                 duty_factor: 0.75,
                 step_length: 0.20,
