@@ -84,35 +84,46 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
     let mut steps = 0;
     let tmp = std::env::temp_dir().join(format!("quadcpg-bench-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).map_err(|e| Error::io("cannot create folder", &tmp, e))?;
+    let nu = p.model.nu() as usize;
+    // Bare mj_step with the same ctrl from the same state; returns steps/s and the final state.
+    let bare_run = |log: &[f64], qpos0: &[f64], qvel0: &[f64], t0: f64| {
+        let mut data = MjData::new(&p.model);
+        data.qpos_mut().copy_from_slice(qpos0);
+        data.qvel_mut().copy_from_slice(qvel0);
+        data.set_time(t0);
+        let start = Instant::now();
+        for c in log.chunks_exact(nu) {
+            data.ctrl_mut().copy_from_slice(c);
+            data.step();
+        }
+        let rate = (log.len() / nu) as f64 / start.elapsed().as_secs_f64();
+        (rate, data.qpos().to_vec(), data.qvel().to_vec())
+    };
+    let mut prev_log: Option<Vec<f64>> = None;
     for rep in 0..args.repeat {
-        // 1. Pipeline, ctrl logged.
+        // 1. Pipeline, ctrl logged; 2. bare replay of that ctrl. Odd repetitions replay the
+        // previous (identical: runs are deterministic) log *before* the pipeline, so that
+        // neither side always runs second (warm caches, frequency steps).
         let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
         let n_steps = (p.plan.duration / p.plan.timestep).round() as usize + 1;
         sim.enable_ctrl_log(n_steps);
         let qpos0 = sim.data.qpos().to_vec();
         let qvel0 = sim.data.qvel().to_vec();
         let t0 = sim.data.time();
+        let bare_first = (rep % 2 == 1).then(|| prev_log.as_deref().map(|l| bare_run(l, &qpos0, &qvel0, t0))).flatten();
         let start = Instant::now();
         sim.run(&mut (), &p.meta, &stop)?;
         let dt = start.elapsed().as_secs_f64();
         steps = sim.steps();
         pipeline.push(steps as f64 / dt);
         let log = sim.take_ctrl_log();
-
-        // 2. Bare mj_step with the same ctrl from the same state.
-        let mut data = MjData::new(&p.model);
-        data.qpos_mut().copy_from_slice(&qpos0);
-        data.qvel_mut().copy_from_slice(&qvel0);
-        data.set_time(t0);
-        let nu = p.model.nu() as usize;
-        let start = Instant::now();
-        for c in log.chunks_exact(nu) {
-            data.ctrl_mut().copy_from_slice(c);
-            data.step();
-        }
-        let dt = start.elapsed().as_secs_f64();
-        bare.push((log.len() / nu) as f64 / dt);
-        replay_matches &= data.qpos() == sim.data.qpos() && data.qvel() == sim.data.qvel();
+        let (rate, q, qd) = match bare_first {
+            Some(b) => b,
+            None => bare_run(&log, &qpos0, &qvel0, t0),
+        };
+        bare.push(rate);
+        replay_matches &= q == sim.data.qpos() && qd == sim.data.qvel();
+        prev_log = Some(log);
 
         // 3. Pipeline with Rerun (file) and MCAP recording at their default rates.
         if !args.no_recording {

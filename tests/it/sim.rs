@@ -197,3 +197,52 @@ fn speed_command_is_held_in_closed_loop() {
         assert!(err < 0.05, "commanded {v}, got {}", s.metrics.mean_forward_speed_mps);
     }
 }
+
+/// Another quadruped through a `--robot` mapping: the built-in model with every name changed
+/// (Unitree-style names) binds through a TOML file and trots like the original.
+#[test]
+fn a_renamed_model_binds_through_a_mapping_file_and_trots() {
+    let dir = std::env::temp_dir().join(format!("quadcpg-map-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut xml = quadcpg::sim::BUILTIN_MODEL.to_string();
+    for (ours, theirs) in [("LF", "FL"), ("RF", "FR"), ("LH", "RL"), ("RH", "RR")] {
+        for (a, b) in [("_abd\"", "_hip_joint\""), ("_hip\"", "_thigh_joint\""), ("_knee\"", "_calf_joint\"")] {
+            xml = xml.replace(&format!("joint=\"{ours}{a}"), &format!("joint=\"{theirs}{b}"));
+            xml = xml.replace(&format!("<joint name=\"{ours}{a}"), &format!("<joint name=\"{theirs}{b}"));
+        }
+        xml = xml.replace(&format!("\"{ours}_foot\""), &format!("\"{theirs}_toe\""));
+    }
+    xml = xml.replace("\"trunk\"", "\"base_link\"");
+    assert!(!xml.contains("LF_abd\""), "renaming failed");
+    let model_path = dir.join("renamed.xml");
+    std::fs::write(&model_path, &xml).unwrap();
+    let mut toml = String::from("base = \"base_link\"\nhome_key = \"home\"\n");
+    for (ours, theirs) in [("LF", "FL"), ("RF", "FR"), ("LH", "RL"), ("RH", "RR")] {
+        toml += &format!("[{ours}]\njoints = [\"{theirs}_hip_joint\", \"{theirs}_thigh_joint\", \"{theirs}_calf_joint\"]\nfoot = \"{theirs}_toe\"\n");
+    }
+    let map_path = dir.join("map.toml");
+    std::fs::write(&map_path, &toml).unwrap();
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(model_path.clone());
+    a.robot = Some(map_path.clone());
+    let p = prepare(&a).unwrap();
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&prepare(&run_args("trot", 6.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    // Same physics, same names resolved to the same ids: the same run, bit for bit.
+    assert_eq!(s.metrics.distance_m, s0.metrics.distance_m);
+
+    // A mapping naming joints the model does not have: one error listing them all.
+    std::fs::write(&map_path, toml.replace("FL_thigh_joint", "FL_nope").replace("RR_toe", "RR_nofoot")).unwrap();
+    let err = prepare(&a).err().expect("must fail").to_string();
+    assert!(err.contains("FL_nope") && err.contains("RR_nofoot") && !err.contains('\n'), "{err}");
+    assert!(err.contains("renamed.xml"), "{err}");
+
+    // Position actuators are rejected, naming them.
+    let pos_xml = xml.replacen("<motor name=\"LF_hip_motor\"", "<position kp=\"50\" name=\"LF_hip_motor\"", 1);
+    assert_ne!(pos_xml, xml);
+    std::fs::write(&model_path, &pos_xml).unwrap();
+    std::fs::write(&map_path, &toml).unwrap();
+    let err = prepare(&a).err().expect("must fail").to_string();
+    assert!(err.contains("not torque motors"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
