@@ -33,6 +33,7 @@ enum Command {
 }
 
 fn main() {
+    quadcpg::sim::forward_mujoco_log();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {

@@ -22,6 +22,10 @@ pub fn check_writable(what: &str, path: &Path, overwrite: bool) -> Result<()> {
     if path.is_dir() {
         return Err(Error::input(format!("{what}: is a directory: {}", path.display())));
     }
+    // The final rename would replace a device, FIFO or socket with a regular file.
+    if path.exists() && !path.is_file() {
+        return Err(Error::input(format!("{what}: not a regular file: {}", path.display())));
+    }
     if !overwrite && path.exists() {
         return Err(Error::input(format!("{what}: file exists (use --force to overwrite): {}", path.display())));
     }

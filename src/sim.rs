@@ -28,6 +28,35 @@ use crate::robot::Robot;
 /// Joint speed beyond which the simulation is considered diverged, rad/s.
 pub const MAX_JOINT_SPEED: f64 = 200.0;
 
+/// MuJoCo's warnings that mean the simulation is unstable; any of them ends the run. A NaN or
+/// huge control (`mjWARN_BADCTRL`, e.g. from a CPG driven too fast for the control rate) would
+/// otherwise be zeroed by MuJoCo and the run would go on, silently wrong.
+const UNSTABLE_WARNINGS: [(MjtWarning, &str); 4] = [
+    (MjtWarning::mjWARN_BADQACC, "bad accelerations"),
+    (MjtWarning::mjWARN_BADQVEL, "a bad velocity"),
+    (MjtWarning::mjWARN_BADQPOS, "a bad position"),
+    (MjtWarning::mjWARN_BADCTRL, "a NaN, infinite or huge control"),
+];
+
+/// Send MuJoCo's messages to stderr as one line each, `quadcpg: warning: mujoco: …`, instead of
+/// MuJoCo's default of printing several lines and appending to `MUJOCO_LOG.TXT` in the current
+/// folder. Warnings that mean divergence also end the run ([`Sim`] checks the counts).
+/// Call once at the start of the program, before any thread uses MuJoCo.
+pub fn forward_mujoco_log() {
+    fn handler(m: &mujoco_rs::prelude::MjLogMessage) {
+        use mujoco_rs::prelude::MjtLogLevel;
+        let level = match m.level() {
+            MjtLogLevel::mjLOG_WARNING => "warning",
+            MjtLogLevel::mjLOG_ERROR => "error",
+            _ => return,
+        };
+        let text = m.subject().split_whitespace().collect::<Vec<_>>().join(" ");
+        eprintln!("quadcpg: {level}: mujoco: {text}");
+    }
+    // SAFETY: called first thing in `main`, before any other thread exists or MuJoCo is used.
+    unsafe { mujoco_rs::prelude::set_log_handler(handler) };
+}
+
 /// Everything a run needs, validated.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunPlan {
@@ -115,7 +144,8 @@ pub struct Sim<'m> {
     yaw0: f64,
     steps: u64,
     ik_clamped: u64,
-    badqacc0: i32,
+    /// MuJoCo's counts of the instability warnings ([`UNSTABLE_WARNINGS`]) at the start.
+    warnings0: [i32; 4],
     next_record: f64,
     /// When set, the ctrl of every physics step is appended here (preallocated; for `bench`).
     ctrl_log: Option<Vec<f64>>,
@@ -159,7 +189,7 @@ impl<'m> Sim<'m> {
             let a = robot.actuator[i];
             model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0]
         });
-        let badqacc0 = data.warning()[MjtWarning::mjWARN_BADQACC as usize].number;
+        let warnings0 = UNSTABLE_WARNINGS.map(|(w, _)| data.warning()[w as usize].number);
         let analyzer = Analyzer::new(plan.settle_s, preset.body_height, robot.mass);
         let foot_radius = robot.foot_radius;
         let blend = Blend::new(&plan.design, &plan.preset);
@@ -189,7 +219,7 @@ impl<'m> Sim<'m> {
             yaw0,
             steps: 0,
             ik_clamped: 0,
-            badqacc0,
+            warnings0,
             next_record: 0.0,
             ctrl_log: None,
         };
@@ -360,9 +390,10 @@ impl<'m> Sim<'m> {
 
     fn check(&self) -> Result<()> {
         let t = self.data.time();
-        let w = self.data.warning()[MjtWarning::mjWARN_BADQACC as usize].number;
-        if w > self.badqacc0 {
-            return Err(Error::Physics { t, reason: "MuJoCo reported bad accelerations (mjWARN_BADQACC)".into() });
+        for ((w, what), n0) in UNSTABLE_WARNINGS.iter().zip(self.warnings0) {
+            if self.data.warning()[*w as usize].number > n0 {
+                return Err(Error::Physics { t, reason: format!("MuJoCo reported {what} ({w:?})") });
+            }
         }
         if self.data.qpos().iter().any(|v| !v.is_finite()) || self.data.qvel().iter().any(|v| !v.is_finite()) {
             return Err(Error::Physics { t, reason: "the state became NaN or infinite".into() });

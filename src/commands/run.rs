@@ -39,13 +39,13 @@ pub struct RunArgs {
     #[arg(long, value_name = "PATH")]
     pub summary_json: Option<PathBuf>,
     /// Seed of the CPG's initial state.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Physics timestep, s.
     #[arg(long, value_name = "DT", allow_negative_numbers = true)]
     pub timestep: Option<f64>,
     /// Physics steps per control tick.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub substeps: Option<u32>,
     /// Print nothing but errors.
     #[arg(long, short)]
@@ -138,9 +138,10 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
         _ => e,
     })?;
     let duration = args.duration.or(cfg.sim.duration).unwrap_or(20.0);
-    positive("--duration", duration)?;
+    let duration_name = if args.duration.is_none() && cfg.sim.duration.is_some() { "sim.duration" } else { "--duration" };
+    positive(duration_name, duration)?;
     if duration > 1.0e6 {
-        return Err(Error::input(format!("--duration must be at most 1e6 s, got {duration}")));
+        return Err(Error::input(format!("{duration_name} must be at most 1e6 s, got {duration}")));
     }
     let substeps = args.substeps.or(cfg.sim.substeps).unwrap_or(1);
     if substeps == 0 {
@@ -183,9 +184,19 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
         return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
     }
     let mut model = sim::load_model(args.model.as_deref())?;
-    let timestep = sim::prepare_model(&mut model, args.timestep.or(cfg.sim.timestep))?;
-    if timestep > 0.05 {
-        return Err(Error::input(format!("--timestep must be at most 0.05 s, got {timestep}")));
+    let timestep = sim::prepare_model(&mut model, args.timestep.or(cfg.sim.timestep)).map_err(|e| match args.timestep {
+        Some(_) => Error::input(e.to_string().replacen("sim.timestep", "--timestep", 1)),
+        None => e,
+    })?;
+    if !(1e-6..=0.05).contains(&timestep) {
+        return Err(Error::input(format!("--timestep (sim.timestep) must be in [1e-6, 0.05] s, got {timestep:?}")));
+    }
+    let control_period = timestep * substeps as f64;
+    if control_period > 0.05 {
+        return Err(Error::input(format!("--timestep × --substeps (the control period) must be at most 0.05 s, got {control_period} s")));
+    }
+    if duration < control_period {
+        return Err(Error::input(format!("--duration ({duration} s) must be at least one control period ({control_period} s)")));
     }
     let robot = Robot::bind(&model, &map).map_err(|e| match &args.model {
         Some(p) => Error::input(format!("{e}: {}", p.display())),
@@ -249,16 +260,21 @@ fn schedule(
     cfg: &ConfigFile,
     spec: &cpg::DesignSpec,
 ) -> Result<Option<Schedule>> {
-    if args.omega1_ramp.is_none() && args.transition.is_empty() {
-        return Ok(None);
-    }
+    // Checked even when unused: a bad value is a mistake on the command line either way.
     if !(args.transition_tau.is_finite() && args.transition_tau > 0.0) {
         return Err(Error::input(format!("--transition-tau must be a finite number > 0, got {}", args.transition_tau)));
+    }
+    if args.omega1_ramp.is_none() && args.transition.is_empty() {
+        return Ok(None);
     }
     let (a, b) = match &args.omega1_ramp {
         Some(r) => parse_pair("--omega1-ramp", r)?,
         None => (design.omega1, design.omega1),
     };
+    for w in [a, b] {
+        positive("--omega1-ramp", w)?;
+        design.with_omega1(w).map_err(|e| Error::input(format!("--omega1-ramp: {e}")))?;
+    }
     let initial: cpg::Gait = gait.parse()?;
     let mut stages = vec![Stage { gait: initial.name(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset) }];
     for t in &args.transition {

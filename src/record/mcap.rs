@@ -488,8 +488,14 @@ impl Recorder for McapRecorder {
         let Some(mut open) = self.open.take() else { return Ok(()) };
         let res = (|| -> std::result::Result<(), ::mcap::McapError> {
             if !summary.is_null() {
+                // Wall-clock figures would make the files of identical runs differ.
+                let mut summary = summary.clone();
+                if let Some(o) = summary.as_object_mut() {
+                    o.remove("wall_s");
+                    o.remove("realtime_factor");
+                }
                 let mut m = BTreeMap::new();
-                flatten_json("", summary, &mut m);
+                flatten_json("", &summary, &mut m);
                 m.insert("json".into(), summary.to_string());
                 open.w.write_metadata(&::mcap::records::Metadata { name: META_SUMMARY.into(), metadata: m })?;
             }

@@ -4,3 +4,4 @@ mod mcap;
 mod cpg;
 mod alloc;
 mod sweep;
+mod reliability;

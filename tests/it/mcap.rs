@@ -211,7 +211,12 @@ fn mcap_file_reads_back_and_replays_the_run() {
     assert!(json_close(&lm.config, &rm.config) && json_close(&lm.design, &rm.design));
     let scene = |r: &MemoryRecorder| serde_json::to_value(r.scene.as_ref().unwrap()).unwrap();
     assert!(json_close(&scene(&live), &scene(&replayed)), "scene differs");
-    assert!(json_close(&serde_json::to_value(&summary).unwrap(), replayed.summary.as_ref().unwrap()));
+    // The file leaves out the wall-clock fields, so that identical runs give identical files.
+    let mut live_summary = serde_json::to_value(&summary).unwrap();
+    for k in ["wall_s", "realtime_factor"] {
+        assert!(live_summary.as_object_mut().unwrap().remove(k).is_some());
+    }
+    assert!(json_close(&live_summary, replayed.summary.as_ref().unwrap()));
     assert_eq!(replayed.frames.len(), n);
     let base = live.scene.as_ref().unwrap().base_body;
     for (a, b) in live.frames.iter().zip(&replayed.frames) {
