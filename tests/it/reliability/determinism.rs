@@ -114,7 +114,7 @@ proptest! {
             let (s, _) = simulate(&p, &mut rec, &AtomicBool::new(false))?;
             Ok::<_, quadcpg::Error>((s, rec.finished, rec.frames.len()))
         }));
-        let _ = std::fs::remove_file(&cfg);
+        let _ = std::fs::remove_dir_all(&dir);
         let outcome = match outcome {
             Ok(o) => o,
             Err(_) => return Err(TestCaseError::fail(format!("panicked on {}", config_text(&r)))),
