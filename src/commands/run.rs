@@ -308,6 +308,8 @@ pub fn stop_flag() -> Arc<AtomicBool> {
 }
 
 pub fn execute(args: &RunArgs) -> Result<()> {
+    // First, so that a signal during set-up also ends in a finished recording.
+    let stop = stop_flag();
     if let Some(p) = &args.summary_json {
         output::check_writable("--summary-json", p, true)?;
     }
@@ -327,7 +329,6 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     if let Some(r) = args.mcap.recorder(args.force)? {
         recorders.push("mcap", r);
     }
-    let stop = stop_flag();
     let (summary, ending) = simulate(&prepared, &mut recorders, &stop)?;
     for e in &recorders.errors {
         eprintln!("quadcpg: warning: {e}");
