@@ -90,7 +90,11 @@ impl McapArgs {
     }
 
     pub fn recorder(&self, force: bool) -> Result<Option<Box<dyn Recorder>>> {
-        Ok(self.mcap.as_ref().map(|p| Box::new(McapRecorder::new(p, force)) as Box<dyn Recorder>))
+        // Encoding and zstd compression run on a worker thread, off the step loop.
+        match &self.mcap {
+            None => Ok(None),
+            Some(p) => Ok(Some(Box::new(super::threaded::Threaded::new("mcap", McapRecorder::new(p, force))?) as Box<dyn Recorder>)),
+        }
     }
 }
 
@@ -182,6 +186,8 @@ const BASE_SCHEMA: &str = r#"{
 pub(crate) fn write_options() -> ::mcap::WriteOptions {
     ::mcap::WriteOptions::new()
         .compression(Some(::mcap::Compression::Zstd))
+        // Level 1: about half the CPU of zstd's default in the step loop, files ~10 % larger.
+        .compression_level(1)
         .compression_threads(0)
         .disable_seeking(true)
         .library(format!("quadcpg {}", env!("CARGO_PKG_VERSION")))

@@ -9,6 +9,7 @@ pub mod mcap;
 pub mod memory;
 pub mod rerun;
 pub mod scene;
+pub mod threaded;
 
 pub use memory::MemoryRecorder;
 pub use scene::{BodyInfo, GeomInfo, MeshData, Scene, Shape};
