@@ -170,9 +170,10 @@ impl GaitPreset {
             },
             "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, ..base },
             "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base },
-            "gallop-transverse" | "gallop-rotary" => {
-                GaitPreset { omega1: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.05, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
+            "gallop-rotary" => {
+                GaitPreset { omega1: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
             }
+            "gallop-transverse" => GaitPreset { kd: 3.0, ..GaitPreset::for_gait("gallop-rotary") },
             "pronk" => GaitPreset { omega1: TAU * 3.0, step_length: 0.08, step_height: 0.05, kp: 300.0, kd: 2.0, ..base },
             _ => base,
         }
