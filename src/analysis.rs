@@ -146,7 +146,7 @@ impl Analyzer {
         let mut s = s;
         if let Some(prev) = self.last {
             let mut dy = s.rpy[2] - prev.rpy[2];
-            dy = (dy + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+            dy = crate::cpg::network::rem_tau(dy + std::f64::consts::PI) - std::f64::consts::PI;
             self.yaw_unwrapped += dy;
         } else {
             self.yaw_unwrapped = s.rpy[2];

@@ -49,7 +49,7 @@ impl Trajectory {
     /// The foot target at phase `phi` (rad, any value), scaled by `amplitude` in [0, 1]
     /// (the soft start: step length and height grow with the oscillator's amplitude).
     pub fn foot(&self, phi: f64, amplitude: f64) -> FootTarget {
-        let s = phi.rem_euclid(TAU) / TAU;
+        let s = crate::cpg::network::rem_tau(phi) / TAU;
         let d = self.duty_factor;
         let len = self.step_length * amplitude;
         let h = self.step_height * amplitude;
@@ -128,14 +128,20 @@ impl TwoLink {
     /// (vx, vz), and whether the target was out of reach.
     pub fn inverse_with_rates(&self, x: f64, z: f64, vx: f64, vz: f64) -> ([f64; 2], [f64; 2], bool) {
         let (l1, l2) = (self.thigh, self.calf);
-        let d = x.hypot(z);
+        let d = (x * x + z * z).sqrt();
         let clamped = d.clamp((l1 - l2).abs() + 1e-6, l1 + l2 - 1e-6);
         let c2 = ((clamped * clamped - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
         let s2 = -(1.0 - c2 * c2).max(0.0).sqrt();
         let q2 = -c2.acos();
-        let q1 = wrap_pi((-x).atan2(-z) - (l2 * s2).atan2(l1 + l2 * c2));
+        // q1 = atan2(−x, −z) − atan2(l2 s2, l1 + l2 c2) as the angle of one rotated vector: one
+        // atan2 instead of two, and its normalized components are sin q1 and cos q1 (no sincos).
+        let (ya, xa) = (-x, -z);
+        let (yb, xb) = (l2 * s2, l1 + l2 * c2);
+        let (y1, x1) = (ya * xb - xa * yb, xa * xb + ya * yb);
+        let q1 = wrap_pi(y1.atan2(x1));
+        let n = (y1 * y1 + x1 * x1).sqrt();
+        let (s1, c1) = if n > 0.0 { (y1 / n, x1 / n) } else { q1.sin_cos() };
         // Jacobian from the angles: rows d(x, z)/d(q1, q2) with s12, c12 of q1 + q2.
-        let (s1, c1) = q1.sin_cos();
         let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
         let j = [[-l1 * c1 - l2 * c12, -l2 * c12], [l1 * s1 + l2 * s12, l2 * s12]];
         let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];

@@ -507,11 +507,13 @@ impl<'m> Sim<'m> {
     /// Run to `plan.duration` (or a fall, or `stop`), recording at `plan.record_rate_hz`.
     /// The recorder is finished in every case, also when physics diverges.
     pub fn run(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool) -> Result<(Summary, Ending)> {
-        let wall = std::time::Instant::now();
         let recording = rec.active();
         if recording {
             rec.begin(&Scene::from_model(self.model, &self.robot), meta)?;
         }
+        // `wall_s` is the simulation loop's time (with its per-frame recording work), not the
+        // recorders' one-off start-up and finalization (`finish` below: draining, fsync).
+        let wall = std::time::Instant::now();
         let period = 1.0 / self.plan.record_rate_hz;
         let dt_ctrl = self.plan.timestep * self.plan.substeps as f64;
         let n_ticks = (self.plan.duration / dt_ctrl).round() as u64;

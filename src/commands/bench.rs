@@ -7,6 +7,10 @@
 //!    limit: the same trajectory without a controller); `replay_matches` says whether it ended in
 //!    bitwise the same state;
 //! 3. **recording**: the pipeline again with a Rerun file and an MCAP file at their default rates.
+//!    `recording_steps_per_s` is over the simulation loop (what recording costs while the robot
+//!    runs: per-frame copies, hand-over, waits on a full queue, the other threads' competition
+//!    for the cores); `recording_total_steps_per_s` adds the one-off start-up and finalization
+//!    (`recording_fixed_ms`: static geometry, draining the queues, index, fsync, rename).
 //!
 //! Modelled on MuJoCo's `testspeed`: shared model, keyframe reset, precomputed work, steps/s.
 
@@ -50,13 +54,23 @@ pub struct BenchReport {
     pub bare_steps_per_s: f64,
     /// pipeline / bare.
     pub ratio: f64,
+    /// The simulation loop with recording on: steps over the loop's wall time (every per-frame
+    /// cost on the simulation thread, and any wait for a full recorder queue, is inside it).
     pub recording_steps_per_s: Option<f64>,
     /// recording / pipeline.
     pub recording_ratio: Option<f64>,
+    /// End to end, also counting the recorders' start-up (static geometry) and finalization
+    /// (draining the queues, writing indexes, fsync, rename).
+    pub recording_total_steps_per_s: Option<f64>,
+    /// recording_total / pipeline.
+    pub recording_total_ratio: Option<f64>,
+    /// Median one-off cost of start-up plus finalization, ms.
+    pub recording_fixed_ms: Option<f64>,
     pub replay_matches: bool,
     pub pipeline_samples: Vec<f64>,
     pub bare_samples: Vec<f64>,
     pub recording_samples: Vec<f64>,
+    pub recording_total_samples: Vec<f64>,
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -80,6 +94,8 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
     let mut pipeline = Vec::new();
     let mut bare = Vec::new();
     let mut recording = Vec::new();
+    let mut recording_total = Vec::new();
+    let mut fixed_ms = Vec::new();
     let mut replay_matches = true;
     let mut steps = 0;
     let tmp = std::env::temp_dir().join(format!("quadcpg-bench-{}", std::process::id()));
@@ -140,9 +156,11 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
             }
             let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
             let start = Instant::now();
-            sim.run(&mut recs as &mut dyn Recorder, &p.meta, &stop)?;
+            let (summary, _) = sim.run(&mut recs as &mut dyn Recorder, &p.meta, &stop)?;
             let dt = start.elapsed().as_secs_f64();
-            recording.push(sim.steps() as f64 / dt);
+            recording.push(sim.steps() as f64 / summary.wall_s);
+            recording_total.push(sim.steps() as f64 / dt);
+            fixed_ms.push((dt - summary.wall_s) * 1e3);
             let _ = std::fs::remove_file(&rrd);
             let _ = std::fs::remove_file(&mcap);
         }
@@ -160,6 +178,8 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
     let _ = std::fs::remove_dir_all(&tmp);
     let (pm, bm) = (median(&pipeline), median(&bare));
     let rm = (!recording.is_empty()).then(|| median(&recording));
+    let rtm = (!recording_total.is_empty()).then(|| median(&recording_total));
+    let fm = (!fixed_ms.is_empty()).then(|| median(&fixed_ms));
     let report = BenchReport {
         gait: p.plan.gait.clone(),
         duration_s: args.duration,
@@ -170,10 +190,14 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
         ratio: pm / bm,
         recording_steps_per_s: rm,
         recording_ratio: rm.map(|r| r / pm),
+        recording_total_steps_per_s: rtm,
+        recording_total_ratio: rtm.map(|r| r / pm),
+        recording_fixed_ms: fm,
         replay_matches,
         pipeline_samples: pipeline,
         bare_samples: bare,
         recording_samples: recording,
+        recording_total_samples: recording_total,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?);
@@ -181,7 +205,10 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
         println!("pipeline   {:>10.0} steps/s  ({:.3} x bare mj_step)", pm, report.ratio);
         println!("bare       {:>10.0} steps/s", bm);
         if let (Some(r), Some(q)) = (rm, report.recording_ratio) {
-            println!("recording  {:>10.0} steps/s  ({:.3} x pipeline; Rerun file + MCAP at default rates)", r, q);
+            println!("recording  {:>10.0} steps/s  ({:.3} x pipeline; Rerun file + MCAP at default rates, the loop)", r, q);
+        }
+        if let (Some(r), Some(q), Some(f)) = (rtm, report.recording_total_ratio, fm) {
+            println!("  end to end {:>8.0} steps/s  ({:.3} x pipeline; with {:.0} ms of recorder start-up and finalization)", r, q, f);
         }
         println!("replay matches the pipeline's trajectory bit for bit: {}", if replay_matches { "yes" } else { "NO" });
     }

@@ -23,8 +23,25 @@ pub const LEGS: usize = 4;
 /// Most edges a graph can hold: all-to-all on four legs.
 pub const MAX_EDGES: usize = 6;
 
+/// `x.rem_euclid(TAU)`, bit for bit, without the `fmod` call for |x| < 2π (the step loop's
+/// angles: phases are already wrapped).
+#[inline]
+pub fn rem_tau(x: f64) -> f64 {
+    if (0.0..TAU).contains(&x) {
+        x
+    } else if x > -TAU && x < 0.0 {
+        // What rem_euclid computes: x % 2π = x, then + 2π (the result can round up to 2π).
+        x + TAU
+    } else {
+        x.rem_euclid(TAU)
+    }
+}
+
 /// Wrap an angle to (−π, π].
 pub fn wrap(x: f64) -> f64 {
+    if x > -PI && x <= PI {
+        return x;
+    }
     let y = x.rem_euclid(TAU);
     if y > PI {
         y - TAU

@@ -1,7 +1,14 @@
 //! Run any [`Recorder`] on a worker thread: the simulation thread only copies each frame into an
-//! owned buffer and hands it over a bounded channel; encoding, compression and writing happen on
-//! the other core. The channel is bounded, so a slow sink slows the run instead of growing
-//! memory. Errors of the inner sink come back at the next call and at `finish`.
+//! owned buffer and hands batches of them over a bounded channel; encoding, compression and
+//! writing happen on the other core. The channel is bounded, so a slow sink slows the run instead
+//! of growing memory. Errors of the inner sink come back at the next call and at `finish`.
+//!
+//! Frames go over in batches spanning [`BATCH_SPAN_S`] of sim time, not one by one: handing over
+//! a frame wakes the sleeping worker (a futex call and a context switch on each side), and at
+//! 50 Hz that wake-up, not the copy, was most of what recording cost the simulation thread
+//! (a 200 s trot with `--mcap`: 8,400 context switches, the loop 12–24 % slower; batched: see
+//! BENCHMARKS.md). A killed process loses the frames of the batch being filled, at most
+//! `BATCH_SPAN_S` of sim time, on top of what the inner sink has not yet written.
 
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
@@ -12,17 +19,22 @@ use crate::error::{Error, Result};
 
 enum Msg {
     Begin(Box<Scene>, Box<RunMeta>),
-    Frame(Box<OwnedFrame>),
+    Frames(Vec<OwnedFrame>),
     Finish(serde_json::Value),
 }
 
-/// Frames in flight at most (about 2 s of sim time at 50 Hz).
-const QUEUE: usize = 100;
+/// A batch is handed to the worker once it spans this much sim time, s.
+pub const BATCH_SPAN_S: f64 = 0.2;
+/// … or holds this many frames (a very high recording rate).
+const BATCH_MAX: usize = 64;
+/// Batches in flight at most (about 2 s of sim time).
+const QUEUE: usize = 10;
 
 pub struct Threaded {
     tx: Option<SyncSender<Msg>>,
     errors: Option<Receiver<Error>>,
     worker: Option<JoinHandle<()>>,
+    batch: Vec<OwnedFrame>,
 }
 
 impl Threaded {
@@ -40,7 +52,7 @@ impl Threaded {
                     }
                     let res = match msg {
                         Msg::Begin(scene, meta) => inner.begin(&scene, &meta),
-                        Msg::Frame(f) => inner.record(&f.as_frame()),
+                        Msg::Frames(frames) => frames.iter().try_for_each(|f| inner.record(&f.as_frame())),
                         Msg::Finish(summary) => {
                             let r = inner.finish(&summary);
                             if let Err(e) = r {
@@ -57,7 +69,16 @@ impl Threaded {
                 // Channel closed without Finish: dropping `inner` here lets it clean up.
             })
             .map_err(|e| Error::runtime(format!("cannot start the {name} recording thread: {e}")))?;
-        Ok(Threaded { tx: Some(tx), errors: Some(erx), worker: Some(worker) })
+        Ok(Threaded { tx: Some(tx), errors: Some(erx), worker: Some(worker), batch: Vec::with_capacity(BATCH_MAX) })
+    }
+
+    /// Hand the frames gathered so far to the worker.
+    fn send_batch(&mut self) -> Result<()> {
+        if self.batch.is_empty() {
+            return Ok(());
+        }
+        let frames = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH_MAX));
+        self.send(Msg::Frames(frames))
     }
 
     fn send(&mut self, msg: Msg) -> Result<()> {
@@ -76,10 +97,15 @@ impl Recorder for Threaded {
         self.send(Msg::Begin(Box::new(scene.clone()), Box::new(meta.clone())))
     }
     fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
-        self.send(Msg::Frame(Box::new(frame.into())))
+        self.batch.push(frame.into());
+        let span = frame.t - self.batch[0].t;
+        if span >= BATCH_SPAN_S - 1e-9 || self.batch.len() >= BATCH_MAX {
+            self.send_batch()?;
+        }
+        Ok(())
     }
     fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
-        let sent = self.send(Msg::Finish(summary.clone()));
+        let sent = self.send_batch().and_then(|()| self.send(Msg::Finish(summary.clone())));
         self.tx = None;
         if let Some(w) = self.worker.take() {
             let _ = w.join();
@@ -93,6 +119,9 @@ impl Recorder for Threaded {
 
 impl Drop for Threaded {
     fn drop(&mut self) {
+        // Dropped without `finish` (an error elsewhere): the inner sink still gets what was
+        // recorded, and its own drop decides what to keep.
+        let _ = self.send_batch();
         self.tx = None;
         if let Some(w) = self.worker.take() {
             let _ = w.join();

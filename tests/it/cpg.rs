@@ -177,6 +177,18 @@ fn full_jacobian_matches_finite_differences() {
 }
 
 proptest! {
+    /// The step loop's fast angle reductions agree with the library's definitions.
+    #[test]
+    fn fast_angle_reductions_match_rem_euclid(x in prop_oneof![-7.0..7.0f64, -1e4..1e4f64, Just(-1e-300), Just(-TAU), Just(TAU), Just(PI), Just(-PI)]) {
+        let r = quadcpg::cpg::network::rem_tau(x);
+        prop_assert_eq!(r.to_bits(), x.rem_euclid(TAU).to_bits());
+        let w = quadcpg::cpg::wrap(x);
+        prop_assert!(w > -PI && w <= PI, "wrap({}) = {}", x, w);
+        // Same angle: a whole number of turns apart (to the rounding of x).
+        let turns = (x - w) / TAU;
+        prop_assert!((turns - turns.round()).abs() < 1e-12 * (1.0 + x.abs()), "wrap({}) = {}", x, w);
+    }
+
     #[test]
     fn sign_rule(k in prop::array::uniform3(prop_oneof![-3.0..-0.1f64, 0.1..3.0f64]),
                  d in prop::array::uniform3(-PI..PI)) {
