@@ -17,11 +17,41 @@ pub fn parse_toml<T: DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
         match e.span() {
             Some(span) => {
                 let (line, col) = line_col(text, span.start);
-                Error::input(format!("{}:{line}:{col}: {msg}", path.display()))
+                match key_at(text, span.start) {
+                    Some(key) if !msg.contains(&format!("`{}`", key.rsplit('.').next().unwrap_or(&key))) => {
+                        Error::input(format!("{}:{line}:{col}: {key}: {msg}", path.display()))
+                    }
+                    _ => Error::input(format!("{}:{line}:{col}: {msg}", path.display())),
+                }
             }
             None => Error::input(format!("{}: {msg}", path.display())),
         }
     })
+}
+
+/// The dotted key whose value starts at or spans `offset` (`section.key`), for messages that do
+/// not name it (a wrong type says what it expected, not where).
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let mut section = String::new();
+    let mut start = 0;
+    for line in text.split_inclusive('\n') {
+        let end = start + line.len();
+        let t = line.trim();
+        if t.starts_with('[') {
+            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+        }
+        if offset < end || end == text.len() {
+            let eq = line.find('=')?;
+            if offset < start + eq || t.starts_with('#') {
+                return None;
+            }
+            let key = line[..eq].trim().trim_matches('"');
+            return Some(if section.is_empty() { key.to_string() } else { format!("{section}.{key}") });
+        }
+        start = end;
+    }
+    None
 }
 
 fn line_col(text: &str, offset: usize) -> (usize, usize) {

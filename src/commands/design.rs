@@ -205,14 +205,12 @@ pub fn report(d: &Design, others: &[OtherLock]) -> String {
         d.frequency_offset()
     );
     let _ = writeln!(s, "amplitudes r          {}", v4(d.amplitudes));
-    let strides = if d.margin > 0.0 { d.locked_frequency / std::f64::consts::TAU / d.margin } else { f64::NAN };
-    let _ = writeln!(
-        s,
-        "margin (full model)   {:.4} 1/s  (1/margin = {:.4} s = {:.2} strides)",
-        d.margin,
-        1.0 / d.margin,
-        strides
-    );
+    if d.margin > 0.0 {
+        let strides = d.locked_frequency / std::f64::consts::TAU / d.margin;
+        let _ = writeln!(s, "margin (full model)   {:.4} 1/s  (1/margin = {:.4} s = {:.2} strides)", d.margin, 1.0 / d.margin, strides);
+    } else {
+        let _ = writeln!(s, "margin (full model)   {:.4} 1/s  (not stable: a perturbation grows or does not decay)", d.margin);
+    }
     let _ = writeln!(s, "margin (reduced, 43)  {:.4} 1/s", d.margin_reduced);
     let _ = writeln!(s, "full-model lock       {} rad, error {:.2e} rad", v3(d.lock_phase_diffs), d.lock_error);
     let ev: Vec<String> = d.full_eigenvalues.iter().map(|[re, im]| if *im == 0.0 { format!("{re:.4}") } else { format!("{re:.4}{im:+.4}i") }).collect();
