@@ -52,6 +52,11 @@ pub struct DesignArgs {
     /// Print one JSON object instead of the report.
     #[arg(long)]
     pub json: bool,
+    /// Random starts of the basin check: the full network is integrated from each (|z| <= 2)
+    /// and must end on the target; with automatic gains, the best-margin gains that pass are
+    /// chosen. 0 skips the check.
+    #[arg(long, default_value_t = cpg::design::DEFAULT_CERTIFY_STARTS, value_name = "N")]
+    pub starts: usize,
 }
 
 /// A number, or a multiple of π: `pi`, `-pi/2`, `0.25pi`, `3*pi/4`.
@@ -125,6 +130,7 @@ impl SpecArgs {
             spec.b = v;
         }
         spec.method = self.method.parse::<Method>()?;
+        spec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
         Ok(spec)
     }
 
@@ -158,7 +164,7 @@ pub fn other_locks(d: &Design) -> Vec<OtherLock> {
             continue;
         }
         let margin = full::lock_margin(&p, &l.state, l.frequency);
-        out.push(OtherLock { phase_diffs: l.phase_diffs, frequency: l.frequency, margin, stable: margin > 0.0 });
+        out.push(OtherLock { phase_diffs: l.phase_diffs, frequency: l.frequency, margin, stable: cpg::design::is_stable_margin(margin, p.mu) });
     }
     out
 }
@@ -205,7 +211,7 @@ pub fn report(d: &Design, others: &[OtherLock]) -> String {
         d.frequency_offset()
     );
     let _ = writeln!(s, "amplitudes r          {}", v4(d.amplitudes));
-    if d.margin > 0.0 {
+    if d.stable {
         let strides = d.locked_frequency / std::f64::consts::TAU / d.margin;
         let _ = writeln!(s, "margin (full model)   {:.4} 1/s  (1/margin = {:.4} s = {:.2} strides)", d.margin, 1.0 / d.margin, strides);
     } else {
@@ -243,13 +249,41 @@ pub fn report(d: &Design, others: &[OtherLock]) -> String {
         (true, false) => "target lock exponentially stable in the full network (the reduced model alone does not decide it)",
         (false, _) => "WARNING: the target lock is NOT stable in the full network",
     };
+    let mut verdict = verdict.to_string();
+    if let Some(b) = &d.basin {
+        let _ = writeln!(
+            s,
+            "basin check           {}/{} random starts (|z| <= 2, {:.1} s each) locked within {:.0e} rad; worst error {:.2e} rad{}",
+            b.locked,
+            b.starts,
+            b.duration_s,
+            cpg::design::BASIN_TOL,
+            b.worst_error,
+            if b.locked < b.starts { format!(", at d/π = {}", over_pi(b.worst_phase_diffs)) } else { String::new() }
+        );
+        if d.stable && b.locked < b.starts {
+            verdict = format!(
+                "WARNING: the target lock is stable but does not attract every start: {} of {} went to another attractor (e.g. d/π = {})",
+                b.starts - b.locked,
+                b.starts,
+                over_pi(b.worst_phase_diffs)
+            );
+        } else if d.stable {
+            verdict.push_str("; attracts every random start tried");
+        }
+    }
     let _ = writeln!(s, "verdict: {verdict}");
     s
 }
 
 /// Run `quadcpg design`.
 pub fn execute(args: &DesignArgs) -> Result<()> {
-    let d = args.spec.design()?;
+    if args.starts > 100_000 {
+        return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
+    }
+    let mut spec = args.spec.spec()?;
+    spec.certify_starts = args.starts;
+    let d = cpg::design(&spec)?;
     let others = other_locks(&d);
     if args.json {
         let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others })

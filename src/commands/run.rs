@@ -174,6 +174,11 @@ pub fn prepare(args: &RunArgs) -> Result<Prepared> {
     if let Some(m) = &cfg.cpg.method {
         spec.method = m.parse()?;
     }
+    // The presets at the default μ, kmax and method pass the basin check (tests, 200 starts);
+    // a changed [cpg] section gets it here (and the best gains that pass it).
+    if cfg.cpg.mu.is_some() || cfg.cpg.kmax.is_some() || cfg.cpg.method.is_some() {
+        spec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
+    }
     let design = cpg::design(&spec)?;
 
     let map = match &args.robot {

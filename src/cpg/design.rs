@@ -43,6 +43,17 @@ use super::network::{phase_error, Graph, Params, C64, LEGS};
 use super::reduced::{self, Equilibrium};
 use crate::error::{finite, positive, Error, Result};
 
+/// A lock counts as exponentially stable when its margin exceeds this fraction of μ: smaller
+/// positive values are round-off on a zero eigenvalue (a degenerate lock), not a decay.
+pub const MIN_MARGIN_FRAC: f64 = 1e-6;
+
+/// Whether a full-model margin (1/s) means an exponentially stable lock for growth rate `mu`.
+pub fn is_stable_margin(margin: f64, mu: f64) -> bool {
+    margin > MIN_MARGIN_FRAC * mu
+}
+
+/// The smallest locked amplitude a design may have, as a fraction of the uncoupled √μ.
+pub const MIN_AMPLITUDE_FRAC: f64 = 0.05;
 /// Default Stuart–Landau growth rate μ (1/s): amplitudes relax at ≈ 2μ = 20 1/s.
 pub const DEFAULT_MU: f64 = 10.0;
 /// Default gain bound kmax (1/s).
@@ -110,6 +121,10 @@ pub struct DesignSpec {
     /// User gains k (1/s); `None` = choose them.
     pub k: Option<[f64; 3]>,
     pub method: Method,
+    /// Random starts for the basin check ([`certify`]); 0 = skip it (default). With the exact
+    /// method and no user k, a design whose lock does not attract every start is replaced by
+    /// the next-best gains that do, if the search found any.
+    pub certify_starts: usize,
 }
 
 impl DesignSpec {
@@ -127,6 +142,7 @@ impl DesignSpec {
             b: 0.0,
             k: None,
             method: Method::Exact,
+            certify_starts: 0,
         };
         if gait == Gait::Paper {
             spec.mu = 1.0;
@@ -220,6 +236,65 @@ pub struct Design {
     pub stable: bool,
     /// Locked state at t = 0 (leg 1 at θ = 0), `[re, im]` per leg.
     pub locked_state: [[f64; 2]; 4],
+    /// The basin check, when asked for (`certify_starts > 0`): how many random starts the full
+    /// network carried to the target.
+    pub basin: Option<Basin>,
+}
+
+/// Result of [`certify`]: the full network integrated from random starts (uniform in the disc
+/// |z| ≤ 2, as `quadcpg cpg`), each for 20 e-folding times of the margin (at most 200 s).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Basin {
+    pub starts: usize,
+    /// Starts that ended within [`BASIN_TOL`] rad of the target.
+    pub locked: usize,
+    /// locked / starts.
+    pub fraction: f64,
+    /// Largest final phase error over the starts (rad).
+    pub worst_error: f64,
+    /// Final phase differences of the worst start (rad): another attractor, if it did not lock.
+    pub worst_phase_diffs: [f64; 3],
+    /// Integration time per start (s).
+    pub duration_s: f64,
+}
+
+/// A start counts as locked when its final phase error is below this (rad).
+pub const BASIN_TOL: f64 = 1e-3;
+
+/// Integrate the designed network from `starts` random starts (seeded) and count those that lock.
+/// A positive margin only says the lock attracts its neighbourhood; this measures how far.
+pub fn certify(d: &Design, starts: usize, seed: u64) -> Basin {
+    let rate = d.omega.iter().chain(d.k.iter()).fold(d.mu, |m, x| m.max(x.abs()));
+    let dt = (0.05 / rate).min(1e-2);
+    let duration = if d.margin.is_finite() && d.margin > 0.0 { (20.0 / d.margin).min(200.0) } else { 200.0 };
+    let steps = (duration / dt).ceil() as usize;
+    let mut net = super::Network::new(d);
+    let mut rng = super::SplitMix64::new(seed);
+    let (mut locked, mut worst, mut worst_d) = (0, 0.0f64, d.target);
+    for _ in 0..starts {
+        net.randomize_with(&mut rng, 2.0);
+        for _ in 0..steps {
+            net.step(dt);
+        }
+        let pd = net.phase_diffs();
+        let err = phase_error(pd, d.target);
+        let err = if err.is_finite() { err } else { f64::INFINITY };
+        if err < BASIN_TOL {
+            locked += 1;
+        }
+        if err >= worst {
+            worst = err;
+            worst_d = pd;
+        }
+    }
+    Basin {
+        starts,
+        locked,
+        fraction: if starts > 0 { locked as f64 / starts as f64 } else { f64::NAN },
+        worst_error: worst,
+        worst_phase_diffs: worst_d,
+        duration_s: steps as f64 * dt,
+    }
 }
 
 impl Design {
@@ -281,13 +356,17 @@ pub fn design(spec: &DesignSpec) -> Result<Design> {
         Method::Paper => design_paper(spec)?,
         Method::Exact => design_exact(spec)?,
     };
-    match spec.rhythm {
-        Some(w) => d.with_omega1(d.omega1_for(w)),
+    let mut d = match spec.rhythm {
+        Some(w) => d.with_omega1(d.omega1_for(w))?,
         None => {
             check_rhythm(&d)?;
-            Ok(d)
+            d
         }
+    };
+    if spec.certify_starts > 0 && d.basin.is_none() {
+        d.basin = Some(certify(&d, spec.certify_starts, CERTIFY_SEED));
     }
+    Ok(d)
 }
 
 fn sign_rule(spec: &DesignSpec) -> Result<[f64; 3]> {
@@ -327,6 +406,7 @@ fn design_paper(spec: &DesignSpec) -> Result<Design> {
 }
 
 /// Full-model evaluation of real chain gains k at the target: amplitudes, ω − Ω, margin.
+#[derive(Clone)]
 struct Eval {
     k: [f64; 3],
     r: [f64; LEGS],
@@ -337,6 +417,11 @@ struct Eval {
 fn evaluate(spec: &DesignSpec, k: [f64; 3], guess: Option<[f64; LEGS]>) -> Option<Eval> {
     let mut p = Params { mu: spec.mu, b: spec.b, omega: [0.0; LEGS], graph: Graph::chain(k, [0.0; 3]) };
     let r = full::amplitudes_near(&p, spec.target, guess)?;
+    // A "lock" with an amplitude near zero is amplitude death (the coupling quenches that
+    // oscillator), not a gait: its margin measures the decay to rest.
+    if r.iter().any(|&x| !(x >= MIN_AMPLITUDE_FRAC * spec.mu.sqrt())) {
+        return None;
+    }
     let offsets = full::frequency_offsets(&p, spec.target, &r);
     p.omega = offsets; // the frame rotating at Ω: ω_j − Ω
     let w = full::locked_state(spec.b, spec.target, &r);
@@ -353,7 +438,14 @@ fn better(a: &Option<Eval>, b: &Option<Eval>) -> bool {
 }
 
 /// The gain search documented at the top of this module.
-fn search_gains(spec: &DesignSpec) -> Option<Eval> {
+fn search_gains(spec: &DesignSpec, tried: &mut Vec<Eval>) -> Option<Eval> {
+    let mut evaluate = |spec: &DesignSpec, k: [f64; 3], guess: Option<[f64; LEGS]>| {
+        let e = evaluate(spec, k, guess);
+        if let Some(x) = e.as_ref().filter(|x| is_stable_margin(x.margin, spec.mu)) {
+            tried.push(x.clone());
+        }
+        e
+    };
     let cos = spec.target.map(f64::cos);
     let free: Vec<usize> = (0..3).filter(|&e| cos[e].abs() < COS_EPS).collect();
     let mut best: Option<Eval> = None;
@@ -371,7 +463,7 @@ fn search_gains(spec: &DesignSpec) -> Option<Eval> {
         }
     }
     let near_degenerate = cos.iter().any(|c| c.abs() < 0.5);
-    if !near_degenerate && best.as_ref().is_some_and(|b| b.margin > 0.0) {
+    if !near_degenerate && best.as_ref().is_some_and(|b| is_stable_margin(b.margin, spec.mu)) {
         return best;
     }
     // Seeds: one edge at half gain, for the best sign pattern (every pattern if none has a lock).
@@ -431,27 +523,71 @@ fn design_exact(spec: &DesignSpec) -> Result<Design> {
     let ev = match spec.k {
         Some(k) => evaluate(spec, k, None).ok_or_else(|| {
             Error::input(format!(
-                "gains k = ({}, {}, {}) admit no full-network lock at the target (an amplitude is driven to zero); lower |k| or raise mu",
-                k[0], k[1], k[2]
+                "gains k = ({}, {}, {}) admit no full-network lock at the target (an amplitude is driven to zero or below {:.2} sqrt(mu)); lower |k| or raise mu",
+                k[0], k[1], k[2], MIN_AMPLITUDE_FRAC
             ))
         })?,
         None => {
-            let best = search_gains(spec);
+            let mut tried = Vec::new();
+            let best = search_gains(spec, &mut tried);
             match best {
-                Some(b) if b.margin > 0.0 => b,
+                Some(b) if is_stable_margin(b.margin, spec.mu) => {
+                    if spec.certify_starts > 0 {
+                        return Ok(certified_choice(spec, b, tried));
+                    }
+                    b
+                }
                 other => {
+                    let why = match other {
+                        None => "no gain tried gives a lock with oscillating legs".to_string(),
+                        Some(b) if b.margin.abs() <= MIN_MARGIN_FRAC * spec.mu => format!(
+                            "the best lock found is degenerate (margin {:.1e} 1/s: a zero eigenvalue, which more gain does not lift)",
+                            b.margin
+                        ),
+                        Some(b) => format!("best full-model margin {:.3e} 1/s; raise kmax or mu", b.margin),
+                    };
                     return Err(Error::input(format!(
-                        "target ({:.4}, {:.4}, {:.4}) rad cannot be made stable with real gains |k| <= kmax = {}: best full-model margin {} 1/s; raise kmax",
-                        spec.target[0],
-                        spec.target[1],
-                        spec.target[2],
-                        spec.kmax,
-                        other.map_or("none (no lock)".to_string(), |b| format!("{:.3e}", b.margin))
-                    )))
+                        "target ({:.4}, {:.4}, {:.4}) rad cannot be made stable with real gains |k| <= kmax = {}: {why}",
+                        spec.target[0], spec.target[1], spec.target[2], spec.kmax
+                    )));
                 }
             }
         }
     };
+    Ok(build_exact(spec, &ev))
+}
+
+/// Random starts of the basin check where one is asked for by default (`quadcpg design`, `cpg`).
+pub const DEFAULT_CERTIFY_STARTS: usize = 64;
+/// Candidates certified at most, best margin first.
+const CERTIFY_CANDIDATES: usize = 8;
+/// Seed of the basin check's random starts.
+pub const CERTIFY_SEED: u64 = 0x5eed;
+
+/// The stable gains with the largest margin whose lock attracts every random start; if none of
+/// the best [`CERTIFY_CANDIDATES`] does, the one that attracts most (its basin says so).
+fn certified_choice(spec: &DesignSpec, best: Eval, mut tried: Vec<Eval>) -> Design {
+    tried.push(best);
+    tried.sort_by(|a, b| b.margin.total_cmp(&a.margin));
+    tried.dedup_by(|a, b| a.k == b.k);
+    let mut chosen: Option<Design> = None;
+    for ev in tried.iter().take(CERTIFY_CANDIDATES) {
+        let mut d = build_exact(spec, ev);
+        let basin = certify(&d, spec.certify_starts, CERTIFY_SEED);
+        let full = basin.locked == basin.starts;
+        let better = chosen.as_ref().and_then(|c| c.basin.as_ref()).is_none_or(|c| basin.locked > c.locked);
+        d.basin = Some(basin);
+        if better {
+            chosen = Some(d);
+        }
+        if full {
+            break;
+        }
+    }
+    chosen.expect("at least one candidate")
+}
+
+fn build_exact(spec: &DesignSpec, ev: &Eval) -> Design {
     // Ω from ω1: ω1 = Ω + offset1.
     let big_omega = spec.omega1 - ev.offsets[0];
     let omega = ev.offsets.map(|o| big_omega + o);
@@ -459,7 +595,7 @@ fn design_exact(spec: &DesignSpec) -> Result<Design> {
     let params = Params { mu: spec.mu, b: spec.b, omega, graph: Graph::chain(ev.k, [0.0; 3]) };
     let state = full::locked_state(spec.b, spec.target, &ev.r);
     let eig = full::lock_eigenvalues(&params, &state, big_omega);
-    Ok(finish(spec, ev.k, dw, omega, big_omega, ev.r, spec.target, state, eig))
+    finish(spec, ev.k, dw, omega, big_omega, ev.r, spec.target, state, eig)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -499,8 +635,9 @@ fn finish(
         full_eigenvalues: eig.iter().map(|&(re, im)| [re, im]).collect(),
         equilibria,
         unique_stable_reduced: unique,
-        stable: margin > 0.0,
+        stable: is_stable_margin(margin, spec.mu),
         locked_state: state.map(|z| [z.re, z.im]),
+        basin: None,
     }
 }
 

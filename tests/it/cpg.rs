@@ -5,7 +5,7 @@
 
 use proptest::prelude::*;
 use quadcpg::cpg::{self, design, full, phase_error, reduced, DesignSpec, Edge, Gait, Graph, Method, Network, Params, SplitMix64, C64};
-use std::f64::consts::{FRAC_1_SQRT_2, PI, SQRT_2, TAU};
+use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2, PI, SQRT_2, TAU};
 
 fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v.sort_by(f64::total_cmp);
@@ -248,14 +248,105 @@ fn random_targets_lock_from_200_random_starts() {
     let mut tested = 0;
     while tested < 6 {
         let t: [f64; 3] = std::array::from_fn(|_| rng.uniform(-PI, PI));
-        let Ok(d) = design(&DesignSpec::from_target(t)) else { continue };
+        let mut spec = DesignSpec::from_target(t);
+        spec.certify_starts = 64;
+        let Ok(d) = design(&spec) else { continue };
         if d.margin < 0.5 {
-            continue; // keeps the test short; the claim checked is "stable ⇒ attracts"
+            continue; // keeps the test short
+        }
+        // The claim checked: a design that passed its own basin check (seeded starts) also
+        // attracts 200 other starts.
+        let b = d.basin.as_ref().unwrap();
+        if b.locked < b.starts {
+            continue;
         }
         let worst = worst_lock_error(&d, 200, tested);
         assert!(worst < 1e-3, "target {t:?}: worst error {worst}");
         tested += 1;
     }
+}
+
+/// Amplitude death is not a gait: gains that quench the oscillators (their margin is the decay
+/// to rest) are rejected, and every accepted design oscillates at its reported amplitudes.
+#[test]
+fn designs_never_quench_the_oscillators() {
+    use quadcpg::cpg::design::MIN_AMPLITUDE_FRAC;
+    let t = [FRAC_PI_2, 0.0, FRAC_PI_2];
+    // These gains (with the δω that would hold the target) kill every oscillator: check it by
+    // simulation, independently of the designer.
+    let mut spec = DesignSpec::from_target(t);
+    spec.method = Method::Paper;
+    spec.k = Some([20.0, 17.5, 20.0]);
+    spec.rhythm = Some(15.0);
+    let quenched = design(&spec).unwrap();
+    let mut net = Network::new(&quenched);
+    net.randomize(3);
+    for _ in 0..20_000 {
+        net.step(1e-4);
+    }
+    assert!(net.amplitudes().iter().all(|&r| r < 1e-3), "{:?}", net.amplitudes());
+    // The exact method must not offer them (or any other degenerate lock) as a design.
+    let mut spec = DesignSpec::from_target(t);
+    spec.k = Some([20.0, 17.5, 20.0]);
+    assert!(design(&spec).is_err());
+    let msg = design(&DesignSpec::from_target(t)).unwrap_err().to_string();
+    assert!(msg.contains("cannot be made stable"), "{msg}");
+    // Random targets, many near a quarter cycle on some edge: accepted designs oscillate.
+    let mut rng = SplitMix64::new(77);
+    let mut tested = 0;
+    for _ in 0..200 {
+        if tested == 8 {
+            break;
+        }
+        let t: [f64; 3] = std::array::from_fn(|_| if rng.uniform(0.0, 1.0) < 0.4 { FRAC_PI_2.copysign(rng.uniform(-1.0, 1.0)) + rng.uniform(-0.05, 0.05) } else { rng.uniform(-PI, PI) });
+        let mut spec = DesignSpec::from_target(t);
+        spec.certify_starts = 64;
+        let Ok(d) = design(&spec) else { continue };
+        let floor = MIN_AMPLITUDE_FRAC * d.mu.sqrt();
+        assert!(d.amplitudes.iter().all(|&r| r >= floor), "{t:?}: {:?}", d.amplitudes);
+        if d.margin < 0.5 || d.basin.as_ref().is_none_or(|b| b.locked < b.starts) {
+            continue;
+        }
+        let rate = d.omega.iter().chain(d.k.iter()).fold(d.mu, |m, x| m.max(x.abs()));
+        let dt = 0.05 / rate;
+        let mut net = Network::new(&d);
+        net.randomize(tested);
+        for _ in 0..(30.0 / d.margin / dt).ceil() as usize {
+            net.step(dt);
+        }
+        let r = net.amplitudes();
+        for n in 0..4 {
+            assert!((r[n] - d.amplitudes[n]).abs() < 1e-6 * d.amplitudes[n].max(1.0), "{t:?}: simulated {r:?}, designed {:?}", d.amplitudes);
+        }
+        tested += 1;
+    }
+    assert_eq!(tested, 8, "too few random targets had a fast design");
+}
+
+/// A positive margin is local. For this target the largest-margin gains also have a second
+/// attractor; the basin check finds it and picks gains whose lock attracts every start.
+#[test]
+fn basin_check_rejects_gains_with_a_second_attractor() {
+    let t = [2.6390761580138413, 1.3844634174475958, -1.5794796585311617];
+    let plain = design(&DesignSpec::from_target(t)).unwrap();
+    assert!(plain.stable && plain.basin.is_none());
+    // Independent of the designer's own check: 200 other starts of the uncertified design.
+    let worst_plain = worst_lock_error(&plain, 200, 4242);
+    assert!(worst_plain > 0.1, "expected a second attractor, worst error {worst_plain}");
+    let mut spec = DesignSpec::from_target(t);
+    spec.certify_starts = 64;
+    let d = design(&spec).unwrap();
+    let b = d.basin.clone().unwrap();
+    assert_eq!(b.locked, b.starts);
+    assert!(d.stable && d.k != plain.k && d.margin <= plain.margin);
+    assert_eq!(d.lock_error, 0.0);
+    let worst = worst_lock_error(&d, 200, 4242);
+    assert!(worst < 1e-3, "certified design: worst error {worst}");
+    // The certified choice of a preset that already passes is the preset's design.
+    let mut spec = DesignSpec::for_gait(Gait::Walk);
+    spec.certify_starts = 64;
+    let w = design(&spec).unwrap();
+    assert_eq!(w.k, design(&DesignSpec::for_gait(Gait::Walk)).unwrap().k);
 }
 
 #[test]
