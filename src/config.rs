@@ -120,6 +120,9 @@ pub struct GaitSection {
     pub heading_gain: Option<f64>,
     /// Lateral body sway away from the swinging legs, m (0 = off; used by the walk).
     pub sway: Option<f64>,
+    /// Footfall feedback: fraction of each leg's measured footfall error (against the gait
+    /// table) taken out per touchdown by shifting that leg's foot path in time (0 = off).
+    pub footfall_gain: Option<f64>,
 }
 
 /// `[cpg]`: oscillator parameters (see `quadcpg design`).
@@ -167,6 +170,8 @@ pub struct GaitPreset {
     pub heading_gain: f64,
     /// m
     pub sway: f64,
+    /// per touchdown, in [0, 1)
+    pub footfall_gain: f64,
 }
 
 impl GaitPreset {
@@ -184,6 +189,7 @@ impl GaitPreset {
             kd: 3.0,
             heading_gain: 1.0,
             sway: 0.0,
+            footfall_gain: 0.0,
         };
         match name {
             "walk-diagonal" => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..GaitPreset::for_gait("walk") },
@@ -199,7 +205,7 @@ impl GaitPreset {
                 ..base
             },
             "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, ..base },
-            "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base },
+            "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, footfall_gain: 0.1, ..base },
             "gallop-rotary" => {
                 GaitPreset { omega1: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
             }
@@ -214,7 +220,7 @@ impl GaitPreset {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway);
+        set!(omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain);
     }
 
     /// Check every field; the error names it.
@@ -235,6 +241,9 @@ impl GaitPreset {
         positive("gait.kp", self.kp)?;
         if !(self.kd.is_finite() && self.kd >= 0.0) {
             return Err(Error::input(format!("gait.kd must be a finite number >= 0, got {}", self.kd)));
+        }
+        if !(self.footfall_gain.is_finite() && self.footfall_gain >= 0.0 && self.footfall_gain < 1.0) {
+            return Err(Error::input(format!("gait.footfall_gain must be in [0, 1), got {}", self.footfall_gain)));
         }
         if !(self.sway.is_finite() && self.sway >= 0.0 && self.sway < 0.1) {
             return Err(Error::input(format!("gait.sway must be in [0, 0.1) m, got {}", self.sway)));

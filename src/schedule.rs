@@ -77,6 +77,7 @@ impl Blend {
         mix(&mut p.kd, q.kd);
         mix(&mut p.heading_gain, q.heading_gain);
         mix(&mut p.sway, q.sway);
+        mix(&mut p.footfall_gain, q.footfall_gain);
     }
 
     /// Network parameters at base frequency `omega1` (rad/s).

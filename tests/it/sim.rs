@@ -132,7 +132,13 @@ fn cycle_dist(a: f64, b: f64) -> f64 {
 /// The acceptance run: 60 s on flat ground, no fall, forward, footfalls as in the gait
 /// table (NOTES §5) within 0.05 of a cycle, heading kept within 30°.
 fn sixty_seconds(gait: &str, table: [f64; 4], min_speed: f64) {
-    let p = prepare(&run_args(gait, 60.0)).unwrap();
+    sixty_seconds_seeded(gait, table, min_speed, None)
+}
+
+fn sixty_seconds_seeded(gait: &str, table: [f64; 4], min_speed: f64, seed: Option<u64>) {
+    let mut a = run_args(gait, 60.0);
+    a.seed = seed;
+    let p = prepare(&a).unwrap();
     let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
     let m = &s.metrics;
     assert!(!m.fell, "{gait} fell: {s:?}");
@@ -155,6 +161,15 @@ fn trot_sixty_seconds_matches_the_gait_table() {
 fn lateral_walk_sixty_seconds_matches_the_gait_table() {
     // NOTES §5: lateral-sequence walk p = (0, .5, .75, .25).
     sixty_seconds("walk", [0.0, 0.5, 0.75, 0.25], 0.05);
+}
+
+#[test]
+fn bound_sixty_seconds_matches_the_gait_table_from_several_starts() {
+    // NOTES §5: bound p = (0, 0, .5, .5). The preset's footfall feedback holds the hind pair
+    // half a stride after the front pair (without it, 0.23–0.44 depending on the start).
+    for seed in [1, 2, 3] {
+        sixty_seconds_seeded("bound", [0.0, 0.0, 0.5, 0.5], 0.3, Some(seed));
+    }
 }
 
 #[test]

@@ -62,6 +62,7 @@ fn cases(dev_null: &str) -> Vec<Case> {
         Case { needles: vec!["c.toml:2:".into()], ..cfg("[gait]\nkp = = 3\n") },
         Case { needles: vec!["c.toml:2:6:".into(), "gait.kp".into(), "invalid type".into()], ..cfg("[gait]\nkp = \"stiff\"\n") },
         Case { needles: vec!["c.toml:2:12:".into(), "sim.substeps".into(), "invalid type".into()], ..cfg("[sim]\nsubsteps = 1.5\n") },
+        Case { needles: vec!["gait.footfall_gain".into()], ..cfg("[gait]\nfootfall_gain = 1.5\n") },
         Case { needles: vec!["c.toml:2:".into()], ..cfg("[sim]\nseed = -3\n") },
         Case { needles: vec!["gait.kp".into(), "NaN".into()], ..cfg("[gait]\nkp = nan\n") },
         Case { needles: vec!["gait.kd".into(), "inf".into()], ..cfg("[gait]\nkd = inf\n") },
