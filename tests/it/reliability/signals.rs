@@ -115,7 +115,8 @@ fn sigterm_during_run_finishes_rrd_and_mcap_and_prints_the_partial_summary() {
     assert_eq!(summary["interrupted"], serde_json::Value::Bool(true));
     let t_end = summary["duration_s"].as_f64().unwrap();
     let t_rec = last_t.unwrap();
-    assert!(t_end >= 2.0 && t_end < 100000.0 && t_rec <= t_end, "{t_rec} {t_end}");
+    // The trace prints t to 6 decimals: 4.7 for a frame at 4.699999999999704 s.
+    assert!(t_end >= 2.0 && t_end < 100000.0 && t_rec <= t_end + 1e-6, "{t_rec} {t_end}");
     // Both recordings complete under their names, nothing else left.
     assert_eq!(names(&dir), ["run.mcap", "run.rrd", "s.json"]);
     let (last, _, stored) = mcap_last_time_and_summary(&dir.join("run.mcap"));
