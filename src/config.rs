@@ -120,8 +120,9 @@ pub struct GaitSection {
     pub heading_gain: Option<f64>,
     /// Lateral body sway away from the swinging legs, m (0 = off; used by the walk).
     pub sway: Option<f64>,
-    /// Footfall feedback: fraction of each leg's measured footfall error (against the gait
-    /// table) taken out per touchdown by shifting that leg's foot path in time (0 = off).
+    /// Footfall feedback: fraction of a hind leg's measured footfall error (against the gait
+    /// table) taken out per hind touchdown by shifting the hind pair's foot paths in time
+    /// (0 = off).
     pub footfall_gain: Option<f64>,
 }
 

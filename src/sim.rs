@@ -144,8 +144,8 @@ pub struct Sim<'m> {
     yaw0: f64,
     steps: u64,
     ik_clamped: u64,
-    /// Footfall feedback: each leg's foot path delayed by this many cycles (LF: 0, the reference).
-    footfall_shift: [f64; 4],
+    /// Footfall feedback: the hind pair's foot paths delayed by this many cycles.
+    hind_shift: f64,
     /// LF's latest touchdown, s (the footfall reference).
     lf_touchdown: Option<f64>,
     /// MuJoCo's counts of the instability warnings ([`UNSTABLE_WARNINGS`]) at the start.
@@ -155,10 +155,10 @@ pub struct Sim<'m> {
     ctrl_log: Option<Vec<f64>>,
 }
 
-/// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
 /// Footfall feedback starts after this many strides.
 pub const FOOTFALL_SETTLE_STRIDES: f64 = 8.0;
 
+/// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
 pub fn rpy(q: [f64; 4]) -> [f64; 3] {
     let [w, x, y, z] = q;
     let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
@@ -226,7 +226,7 @@ impl<'m> Sim<'m> {
             yaw0,
             steps: 0,
             ik_clamped: 0,
-            footfall_shift: [0.0; 4],
+            hind_shift: 0.0,
             lf_touchdown: None,
             warnings0,
             next_record: 0.0,
@@ -297,7 +297,8 @@ impl<'m> Sim<'m> {
                 foot_radius: self.foot_radius[l],
                 x_offset: preset.foot_x_offset,
             };
-            let f = traj.foot(phases[l] - std::f64::consts::TAU * self.footfall_shift[l], a * side);
+            let shift = if l >= 2 { self.hind_shift } else { 0.0 };
+            let f = traj.foot(phases[l] - std::f64::consts::TAU * shift, a * side);
             let leg: TwoLink = self.robot.leg[l];
             let (q, rates, clamped) = leg.inverse_with_rates(f.x, f.z, f.dx * omega, f.dz * omega);
             self.ik_clamped += clamped as u64;
@@ -488,36 +489,29 @@ impl<'m> Sim<'m> {
     /// differences stay the designed ones.
     fn footfall_feedback(&mut self, events: &[Option<crate::analysis::Event>; 4], gain: f64) {
         use std::f64::consts::TAU;
-        let amps = self.net.amplitudes();
-        let stride = TAU / (self.omega1 + self.blend.rhythm_offset).max(1e-6);
-        let d = self.blend.target;
-        let target = [0.0, d[0] / TAU, (d[0] + d[1]) / TAU, (d[0] + d[1] + d[2]) / TAU];
         for ev in events.iter().flatten().filter(|e| e.touchdown) {
             let l = ev.leg;
             if l == 0 {
                 self.lf_touchdown = Some(ev.t);
                 continue;
             }
-            // Only once the oscillators have grown and the start-up transient is over: acting on
-            // the first strides' large, transient errors can push the gait off its pattern.
-            if amps[l] < 0.9 * self.blend.amplitudes[l] || ev.t < FOOTFALL_SETTLE_STRIDES * stride {
-                continue;
-            }
-            let Some(t0) = self.lf_touchdown else { continue };
             // One shift for the hind pair, against the front pair: what moves the footfalls off
             // the table is body pitch (the hind hips low or high at touchdown); shared by both
             // hind legs so that left-right symmetric gaits stay symmetric.
-            if l < 2 {
+            let Some(t0) = self.lf_touchdown.filter(|_| l >= 2) else { continue };
+            // Only once the oscillators have grown and the start-up transient is over: acting on
+            // the first strides' large, transient errors can push the gait off its pattern.
+            let stride = TAU / (self.omega1 + self.blend.rhythm_offset).max(1e-6);
+            let grown = self.net.amplitudes()[l] >= 0.9 * self.blend.amplitudes[l];
+            if !grown || ev.t < FOOTFALL_SETTLE_STRIDES * stride {
                 continue;
             }
-            let measured = (ev.t - t0) / stride;
-            let mut err = (measured - target[l]).rem_euclid(1.0);
+            let target = cpg::gait::footfall_of(self.blend.target)[l];
+            let mut err = ((ev.t - t0) / stride - target).rem_euclid(1.0);
             if err > 0.5 {
                 err -= 1.0;
             }
-            let shift = (self.footfall_shift[l] - gain * err).clamp(-0.35, 0.35);
-            self.footfall_shift[2] = shift;
-            self.footfall_shift[3] = shift;
+            self.hind_shift = (self.hind_shift - gain * err).clamp(-0.35, 0.35);
         }
     }
 

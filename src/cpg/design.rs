@@ -533,7 +533,8 @@ fn design_exact(spec: &DesignSpec) -> Result<Design> {
             match best {
                 Some(b) if is_stable_margin(b.margin, spec.mu) => {
                     if spec.certify_starts > 0 {
-                        return Ok(certified_choice(spec, b, tried));
+                        // `tried` holds every stable evaluation of the search, `b` among them.
+                        return Ok(certified_choice(spec, tried));
                     }
                     b
                 }
@@ -564,10 +565,10 @@ const CERTIFY_CANDIDATES: usize = 8;
 /// Seed of the basin check's random starts.
 pub const CERTIFY_SEED: u64 = 0x5eed;
 
-/// The stable gains with the largest margin whose lock attracts every random start; if none of
-/// the best [`CERTIFY_CANDIDATES`] does, the one that attracts most (its basin says so).
-fn certified_choice(spec: &DesignSpec, best: Eval, mut tried: Vec<Eval>) -> Design {
-    tried.push(best);
+/// Of the stable gains the search evaluated (`tried`, the best among them), those with the
+/// largest margin whose lock attracts every random start; if none of the best
+/// [`CERTIFY_CANDIDATES`] does, the one that attracts most (its basin says so).
+fn certified_choice(spec: &DesignSpec, mut tried: Vec<Eval>) -> Design {
     tried.sort_by(|a, b| b.margin.total_cmp(&a.margin));
     tried.dedup_by(|a, b| a.k == b.k);
     let mut chosen: Option<Design> = None;
