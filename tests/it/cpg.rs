@@ -254,12 +254,10 @@ fn random_targets_lock_from_200_random_starts() {
         if d.margin < 0.5 {
             continue; // keeps the test short
         }
-        // The claim checked: a design that passed its own basin check (seeded starts) also
-        // attracts 200 other starts.
+        // The claims checked: the designer found gains that pass its own basin check (seeded
+        // starts), and they also attract 200 other starts.
         let b = d.basin.as_ref().unwrap();
-        if b.locked < b.starts {
-            continue;
-        }
+        assert_eq!(b.locked, b.starts, "target {t:?}: basin {b:?}");
         let worst = worst_lock_error(&d, 200, tested);
         assert!(worst < 1e-3, "target {t:?}: worst error {worst}");
         tested += 1;
