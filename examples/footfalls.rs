@@ -1,7 +1,7 @@
 //! Print each leg's touchdown times of a run (a debugging aid for gait tuning):
 //! `cargo run --release --example footfalls -- GAIT DURATION [CONFIG.toml]`.
 
-use quadcpg::commands::run::{prepare, RunArgs};
+use quadcpg::{prepare, RunSpec};
 use quadcpg::sim::Sim;
 use std::sync::atomic::AtomicBool;
 
@@ -9,7 +9,7 @@ fn main() -> quadcpg::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let gait = args.get(1).map_or("trot", String::as_str);
     let duration: f64 = args.get(2).and_then(|d| d.parse().ok()).unwrap_or(10.0);
-    let mut run = RunArgs::for_gait(gait, duration);
+    let mut run = RunSpec::for_gait(gait, duration);
     run.config = args.get(3).map(Into::into);
     let p = prepare(&run)?;
     let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;

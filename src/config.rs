@@ -80,6 +80,18 @@ impl ConfigFile {
         let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read config: {e}: {}", path.display())))?;
         parse_toml(&text, path)
     }
+
+    /// This config with every field that `over` sets replaced by `over`'s value.
+    pub fn merged(mut self, over: &ConfigFile) -> Self {
+        macro_rules! take {
+            ($sec:ident: $($f:ident),*) => { $( if over.$sec.$f.is_some() { self.$sec.$f.clone_from(&over.$sec.$f); } )* };
+        }
+        take!(sim: timestep, substeps, duration, seed);
+        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain);
+        take!(cpg: mu, kmax, method, initial_amplitude);
+        take!(record: rate_hz);
+        self
+    }
 }
 
 /// `[sim]`: physics and control timing.

@@ -12,16 +12,27 @@
 //! and the recorders live at the edge.
 
 pub mod analysis;
-pub mod commands;
+#[macro_use]
+pub mod cli;
 pub mod config;
+pub mod control;
 pub mod cpg;
 pub mod error;
+pub mod experiment;
 pub mod leg;
+pub mod observe;
 pub mod output;
 pub mod pd;
+pub mod plan;
+pub mod plot;
 pub mod record;
 pub mod robot;
 pub mod schedule;
 pub mod sim;
+pub mod spec;
+
+pub use experiment::{bench, sweep, tune, BenchSpec, Progress, SweepSpec, TuneSpec};
+pub use plan::{prepare, simulate, Prepared};
+pub use spec::RunSpec;
 
 pub use error::{Error, Result};

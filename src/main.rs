@@ -1,7 +1,7 @@
 //! The `quadcpg` binary: parse, call the library, print one line per error, return an exit code.
 
 use clap::{Parser, Subcommand};
-use quadcpg::commands;
+use quadcpg::cli as commands;
 
 #[derive(Parser)]
 #[command(name = "quadcpg", version, about = "Quadruped locomotion driven by a Stuart–Landau CPG, simulated in MuJoCo")]
@@ -32,6 +32,16 @@ enum Command {
     Tune(commands::tune::TuneArgs),
 }
 
+/// clap's suggestion for a misspelled flag, subcommand or value, quoted: `` `--duration` ``.
+fn suggestion(e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue};
+    [ContextKind::SuggestedArg, ContextKind::SuggestedSubcommand, ContextKind::SuggestedValue].into_iter().find_map(|k| match e.get(k)? {
+        ContextValue::String(s) => Some(format!("`{s}`")),
+        ContextValue::Strings(v) if !v.is_empty() => Some(v.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(" or ")),
+        _ => None,
+    })
+}
+
 fn main() {
     quadcpg::sim::forward_mujoco_log();
     let cli = match Cli::try_parse() {
@@ -53,7 +63,11 @@ fn main() {
                         .take_while(|l| !l.trim().is_empty())
                         .map(str::trim)
                         .collect();
-                    let msg = if first.is_empty() { "invalid arguments".to_string() } else { first.join(" ") };
+                    let mut msg = if first.is_empty() { "invalid arguments".to_string() } else { first.join(" ") };
+                    // clap's "tip: a similar argument exists" paragraph, on the same line.
+                    if let Some(s) = suggestion(&e) {
+                        msg.push_str(&format!("; did you mean {s}?"));
+                    }
                     eprintln!("quadcpg: {}", msg.trim_start_matches("error: "));
                     std::process::exit(2);
                 }

@@ -642,3 +642,31 @@ fn finish(
     }
 }
 
+/// A lock of the full network other than the target, found from a reduced equilibrium.
+#[derive(Clone, Debug, Serialize)]
+pub struct OtherLock {
+    /// Phase differences (rad).
+    pub phase_diffs: [f64; 3],
+    /// Locked rhythm (rad/s).
+    pub frequency: f64,
+    /// Full-model margin (1/s); negative = unstable.
+    pub margin: f64,
+    pub stable: bool,
+}
+
+/// Locks of the full network near each reduced equilibrium except the target's, deduplicated.
+pub fn other_locks(d: &Design) -> Vec<OtherLock> {
+    let p = d.params();
+    let mut out: Vec<OtherLock> = Vec::new();
+    for q in d.equilibria.iter().filter(|q| !q.is_target) {
+        let Some(l) = full::find_lock(&p, q.phase_diffs, d.locked_frequency) else { continue };
+        if phase_error(l.phase_diffs, d.lock_phase_diffs) < 1e-6
+            || out.iter().any(|o| phase_error(o.phase_diffs, l.phase_diffs) < 1e-6)
+        {
+            continue;
+        }
+        let margin = full::lock_margin(&p, &l.state, l.frequency);
+        out.push(OtherLock { phase_diffs: l.phase_diffs, frequency: l.frequency, margin, stable: is_stable_margin(margin, p.mu) });
+    }
+    out
+}

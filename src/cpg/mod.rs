@@ -11,7 +11,7 @@ pub mod network;
 pub mod reduced;
 pub mod rng;
 
-pub use design::{design, Design, DesignSpec, Method, DEFAULT_KMAX, DEFAULT_MU};
+pub use design::{design, other_locks, Design, DesignSpec, Method, OtherLock, DEFAULT_KMAX, DEFAULT_MU};
 pub use gait::Gait;
 pub use network::{phase_error, wrap, Edge, Graph, Network, Params, C64, LEGS, MAX_EDGES};
 pub use reduced::{Equilibrium, Stability};

@@ -27,7 +27,6 @@ pub mod read;
 pub mod recover;
 mod scene_update;
 
-use clap::Args;
 use foxglove::messages::{FrameTransform, FrameTransforms, JointState, JointStates, Quaternion, SceneUpdate, Timestamp, Vector3};
 use foxglove::Encode;
 use serde::{Deserialize, Serialize};
@@ -67,15 +66,14 @@ pub const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
 /// know how far a child process got before it was killed).
 pub const TRACE_ENV: &str = "QUADCPG_MCAP_TRACE";
 
-/// MCAP flags of `run`.
-#[derive(Args, Debug, Clone, Default)]
-pub struct McapArgs {
+/// Where a run's MCAP recording goes (the `run` flag `--mcap`, as a plain value).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct McapSink {
     /// Record the run as MCAP (Foxglove schemas, zstd chunks); see `quadcpg inspect`/`replay`.
-    #[arg(long, value_name = "PATH")]
     pub mcap: Option<PathBuf>,
 }
 
-impl McapArgs {
+impl McapSink {
     /// Check the path before the simulation starts (`force`: overwrite an existing file).
     pub fn validate(&self, force: bool) -> Result<()> {
         let Some(path) = &self.mcap else { return Ok(()) };

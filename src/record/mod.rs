@@ -86,6 +86,54 @@ pub trait Recorder {
     fn active(&self) -> bool {
         true
     }
+    /// Problems worth telling the user that did not stop the recording (a viewer that never
+    /// connected, say), taken once, after [`Recorder::finish`]. Recorders never print.
+    fn take_warnings(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+/// A tee: a pair of recorders is a recorder. Both get every call; the first error is returned
+/// after both have had the call (so `finish` finalizes both in every case).
+impl<A: Recorder, B: Recorder> Recorder for (A, B) {
+    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
+        let (a, b) = (self.0.begin(scene, meta), self.1.begin(scene, meta));
+        a.and(b)
+    }
+    fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
+        let (a, b) = (self.0.record(frame), self.1.record(frame));
+        a.and(b)
+    }
+    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
+        let (a, b) = (self.0.finish(summary), self.1.finish(summary));
+        a.and(b)
+    }
+    fn active(&self) -> bool {
+        self.0.active() || self.1.active()
+    }
+    fn take_warnings(&mut self) -> Vec<String> {
+        let mut w = self.0.take_warnings();
+        w.extend(self.1.take_warnings());
+        w
+    }
+}
+
+impl<R: Recorder + ?Sized> Recorder for Box<R> {
+    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
+        (**self).begin(scene, meta)
+    }
+    fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
+        (**self).record(frame)
+    }
+    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
+        (**self).finish(summary)
+    }
+    fn active(&self) -> bool {
+        (**self).active()
+    }
+    fn take_warnings(&mut self) -> Vec<String> {
+        (**self).take_warnings()
+    }
 }
 
 /// The null sink: recording off costs nothing.
@@ -99,7 +147,8 @@ impl Recorder for () {
 #[derive(Default)]
 pub struct Recorders {
     sinks: Vec<(String, Box<dyn Recorder>)>,
-    /// Errors of sinks that were dropped, reported at the end.
+    /// Errors of sinks that were dropped, and the sinks' warnings, for the caller to report at
+    /// the end.
     pub errors: Vec<String>,
 }
 
@@ -142,6 +191,7 @@ impl Recorder for Recorders {
             if let Err(e) = s.finish(summary) {
                 first_err.get_or_insert(e);
             }
+            self.errors.extend(s.take_warnings());
         }
         first_err.map_or(Ok(()), Err)
     }

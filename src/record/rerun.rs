@@ -15,7 +15,6 @@
 pub mod viewer;
 pub mod worker;
 
-use clap::Args;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, SyncSender};
 use std::thread::JoinHandle;
@@ -46,23 +45,19 @@ pub const BATCH_WALL: Duration = Duration::from_millis(50);
 /// Batches queued for the worker before the simulation waits for it.
 pub const QUEUE_BATCHES: usize = 4;
 
-/// Rerun flags of `run` (and `replay`).
-#[derive(Args, Debug, Clone, Default)]
-pub struct RerunArgs {
+/// Where a run's Rerun stream goes (the `run`/`replay` flags `--spawn`, `--connect`, `--rrd`,
+/// `--recording-id`, `--log-wall-time`, as plain values).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RerunSinks {
     /// Open the Rerun viewer (the `rerun` binary on PATH) and stream the run to it.
-    #[arg(long)]
     pub spawn: bool,
-    /// Stream to a running Rerun viewer at URL [default: rerun+http://127.0.0.1:9876/proxy].
-    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_CONNECT_URL)]
+    /// Stream to a running Rerun viewer at this URL.
     pub connect: Option<String>,
     /// Save a Rerun recording (.rrd).
-    #[arg(long, value_name = "PATH")]
     pub rrd: Option<PathBuf>,
     /// Fixed recording id (reproducible files; the viewer merges recordings with the same id).
-    #[arg(long, value_name = "ID")]
     pub recording_id: Option<String>,
-    /// Also log a wall-clock `log_time` timeline (off by default, so files depend only on the run).
-    #[arg(long)]
+    /// Also log a wall-clock `log_time` timeline.
     pub log_wall_time: bool,
 }
 
@@ -81,7 +76,7 @@ impl Default for RerunOptions {
     }
 }
 
-impl RerunArgs {
+impl RerunSinks {
     /// Whether any Rerun sink was asked for.
     pub fn any(&self) -> bool {
         self.spawn || self.connect.is_some() || self.rrd.is_some()
@@ -110,8 +105,9 @@ impl RerunArgs {
         Ok(())
     }
 
-    /// Build the sink; `default_rrd` is where to save when no flag was given.
-    pub fn recorder(&self, default_rrd: Option<&Path>) -> Result<Option<Box<dyn Recorder>>> {
+    /// Build the sink; `default_rrd` is where to save when no flag was given. What the caller
+    /// should tell the user (a viewer that did not start, one not listening yet) goes to `warnings`.
+    pub fn recorder(&self, default_rrd: Option<&Path>, warnings: &mut Vec<String>) -> Result<Option<Box<dyn Recorder>>> {
         let rrd = self.rrd.as_deref().or(default_rrd);
         if rrd.is_none() && !self.spawn && self.connect.is_none() {
             return Ok(None);
@@ -125,13 +121,13 @@ impl RerunArgs {
                     sinks.push(Box::new(s));
                     viewers.push(h);
                 }
-                None => eprintln!("quadcpg: warning: the Rerun viewer did not start (no display?); the run goes on without it"),
+                None => warnings.push("the Rerun viewer did not start (no display?); the run goes on without it".into()),
             }
         }
         if let Some(url) = &self.connect {
             let uri = parse_proxy_url(url)?;
             if !reachable(&uri) {
-                eprintln!("quadcpg: warning: no Rerun viewer is listening yet; streaming to it if one appears: {url}");
+                warnings.push(format!("no Rerun viewer is listening yet; streaming to it if one appears: {url}"));
             }
             let (s, h) = ViewerSink::new(uri);
             sinks.push(Box::new(s));
@@ -238,6 +234,8 @@ pub struct RerunRecorder {
     /// A viewer is attached: hand batches over by wall time too.
     live: bool,
     finished: bool,
+    /// For the caller to print ([`Recorder::take_warnings`]).
+    warnings: Vec<String>,
 }
 
 impl RerunRecorder {
@@ -265,6 +263,7 @@ impl RerunRecorder {
             live: !viewers.is_empty(),
             viewers,
             finished: false,
+            warnings: Vec::new(),
         })
     }
 
@@ -301,20 +300,21 @@ impl RerunRecorder {
         self.send(ToWorker::Batch(Box::new(b)))
     }
 
-    fn report_viewers(&self) {
+    /// What went wrong with the viewers, for the caller to tell the user.
+    fn report_viewers(&mut self) {
         for v in &self.viewers {
             let gone = matches!(v.status(), GrpcSinkConnectionState::Disconnected(_));
             let never = matches!(v.status(), GrpcSinkConnectionState::Connecting { .. });
             if never {
-                eprintln!("quadcpg: warning: the Rerun viewer never connected; nothing was streamed to it: {}", v.url);
+                self.warnings.push(format!("the Rerun viewer never connected; nothing was streamed to it: {}", v.url));
             } else if gone {
-                eprintln!("quadcpg: warning: the Rerun viewer went away during the run; the run and its files are complete: {}", v.url);
+                self.warnings.push(format!("the Rerun viewer went away during the run; the run and its files are complete: {}", v.url));
             } else if v.dropped() > 0 {
-                eprintln!(
-                    "quadcpg: warning: the Rerun viewer did not keep up ({} messages not delivered); the run and its files are complete: {}",
+                self.warnings.push(format!(
+                    "the Rerun viewer did not keep up ({} messages not delivered); the run and its files are complete: {}",
                     v.dropped(),
                     v.url
-                );
+                ));
             }
         }
     }
@@ -386,6 +386,10 @@ impl Recorder for RerunRecorder {
             Ok(()) => std::fs::rename(&tmp, &path).map_err(|e| Error::io("cannot rename the recording", &path, e)),
             Err(e) => Err(Error::runtime(format!("{e}; the incomplete recording is left at {}", tmp.display()))),
         }
+    }
+
+    fn take_warnings(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.warnings)
     }
 }
 

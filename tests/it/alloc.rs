@@ -50,13 +50,13 @@ fn the_counter_sees_allocations() {
 
 #[test]
 fn control_ticks_allocate_nothing() {
-    use quadcpg::commands::run::{prepare, RunArgs};
+    use quadcpg::{prepare, RunSpec};
     for gait in ["trot", "walk"] {
-        let mut args = RunArgs::for_gait(gait, 10.0);
+        let mut args = RunSpec::for_gait(gait, 10.0);
         if gait == "walk" {
             // A schedule and speed control exercise the blending path too.
-            args.omega1_ramp = Some("11:14".into());
-            args.transition = vec!["trot@12.5".into()];
+            args.omega1_ramp = Some(quadcpg::spec::OmegaPair { start: 11.0, end: 14.0 });
+            args.transitions = vec!["trot@12.5".parse().unwrap()];
         }
         let p = prepare(&args).unwrap();
         let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();

@@ -1,4 +1,5 @@
 mod sim;
+mod cli;
 mod rerun;
 mod mcap;
 mod cpg;

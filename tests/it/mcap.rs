@@ -12,7 +12,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use quadcpg::commands::run::{prepare, simulate, RunArgs};
+use quadcpg::cli::run::RunArgs;
+use quadcpg::{prepare, simulate};
 use quadcpg::output::partial_path;
 use quadcpg::record::mcap::read::{read_recording, replay_into, Mode};
 use quadcpg::record::mcap::{self as qmcap, TRACE_ENV};
@@ -130,9 +131,9 @@ fn mcap_file_reads_back_and_replays_the_run() {
     let dir = tmp("readback");
     let path = dir.join("trot.mcap");
     let args = run_args(&["--duration", "4", "--mcap", path.to_str().unwrap()]);
-    args.mcap.validate(false).unwrap();
-    let prepared = prepare(&args).unwrap();
-    let mut sink = args.mcap.recorder(false).unwrap().expect("an MCAP sink");
+    args.mcap.sink().validate(false).unwrap();
+    let prepared = prepare(&args.spec()).unwrap();
+    let mut sink = args.mcap.sink().recorder(false).unwrap().expect("an MCAP sink");
     let mut live = MemoryRecorder::default();
     let stop = AtomicBool::new(false);
     let (summary, _) = simulate(&prepared, &mut Tee(sink.as_mut(), &mut live), &stop).unwrap();

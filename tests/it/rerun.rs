@@ -3,7 +3,8 @@
 //! that stall or hang up do not stop the run or its file.
 
 use clap::Parser;
-use quadcpg::commands::run::{prepare, simulate, RunArgs};
+use quadcpg::cli::run::RunArgs;
+use quadcpg::{prepare, simulate};
 use quadcpg::record::rerun::{RerunOptions, RerunRecorder};
 use quadcpg::record::{Frame, MemoryRecorder, Recorder, RunMeta, Scene};
 use quadcpg::sim::Sim;
@@ -113,7 +114,7 @@ const DURATION: f64 = 1.5;
 #[test]
 fn records_the_model_geometry_every_frame_and_mujocos_base_pose() {
     let args = run_args(&["--gait", "trot", "--duration", "1.5", "--no-record", "-q"]);
-    let p = prepare(&args).unwrap();
+    let p = prepare(&args.spec()).unwrap();
     let opts = RerunOptions { recording_id: Some("quadcpg-test".into()), ..RerunOptions::default() };
     let (mut rr, storage) = RerunRecorder::memory(&opts).unwrap();
     let mut mem = MemoryRecorder::default();

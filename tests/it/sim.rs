@@ -2,13 +2,13 @@
 //! binding's errors, a smoke test of `run` on the real model, and bitwise determinism.
 
 use mujoco_rs::prelude::*;
-use quadcpg::commands::run::{prepare, simulate, RunArgs};
+use quadcpg::{prepare, simulate, RunSpec};
 use quadcpg::leg::TwoLink;
 use quadcpg::pd::JointCommand;
 use std::sync::atomic::AtomicBool;
 
-fn run_args(gait: &str, duration: f64) -> RunArgs {
-    RunArgs::for_gait(gait, duration)
+fn run_args(gait: &str, duration: f64) -> RunSpec {
+    RunSpec::for_gait(gait, duration)
 }
 
 /// A hinge with known inertia, no gravity, no damping, driven by PD through a motor:
@@ -184,8 +184,8 @@ fn pace_and_bound_run_without_error() {
 #[test]
 fn walk_to_trot_transition_within_sixty_seconds_without_falling() {
     let mut a = run_args("walk", 60.0);
-    a.omega1_ramp = Some("11:15.7".into());
-    a.transition = vec!["trot@13.5".into()];
+    a.omega1_ramp = Some(quadcpg::spec::OmegaPair { start: 11.0, end: 15.7 });
+    a.transitions = vec!["trot@13.5".parse().unwrap()];
     let p = prepare(&a).unwrap();
     let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
     assert!(!s.metrics.fell, "{s:?}");

@@ -2,9 +2,11 @@
 //! requested speed, parallel = sequential bit for bit, interruption, and bad input through the
 //! real binary (exit 2, one line).
 
-use quadcpg::commands::run::{prepare, RunArgs};
-use quadcpg::commands::sweep::{self, monotone_runs, parse_grid, to_csv, SweepArgs};
-use quadcpg::commands::tune::{tune, TuneArgs};
+use quadcpg::{prepare, RunSpec};
+use quadcpg::experiment::sweep::{self, monotone_runs, to_csv, SweepSpec};
+use quadcpg::experiment::trial::run_trial;
+use quadcpg::experiment::tune::{tune, TuneSpec};
+use quadcpg::spec::Grid;
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
 
@@ -21,17 +23,18 @@ fn scratch(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn grid_is_inclusive_of_stop_within_tolerance() {
-    let g = parse_grid("--omega1", "0.1:0.3:0.1", 100).unwrap();
+    let grid = |text: &str| text.parse::<Grid>().and_then(|g| g.points(100));
+    let g = grid("0.1:0.3:0.1").unwrap();
     assert_eq!(g.len(), 3, "{g:?}");
     assert_eq!(g[2], 0.3);
-    let g = parse_grid("--omega1", "1:2:0.3", 100).unwrap();
+    let g = grid("1:2:0.3").unwrap();
     // START + i·STEP, not an accumulated sum.
     assert_eq!(g, (0..4).map(|i| 1.0 + i as f64 * 0.3).collect::<Vec<_>>());
-    assert_eq!(parse_grid("--omega1", "5:5:1", 100).unwrap(), vec![5.0]);
-    for bad in ["3:2:1", "1:2:0", "1:2:-1", "nan:2:1", "1:inf:1", "1:2", "a:2:1", "1:1000:1"] {
-        let e = parse_grid("--omega1", bad, 100).unwrap_err();
+    assert_eq!(grid("5:5:1").unwrap(), vec![5.0]);
+    for (bad, needle) in [("3:2:1", "STOP"), ("1:2:0", "STEP"), ("1:2:-1", "STEP"), ("nan:2:1", "START"), ("1:inf:1", "STOP"), ("1:2", "START:STOP:STEP"), ("a:2:1", "START"), ("1:1000:1", "100 points")] {
+        let e = grid(bad).unwrap_err();
         assert_eq!(e.exit_code(), 2, "{bad}: {e}");
-        assert!(e.to_string().contains("--omega1"), "{bad}: {e}");
+        assert!(e.to_string().contains(needle), "{bad}: {e}");
     }
 }
 
@@ -52,9 +55,9 @@ fn monotone_runs_break_at_unsteady_points_and_drops() {
 /// (measured with 20 s trials); checked here on a coarse grid inside it with shorter trials.
 #[test]
 fn trot_speed_rises_monotonically_with_omega1() {
-    let mut args = SweepArgs::for_grid("trot", "16:26:2", 12.0);
-    args.jobs = Some(2);
-    let report = sweep::sweep(&args, &AtomicBool::new(false)).unwrap();
+    let mut spec = SweepSpec::new("trot", "16:26:2".parse().unwrap(), 12.0).unwrap();
+    spec.jobs = Some(2);
+    let report = sweep::sweep(&spec, &AtomicBool::new(false), &()).unwrap();
     assert_eq!(report.rows.len(), 6);
     assert!(!report.interrupted);
     let speeds: Vec<f64> = report.rows.iter().map(|r| r.good_speed().unwrap_or_else(|| panic!("not steady: {r:?}"))).collect();
@@ -68,9 +71,9 @@ fn trot_speed_rises_monotonically_with_omega1() {
 
 #[test]
 fn tune_reaches_a_requested_trot_speed_within_10_percent() {
-    let mut args = TuneArgs::new("trot", 1.1, 12.0);
+    let mut args = TuneSpec::new("trot", 1.1, 12.0);
     args.points = 9;
-    let r = tune(&args, &AtomicBool::new(false)).unwrap();
+    let r = tune(&args, &AtomicBool::new(false), &()).unwrap();
     assert!(r.relative_error.abs() < 0.10, "{r:?}");
     assert!((r.achieved_speed_mps - 1.1).abs() / 1.1 < 0.10);
     assert!(r.omega1 > r.monotone_omega1[0] && r.omega1 < r.monotone_omega1[1], "{r:?}");
@@ -93,17 +96,17 @@ fn tune_out_of_reach_is_a_one_line_input_error_with_the_range() {
 /// Rows of a 2-job sweep equal, bit for bit, those of one-job sweep and of a plain loop.
 #[test]
 fn parallel_and_sequential_sweeps_are_bitwise_identical() {
-    let mut args = SweepArgs::for_grid("trot,walk", "10:16:2", 3.0);
+    let mut args = SweepSpec::new("trot,walk", "10:16:2".parse().unwrap(), 3.0).unwrap();
     let stop = AtomicBool::new(false);
     args.jobs = Some(2);
-    let par = sweep::sweep(&args, &stop).unwrap();
+    let par = sweep::sweep(&args, &stop, &()).unwrap();
     args.jobs = Some(1);
-    let one = sweep::sweep(&args, &stop).unwrap();
+    let one = sweep::sweep(&args, &stop, &()).unwrap();
     let mut seq = Vec::new();
     for gait in ["trot", "walk"] {
-        let p = prepare(&RunArgs::for_gait(gait, 3.0)).unwrap();
+        let p = prepare(&RunSpec::for_gait(gait, 3.0)).unwrap();
         for w in [10.0, 12.0, 14.0, 16.0] {
-            seq.push(sweep::run_trial(&p, w, &stop).unwrap());
+            seq.push(run_trial(&p, w, &stop).unwrap());
         }
     }
     assert_eq!(par.rows.len(), 8);
@@ -146,9 +149,9 @@ fn a_diverging_trial_is_a_row() {
     let dir = scratch("diverge");
     let cfg = dir.join("stiff.toml");
     std::fs::write(&cfg, "[sim]\ntimestep = 0.05\n[gait]\nkp = 20000.0\nkd = 500.0\n").unwrap();
-    let mut args = SweepArgs::for_grid("trot", "15:16:1", 2.0);
-    args.config = Some(cfg);
-    let report = sweep::sweep(&args, &AtomicBool::new(false)).unwrap();
+    let mut args = SweepSpec::new("trot", "15:16:1".parse().unwrap(), 2.0).unwrap();
+    args.run.config = Some(cfg);
+    let report = sweep::sweep(&args, &AtomicBool::new(false), &()).unwrap();
     assert_eq!(report.rows.len(), 2);
     for r in &report.rows {
         assert!(r.diverged && r.error.as_deref().unwrap_or("").contains("diverged"), "{r:?}");

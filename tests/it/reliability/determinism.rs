@@ -4,7 +4,7 @@
 
 use super::{quadcpg, scratch};
 use proptest::prelude::*;
-use quadcpg::commands::run::{prepare, simulate, RunArgs};
+use quadcpg::{prepare, simulate, RunSpec};
 use quadcpg::cpg::{self, DesignSpec, Gait, Method};
 use quadcpg::record::MemoryRecorder;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -104,7 +104,7 @@ proptest! {
         let dir = scratch("prop-run");
         let cfg = dir.join(format!("c{}.toml", r.seed));
         std::fs::write(&cfg, config_text(&r)).unwrap();
-        let mut args = RunArgs::for_gait(GAITS[r.gait], r.duration);
+        let mut args = RunSpec::for_gait(GAITS[r.gait], r.duration);
         args.config = Some(cfg.clone());
         args.omega1 = r.omega1;
         args.speed = r.speed;

@@ -2,7 +2,7 @@
 //! the recordings asked for are finalized under their names with everything up to T.
 
 use super::{assert_all_lines_ours, assert_no_panic, mcap_last_time_and_summary, quadcpg, rrd_trunk_times, scratch, tree};
-use quadcpg::commands::run::{prepare, simulate, RunArgs};
+use quadcpg::{prepare, simulate, RunSpec};
 use quadcpg::record::MemoryRecorder;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -110,7 +110,7 @@ fn divergence_is_an_error_with_the_time_and_the_recorder_is_finished() {
     std::fs::write(&model, unlimited_model()).unwrap();
     let cfg = dir.join("stiff.toml");
     std::fs::write(&cfg, STIFF).unwrap();
-    let mut args = RunArgs::for_gait("trot", 10.0);
+    let mut args = RunSpec::for_gait("trot", 10.0);
     args.model = Some(model);
     args.config = Some(cfg);
     args.timestep = Some(0.005);

@@ -1,12 +1,12 @@
 //! The long run: ten minutes of simulated trot on the built-in model, in-process (about 7 s).
 //! Memory over run length is a benchmark, not a test: see `src/RELIABILITY_BENCHMARKS_SECTION.md`.
 
-use quadcpg::commands::run::{prepare, simulate, RunArgs};
+use quadcpg::{prepare, simulate, RunSpec};
 use std::sync::atomic::AtomicBool;
 
 #[test]
 fn ten_minute_trot_does_not_fall() {
-    let p = prepare(&RunArgs::for_gait("trot", 600.0)).unwrap();
+    let p = prepare(&RunSpec::for_gait("trot", 600.0)).unwrap();
     let (s, ending) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
     assert_eq!(ending, quadcpg::sim::Ending::Completed, "{s:?}");
     assert!(!s.metrics.fell, "fell at {:?}", s.metrics.fell_at_s);

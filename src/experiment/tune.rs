@@ -1,25 +1,26 @@
-//! `quadcpg tune`: find the CPG base frequency ω₁ at which a gait moves at a wanted forward speed V.
+//! `tune`: find the CPG base frequency ω₁ at which a gait moves at a wanted forward speed V.
 //!
-//! 1. **Bracket**: a coarse parallel scan of `--points` trials over `--omega1-range` (default
+//! 1. **Bracket**: a coarse parallel scan of `points` trials over `omega1_range` (default
 //!    0.5–2.5 × the preset's ω₁) gives speed v(ω₁); trials that fall, diverge or are unsteady
 //!    (off the CPG's rhythm, sideways, turning: [`SweepRow::unsteady`]) are not reachable.
 //! 2. **Monotone part**: the scan's maximal stretches where v rises strictly with ω₁
 //!    ([`sweep::monotone_runs`]); V must lie on one of them (the longest one containing V is used),
 //!    else the error gives the reachable range.
 //! 3. **Root**: the Illinois variant of regula falsi on v(ω₁) − V inside the bracketing pair, until
-//!    |v − V| ≤ `--tolerance`·V or the bracket is narrower than 1e-4 rad/s.
+//!    |v − V| ≤ `tolerance`·V or the bracket is narrower than 1e-4 rad/s.
 //! 4. **Verify**: the found ω₁ is run again the way `quadcpg run --omega1 W` runs it, and that run's
 //!    speed is reported as `achieved_speed_mps`.
 
-use clap::Args;
-use serde::Serialize;
-use std::path::PathBuf;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::commands::run::{prepare, simulate, Prepared, RunArgs};
-use crate::commands::sweep::{self, MonotoneRun, SweepRow};
-use crate::error::{finite, positive, Error, Result};
+use super::sweep::{self, MonotoneRun};
+use super::trial::{run_trial, SweepRow};
+use super::{resolve_jobs, Progress};
+use crate::error::{positive, Error, Result};
+use crate::plan::{prepare, simulate, Prepared};
 use crate::sim::Ending;
+use crate::spec::{parse_gaits, OmegaPair, RunSpec};
 
 /// Default scan range as multiples of the preset's ω₁.
 pub const DEFAULT_RANGE: [f64; 2] = [0.5, 2.5];
@@ -29,70 +30,43 @@ pub const OMEGA_TOL: f64 = 1e-4;
 pub const MAX_ITER: usize = 20;
 /// Relative error of the verification run above which `tune` fails.
 pub const VERIFY_LIMIT: f64 = 0.10;
+/// Default number of scan points.
+pub const DEFAULT_POINTS: usize = 17;
+/// Default relative speed tolerance of the root finder.
+pub const DEFAULT_TOLERANCE: f64 = 0.01;
 
-/// `quadcpg tune` arguments.
-#[derive(Args, Debug, Clone)]
-pub struct TuneArgs {
-    /// Gait preset.
-    #[arg(long, value_name = "NAME", default_value = "trot")]
-    pub gait: String,
-    /// Wanted mean forward speed, m/s (required).
-    #[arg(long, value_name = "V", allow_negative_numbers = true)]
-    pub speed: Option<f64>,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
-    pub json: bool,
-    /// Simulated time per trial, s [default: the config's, else 20].
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
-    pub duration: Option<f64>,
-    /// Scan range of ω₁, rad/s, A:B [default: 0.5–2.5 × the preset's ω₁].
-    #[arg(long = "omega1-range", value_name = "A:B", allow_hyphen_values = true)]
-    pub omega1_range: Option<String>,
-    /// Trials in the bracketing scan (evenly spaced, ends included).
-    #[arg(long, value_name = "N", default_value_t = 17)]
+/// A tuning problem, as asked for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TuneSpec {
+    /// Wanted mean forward speed, m/s.
+    pub speed: f64,
+    /// The run to tune: its gait, duration, model and config (its `omega1` is ignored).
+    #[serde(default)]
+    pub run: RunSpec,
+    /// Scan range of ω₁, rad/s (default: 0.5–2.5 × the preset's ω₁).
+    #[serde(default)]
+    pub omega1_range: Option<OmegaPair>,
+    /// Trials in the bracketing scan (evenly spaced, ends included), 3–1000.
     pub points: usize,
-    /// Stop the root finder when |v − V| ≤ this fraction of V.
-    #[arg(long, value_name = "F", default_value_t = 0.01, allow_negative_numbers = true)]
+    /// Stop the root finder when |v − V| ≤ this fraction of V, in (0, 1).
     pub tolerance: f64,
-    /// Parallel trials in the scan [default: the number of available cores].
-    #[arg(long, short = 'j', value_name = "N")]
+    /// Parallel trials in the scan (`None`: the number of available cores).
+    #[serde(default)]
     pub jobs: Option<usize>,
-    /// MJCF model (default: the built-in Go1-class model).
-    #[arg(long, value_name = "PATH")]
-    pub model: Option<PathBuf>,
-    /// TOML name mapping for another quadruped model (needs --model).
-    #[arg(long, value_name = "PATH")]
-    pub robot: Option<PathBuf>,
-    /// TOML run configuration (as for `run`; its gait.omega1 only sets the default range).
-    #[arg(long, value_name = "PATH")]
-    pub config: Option<PathBuf>,
 }
 
-impl TuneArgs {
+impl TuneSpec {
     /// Tune `gait` for `speed` m/s with `duration` s trials and the defaults otherwise.
     pub fn new(gait: &str, speed: f64, duration: f64) -> Self {
-        TuneArgs {
-            gait: gait.into(),
-            speed: Some(speed),
-            json: false,
-            duration: Some(duration),
+        TuneSpec {
+            speed,
+            run: RunSpec::for_gait(gait, duration),
             omega1_range: None,
-            points: 17,
-            tolerance: 0.01,
+            points: DEFAULT_POINTS,
+            tolerance: DEFAULT_TOLERANCE,
             jobs: None,
-            model: None,
-            robot: None,
-            config: None,
         }
-    }
-
-    fn run_args(&self, gait: &str) -> RunArgs {
-        let mut a = RunArgs::for_gait(gait, 0.0);
-        a.duration = self.duration;
-        a.model.clone_from(&self.model);
-        a.robot.clone_from(&self.robot);
-        a.config.clone_from(&self.config);
-        a
     }
 }
 
@@ -146,16 +120,10 @@ pub struct TuneReport {
     pub search: Vec<Evaluation>,
 }
 
-fn parse_range(text: &str) -> Result<[f64; 2]> {
-    let parts: Vec<&str> = text.split(':').collect();
-    if parts.len() != 2 {
-        return Err(Error::input(format!("--omega1-range must be A:B (rad/s), got '{text}'")));
-    }
-    let num = |name: &str, s: &str| -> Result<f64> {
-        let v: f64 = s.trim().parse().map_err(|_| Error::input(format!("--omega1-range: {name} must be a number, got '{s}'")))?;
-        finite(&format!("--omega1-range: {name}"), v)
-    };
-    let (a, b) = (num("A", parts[0])?, num("B", parts[1])?);
+fn check_range(r: OmegaPair) -> Result<[f64; 2]> {
+    let (a, b) = (r.start, r.end);
+    crate::error::finite("--omega1-range: A", a)?;
+    crate::error::finite("--omega1-range: B", b)?;
     if a <= 0.0 {
         return Err(Error::input(format!("--omega1-range: A must be > 0 rad/s, got {a}")));
     }
@@ -174,29 +142,26 @@ fn interrupted() -> Error {
 }
 
 /// Validate, scan, solve and verify. `stop` (SIGINT) ends it with an error.
-pub fn tune(args: &TuneArgs, stop: &AtomicBool) -> Result<TuneReport> {
-    let target = positive("--speed", args.speed.ok_or_else(|| Error::input("--speed V (m/s) is required"))?)?;
+pub fn tune(args: &TuneSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result<TuneReport> {
+    let target = positive("--speed", args.speed)?;
     if args.tolerance.is_nan() || args.tolerance <= 0.0 || args.tolerance >= 1.0 {
         return Err(Error::input(format!("--tolerance must be in (0, 1), got {}", args.tolerance)));
     }
     if args.points < 3 || args.points > 1000 {
         return Err(Error::input(format!("--points must be between 3 and 1000, got {}", args.points)));
     }
-    if let Some(d) = args.duration {
+    if let Some(d) = args.run.duration {
         positive("--duration", d)?;
     }
-    let jobs = match args.jobs {
-        Some(0) => return Err(Error::input("--jobs must be at least 1")),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    let gait = sweep::parse_gaits("--gait", &args.gait)?;
+    let jobs = resolve_jobs(args.jobs)?;
+    let gait = parse_gaits(&args.run.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
     if gait.len() != 1 {
-        return Err(Error::input(format!("--gait: tune takes one gait, got '{}'", args.gait)));
+        return Err(Error::input(format!("--gait: tune takes one gait, got '{}'", args.run.gait)));
     }
-    let p = prepare(&args.run_args(&gait[0]))?;
-    let range = match &args.omega1_range {
-        Some(t) => parse_range(t)?,
+    let base = RunSpec { gait: gait[0].clone(), omega1: None, ..args.run.clone() };
+    let p = prepare(&base)?;
+    let range = match args.omega1_range {
+        Some(r) => check_range(r)?,
         None => {
             let w = p.plan.design.omega1;
             // Keep Ω = ω₁ + offset > 0 at the low end (matters only for designs with an offset).
@@ -211,7 +176,7 @@ pub fn tune(args: &TuneArgs, stop: &AtomicBool) -> Result<TuneReport> {
     let step = (range[1] - range[0]) / (n - 1) as f64;
     let grid: Vec<f64> = (0..n).map(|i| if i == n - 1 { range[1] } else { range[0] + i as f64 * step }).collect();
     let plan = sweep::SweepPlan { gaits: vec![sweep::GaitJob { prepared: p }], grid, jobs };
-    let report = sweep::run(&plan, stop, None)?;
+    let report = sweep::run(&plan, stop, progress)?;
     if report.interrupted {
         return Err(interrupted());
     }
@@ -260,7 +225,7 @@ pub fn tune(args: &TuneArgs, stop: &AtomicBool) -> Result<TuneReport> {
         if c.is_nan() || c <= a || c >= b {
             c = 0.5 * (a + b);
         }
-        let mut row = sweep::run_trial(p, c, stop).ok_or_else(interrupted)?;
+        let mut row = run_trial(p, c, stop).ok_or_else(interrupted)?;
         evaluations += 1;
         search.push(evaluation(&row));
         if row.good_speed().is_none() {
@@ -268,7 +233,7 @@ pub fn tune(args: &TuneArgs, stop: &AtomicBool) -> Result<TuneReport> {
             let mid = 0.5 * (a + b);
             if (mid - c).abs() > OMEGA_TOL {
                 c = mid;
-                row = sweep::run_trial(p, c, stop).ok_or_else(interrupted)?;
+                row = run_trial(p, c, stop).ok_or_else(interrupted)?;
                 evaluations += 1;
                 search.push(evaluation(&row));
             }
@@ -302,9 +267,7 @@ pub fn tune(args: &TuneArgs, stop: &AtomicBool) -> Result<TuneReport> {
     let omega1 = best.0;
 
     // 4. Verify the way `quadcpg run --omega1 W` would run it.
-    let mut run_args = args.run_args(&p.plan.gait);
-    run_args.omega1 = Some(omega1);
-    let check = prepare(&run_args)?;
+    let check = prepare(&base.clone().with_omega1(omega1))?;
     let (s, ending) = simulate(&check, &mut (), stop)?;
     evaluations += 1;
     if ending == Ending::Interrupted {
@@ -344,37 +307,3 @@ pub fn tune(args: &TuneArgs, stop: &AtomicBool) -> Result<TuneReport> {
     })
 }
 
-/// Run `quadcpg tune`.
-pub fn execute(args: &TuneArgs) -> Result<()> {
-    let stop = crate::commands::run::stop_flag();
-    let r = tune(args, &stop)?;
-    if args.json {
-        let text = serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?;
-        println!("{text}");
-        return Ok(());
-    }
-    println!(
-        "{}: ω₁ = {:.4} rad/s (locked rhythm {:.3} Hz) goes {:.3} m/s; requested {} m/s ({:+.2}%)",
-        r.gait,
-        r.omega1,
-        r.locked_frequency_hz,
-        r.achieved_speed_mps,
-        r.speed_mps,
-        100.0 * r.relative_error
-    );
-    println!(
-        "  monotone part used: {:.3}-{:.3} m/s over ω₁ {:.2}-{:.2} rad/s (scanned {:.2}-{:.2})",
-        r.reachable_speed_mps[0], r.reachable_speed_mps[1], r.monotone_omega1[0], r.monotone_omega1[1], r.scan_omega1[0], r.scan_omega1[1]
-    );
-    println!(
-        "  stride {:.3} Hz, cost of transport {}, {} runs of {:.1} s ({} root-finder steps)",
-        r.stride_frequency_hz,
-        r.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.3}")),
-        r.evaluations,
-        r.duration_s,
-        r.iterations
-    );
-    let duration = args.duration.map_or(String::new(), |d| format!(" --duration {d}"));
-    println!("  reproduce: quadcpg run --gait {} --omega1 {}{duration}", r.gait, r.omega1);
-    Ok(())
-}

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use crate::error::{Error, Result};
 use crate::record::mcap::read::{self, Mode};
 use crate::record::mcap::recover;
-use crate::record::rerun::RerunArgs;
+use super::run::RerunFlags;
 
 #[derive(Args, Debug, Clone)]
 pub struct ReplayArgs {
@@ -29,7 +29,7 @@ pub struct ReplayArgs {
     pub quiet: bool,
     /// Where to show it (default: --spawn).
     #[command(flatten)]
-    pub rerun: RerunArgs,
+    pub rerun: RerunFlags,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -60,7 +60,7 @@ pub fn execute_replay(args: &ReplayArgs) -> Result<()> {
         crate::error::positive("--speed", x)?;
     }
     let pace = args.speed.or(args.realtime.then_some(1.0));
-    let mut rerun = args.rerun.clone();
+    let mut rerun = args.rerun.sinks();
     if !rerun.any() {
         rerun.spawn = true;
     }
@@ -69,8 +69,23 @@ pub fn execute_replay(args: &ReplayArgs) -> Result<()> {
     if rec.frames.is_empty() {
         return Err(Error::input(format!("the recording holds no frames: {}", args.input.display())));
     }
-    let mut sink = rerun.recorder(None)?.ok_or_else(|| Error::runtime("the Rerun sink is not available in this build"))?;
+    // The viewer's own warnings (e.g. it did not start) are the reason there is no sink: the
+    // error says so instead of printing them first.
+    let mut warnings = Vec::new();
+    let sink = rerun.recorder(None, &mut warnings)?;
+    let Some(mut sink) = sink else {
+        return Err(Error::runtime(format!(
+            "the Rerun viewer could not start (no display?); save the replay with --rrd PATH and open it later: {}",
+            args.input.display()
+        )));
+    };
+    for w in warnings {
+        eprintln!("quadcpg: warning: {w}");
+    }
     read::replay_into(&rec, sink.as_mut(), pace)?;
+    for w in sink.take_warnings() {
+        eprintln!("quadcpg: warning: {w}");
+    }
     if !args.quiet {
         let (a, b) = (rec.frames[0].t, rec.frames[rec.frames.len() - 1].t);
         say(&format!("replayed {} frames ({a:.3}-{b:.3} s of sim time, gait {}) from {}\n", rec.frames.len(), rec.meta.gait, args.input.display()));

@@ -6,7 +6,7 @@
 use serde::Serialize;
 use std::f64::consts::PI;
 
-use crate::cpg::{self, full, Design, DesignSpec, Gait, Method};
+use crate::cpg::{self, Design, DesignSpec, Gait, Method};
 use crate::error::{Error, Result};
 
 /// The flags that define a design; shared by `design` and `cpg`.
@@ -140,40 +140,11 @@ impl SpecArgs {
     }
 }
 
-/// A lock of the full network other than the target, found from a reduced equilibrium.
-#[derive(Clone, Debug, Serialize)]
-pub struct OtherLock {
-    /// Phase differences (rad).
-    pub phase_diffs: [f64; 3],
-    /// Locked rhythm (rad/s).
-    pub frequency: f64,
-    /// Full-model margin (1/s); negative = unstable.
-    pub margin: f64,
-    pub stable: bool,
-}
-
-/// Locks of the full network near each reduced equilibrium except the target's, deduplicated.
-pub fn other_locks(d: &Design) -> Vec<OtherLock> {
-    let p = d.params();
-    let mut out: Vec<OtherLock> = Vec::new();
-    for q in d.equilibria.iter().filter(|q| !q.is_target) {
-        let Some(l) = full::find_lock(&p, q.phase_diffs, d.locked_frequency) else { continue };
-        if cpg::phase_error(l.phase_diffs, d.lock_phase_diffs) < 1e-6
-            || out.iter().any(|o| cpg::phase_error(o.phase_diffs, l.phase_diffs) < 1e-6)
-        {
-            continue;
-        }
-        let margin = full::lock_margin(&p, &l.state, l.frequency);
-        out.push(OtherLock { phase_diffs: l.phase_diffs, frequency: l.frequency, margin, stable: cpg::design::is_stable_margin(margin, p.mu) });
-    }
-    out
-}
-
 #[derive(Serialize)]
 struct JsonOut<'a> {
     #[serde(flatten)]
     design: &'a Design,
-    other_locks: Vec<OtherLock>,
+    other_locks: Vec<cpg::OtherLock>,
 }
 
 fn v3(v: [f64; 3]) -> String {
@@ -189,7 +160,7 @@ fn over_pi(v: [f64; 3]) -> String {
 }
 
 /// The human-readable report.
-pub fn report(d: &Design, others: &[OtherLock]) -> String {
+pub fn report(d: &Design, others: &[cpg::OtherLock]) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let how = match d.method {
@@ -284,13 +255,13 @@ pub fn execute(args: &DesignArgs) -> Result<()> {
     let mut spec = args.spec.spec()?;
     spec.certify_starts = args.starts;
     let d = cpg::design(&spec)?;
-    let others = other_locks(&d);
+    let others = cpg::other_locks(&d);
     if args.json {
         let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others })
             .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
-        println!("{text}");
+        out!("{text}");
     } else {
-        print!("{}", report(&d, &others));
+        out!("{}", report(&d, &others).trim_end_matches('\n'));
     }
     Ok(())
 }

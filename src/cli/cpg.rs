@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use super::design::SpecArgs;
 use crate::cpg::{phase_error, wrap, Design, Network, SplitMix64};
 use crate::error::{positive, Error, Result};
+use crate::plot::temp_path;
 
 /// `quadcpg cpg` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -47,14 +48,6 @@ struct Row {
     r: [f64; 4],
 }
 
-/// The temporary sibling of `path` (same directory and extension, so encoders that look at the
-/// extension still work).
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp{ext}", std::process::id()))
-}
-
 /// Check that `path` can be created (creating and removing its temporary sibling).
 fn preflight(what: &str, path: &Path) -> Result<()> {
     if path.file_name().is_none() || path.is_dir() {
@@ -64,13 +57,6 @@ fn preflight(what: &str, path: &Path) -> Result<()> {
     std::fs::File::create(&tmp).map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
     let _ = std::fs::remove_file(&tmp);
     Ok(())
-}
-
-fn commit(what: &str, tmp: &Path, path: &Path) -> Result<()> {
-    std::fs::rename(tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(tmp);
-        Error::io(format!("cannot write {what}"), path, e)
-    })
 }
 
 fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
@@ -89,128 +75,10 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
         Error::io("cannot write CSV", path, e)
     })?;
-    commit("CSV", &tmp, path)
-}
-
-/// Register a TrueType font for plot text once; false when none is found (text is then left out).
-/// Looks at $QUADCPG_FONT, then common system locations.
-pub fn ensure_font() -> bool {
-    use std::sync::OnceLock;
-    static FONT: OnceLock<bool> = OnceLock::new();
-    *FONT.get_or_init(|| {
-        let mut candidates: Vec<PathBuf> = Vec::new();
-        if let Some(p) = std::env::var_os("QUADCPG_FONT") {
-            if p.is_empty() {
-                return false; // explicit opt-out
-            }
-            candidates.push(PathBuf::from(p));
-        }
-        for p in [
-            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/TTF/DejaVuSans.ttf",
-            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
-            "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
-            "/Library/Fonts/Arial.ttf",
-            "/System/Library/Fonts/Supplemental/Arial.ttf",
-            "C:\\Windows\\Fonts\\arial.ttf",
-        ] {
-            candidates.push(PathBuf::from(p));
-        }
-        for p in candidates {
-            if let Ok(bytes) = std::fs::read(&p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, bytes).is_ok() {
-                    return true;
-                }
-            }
-        }
-        false
-    })
-}
-
-/// Phase differences against time with dashed targets, like the paper's Fig. 3. Each d_e is drawn
-/// in (d*_e − π, d*_e + π] so that a lock at ±π does not jump across the plot.
-pub fn plot(path: &Path, title: &str, target: [f64; 3], samples: &[(f64, [f64; 3])]) -> Result<()> {
-    let is_svg = match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
-        Some(e) if e == "svg" => true,
-        Some(e) if e == "png" => false,
-        _ => return Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", path.display()))),
-    };
-    let tmp = temp_path(path);
-    let res = if is_svg {
-        draw(plotters::backend::SVGBackend::new(&tmp, (960, 540)), title, target, samples)
-    } else {
-        draw(plotters::backend::BitMapBackend::new(&tmp, (960, 540)), title, target, samples)
-    };
-    if let Err(msg) = res {
+    std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        return Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display())));
-    }
-    commit("plot", &tmp, path)
-}
-
-fn draw<DB: plotters::prelude::DrawingBackend>(
-    backend: DB,
-    title: &str,
-    target: [f64; 3],
-    samples: &[(f64, [f64; 3])],
-) -> std::result::Result<(), String>
-where
-    DB::ErrorType: 'static,
-{
-    use plotters::prelude::*;
-    let text = ensure_font();
-    let root = backend.into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let t_end = samples.last().map_or(1.0, |s| s.0).max(1e-9);
-    let lo = target.iter().fold(f64::INFINITY, |m, &x| m.min(x)) - std::f64::consts::PI;
-    let hi = target.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)) + std::f64::consts::PI;
-    let mut builder = ChartBuilder::on(&root);
-    builder.margin(16);
-    if text {
-        builder.caption(title, ("sans-serif", 22)).x_label_area_size(44).y_label_area_size(64);
-    }
-    let mut chart = builder.build_cartesian_2d(0.0..t_end, lo..hi).map_err(|e| e.to_string())?;
-    if text {
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc("phase difference (rad)")
-            .label_style(("sans-serif", 16))
-            .draw()
-            .map_err(|e| e.to_string())?;
-    } else {
-        chart.configure_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
-    }
-    let colors = [RGBColor(0xd6, 0x27, 0x28), RGBColor(0x1f, 0x77, 0xb4), RGBColor(0x2c, 0xa0, 0x2c)];
-    let names = ["d12", "d23", "d34"];
-    for e in 0..3 {
-        let c = colors[e];
-        let series = LineSeries::new(samples.iter().map(|(t, d)| (*t, target[e] + wrap(d[e] - target[e]))), c.stroke_width(2));
-        let drawn = chart.draw_series(series).map_err(|er| er.to_string())?;
-        if text {
-            drawn.label(names[e]).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-        }
-    }
-    for &d in &target {
-        chart
-            .draw_series(DashedLineSeries::new([(0.0, d), (t_end, d)], 8, 6, BLACK.stroke_width(1)))
-            .map_err(|er| er.to_string())?;
-    }
-    if text {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 16))
-            .draw()
-            .map_err(|e| e.to_string())?;
-    }
-    root.present().map_err(|e| e.to_string())?;
-    Ok(())
+        Error::io("cannot write CSV", path, e)
+    })
 }
 
 /// Result of an integration run.
@@ -322,7 +190,7 @@ pub fn execute(args: &CpgArgs) -> Result<()> {
     if let Some(p) = &args.plot {
         let samples: Vec<(f64, [f64; 3])> = rows.iter().map(|r| (r.t, r.d)).collect();
         let title = format!("{} ({} design): phase differences, seed {}", design.gait, design.method, args.seed);
-        plot(p, &title, design.target, &samples)?;
+        crate::plot::phase_plot(p, &title, design.target, &samples)?;
     }
     print_summary(&design, args, &run, rows.len());
     Ok(())
@@ -334,20 +202,20 @@ fn print_summary(d: &Design, args: &CpgArgs, run: &Run, rows: usize) {
         Some(t) => format!("from t = {t:.3} s ({:.1} strides)", t / stride),
         None => "not reached".to_string(),
     };
-    println!(
+    out!(
         "{} ({} design): {} RK4 steps of {:.3e} s from seed {} (|z0| <= {})",
         d.gait, d.method, run.steps, run.dt, args.seed, args.radius
     );
-    println!(
+    out!(
         "final d12,d23,d34 = ({:.4}, {:.4}, {:.4}) rad; target ({:.4}, {:.4}, {:.4}); error {:.2e} rad",
         run.final_diffs[0], run.final_diffs[1], run.final_diffs[2], d.target[0], d.target[1], d.target[2], run.final_error
     );
-    println!("within 0.05 rad {}; within 1e-3 rad {}", when(run.lock_005), when(run.lock_1e3));
-    println!("rhythm Ω measured {:.4} rad/s, designed {:.4} rad/s; margin {:.4} 1/s", run.rhythm, d.locked_frequency, d.margin);
+    out!("within 0.05 rad {}; within 1e-3 rad {}", when(run.lock_005), when(run.lock_1e3));
+    out!("rhythm Ω measured {:.4} rad/s, designed {:.4} rad/s; margin {:.4} 1/s", run.rhythm, d.locked_frequency, d.margin);
     if let Some(p) = &args.csv {
-        println!("wrote {} rows: {}", rows, p.display());
+        out!("wrote {} rows: {}", rows, p.display());
     }
     if let Some(p) = &args.plot {
-        println!("wrote plot: {}", p.display());
+        out!("wrote plot: {}", p.display());
     }
 }

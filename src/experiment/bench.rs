@@ -1,4 +1,4 @@
-//! `quadcpg bench`: the cost of the whole pipeline against MuJoCo's own stepping.
+//! The bench harness (`quadcpg bench`): the cost of the whole pipeline against MuJoCo's own stepping.
 //!
 //! Per repetition (interleaved, medians reported):
 //! 1. **pipeline**: CPG → mapping → PD → step → observe, recording off, for `--duration` s of sim
@@ -14,34 +14,37 @@
 //!
 //! Modelled on MuJoCo's `testspeed`: shared model, keyframe reset, precomputed work, steps/s.
 
-use clap::Args;
 use mujoco_rs::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use crate::commands::run::{prepare, RunArgs};
+use super::Progress;
 use crate::error::{positive, Error, Result};
+use crate::plan::prepare;
+use crate::record::mcap::McapSink;
+use crate::record::rerun::RerunSinks;
 use crate::record::{Recorder, Recorders};
 use crate::sim::Sim;
+use crate::spec::RunSpec;
 
-#[derive(Args, Debug, Clone)]
-pub struct BenchArgs {
-    /// Sim time per measurement, s.
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
-    pub duration: f64,
-    /// Interleaved repetitions (medians are reported).
-    #[arg(long, default_value_t = 5)]
+/// A benchmark, as asked for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchSpec {
+    /// The run measured (its `duration` is the sim time per measurement, s).
+    pub run: RunSpec,
+    /// Interleaved repetitions (medians are reported), ≥ 1.
     pub repeat: u32,
-    /// Gait to run.
-    #[arg(long, default_value = "trot")]
-    pub gait: String,
-    /// Skip the recording measurement.
-    #[arg(long)]
-    pub no_recording: bool,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
+    /// Also measure with a Rerun file and an MCAP file at their default rates.
+    pub recording: bool,
+}
+
+impl BenchSpec {
+    /// `gait` for `duration` s, `repeat` times, with the recording measurement.
+    pub fn new(gait: &str, duration: f64, repeat: u32) -> Self {
+        BenchSpec { run: RunSpec::for_gait(gait, duration), repeat, recording: true }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -83,13 +86,15 @@ fn median(v: &[f64]) -> f64 {
     if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
 }
 
-pub fn execute(args: &BenchArgs) -> Result<()> {
-    positive("--duration", args.duration)?;
+/// Measure the pipeline, bare `mj_step` and recording, `spec.repeat` times interleaved.
+pub fn bench(args: &BenchSpec, progress: &dyn Progress) -> Result<BenchReport> {
+    let duration = args.run.duration.unwrap_or(crate::spec::DEFAULT_DURATION_S);
+    positive("--duration", duration)?;
     if args.repeat == 0 {
         return Err(Error::input("--repeat must be at least 1"));
     }
-    let run_args = RunArgs::for_gait(&args.gait, args.duration);
-    let p = prepare(&run_args)?;
+    progress.start(args.repeat as u64);
+    let p = prepare(&args.run)?;
     let stop = AtomicBool::new(false);
     let mut pipeline = Vec::new();
     let mut bare = Vec::new();
@@ -122,17 +127,22 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
         // neither side always runs second (warm caches, frequency steps).
         let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
         let n_steps = (p.plan.duration / p.plan.timestep).round() as usize + 1;
-        sim.enable_ctrl_log(n_steps);
+        // The ctrl of every physics step, kept by a step hook in a buffer allocated up front.
+        let mut log: Vec<f64> = Vec::with_capacity(n_steps * nu);
         let qpos0 = sim.data.qpos().to_vec();
         let qvel0 = sim.data.qvel().to_vec();
         let t0 = sim.data.time();
         let bare_first = (rep % 2 == 1).then(|| prev_log.as_deref().map(|l| bare_run(l, &qpos0, &qvel0, t0))).flatten();
+        let mut keep = |ctrl: &[f64]| {
+            if log.len() + ctrl.len() <= log.capacity() {
+                log.extend_from_slice(ctrl);
+            }
+        };
         let start = Instant::now();
-        sim.run(&mut (), &p.meta, &stop)?;
+        sim.run_with(&mut (), &p.meta, &stop, Some(&mut keep))?;
         let dt = start.elapsed().as_secs_f64();
         steps = sim.steps();
         pipeline.push(steps as f64 / dt);
-        let log = sim.take_ctrl_log();
         let (rate, q, qd) = match bare_first {
             Some(b) => b,
             None => bare_run(&log, &qpos0, &qvel0, t0),
@@ -142,16 +152,16 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
         prev_log = Some(log);
 
         // 3. Pipeline with Rerun (file) and MCAP recording at their default rates.
-        if !args.no_recording {
+        if args.recording {
             let mut recs = Recorders::new();
             let rrd = tmp.join(format!("bench-{rep}.rrd"));
             let mcap = tmp.join(format!("bench-{rep}.mcap"));
-            let rerun_args = crate::record::rerun::RerunArgs { rrd: Some(rrd.clone()), ..Default::default() };
-            if let Some(r) = rerun_args.recorder(None)? {
+            let rerun = RerunSinks { rrd: Some(rrd.clone()), ..Default::default() };
+            if let Some(r) = rerun.recorder(None, &mut recs.errors)? {
                 recs.push("rerun", r);
             }
-            let mcap_args = crate::record::mcap::McapArgs { mcap: Some(mcap.clone()), ..Default::default() };
-            if let Some(r) = mcap_args.recorder(true)? {
+            let mcap_sink = McapSink { mcap: Some(mcap.clone()) };
+            if let Some(r) = mcap_sink.recorder(true)? {
                 recs.push("mcap", r);
             }
             let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
@@ -164,16 +174,15 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
             let _ = std::fs::remove_file(&rrd);
             let _ = std::fs::remove_file(&mcap);
         }
-        if !args.json {
-            eprintln!(
+        progress.advance(1);
+        progress.note(&format!(
                 "rep {}/{}: pipeline {:.0}, bare {:.0}{} steps/s",
                 rep + 1,
                 args.repeat,
                 pipeline[rep as usize],
                 bare[rep as usize],
                 recording.last().map_or(String::new(), |r| format!(", recording {r:.0}"))
-            );
-        }
+            ));
     }
     let _ = std::fs::remove_dir_all(&tmp);
     let (pm, bm) = (median(&pipeline), median(&bare));
@@ -182,7 +191,7 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
     let fm = (!fixed_ms.is_empty()).then(|| median(&fixed_ms));
     let report = BenchReport {
         gait: p.plan.gait.clone(),
-        duration_s: args.duration,
+        duration_s: duration,
         repeat: args.repeat,
         steps,
         pipeline_steps_per_s: pm,
@@ -199,18 +208,5 @@ pub fn execute(args: &BenchArgs) -> Result<()> {
         recording_samples: recording,
         recording_total_samples: recording_total,
     };
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?);
-    } else {
-        println!("pipeline   {:>10.0} steps/s  ({:.3} x bare mj_step)", pm, report.ratio);
-        println!("bare       {:>10.0} steps/s", bm);
-        if let (Some(r), Some(q)) = (rm, report.recording_ratio) {
-            println!("recording  {:>10.0} steps/s  ({:.3} x pipeline; Rerun file + MCAP at default rates, the loop)", r, q);
-        }
-        if let (Some(r), Some(q), Some(f)) = (rtm, report.recording_total_ratio, fm) {
-            println!("  end to end {:>8.0} steps/s  ({:.3} x pipeline; with {:.0} ms of recorder start-up and finalization)", r, q, f);
-        }
-        println!("replay matches the pipeline's trajectory bit for bit: {}", if replay_matches { "yes" } else { "NO" });
-    }
-    Ok(())
+    Ok(report)
 }

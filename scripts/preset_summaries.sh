@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Write the summary of every preset run (and of the schedule, speed and config runs) to OUTDIR,
+# with the wall-clock fields removed, so that two builds can be compared bit for bit:
+#
+#   scripts/preset_summaries.sh /tmp/before   # on the old build
+#   scripts/preset_summaries.sh /tmp/after    # on the new build
+#   diff -r /tmp/before /tmp/after            # a refactor must print nothing
+#
+# Numbers are printed by serde_json in Rust's shortest round-trip form: equal text means
+# bitwise-equal numbers. QUADCPG names the binary (default: target's release build).
+set -euo pipefail
+out=${1:?usage: scripts/preset_summaries.sh OUTDIR}
+bin=${QUADCPG:-${CARGO_TARGET_DIR:-target}/release/quadcpg}
+mkdir -p "$out"
+strip='del(.wall_s, .realtime_factor)'
+run() { # name, flags...
+  local name=$1; shift
+  "$bin" run --quiet --no-record --seed 1 --summary-json "$out/$name.raw.json" --force "$@" || echo "exit $? for $name" >"$out/$name.exit"
+  if [ -f "$out/$name.raw.json" ]; then jq -S "$strip" "$out/$name.raw.json" >"$out/$name.json"; rm "$out/$name.raw.json"; fi
+}
+for g in walk walk-diagonal trot pace bound gallop-transverse gallop-rotary pronk paper; do
+  run "$g" --gait "$g" --duration 20
+done
+run trot-omega18 --gait trot --omega1 18 --duration 10
+run trot-speed --gait trot --speed 0.6 --duration 20
+run walk-to-trot --gait walk --omega1-ramp 11:15.7 --transition trot@13.5 --duration 30
+run trot-substeps --gait trot --timestep 0.001 --substeps 2 --duration 5
+cfg=$(mktemp --suffix .toml)
+printf '[gait]\nkp = 150.0\nstep_length = 0.12\n[cpg]\nmu = 8.0\n[sim]\nseed = 3\n' >"$cfg"
+"$bin" run --quiet --no-record --config "$cfg" --duration 10 --summary-json "$out/config.raw.json" --force
+jq -S "$strip" "$out/config.raw.json" >"$out/config.json"; rm "$out/config.raw.json" "$cfg"
+"$bin" sweep --gait trot,walk --omega1 9:19:2.5 --duration 5 --jobs 2 --quiet --csv "$out/sweep.csv" --force
+"$bin" tune --gait trot --speed 1.1 --duration 12 --points 9 --json >"$out/tune.json" 2>"$out/tune.err" || echo "exit $?" >>"$out/tune.err"
+"$bin" design --gait walk --json >"$out/design-walk.json"
+echo "wrote $(ls "$out" | wc -l) files to $out"

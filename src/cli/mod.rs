@@ -1,0 +1,91 @@
+//! The command line: one module per subcommand, each holding its clap arguments and an
+//! `execute` function that turns them into a library specification, calls the library and
+//! prints the result. clap, indicatif and printing live here and in `main.rs` only.
+//!
+//! Standard output goes through [`out!`]: when it is closed (`quadcpg design --json | head -1`)
+//! further lines are dropped quietly instead of panicking, the command still finishes its files,
+//! and the exit code is that of the work.
+
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use crate::experiment::Progress;
+
+/// Set once standard output has been found closed; later output is skipped.
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+
+/// Write one line to standard output; a closed pipe is not an error (see the module docs).
+pub fn write_out(args: std::fmt::Arguments<'_>) {
+    if STDOUT_CLOSED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut lock = std::io::stdout().lock();
+    if lock.write_fmt(args).and_then(|()| lock.write_all(b"\n")).is_err() {
+        // EPIPE and any other write failure on stdout: the reader is gone; stop writing.
+        STDOUT_CLOSED.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Whether standard output was found closed.
+pub fn stdout_closed() -> bool {
+    STDOUT_CLOSED.load(Ordering::Relaxed)
+}
+
+/// `println!` that survives a closed pipe.
+macro_rules! out {
+    () => { $crate::cli::write_out(format_args!("")) };
+    ($($t:tt)*) => { $crate::cli::write_out(format_args!($($t)*)) };
+}
+
+pub mod bench;
+pub mod cpg;
+pub mod design;
+pub mod mcap_tools;
+pub mod run;
+pub mod sweep;
+pub mod tune;
+
+/// A flag set by SIGINT and SIGTERM; the step loop polls it.
+pub fn stop_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&flag));
+    }
+    flag
+}
+
+/// A progress bar on stderr for an experiment's [`Progress`] (hidden when stderr is not a
+/// terminal, as indicatif does).
+pub struct Bar {
+    bar: indicatif::ProgressBar,
+    unit: &'static str,
+}
+
+impl Bar {
+    pub fn new(unit: &'static str) -> Self {
+        let bar = indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
+        let template = format!("{{spinner}} {{bar:40}} {{pos}}/{{len}} {unit}  {{elapsed_precise}}  eta {{eta}}");
+        if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+            bar.set_style(style);
+        }
+        Bar { bar, unit }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl Progress for Bar {
+    fn start(&self, total: u64) {
+        self.bar.set_length(total);
+    }
+    fn advance(&self, n: u64) {
+        self.bar.inc(n);
+    }
+    fn note(&self, text: &str) {
+        let _ = self.unit;
+        self.bar.suspend(|| eprintln!("{text}"));
+    }
+}

@@ -1,0 +1,240 @@
+//! `quadcpg run`: the main job. Flags → [`RunSpec`] → [`plan::prepare`] → simulate into the
+//! recorders the flags ask for → summary table and JSON.
+
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::output;
+use crate::plan;
+use crate::record::mcap::McapSink;
+use crate::record::rerun::{RerunSinks, DEFAULT_CONNECT_URL};
+use crate::record::Recorders;
+use crate::sim::{Ending, Summary};
+use crate::spec::{OmegaPair, RunSpec, TransitionAt, DEFAULT_TRANSITION_TAU_S};
+
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Gait preset: walk, walk-diagonal, trot, pace, bound, gallop-transverse, gallop-rotary, pronk, paper.
+    #[arg(long, default_value = "trot")]
+    pub gait: String,
+    /// CPG base frequency ω₁, rad/s [default: the gait's].
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
+    pub omega1: Option<f64>,
+    /// Simulated time, s [default: the config's, else 20].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// MJCF model [default: the built-in Go1-class model, models/quadruped.xml].
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
+    /// TOML name mapping for another quadruped model (see README).
+    #[arg(long, value_name = "PATH")]
+    pub robot: Option<PathBuf>,
+    /// TOML run configuration (see README for its sections and fields).
+    #[arg(long, value_name = "PATH")]
+    pub config: Option<PathBuf>,
+    /// Write the summary as JSON.
+    #[arg(long, value_name = "PATH")]
+    pub summary_json: Option<PathBuf>,
+    /// Seed of the CPG's initial state [default: the config's, else 1].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub seed: Option<u64>,
+    /// Physics timestep, s [default: the config's, else the model's].
+    #[arg(long, value_name = "DT", allow_negative_numbers = true)]
+    pub timestep: Option<f64>,
+    /// Physics steps per control tick [default: the config's, else 1].
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub substeps: Option<u32>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Ramp ω₁ linearly from A to B (rad/s) over the run.
+    #[arg(long, value_name = "A:B", allow_hyphen_values = true, value_parser = clap::value_parser!(OmegaPair))]
+    pub omega1_ramp: Option<OmegaPair>,
+    /// Change to GAIT when ω₁ reaches W rad/s (repeatable), e.g. `--transition trot@13.5`.
+    #[arg(long, value_name = "GAIT@W", value_parser = clap::value_parser!(TransitionAt))]
+    pub transition: Vec<TransitionAt>,
+    /// Relaxation time of the parameters during a gait change, s.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_TRANSITION_TAU_S, allow_negative_numbers = true)]
+    pub transition_tau: f64,
+    /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
+    pub speed: Option<f64>,
+    /// Do not save the default recording under runs/ when no sink is given.
+    #[arg(long)]
+    pub no_record: bool,
+    #[command(flatten)]
+    pub rerun: RerunFlags,
+    #[command(flatten)]
+    pub mcap: McapFlags,
+}
+
+impl RunArgs {
+    /// The library's specification of this run.
+    pub fn spec(&self) -> RunSpec {
+        RunSpec {
+            gait: self.gait.clone(),
+            omega1: self.omega1,
+            duration: self.duration,
+            model: self.model.clone(),
+            robot: self.robot.clone(),
+            config: self.config.clone(),
+            overrides: Default::default(),
+            seed: self.seed,
+            timestep: self.timestep,
+            substeps: self.substeps,
+            omega1_ramp: self.omega1_ramp,
+            transitions: self.transition.clone(),
+            transition_tau: self.transition_tau,
+            speed: self.speed,
+        }
+    }
+}
+
+/// Rerun flags of `run` (and `replay`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct RerunFlags {
+    /// Open the Rerun viewer (the `rerun` binary on PATH) and stream the run to it.
+    #[arg(long)]
+    pub spawn: bool,
+    /// Stream to a running Rerun viewer at URL [default: rerun+http://127.0.0.1:9876/proxy].
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_CONNECT_URL)]
+    pub connect: Option<String>,
+    /// Save a Rerun recording (.rrd).
+    #[arg(long, value_name = "PATH")]
+    pub rrd: Option<PathBuf>,
+    /// Fixed recording id (reproducible files; the viewer merges recordings with the same id).
+    #[arg(long, value_name = "ID")]
+    pub recording_id: Option<String>,
+    /// Also log a wall-clock `log_time` timeline (off by default, so files depend only on the run).
+    #[arg(long)]
+    pub log_wall_time: bool,
+}
+
+impl RerunFlags {
+    pub fn sinks(&self) -> RerunSinks {
+        RerunSinks {
+            spawn: self.spawn,
+            connect: self.connect.clone(),
+            rrd: self.rrd.clone(),
+            recording_id: self.recording_id.clone(),
+            log_wall_time: self.log_wall_time,
+        }
+    }
+}
+
+/// MCAP flags of `run`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct McapFlags {
+    /// Record the run as MCAP (Foxglove schemas, zstd chunks); see `quadcpg inspect`/`replay`.
+    #[arg(long, value_name = "PATH")]
+    pub mcap: Option<PathBuf>,
+}
+
+impl McapFlags {
+    pub fn sink(&self) -> McapSink {
+        McapSink { mcap: self.mcap.clone() }
+    }
+}
+
+pub fn execute(args: &RunArgs) -> Result<()> {
+    // First, so that a signal during set-up also ends in a finished recording.
+    let stop = super::stop_flag();
+    if let Some(p) = &args.summary_json {
+        output::check_writable("--summary-json", p, true)?;
+    }
+    let (rerun, mcap) = (args.rerun.sinks(), args.mcap.sink());
+    rerun.validate(args.force)?;
+    mcap.validate(args.force)?;
+    let prepared = plan::prepare(&args.spec())?;
+    let mut recorders = Recorders::new();
+    // With no sink at all, the main job saves a Rerun recording under runs/.
+    let default_rrd = (!rerun.any() && mcap.mcap.is_none() && !args.no_record).then(|| default_rrd_path(&prepared.plan.gait));
+    if let Some(p) = &default_rrd {
+        std::fs::create_dir_all("runs").map_err(|e| Error::io("cannot create folder", Path::new("runs"), e))?;
+        output::check_writable("recording", p, true)?;
+    }
+    let mut warnings = Vec::new();
+    let sink = rerun.recorder(default_rrd.as_deref(), &mut warnings);
+    for w in warnings.drain(..) {
+        eprintln!("quadcpg: warning: {w}");
+    }
+    if let Some(r) = sink? {
+        recorders.push("rerun", r);
+    }
+    if let Some(r) = mcap.recorder(args.force)? {
+        recorders.push("mcap", r);
+    }
+    let (summary, ending) = prepared.simulate(&mut recorders, &stop)?;
+    for e in &recorders.errors {
+        eprintln!("quadcpg: warning: {e}");
+    }
+    if !args.quiet {
+        print_summary(&summary);
+    }
+    if let Some(p) = &args.summary_json {
+        write_summary(p, &summary)?;
+    }
+    if let Some(p) = default_rrd.filter(|p| p.exists()) {
+        if !args.quiet {
+            out!("\nrecording saved; open it with:  rerun {}", p.display());
+        }
+    }
+    if ending == Ending::Interrupted {
+        return Err(Error::runtime(format!("interrupted at t = {:.3} s (partial summary above)", summary.duration_s)));
+    }
+    Ok(())
+}
+
+/// `runs/<gait>-<unix seconds>.rrd`.
+fn default_rrd_path(gait: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    PathBuf::from("runs").join(format!("{gait}-{secs}.rrd"))
+}
+
+pub fn write_summary(path: &Path, s: &Summary) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(s).map_err(|e| Error::runtime(e.to_string()))?;
+    text.push('\n');
+    output::write_atomic("summary", path, text.as_bytes())
+}
+
+fn fmt4(v: [f64; 4], digits: usize) -> String {
+    v.iter().map(|x| format!("{x:.digits$}")).collect::<Vec<_>>().join("  ")
+}
+
+pub fn print_summary(s: &Summary) {
+    let m = &s.metrics;
+    let rows: Vec<(&str, String)> = vec![
+        ("gait", s.gait.clone()),
+        ("omega1", format!("{:.3} rad/s (locked rhythm {:.3} Hz)", s.omega1, s.locked_frequency_hz)),
+        ("duration", format!("{:.2} s sim, {:.2} s wall, {:.1}x real time", s.duration_s, s.wall_s, s.realtime_factor)),
+        ("fell", if m.fell { format!("YES at t = {:.2} s", m.fell_at_s.unwrap_or(0.0)) } else { "no".into() }),
+        ("forward speed", format!("{:.3} m/s (window {:.1}-{:.1} s)", m.mean_forward_speed_mps, m.analysis_window_s[0], m.analysis_window_s[1])),
+        ("distance", format!("{:.3} m forward, {:+.3} m lateral drift", m.distance_m, m.lateral_drift_m)),
+        ("yaw change", format!("{:+.1} deg", m.yaw_change_deg)),
+        ("stride frequency", format!("{:.3} Hz over {} strides", m.stride_frequency_hz, m.strides)),
+        ("duty factor", format!("{}   (LF RF LH RH)", fmt4(m.duty_factor, 3))),
+        ("footfall phase", format!("{}   target {}", fmt4(m.footfall_phase, 3), fmt4(s.target_footfall_phase, 3))),
+        ("body height", format!("{:.3} m, roll {:.1} deg rms, pitch {:.1} deg rms", m.mean_body_height_m, m.roll_rms_deg, m.pitch_rms_deg)),
+        ("cost of transport", m.cost_of_transport.map_or("n/a (no forward progress)".into(), |c| format!("{c:.3}"))),
+        ("Froude number", format!("{:.4}", m.froude)),
+        ("sim steps", format!("{}", s.sim_steps)),
+    ];
+    let mut rows = rows;
+    if let Some(v) = s.speed_command_mps {
+        rows.push(("speed command", format!("{v:.3} m/s; omega1 {:.3} -> {:.3} rad/s", s.omega1_initial, s.omega1)));
+    }
+    for t in &s.transitions {
+        let how = match (t.t_locked, t.strides) {
+            (Some(tl), Some(n)) => format!("locked at t = {tl:.2} s after {n} strides"),
+            _ => "did not lock".into(),
+        };
+        rows.push(("transition", format!("{} -> {} at omega1 = {:.2} rad/s, t = {:.2} s: {how}", t.from, t.to, t.omega1, t.t_start)));
+    }
+    for (k, v) in rows {
+        out!("{k:>18}  {v}");
+    }
+}

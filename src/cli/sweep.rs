@@ -1,0 +1,180 @@
+//! `quadcpg sweep`: flags → [`SweepSpec`] → [`experiment::sweep`](crate::experiment::sweep) →
+//! table, CSV and plot. A trial that falls or diverges is a row, not a crash. SIGINT/SIGTERM
+//! stops the sweep: the rows finished so far are printed and written, and the exit code is 1.
+
+use clap::Args;
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+use crate::experiment::sweep::{self as xsweep, monotone_ranges, to_csv, SweepReport, SweepSpec};
+use crate::output;
+use crate::plot;
+use crate::spec::{parse_gaits, Grid, RunSpec};
+
+/// `quadcpg sweep` arguments.
+#[derive(Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// Gait preset(s), comma-separated: walk, walk-diagonal, trot, pace, bound, gallop-transverse,
+    /// gallop-rotary, pronk, paper.
+    #[arg(long, value_name = "NAME[,NAME…]", default_value = "trot")]
+    pub gait: String,
+    /// Grid of CPG base frequencies ω₁, rad/s: START:STOP:STEP, STOP included (within 1e-9 STEP)
+    /// (required).
+    #[arg(long, value_name = "START:STOP:STEP", allow_hyphen_values = true, value_parser = clap::value_parser!(Grid))]
+    pub omega1: Option<Grid>,
+    /// Simulated time per trial, s [default: the config's, else 20].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Parallel trials [default: the number of available cores].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Write the rows as CSV (see README for the columns).
+    #[arg(long, value_name = "PATH")]
+    pub csv: Option<PathBuf>,
+    /// Plot speed and cost of transport against ω₁ per gait; PNG or SVG by extension.
+    #[arg(long, value_name = "PATH")]
+    pub plot: Option<PathBuf>,
+    /// Allow more than 10,000 trials.
+    #[arg(long)]
+    pub yes: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Do not print the table.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// MJCF model (default: the built-in Go1-class model).
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<PathBuf>,
+    /// TOML name mapping for another quadruped model (needs --model).
+    #[arg(long, value_name = "PATH")]
+    pub robot: Option<PathBuf>,
+    /// TOML run configuration (as for `run`; its gait.omega1 is ignored: the grid sets ω₁).
+    #[arg(long, value_name = "PATH")]
+    pub config: Option<PathBuf>,
+}
+
+impl SweepArgs {
+    /// The library's specification of this sweep.
+    pub fn spec(&self) -> Result<SweepSpec> {
+        let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
+        let omega1 = self.omega1.ok_or_else(|| Error::input("--omega1 START:STOP:STEP (rad/s) is required"))?;
+        let run = RunSpec { duration: self.duration, model: self.model.clone(), robot: self.robot.clone(), config: self.config.clone(), ..RunSpec::default() };
+        Ok(SweepSpec { gaits, omega1, run, jobs: self.jobs, allow_many: self.yes })
+    }
+}
+
+/// Check the output paths before any trial runs.
+pub fn check_outputs(args: &SweepArgs) -> Result<()> {
+    if let Some(p) = &args.csv {
+        output::check_writable("--csv", p, args.force)?;
+    }
+    if let Some(p) = &args.plot {
+        plot::plot_is_svg(p)?;
+        output::check_writable("--plot", p, args.force)?;
+    }
+    if let (Some(a), Some(b)) = (&args.csv, &args.plot) {
+        if a == b {
+            return Err(Error::input(format!("--csv and --plot name the same file: {}", a.display())));
+        }
+    }
+    Ok(())
+}
+
+fn cell(v: Option<f64>, digits: usize) -> String {
+    v.map_or("-".into(), |x| format!("{x:.digits$}"))
+}
+
+/// The rows as a fixed-width table, then the monotone range of each gait.
+pub fn print_table(report: &SweepReport) {
+    out!(
+        "{:<18} {:>9} {:>7} {:>8} {:>7} {:>8} {:>6} {:>7} {:>7} {:>7}  status",
+        "gait", "ω₁ rad/s", "Ω Hz", "speed", "CoT", "stride", "duty", "Froude", "yaw°", "drift"
+    );
+    for r in &report.rows {
+        let status = if r.diverged {
+            "DIVERGED".to_string()
+        } else if let Some(e) = &r.error {
+            format!("ERROR: {e}")
+        } else if r.fell {
+            format!("FELL at {:.2} s", r.fell_at_s.unwrap_or(r.duration_s))
+        } else if let Some(why) = r.unsteady() {
+            format!("unsteady ({why})")
+        } else {
+            "ok".to_string()
+        };
+        out!(
+            "{:<18} {:>9.3} {:>7.3} {:>8} {:>7} {:>8} {:>6} {:>7} {:>7} {:>7}  {status}",
+            r.gait,
+            r.omega1,
+            r.locked_frequency_hz,
+            cell(r.mean_forward_speed_mps, 3),
+            cell(r.cost_of_transport, 3),
+            cell(r.stride_frequency_hz, 3),
+            cell(r.duty_factor_mean, 3),
+            cell(r.froude, 3),
+            cell(r.yaw_change_deg, 1),
+            cell(r.lateral_drift_m, 3),
+        );
+    }
+    for (gait, run) in monotone_ranges(&report.rows) {
+        match run {
+            Some(m) => out!(
+                "{gait}: speed rises monotonically from {:.3} m/s at ω₁ = {:.3} rad/s to {:.3} m/s at {:.3} rad/s ({} points)",
+                m.speed_mps[0],
+                m.omega1[0],
+                m.speed_mps[1],
+                m.omega1[1],
+                m.last - m.first + 1
+            ),
+            None => out!("{gait}: no monotone rising stretch of two or more steady trials"),
+        }
+    }
+    let fell = report.rows.iter().filter(|r| r.fell).count();
+    let diverged = report.rows.iter().filter(|r| r.diverged).count();
+    let unsteady = report.rows.iter().filter(|r| r.unsteady().is_some()).count();
+    out!(
+        "{} of {} trials on {} jobs in {:.2} s wall; {fell} fell, {diverged} diverged, {unsteady} unsteady",
+        report.rows.len(),
+        report.planned,
+        report.jobs,
+        report.wall_s
+    );
+}
+
+/// Run `quadcpg sweep`.
+pub fn execute(args: &SweepArgs) -> Result<()> {
+    let plan = xsweep::plan(&args.spec()?)?;
+    check_outputs(args)?;
+    let stop = super::stop_flag();
+    let bar = super::Bar::new("trials");
+    let report = xsweep::run(&plan, &stop, &bar);
+    bar.finish();
+    let report = report?;
+    if !args.quiet {
+        print_table(&report);
+    }
+    if let Some(p) = &args.csv {
+        output::write_atomic("CSV", p, to_csv(&report.rows).as_bytes())?;
+        if !args.quiet {
+            out!("wrote {} rows: {}", report.rows.len(), p.display());
+        }
+    }
+    if let Some(p) = &args.plot {
+        if !report.rows.is_empty() {
+            plot::sweep_plot(p, &report.rows)?;
+            if !args.quiet {
+                out!("wrote plot: {}", p.display());
+            }
+        }
+    }
+    if report.interrupted {
+        return Err(Error::runtime(format!(
+            "interrupted: {} of {} trials finished (partial results above{})",
+            report.rows.len(),
+            report.planned,
+            if args.csv.is_some() || args.plot.is_some() { " and in the output files" } else { "" }
+        )));
+    }
+    Ok(())
+}

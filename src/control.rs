@@ -1,0 +1,396 @@
+//! The controller: the pure part of a control tick. It maps what was measured ([`Observation`])
+//! to twelve joint commands, with no MuJoCo access, in named stages:
+//!
+//! ```text
+//! footfall feedback (last tick's touchdowns) ─► schedule / speed control (ω₁, blended gait)
+//!   ─► CPG step (RK4) ─► heading and sway shaping ─► foot paths ─► IK (q*, q̇*) ─► commands
+//! ```
+//!
+//! Everything that flows between stages is an argument or a return value; the controller's own
+//! state (network, blended parameters, the hind pair's footfall shift, transitions) is what
+//! carries over between ticks. [`crate::sim::Sim`] owns one, feeds it the observation of the
+//! previous physics steps and applies the commands through PD.
+
+use std::f64::consts::TAU;
+
+use crate::analysis::Event;
+use crate::config::GaitPreset;
+use crate::cpg::{self, Network};
+use crate::leg::{Trajectory, TwoLink};
+use crate::pd::JointCommand;
+use crate::schedule::{Blend, Schedule, SpeedControl, Transition, LOCK_TOL};
+use crate::sim::RunPlan;
+
+/// Footfall feedback starts after this many strides.
+pub const FOOTFALL_SETTLE_STRIDES: f64 = 8.0;
+/// Largest time shift of the hind pair's foot paths, cycles.
+pub const MAX_HIND_SHIFT: f64 = 0.35;
+
+/// What the controller sees at the start of a tick: measured after the previous physics steps.
+#[derive(Clone, Copy, Debug)]
+pub struct Observation<'a> {
+    /// Sim time, s.
+    pub t: f64,
+    /// Unwrapped yaw of the base, rad.
+    pub yaw: f64,
+    /// Base velocity along `yaw`, m/s.
+    pub forward_speed: f64,
+    /// Touchdowns and liftoffs found in the previous tick, per leg.
+    pub events: [Option<Event>; 4],
+    /// LF's touchdown times so far, s (the stride count of a transition).
+    pub lf_touchdowns: &'a [f64],
+}
+
+/// The robot facts the controller needs (no MuJoCo types).
+#[derive(Clone, Copy, Debug)]
+pub struct LegGeometry {
+    /// Planar thigh–calf geometry per leg, m.
+    pub leg: [TwoLink; 4],
+    /// Foot sphere radius per leg, m.
+    pub foot_radius: [f64; 4],
+}
+
+/// Twelve joint commands, binding order (per leg: abduction, hip, knee).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointTargets {
+    /// rad
+    pub q_des: [f64; 12],
+    /// rad/s
+    pub qd_des: [f64; 12],
+    /// N·m/rad
+    pub kp: f64,
+    /// N·m·s/rad
+    pub kd: f64,
+}
+
+impl JointTargets {
+    /// The PD command of joint `i`.
+    pub fn joint(&self, i: usize) -> JointCommand {
+        JointCommand { q_des: self.q_des[i], qd_des: self.qd_des[i], kp: self.kp, kd: self.kd, tau_ff: 0.0 }
+    }
+}
+
+/// The CPG, its schedule and the leg mapping, advanced once per control tick.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    net: Network,
+    geometry: LegGeometry,
+    /// μ and b of the design (constant during a run).
+    mu: f64,
+    b: f64,
+    schedule: Option<Schedule>,
+    speed_ctl: Option<SpeedControl>,
+    /// Parameters in force (they move during gait transitions).
+    blend: Blend,
+    /// ω₁ in force, rad/s.
+    omega1: f64,
+    /// Stage of the schedule in force, and the gait's name.
+    stage: usize,
+    gait: &'static str,
+    transitions: Vec<Transition>,
+    lock_since: Option<f64>,
+    /// Yaw at the start, rad (the heading to hold).
+    yaw0: f64,
+    /// Footfall feedback: the hind pair's foot paths delayed by this many cycles.
+    hind_shift: f64,
+    /// LF's latest touchdown, s (the footfall reference).
+    lf_touchdown: Option<f64>,
+    ik_clamped: u64,
+    out: JointTargets,
+}
+
+impl Controller {
+    /// The controller of `plan` at its soft start: the target phase pattern, slightly perturbed
+    /// (seeded), at `plan.initial_amplitude` of the locked amplitude. `yaw0` is the heading to
+    /// hold, rad.
+    pub fn new(plan: &RunPlan, geometry: LegGeometry, yaw0: f64) -> Self {
+        let mut net = Network::new(&plan.design);
+        let locked_amp = plan.design.amplitudes;
+        let mut rng = cpg::SplitMix64::new(plan.seed);
+        let locked = plan.design.locked_state();
+        let state = std::array::from_fn(|i| {
+            let th = locked[i].arg() + 0.2 * (rng.next_f64() - 0.5);
+            let r = plan.initial_amplitude * locked_amp[i];
+            cpg::C64::new(r * th.cos(), r * th.sin())
+        });
+        net.set_state(state);
+        let gait = plan.gait.parse::<cpg::Gait>().map_or("custom", |g| g.name());
+        Controller {
+            net,
+            geometry,
+            mu: plan.design.mu,
+            b: plan.design.b,
+            schedule: plan.schedule.clone(),
+            speed_ctl: plan.speed,
+            blend: Blend::new(&plan.design, &plan.preset),
+            omega1: plan.design.omega1,
+            stage: 0,
+            gait,
+            transitions: Vec::with_capacity(64),
+            lock_since: None,
+            yaw0,
+            hind_shift: 0.0,
+            lf_touchdown: None,
+            ik_clamped: 0,
+            out: JointTargets::default(),
+        }
+    }
+
+    /// The commands for the state the controller starts in (the standing pose of the first
+    /// tick), without advancing anything.
+    pub fn initial_targets(&mut self, yaw: f64) -> &JointTargets {
+        self.map_legs(yaw);
+        &self.out
+    }
+
+    /// One control tick of `dt` s: every stage, in order; returns the joint commands.
+    pub fn tick(&mut self, obs: &Observation<'_>, dt: f64) -> &JointTargets {
+        let gain = self.blend.preset.footfall_gain;
+        if gain > 0.0 {
+            self.footfall_feedback(&obs.events, gain);
+        }
+        self.adapt(obs, dt);
+        self.net.step(dt);
+        self.map_legs(obs.yaw);
+        &self.out
+    }
+
+    /// Schedule and speed control: move ω₁ and the blended parameters, then the network's.
+    fn adapt(&mut self, obs: &Observation<'_>, dt: f64) {
+        if self.schedule.is_none() && self.speed_ctl.is_none() {
+            return;
+        }
+        let t = obs.t;
+        if let Some(sch) = &self.schedule {
+            self.omega1 = sch.omega1(t);
+            let stage = sch.stage_at(self.omega1);
+            if stage != self.stage && self.transitions.len() < self.transitions.capacity() {
+                self.transitions.push(Transition {
+                    from: sch.stages[self.stage].gait,
+                    to: sch.stages[stage].gait,
+                    omega1: self.omega1,
+                    t_start: t,
+                    t_locked: None,
+                    strides: None,
+                });
+                self.stage = stage;
+                self.gait = sch.stages[stage].gait;
+                self.lock_since = None;
+            }
+            self.blend.relax(&sch.stages[stage].blend, dt / sch.tau_s);
+        }
+        if let Some(ctl) = &mut self.speed_ctl {
+            self.omega1 = ctl.update(self.omega1, obs.forward_speed, dt);
+        }
+        self.net.set_params(self.blend.params(self.mu, self.b, self.omega1));
+        // A transition ends when the phase differences stay within LOCK_TOL of the new target
+        // for one stride.
+        if let Some(tr) = self.transitions.last_mut().filter(|tr| tr.t_locked.is_none()) {
+            let err = cpg::phase_error(self.net.phase_diffs(), self.blend.target);
+            let stride = TAU / (self.omega1 + self.blend.rhythm_offset).max(1e-6);
+            if err < LOCK_TOL {
+                let since = *self.lock_since.get_or_insert(t);
+                if t - since >= stride {
+                    tr.t_locked = Some(since);
+                    tr.strides = Some(obs.lf_touchdowns.iter().filter(|&&x| x >= tr.t_start && x < since).count());
+                }
+            } else {
+                self.lock_since = None;
+            }
+        }
+    }
+
+    /// Heading and sway shaping, foot paths and IK: joint targets from the CPG state.
+    fn map_legs(&mut self, yaw: f64) {
+        let phases = self.net.phases();
+        let amps = self.net.amplitudes();
+        let omega = self.omega1 + self.blend.rhythm_offset;
+        let preset = self.blend.preset;
+        let locked_amp = self.blend.amplitudes;
+        // Heading correction: lengthen the steps on the side the robot turned towards.
+        let turn = heading_turn(&preset, yaw - self.yaw0);
+        let abduction = sway_abduction(&preset, phases, amps, locked_amp);
+        for l in 0..4 {
+            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
+            let left = l % 2 == 0;
+            let side = if left { 1.0 + turn } else { 1.0 - turn };
+            let traj = Trajectory {
+                step_length: preset.step_length,
+                step_height: preset.step_height,
+                body_height: preset.body_height,
+                duty_factor: preset.duty_factor,
+                foot_radius: self.geometry.foot_radius[l],
+                x_offset: preset.foot_x_offset,
+            };
+            let shift = if l >= 2 { self.hind_shift } else { 0.0 };
+            let f = traj.foot(phases[l] - TAU * shift, a * side);
+            let leg: TwoLink = self.geometry.leg[l];
+            let (q, rates, clamped) = leg.inverse_with_rates(f.x, f.z, f.dx * omega, f.dz * omega);
+            self.ik_clamped += clamped as u64;
+            let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
+            let out = &mut self.out;
+            out.q_des[i] = abduction;
+            out.qd_des[i] = 0.0;
+            out.q_des[j] = q[0];
+            out.q_des[k] = q[1];
+            out.qd_des[j] = rates[0];
+            out.qd_des[k] = rates[1];
+        }
+        self.out.kp = preset.kp;
+        self.out.kd = preset.kd;
+    }
+
+    /// Footfall feedback (off unless `gait.footfall_gain` > 0): the CPG locks the *commanded*
+    /// phases, but body pitch and roll can make a leg meet the ground early or late in its
+    /// swing, so the measured footfall pattern drifts from the gait table (a pace's hind pair a
+    /// quarter cycle early). At each touchdown of a hind leg, its footfall phase (fraction of the
+    /// stride after LF's latest touchdown) is compared with the target's, and the hind pair's
+    /// foot paths are shifted in time by `gain` × the error (at most ±[`MAX_HIND_SHIFT`] cycle).
+    /// Per-leg shifts were tried first: they break a trot (delaying one leg of a diagonal pair
+    /// tips the body onto it, so it lands *earlier*). The oscillators are untouched: their phase
+    /// differences stay the designed ones.
+    fn footfall_feedback(&mut self, events: &[Option<Event>; 4], gain: f64) {
+        for ev in events.iter().flatten().filter(|e| e.touchdown) {
+            let l = ev.leg;
+            if l == 0 {
+                self.lf_touchdown = Some(ev.t);
+                continue;
+            }
+            // One shift for the hind pair, against the front pair: what moves the footfalls off
+            // the table is body pitch (the hind hips low or high at touchdown); shared by both
+            // hind legs so that left-right symmetric gaits stay symmetric.
+            let Some(t0) = self.lf_touchdown.filter(|_| l >= 2) else { continue };
+            // Only once the oscillators have grown and the start-up transient is over: acting on
+            // the first strides' large, transient errors can push the gait off its pattern.
+            let stride = TAU / (self.omega1 + self.blend.rhythm_offset).max(1e-6);
+            let grown = self.net.amplitudes()[l] >= 0.9 * self.blend.amplitudes[l];
+            if !grown || ev.t < FOOTFALL_SETTLE_STRIDES * stride {
+                continue;
+            }
+            let target = cpg::gait::footfall_of(self.blend.target)[l];
+            let mut err = ((ev.t - t0) / stride - target).rem_euclid(1.0);
+            if err > 0.5 {
+                err -= 1.0;
+            }
+            self.hind_shift = (self.hind_shift - gain * err).clamp(-MAX_HIND_SHIFT, MAX_HIND_SHIFT);
+        }
+    }
+
+    /// The oscillator network.
+    pub fn network(&self) -> &Network {
+        &self.net
+    }
+    /// Parameters in force.
+    pub fn blend(&self) -> &Blend {
+        &self.blend
+    }
+    /// ω₁ in force, rad/s.
+    pub fn omega1(&self) -> f64 {
+        self.omega1
+    }
+    /// Locked rhythm in force Ω = ω₁ + (Ω − ω₁), rad/s.
+    pub fn rhythm(&self) -> f64 {
+        self.omega1 + self.blend.rhythm_offset
+    }
+    /// Name of the gait in force.
+    pub fn gait(&self) -> &'static str {
+        self.gait
+    }
+    /// Gait changes so far.
+    pub fn transitions(&self) -> &[Transition] {
+        &self.transitions
+    }
+    /// Ticks on which a foot target was out of the leg's reach (clamped by the IK).
+    pub fn ik_clamped(&self) -> u64 {
+        self.ik_clamped
+    }
+    /// The hind pair's footfall shift, cycles.
+    pub fn hind_shift(&self) -> f64 {
+        self.hind_shift
+    }
+    /// The last commands.
+    pub fn targets(&self) -> &JointTargets {
+        &self.out
+    }
+}
+
+/// Heading correction: the relative step-length difference between the sides for a yaw error
+/// `yaw_err` (rad), limited to ±0.5.
+pub fn heading_turn(preset: &GaitPreset, yaw_err: f64) -> f64 {
+    (preset.heading_gain * yaw_err).clamp(-0.5, 0.5)
+}
+
+/// Lateral sway as an abduction angle (rad): shift the body away from the legs in (or near)
+/// swing. Each leg adds a raised cosine centred on its swing, signed by its side; legs of one
+/// side swinging in antiphase (trot, bound) cancel, so only walks and pace sway. Scaled by the
+/// smallest relative amplitude (the soft start).
+pub fn sway_abduction(preset: &GaitPreset, phases: [f64; 4], amps: [f64; 4], locked_amp: [f64; 4]) -> f64 {
+    let mut sway = 0.0;
+    if preset.sway > 0.0 {
+        let centre = 0.5 * (1.0 + preset.duty_factor);
+        for (l, &phi) in phases.iter().enumerate() {
+            let side = if l % 2 == 0 { 1.0 } else { -1.0 };
+            let s = phi / TAU - centre;
+            sway -= side * 0.5 * (1.0 + (TAU * s).cos());
+        }
+        sway *= preset.sway * amps.iter().zip(&locked_amp).map(|(a, r)| (a / r).min(1.0)).fold(1.0, f64::min);
+    }
+    (-sway / preset.body_height).clamp(-0.5, 0.5).asin()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn preset(gait: &str) -> GaitPreset {
+        GaitPreset::for_gait(gait)
+    }
+
+    #[test]
+    fn heading_turn_is_proportional_then_saturates() {
+        let p = preset("trot");
+        assert_eq!(heading_turn(&p, 0.1), p.heading_gain * 0.1);
+        assert_eq!(heading_turn(&p, 10.0), 0.5);
+        assert_eq!(heading_turn(&p, -10.0), -0.5);
+    }
+
+    /// Trot and bound phases: the legs of each side are in antiphase, so their raised cosines
+    /// cancel exactly and the body does not sway, whatever the phase.
+    #[test]
+    fn antiphase_sides_cancel_the_sway() {
+        let mut p = preset("walk");
+        p.sway = 0.03;
+        p.duty_factor = 0.5;
+        for k in 0..16 {
+            let th = k as f64 * TAU / 16.0;
+            // Trot: LF = RH, RF = LH = LF + π.
+            let trot = [th, th + PI, th + PI, th];
+            assert!(sway_abduction(&p, trot, [1.0; 4], [1.0; 4]).abs() < 1e-12);
+        }
+    }
+
+    /// The lateral walk's sway in closed form: with LF in mid-swing and the others a quarter
+    /// cycle apart, the raised cosines sum to −1 (LF −1, LH −½, RH +½, RF 0), the shift is at
+    /// most 2·sway, and it vanishes at zero amplitude.
+    #[test]
+    fn walk_sway_has_the_closed_form_size() {
+        let p = preset("walk");
+        let centre = 0.5 * (1.0 + p.duty_factor);
+        // LF at the centre of its swing, the others a quarter, half, three quarters later.
+        let lf = TAU * centre;
+        let phases = [lf, lf - PI, lf - 1.5 * PI, lf - 0.5 * PI];
+        let mut expect = 0.0;
+        for (l, &phi) in phases.iter().enumerate() {
+            let side = if l % 2 == 0 { 1.0 } else { -1.0 };
+            expect -= side * 0.5 * (1.0 + (TAU * (phi / TAU - centre)).cos());
+        }
+        assert!((expect + 1.0).abs() < 1e-12, "{expect}");
+        expect *= p.sway;
+        let got = sway_abduction(&p, phases, [1.0; 4], [1.0; 4]);
+        assert!((got - (-expect / p.body_height).asin()).abs() < 1e-15);
+        assert!(expect.abs() <= 2.0 * p.sway);
+        assert!(expect < 0.0, "the body shifts away from the swinging left front leg");
+        assert_eq!(sway_abduction(&p, phases, [0.0; 4], [1.0; 4]), 0.0);
+    }
+}

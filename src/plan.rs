@@ -1,0 +1,222 @@
+//! From a [`RunSpec`] to one validated, runnable plan: the config file and the gait's preset are
+//! merged under the spec, every value is checked (errors name the flag or config field), the CPG
+//! is designed and the model loaded and bound. Nothing is simulated here; [`simulate`] runs a
+//! [`Prepared`] plan. Used by every experiment (`trial`, `sweep`, `tune`, `bench`) and the CLI.
+
+use mujoco_rs::prelude::MjModel;
+use std::sync::atomic::AtomicBool;
+
+use crate::config::{ConfigFile, GaitPreset};
+use crate::cpg;
+use crate::error::{positive, Error, Result};
+use crate::record::{Recorder, RunMeta};
+use crate::robot::{Robot, RobotMap};
+use crate::schedule::{Blend, Schedule, SpeedControl, Stage};
+use crate::sim::{self, Ending, RunPlan, Sim, Summary};
+use crate::spec::{RunSpec, DEFAULT_DURATION_S, DEFAULT_SEED};
+
+/// A validated plan with its loaded model and bound robot; one model can serve many runs.
+pub struct Prepared {
+    pub model: MjModel,
+    pub robot: Robot,
+    pub plan: RunPlan,
+    pub meta: RunMeta,
+}
+
+impl Prepared {
+    /// The same plan at another ω₁ (rad/s): the design shifted exactly (Ω − ω₁ is a constant of
+    /// the design), everything else unchanged. Errors if Ω would not be positive.
+    pub fn plan_with_omega1(&self, omega1: f64) -> Result<RunPlan> {
+        let mut plan = self.plan.clone();
+        plan.design = plan.design.with_omega1(omega1)?;
+        plan.preset.omega1 = omega1;
+        Ok(plan)
+    }
+
+    /// Simulate this plan into `rec` (`&mut ()` records nothing); `stop` ends it early.
+    pub fn simulate(&self, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
+        simulate(self, rec, stop)
+    }
+}
+
+/// Merge the spec, its config and the presets; load and bind the model. No simulation yet.
+pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
+    let cfg = match &spec.config {
+        Some(p) => ConfigFile::from_file(p)?,
+        None => ConfigFile::default(),
+    }
+    .merged(&spec.overrides);
+    let gait: cpg::Gait = spec.gait.parse()?;
+    let gait_name = gait.name().to_string();
+    let mut preset = GaitPreset::for_gait(&gait_name);
+    preset.apply(&cfg.gait);
+    if let Some(w) = spec.omega1 {
+        preset.omega1 = w;
+    }
+    preset.validate().map_err(|e| match spec.omega1 {
+        Some(_) if e.to_string().starts_with("omega1") => Error::input(e.to_string().replacen("omega1", "--omega1", 1)),
+        _ => e,
+    })?;
+    let duration = spec.duration.or(cfg.sim.duration).unwrap_or(DEFAULT_DURATION_S);
+    let duration_name = if spec.duration.is_none() && cfg.sim.duration.is_some() { "sim.duration" } else { "--duration" };
+    positive(duration_name, duration)?;
+    if duration > 1.0e6 {
+        return Err(Error::input(format!("{duration_name} must be at most 1e6 s, got {duration}")));
+    }
+    let substeps = spec.substeps.or(cfg.sim.substeps).unwrap_or(1);
+    if substeps == 0 {
+        return Err(Error::input("--substeps (sim.substeps) must be an integer >= 1"));
+    }
+    let seed = spec.seed.or(cfg.sim.seed).unwrap_or(DEFAULT_SEED);
+    let rate = cfg.record.rate_hz.unwrap_or(50.0);
+    positive("record.rate_hz", rate)?;
+    let initial_amplitude = cfg.cpg.initial_amplitude.unwrap_or(0.1);
+    if !(initial_amplitude > 0.0 && initial_amplitude <= 1.0) {
+        return Err(Error::input(format!("cpg.initial_amplitude must be in (0, 1], got {initial_amplitude}")));
+    }
+
+    let mut dspec = cpg::DesignSpec::for_gait(gait);
+    let omega1_given = spec.omega1.is_some() || cfg.gait.omega1.is_some();
+    if omega1_given {
+        // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
+        dspec.omega1 = preset.omega1;
+        dspec.rhythm = None;
+    } else {
+        // Preset: step at the preset's rhythm (Ω = ω₁ except for the gallops, where Ω − ω₁ ≠ 0).
+        dspec.rhythm = Some(preset.omega1);
+    }
+    if let Some(mu) = cfg.cpg.mu {
+        dspec.mu = positive("cpg.mu", mu)?;
+    }
+    if let Some(k) = cfg.cpg.kmax {
+        dspec.kmax = positive("cpg.kmax", k)?;
+    }
+    if let Some(m) = &cfg.cpg.method {
+        dspec.method = m.parse()?;
+    }
+    // The presets at the default μ, kmax and method pass the basin check (tests, 200 starts);
+    // a changed [cpg] section gets it here (and the best gains that pass it).
+    if cfg.cpg.mu.is_some() || cfg.cpg.kmax.is_some() || cfg.cpg.method.is_some() {
+        dspec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
+    }
+    let design = cpg::design(&dspec)?;
+
+    let map = match &spec.robot {
+        Some(p) => RobotMap::from_file(p)?,
+        None => RobotMap::builtin(),
+    };
+    if spec.robot.is_some() && spec.model.is_none() {
+        return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
+    }
+    let mut model = sim::load_model(spec.model.as_deref())?;
+    let timestep = sim::prepare_model(&mut model, spec.timestep.or(cfg.sim.timestep)).map_err(|e| match spec.timestep {
+        Some(_) => Error::input(e.to_string().replacen("sim.timestep", "--timestep", 1)),
+        None => e,
+    })?;
+    if !(1e-6..=0.05).contains(&timestep) {
+        return Err(Error::input(format!("--timestep (sim.timestep) must be in [1e-6, 0.05] s, got {timestep:?}")));
+    }
+    let control_period = timestep * substeps as f64;
+    if control_period > 0.05 {
+        return Err(Error::input(format!("--timestep × --substeps (the control period) must be at most 0.05 s, got {control_period} s")));
+    }
+    if duration < control_period {
+        return Err(Error::input(format!("--duration ({duration} s) must be at least one control period ({control_period} s)")));
+    }
+    let robot = Robot::bind(&model, &map).map_err(|e| match &spec.model {
+        Some(p) => Error::input(format!("{e}: {}", p.display())),
+        None => e,
+    })?;
+    let schedule = schedule(spec, duration, &gait_name, &design, &preset, &cfg, &dspec)?;
+    let speed = match spec.speed {
+        None => None,
+        Some(v) => {
+            positive("--speed", v)?;
+            if schedule.is_some() {
+                return Err(Error::input("--speed cannot be combined with --omega1-ramp or --transition"));
+            }
+            let w = design.omega1;
+            Some(SpeedControl::new(v, 0.3 * w, 2.5 * w))
+        }
+    };
+    let settle_s = if speed.is_some() { duration / 2.0 } else { (duration / 3.0).min(3.0) };
+    let plan = RunPlan {
+        gait: gait_name.clone(),
+        preset,
+        design: design.clone(),
+        timestep,
+        substeps,
+        duration,
+        seed,
+        initial_amplitude,
+        record_rate_hz: rate,
+        settle_s,
+        schedule,
+        speed,
+    };
+    let model_path = spec.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
+    let meta = RunMeta {
+        gait: gait_name,
+        model_path,
+        config: serde_json::to_value(&plan).unwrap_or_default(),
+        design: serde_json::to_value(&design).unwrap_or_default(),
+        rate_hz: rate,
+    };
+    Ok(Prepared { model, robot, plan, meta })
+}
+
+/// The ω₁ schedule of an ω₁ ramp and gait transitions (None without either).
+fn schedule(
+    spec: &RunSpec,
+    duration: f64,
+    gait: &str,
+    design: &cpg::Design,
+    preset: &GaitPreset,
+    cfg: &ConfigFile,
+    dspec: &cpg::DesignSpec,
+) -> Result<Option<Schedule>> {
+    // Checked even when unused: a bad value is a mistake on the command line either way.
+    if !(spec.transition_tau.is_finite() && spec.transition_tau > 0.0) {
+        return Err(Error::input(format!("--transition-tau must be a finite number > 0, got {}", spec.transition_tau)));
+    }
+    if spec.omega1_ramp.is_none() && spec.transitions.is_empty() {
+        return Ok(None);
+    }
+    let (a, b) = match spec.omega1_ramp {
+        Some(r) => {
+            crate::error::finite("--omega1-ramp", r.start)?;
+            crate::error::finite("--omega1-ramp", r.end)?;
+            (r.start, r.end)
+        }
+        None => (design.omega1, design.omega1),
+    };
+    for w in [a, b] {
+        positive("--omega1-ramp", w)?;
+        design.with_omega1(w).map_err(|e| Error::input(format!("--omega1-ramp: {e}")))?;
+    }
+    let initial: cpg::Gait = gait.parse()?;
+    let mut stages = vec![Stage { gait: initial.name(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset) }];
+    for t in &spec.transitions {
+        crate::error::finite("--transition", t.omega1)?;
+        let g: cpg::Gait = t.gait.trim().parse()?;
+        let mut p = GaitPreset::for_gait(g.name());
+        p.apply(&cfg.gait);
+        p.validate()?;
+        let mut sp = cpg::DesignSpec::for_gait(g);
+        sp.mu = dspec.mu;
+        sp.kmax = dspec.kmax;
+        sp.method = dspec.method;
+        sp.rhythm = None;
+        sp.omega1 = t.omega1;
+        let d = cpg::design(&sp)?;
+        stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend: Blend::new(&d, &p) });
+    }
+    stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
+    Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s: spec.transition_tau, stages }))
+}
+
+/// Run a prepared plan into `rec`.
+pub fn simulate(p: &Prepared, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
+    let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
+    sim.run(rec, &p.meta, stop)
+}

@@ -1,0 +1,285 @@
+//! Plots: the phase differences of a CPG integration against their targets (like the paper's
+//! Fig. 3), and a sweep's speed and cost of transport against ω₁. PNG or SVG by the file's
+//! extension; written under a temporary name and renamed when complete.
+
+use std::path::{Path, PathBuf};
+
+use crate::cpg::wrap;
+use crate::error::{Error, Result};
+use crate::experiment::SweepRow;
+
+/// The temporary sibling of `path` (same directory and extension, so encoders that look at the
+/// extension still work).
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.tmp{ext}", std::process::id()))
+}
+
+fn commit(what: &str, tmp: &Path, path: &Path) -> Result<()> {
+    std::fs::rename(tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(tmp);
+        Error::io(format!("cannot write {what}"), path, e)
+    })
+}
+
+/// Register a TrueType font for plot text once; false when none is found (text is then left out).
+/// Looks at $QUADCPG_FONT, then common system locations.
+pub fn ensure_font() -> bool {
+    use std::sync::OnceLock;
+    static FONT: OnceLock<bool> = OnceLock::new();
+    *FONT.get_or_init(|| {
+        let mut candidates: Vec<PathBuf> = Vec::new();
+        if let Some(p) = std::env::var_os("QUADCPG_FONT") {
+            if p.is_empty() {
+                return false; // explicit opt-out
+            }
+            candidates.push(PathBuf::from(p));
+        }
+        for p in [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+            "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
+            "/Library/Fonts/Arial.ttf",
+            "/System/Library/Fonts/Supplemental/Arial.ttf",
+            "C:\\Windows\\Fonts\\arial.ttf",
+        ] {
+            candidates.push(PathBuf::from(p));
+        }
+        for p in candidates {
+            if let Ok(bytes) = std::fs::read(&p) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// Phase differences against time with dashed targets, like the paper's Fig. 3. Each d_e is drawn
+/// in (d*_e − π, d*_e + π] so that a lock at ±π does not jump across the plot.
+pub fn phase_plot(path: &Path, title: &str, target: [f64; 3], samples: &[(f64, [f64; 3])]) -> Result<()> {
+    let is_svg = match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
+        Some(e) if e == "svg" => true,
+        Some(e) if e == "png" => false,
+        _ => return Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", path.display()))),
+    };
+    let tmp = temp_path(path);
+    let res = if is_svg {
+        draw(plotters::backend::SVGBackend::new(&tmp, (960, 540)), title, target, samples)
+    } else {
+        draw(plotters::backend::BitMapBackend::new(&tmp, (960, 540)), title, target, samples)
+    };
+    if let Err(msg) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display())));
+    }
+    commit("plot", &tmp, path)
+}
+
+fn draw<DB: plotters::prelude::DrawingBackend>(
+    backend: DB,
+    title: &str,
+    target: [f64; 3],
+    samples: &[(f64, [f64; 3])],
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    let text = ensure_font();
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let t_end = samples.last().map_or(1.0, |s| s.0).max(1e-9);
+    let lo = target.iter().fold(f64::INFINITY, |m, &x| m.min(x)) - std::f64::consts::PI;
+    let hi = target.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)) + std::f64::consts::PI;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(16);
+    if text {
+        builder.caption(title, ("sans-serif", 22)).x_label_area_size(44).y_label_area_size(64);
+    }
+    let mut chart = builder.build_cartesian_2d(0.0..t_end, lo..hi).map_err(|e| e.to_string())?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc("phase difference (rad)")
+            .label_style(("sans-serif", 16))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    } else {
+        chart.configure_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
+    }
+    let colors = [RGBColor(0xd6, 0x27, 0x28), RGBColor(0x1f, 0x77, 0xb4), RGBColor(0x2c, 0xa0, 0x2c)];
+    let names = ["d12", "d23", "d34"];
+    for e in 0..3 {
+        let c = colors[e];
+        let series = LineSeries::new(samples.iter().map(|(t, d)| (*t, target[e] + wrap(d[e] - target[e]))), c.stroke_width(2));
+        let drawn = chart.draw_series(series).map_err(|er| er.to_string())?;
+        if text {
+            drawn.label(names[e]).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+    }
+    for &d in &target {
+        chart
+            .draw_series(DashedLineSeries::new([(0.0, d), (t_end, d)], 8, 6, BLACK.stroke_width(1)))
+            .map_err(|er| er.to_string())?;
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+pub fn plot_is_svg(path: &Path) -> Result<bool> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        Some("svg") => Ok(true),
+        Some("png") => Ok(false),
+        _ => Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", path.display()))),
+    }
+}
+
+/// Speed (top) and cost of transport (bottom) against ω₁, one colour per gait; trials that fell
+/// are crosses, trials that diverged are crosses on the ω₁ axis. Written under a temporary name
+/// (same extension, for the encoder) and renamed.
+pub fn sweep_plot(path: &Path, rows: &[SweepRow]) -> Result<()> {
+    let is_svg = plot_is_svg(path)?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = if is_svg { "svg" } else { "png" };
+    let tmp = path.with_file_name(format!(".{name}.partial.{ext}"));
+    let size = (1000, 760);
+    let res = if is_svg {
+        draw_sweep(plotters::backend::SVGBackend::new(&tmp, size), rows)
+    } else {
+        draw_sweep(plotters::backend::BitMapBackend::new(&tmp, size), rows)
+    };
+    if let Err(msg) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display())));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io("cannot write plot", path, e)
+    })
+}
+
+fn padded(lo: f64, hi: f64) -> (f64, f64) {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.06).max(1e-3 * hi.abs().max(1.0));
+    (lo - pad, hi + pad)
+}
+
+fn draw_sweep<DB: plotters::prelude::DrawingBackend>(backend: DB, rows: &[SweepRow]) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    let text = ensure_font();
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (top, bottom) = root.split_vertically(380);
+    let palette = [
+        RGBColor(0x1f, 0x77, 0xb4),
+        RGBColor(0xff, 0x7f, 0x0e),
+        RGBColor(0x2c, 0xa0, 0x2c),
+        RGBColor(0x94, 0x67, 0xbd),
+        RGBColor(0x8c, 0x56, 0x4b),
+        RGBColor(0xe3, 0x77, 0xc2),
+        RGBColor(0x7f, 0x7f, 0x7f),
+        RGBColor(0x17, 0xbe, 0xcf),
+    ];
+    let mut gaits: Vec<&str> = rows.iter().map(|r| r.gait.as_str()).collect();
+    gaits.dedup();
+    let (wmin, wmax) = rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.omega1), b.max(r.omega1)));
+    let (wlo, whi) = padded(wmin, wmax);
+    type Pick = fn(&SweepRow) -> Option<f64>;
+    let panels: [(&DrawingArea<DB, plotters::coord::Shift>, &str, Pick); 2] = [
+        (&top, "forward speed (m/s)", |r| r.mean_forward_speed_mps),
+        (&bottom, "cost of transport", |r| r.cost_of_transport),
+    ];
+    for (pi, (area, ylabel, pick)) in panels.into_iter().enumerate() {
+        let vals: Vec<f64> = rows.iter().filter_map(pick).filter(|v| v.is_finite()).collect();
+        let (vmin, vmax) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        // Cost of transport explodes as the speed goes to zero: cap its axis at 4× the median
+        // and draw larger values on the top edge.
+        let mut sorted = vals.clone();
+        sorted.sort_by(f64::total_cmp);
+        let cap = if pi == 1 && !sorted.is_empty() { 4.0 * sorted[sorted.len() / 2].abs() } else { f64::INFINITY };
+        let vmax = if vmax > cap && cap > 0.0 { cap } else { vmax };
+        let (ylo, yhi) = if vals.is_empty() { (0.0, 1.0) } else { padded(vmin.min(0.0), vmax) };
+        let pick = move |r: &SweepRow| pick(r).map(|v| v.clamp(ylo, yhi));
+        let mut builder = ChartBuilder::on(area);
+        builder.margin(14);
+        if text {
+            builder.x_label_area_size(40).y_label_area_size(64);
+            if pi == 0 {
+                builder.caption("quadcpg sweep: speed and cost of transport against ω₁ (○ unsteady, × fell or diverged)", ("sans-serif", 20));
+            }
+        }
+        let mut chart = builder.build_cartesian_2d(wlo..whi, ylo..yhi).map_err(|e| e.to_string())?;
+        if text {
+            chart
+                .configure_mesh()
+                .x_desc("ω₁ (rad/s)")
+                .y_desc(ylabel)
+                .label_style(("sans-serif", 15))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        } else {
+            chart.configure_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
+        }
+        for (gi, g) in gaits.iter().enumerate() {
+            let c = palette[gi % palette.len()];
+            let mine: Vec<&SweepRow> = rows.iter().filter(|r| r.gait == *g).collect();
+            let good: Vec<(f64, f64)> = mine.iter().filter(|r| !r.fell && !r.diverged).filter_map(|r| pick(r).map(|v| (r.omega1, v))).collect();
+            let drawn = chart.draw_series(LineSeries::new(good.iter().copied(), c.stroke_width(2))).map_err(|e| e.to_string())?;
+            if text && pi == 0 {
+                drawn.label(*g).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+            // Steady trials filled, unsteady ones (off rhythm, sideways, turning) hollow.
+            let dots: Vec<((f64, f64), bool)> = mine
+                .iter()
+                .filter(|r| !r.fell && !r.diverged)
+                .filter_map(|r| pick(r).map(|v| ((r.omega1, v), r.steady())))
+                .collect();
+            chart
+                .draw_series(dots.iter().map(|&(p, steady)| Circle::new(p, 3, if steady { c.filled() } else { c.stroke_width(1) })))
+                .map_err(|e| e.to_string())?;
+            // Falls at their measured value (or on the axis), divergences on the axis.
+            let bad: Vec<(f64, f64)> = mine
+                .iter()
+                .filter(|r| r.fell || r.diverged || r.error.is_some())
+                .map(|r| (r.omega1, pick(r).filter(|v| v.is_finite()).unwrap_or(ylo.max(0.0)).clamp(ylo, yhi)))
+                .collect();
+            chart.draw_series(bad.iter().map(|&p| Cross::new(p, 6, c.stroke_width(2)))).map_err(|e| e.to_string())?;
+        }
+        if text && pi == 0 {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 15))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+

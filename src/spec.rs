@@ -1,0 +1,258 @@
+//! What a run is asked to do, as plain values: the first room of the library layer.
+//!
+//! A [`RunSpec`] is what the `run` flags, a script or a Python binding say about one run (serde,
+//! no command-line types); [`crate::plan::prepare`] merges it with the config file and the presets into one
+//! validated plan. The small value types here ([`OmegaPair`], [`Grid`], [`TransitionAt`]) parse
+//! the command line's `A:B`, `START:STOP:STEP` and `GAIT@W` through [`FromStr`], so the flag
+//! parser rejects a malformed value at once and a library caller never formats strings.
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use crate::config::ConfigFile;
+use crate::cpg::Gait;
+use crate::error::{finite, Error, Result};
+
+/// Default simulated time of a run, s.
+pub const DEFAULT_DURATION_S: f64 = 20.0;
+/// Default relaxation time of a gait transition, s.
+pub const DEFAULT_TRANSITION_TAU_S: f64 = 0.5;
+/// Default seed of the CPG's initial state.
+pub const DEFAULT_SEED: u64 = 1;
+
+/// One run, as asked for. Every field is optional except the gait; what is missing comes from
+/// the config file ([`RunSpec::config`], then [`RunSpec::overrides`]) and then the gait's preset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSpec {
+    /// Gait preset name (see [`Gait::names`]).
+    pub gait: String,
+    /// CPG base frequency ω₁, rad/s (default: the preset steps at its own rhythm).
+    pub omega1: Option<f64>,
+    /// Simulated time, s (default: the config's, else [`DEFAULT_DURATION_S`]).
+    pub duration: Option<f64>,
+    /// MJCF model (default: the built-in Go1-class model).
+    pub model: Option<PathBuf>,
+    /// TOML name mapping of another quadruped model (needs `model`).
+    pub robot: Option<PathBuf>,
+    /// TOML run configuration file.
+    pub config: Option<PathBuf>,
+    /// Config fields given in place, applied over the file's (for scripts: no file needed).
+    pub overrides: ConfigFile,
+    /// Seed of the CPG's initial state (default: the config's, else [`DEFAULT_SEED`]).
+    pub seed: Option<u64>,
+    /// Physics timestep, s (default: the config's, else the model's).
+    pub timestep: Option<f64>,
+    /// Physics steps per control tick (default: the config's, else 1).
+    pub substeps: Option<u32>,
+    /// Ramp ω₁ linearly from A to B (rad/s) over the run.
+    pub omega1_ramp: Option<OmegaPair>,
+    /// Gait changes at given ω₁ (need an ω₁ ramp that reaches them).
+    pub transitions: Vec<TransitionAt>,
+    /// Relaxation time of the parameters during a gait change, s.
+    pub transition_tau: f64,
+    /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
+    pub speed: Option<f64>,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        RunSpec {
+            gait: "trot".into(),
+            omega1: None,
+            duration: None,
+            model: None,
+            robot: None,
+            config: None,
+            overrides: ConfigFile::default(),
+            seed: None,
+            timestep: None,
+            substeps: None,
+            omega1_ramp: None,
+            transitions: Vec::new(),
+            transition_tau: DEFAULT_TRANSITION_TAU_S,
+            speed: None,
+        }
+    }
+}
+
+impl RunSpec {
+    /// `gait` for `duration` s on the built-in model, everything else at its default.
+    pub fn for_gait(gait: &str, duration: f64) -> Self {
+        RunSpec { gait: gait.into(), duration: Some(duration), ..RunSpec::default() }
+    }
+
+    /// The same run at ω₁ = `omega1` rad/s.
+    pub fn with_omega1(mut self, omega1: f64) -> Self {
+        self.omega1 = Some(omega1);
+        self
+    }
+}
+
+/// Two numbers `A:B` (e.g. the ω₁ ramp's start and end, rad/s), both finite.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OmegaPair {
+    pub start: f64,
+    pub end: f64,
+}
+
+impl FromStr for OmegaPair {
+    type Err = Error;
+    fn from_str(text: &str) -> Result<Self> {
+        let bad = || Error::input(format!("expects A:B with two numbers, got '{text}'"));
+        let (a, b) = text.split_once(':').ok_or_else(bad)?;
+        let start: f64 = a.trim().parse().map_err(|_| bad())?;
+        let end: f64 = b.trim().parse().map_err(|_| bad())?;
+        finite("A", start)?;
+        finite("B", end)?;
+        Ok(OmegaPair { start, end })
+    }
+}
+
+impl std::fmt::Display for OmegaPair {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}", self.start, self.end)
+    }
+}
+
+/// A gait change `GAIT@W`: change to `gait` when ω₁ reaches `omega1` rad/s.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransitionAt {
+    pub gait: String,
+    /// rad/s
+    pub omega1: f64,
+}
+
+impl FromStr for TransitionAt {
+    type Err = Error;
+    fn from_str(text: &str) -> Result<Self> {
+        let (g, w) = text.split_once('@').ok_or_else(|| Error::input(format!("expects GAIT@W, got '{text}'")))?;
+        let omega1: f64 = w.trim().parse().map_err(|_| Error::input(format!("expects GAIT@W with W a number, got '{text}'")))?;
+        finite("W", omega1)?;
+        let gait: Gait = g.trim().parse()?;
+        Ok(TransitionAt { gait: gait.name().to_string(), omega1 })
+    }
+}
+
+impl std::fmt::Display for TransitionAt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}@{}", self.gait, self.omega1)
+    }
+}
+
+/// STOP is part of a grid when it is within this fraction of STEP of a grid point.
+pub const GRID_TOLERANCE: f64 = 1e-9;
+
+/// A grid `START:STOP:STEP` (rad/s): START + i·STEP, i = 0, 1, …, up to STOP inclusive within
+/// [`GRID_TOLERANCE`]·STEP (the last point is then STOP exactly).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Grid {
+    pub start: f64,
+    pub stop: f64,
+    pub step: f64,
+}
+
+impl FromStr for Grid {
+    type Err = Error;
+    fn from_str(text: &str) -> Result<Self> {
+        let parts: Vec<&str> = text.split(':').collect();
+        if parts.len() != 3 {
+            return Err(Error::input(format!("must be START:STOP:STEP (rad/s), got '{text}'")));
+        }
+        let num = |name: &str, s: &str| -> Result<f64> {
+            let v: f64 = s.trim().parse().map_err(|_| Error::input(format!("{name} must be a number, got '{s}'")))?;
+            finite(name, v)
+        };
+        let grid = Grid { start: num("START", parts[0])?, stop: num("STOP", parts[1])?, step: num("STEP", parts[2])? };
+        grid.check()?;
+        Ok(grid)
+    }
+}
+
+impl std::fmt::Display for Grid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}:{}", self.start, self.stop, self.step)
+    }
+}
+
+impl Grid {
+    fn check(&self) -> Result<()> {
+        for (name, v) in [("START", self.start), ("STOP", self.stop), ("STEP", self.step)] {
+            finite(name, v)?;
+        }
+        if self.step <= 0.0 {
+            return Err(Error::input(format!("STEP must be > 0, got {}", self.step)));
+        }
+        if self.stop < self.start {
+            return Err(Error::input(format!("STOP ({}) must not be less than START ({})", self.stop, self.start)));
+        }
+        Ok(())
+    }
+
+    /// The grid's points, at most `limit` of them (else an error saying so).
+    pub fn points(&self, limit: usize) -> Result<Vec<f64>> {
+        self.check()?;
+        let span = (self.stop - self.start) / self.step;
+        if !span.is_finite() || span + 1.0 > limit as f64 {
+            return Err(Error::input(format!("{self} gives more than {limit} points")));
+        }
+        let n = (span + GRID_TOLERANCE).floor() as usize + 1;
+        Ok((0..n)
+            .map(|i| {
+                let w = self.start + i as f64 * self.step;
+                if (w - self.stop).abs() <= GRID_TOLERANCE * self.step { self.stop } else { w }
+            })
+            .collect())
+    }
+}
+
+/// Parse `NAME[,NAME…]`, check every name, and return them sorted and without repeats.
+pub fn parse_gaits(text: &str) -> Result<Vec<String>> {
+    let mut names = Vec::new();
+    for name in text.split(',').map(str::trim) {
+        if name.is_empty() {
+            return Err(Error::input(format!("empty gait name in '{text}'")));
+        }
+        let gait: Gait = name.parse()?;
+        names.push(gait.name().to_string());
+    }
+    names.sort();
+    names.dedup();
+    Ok(names)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pair_grid_transition_parse() {
+        assert_eq!("10:-5".parse::<OmegaPair>().unwrap(), OmegaPair { start: 10.0, end: -5.0 });
+        assert!("10".parse::<OmegaPair>().unwrap_err().to_string().contains("A:B"));
+        assert!("nan:1".parse::<OmegaPair>().is_err());
+        let t: TransitionAt = "trot@13.5".parse().unwrap();
+        assert_eq!((t.gait.as_str(), t.omega1), ("trot", 13.5));
+        assert!("trot".parse::<TransitionAt>().unwrap_err().to_string().contains("GAIT@W"));
+        assert!("nosuch@1".parse::<TransitionAt>().unwrap_err().to_string().contains("unknown gait"));
+        let g: Grid = "1:2:0.25".parse().unwrap();
+        assert_eq!(g.points(100).unwrap(), vec![1.0, 1.25, 1.5, 1.75, 2.0]);
+        // 0.1 steps do not land on 0.3 exactly; STOP is still the last point, exactly.
+        assert_eq!(*"0:0.3:0.1".parse::<Grid>().unwrap().points(10).unwrap().last().unwrap(), 0.3);
+        assert!("1:2:0".parse::<Grid>().is_err());
+        assert!("2:1:1".parse::<Grid>().is_err());
+        assert!("0:1e9:1".parse::<Grid>().unwrap().points(1000).is_err());
+    }
+
+    #[test]
+    fn spec_round_trips_through_json() {
+        let mut s = RunSpec::for_gait("walk", 5.0);
+        s.omega1_ramp = Some(OmegaPair { start: 11.0, end: 15.7 });
+        s.transitions.push(TransitionAt { gait: "trot".into(), omega1: 13.5 });
+        let text = serde_json::to_string(&s).unwrap();
+        assert_eq!(serde_json::from_str::<RunSpec>(&text).unwrap(), s);
+        // Unknown fields are errors; missing ones take defaults.
+        assert!(serde_json::from_str::<RunSpec>(r#"{"gait": "trot", "duraton": 3}"#).is_err());
+        assert_eq!(serde_json::from_str::<RunSpec>(r#"{"duration": 3}"#).unwrap().gait, "trot");
+    }
+}
