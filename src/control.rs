@@ -33,10 +33,10 @@ pub struct Observation<'a> {
     pub t: f64,
     /// Unwrapped yaw of the base, rad.
     pub yaw: f64,
-    /// Base velocity along `yaw`, m/s.
+    /// Base velocity along `yaw`, m/s (read only when [`Controller::uses_speed`]).
     pub forward_speed: f64,
     /// Touchdowns and liftoffs found in the previous tick, per leg.
-    pub events: [Option<Event>; 4],
+    pub events: &'a [Option<Event>; 4],
     /// LF's touchdown times so far, s (the stride count of a transition).
     pub lf_touchdowns: &'a [f64],
 }
@@ -147,7 +147,7 @@ impl Controller {
     pub fn tick(&mut self, obs: &Observation<'_>, dt: f64) -> &JointTargets {
         let gain = self.blend.preset.footfall_gain;
         if gain > 0.0 {
-            self.footfall_feedback(&obs.events, gain);
+            self.footfall_feedback(obs.events, gain);
         }
         self.adapt(obs, dt);
         self.net.step(dt);
@@ -276,6 +276,10 @@ impl Controller {
         }
     }
 
+    /// Whether [`Observation::forward_speed`] is used (speed control is on).
+    pub fn uses_speed(&self) -> bool {
+        self.speed_ctl.is_some()
+    }
     /// The oscillator network.
     pub fn network(&self) -> &Network {
         &self.net

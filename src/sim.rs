@@ -212,14 +212,10 @@ impl<'m> Sim<'m> {
         let dt_ctrl = self.plan.timestep * self.plan.substeps as f64;
         // 1. Controller, on what the previous tick measured.
         let yaw = self.analyzer.yaw();
-        let obs = Observation {
-            t: self.data.time(),
-            yaw,
-            forward_speed: observe::forward_speed(&self.data, &self.robot, yaw),
-            events: self.events,
-            lf_touchdowns: self.analyzer.touchdowns(0),
-        };
-        let cmd = *self.controller.tick(&obs, dt_ctrl);
+        // The speed only matters to speed control (two trigonometric calls saved otherwise).
+        let forward_speed = if self.controller.uses_speed() { observe::forward_speed(&self.data, &self.robot, yaw) } else { 0.0 };
+        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0) };
+        let cmd = self.controller.tick(&obs, dt_ctrl);
         // 2. PD, clamped to the actuator limits.
         {
             let qpos = self.data.qpos();

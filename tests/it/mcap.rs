@@ -3,7 +3,6 @@
 //! a SIGKILLed recording repaired by `quadcpg recover`, a SIGINTed one complete without repair,
 //! and bad input through the binary (exit 2, one stderr line, no panic).
 
-use clap::Parser;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -12,12 +11,11 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use quadcpg::cli::run::RunArgs;
-use quadcpg::{prepare, simulate};
+use quadcpg::{prepare, simulate, RunSpec};
 use quadcpg::output::partial_path;
 use quadcpg::record::mcap::read::{read_recording, replay_into, Mode};
 use quadcpg::record::mcap::{self as qmcap, TRACE_ENV};
-use quadcpg::record::{Frame, MemoryRecorder, Recorder, RunMeta, Scene};
+use quadcpg::record::MemoryRecorder;
 
 const BIN: &str = env!("CARGO_BIN_EXE_quadcpg");
 
@@ -33,15 +31,6 @@ const CHANNELS: [(&str, &str, &str, &str, bool); 8] = [
     ("/base", "quadcpg.BaseState", "jsonschema", "json", true),
 ];
 
-#[derive(Parser)]
-struct Cli {
-    #[command(flatten)]
-    run: RunArgs,
-}
-
-fn run_args(args: &[&str]) -> RunArgs {
-    Cli::parse_from(std::iter::once("run").chain(args.iter().copied())).run
-}
 
 /// A fresh folder for one test.
 fn tmp(name: &str) -> PathBuf {
@@ -51,22 +40,6 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-/// Both sinks get every call.
-struct Tee<'a>(&'a mut dyn Recorder, &'a mut dyn Recorder);
-impl Recorder for Tee<'_> {
-    fn begin(&mut self, s: &Scene, m: &RunMeta) -> quadcpg::Result<()> {
-        self.0.begin(s, m)?;
-        self.1.begin(s, m)
-    }
-    fn record(&mut self, f: &Frame<'_>) -> quadcpg::Result<()> {
-        self.0.record(f)?;
-        self.1.record(f)
-    }
-    fn finish(&mut self, s: &serde_json::Value) -> quadcpg::Result<()> {
-        self.0.finish(s)?;
-        self.1.finish(s)
-    }
-}
 
 fn close(a: f64, b: f64) -> bool {
     a == b || (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1.0)
@@ -130,13 +103,13 @@ fn check_monotonic(times: &BTreeMap<String, Vec<(u64, u64)>>) -> Vec<u64> {
 fn mcap_file_reads_back_and_replays_the_run() {
     let dir = tmp("readback");
     let path = dir.join("trot.mcap");
-    let args = run_args(&["--duration", "4", "--mcap", path.to_str().unwrap()]);
-    args.mcap.sink().validate(false).unwrap();
-    let prepared = prepare(&args.spec()).unwrap();
-    let mut sink = args.mcap.sink().recorder(false).unwrap().expect("an MCAP sink");
+    let mcap = quadcpg::record::mcap::McapSink { mcap: Some(path.clone()) };
+    mcap.validate(false).unwrap();
+    let prepared = prepare(&RunSpec::for_gait("trot", 4.0)).unwrap();
+    let mut sink = mcap.recorder(false).unwrap().expect("an MCAP sink");
     let mut live = MemoryRecorder::default();
     let stop = AtomicBool::new(false);
-    let (summary, _) = simulate(&prepared, &mut Tee(sink.as_mut(), &mut live), &stop).unwrap();
+    let (summary, _) = simulate(&prepared, &mut (sink.as_mut(), &mut live), &stop).unwrap();
     assert!(path.is_file(), "final name missing");
     assert!(!partial_path(&path).exists(), ".partial left behind");
 

@@ -2,11 +2,9 @@
 //! against MuJoCo; bad `--rrd` / `--connect` / `--spawn` input through the real binary; viewers
 //! that stall or hang up do not stop the run or its file.
 
-use clap::Parser;
-use quadcpg::cli::run::RunArgs;
-use quadcpg::{prepare, simulate};
+use quadcpg::{prepare, simulate, RunSpec};
 use quadcpg::record::rerun::{RerunOptions, RerunRecorder};
-use quadcpg::record::{Frame, MemoryRecorder, Recorder, RunMeta, Scene};
+use quadcpg::record::MemoryRecorder;
 use quadcpg::sim::Sim;
 use ::rerun::log::{Chunk, LogMsg};
 use ::rerun::{StoreKind, TimelineName};
@@ -15,33 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
 
-#[derive(Parser)]
-struct Cli {
-    #[command(flatten)]
-    run: RunArgs,
-}
 
-fn run_args(args: &[&str]) -> RunArgs {
-    Cli::parse_from(std::iter::once("run").chain(args.iter().copied())).run
-}
-
-/// Feeds one run to two recorders.
-struct Tee<'a>(&'a mut MemoryRecorder, &'a mut RerunRecorder);
-
-impl Recorder for Tee<'_> {
-    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> quadcpg::Result<()> {
-        self.0.begin(scene, meta)?;
-        self.1.begin(scene, meta)
-    }
-    fn record(&mut self, frame: &Frame<'_>) -> quadcpg::Result<()> {
-        self.0.record(frame)?;
-        self.1.record(frame)
-    }
-    fn finish(&mut self, summary: &serde_json::Value) -> quadcpg::Result<()> {
-        self.0.finish(summary)?;
-        self.1.finish(summary)
-    }
-}
 
 fn recording_chunks(msgs: impl IntoIterator<Item = LogMsg>) -> Vec<Chunk> {
     msgs.into_iter()
@@ -113,12 +85,11 @@ const DURATION: f64 = 1.5;
 
 #[test]
 fn records_the_model_geometry_every_frame_and_mujocos_base_pose() {
-    let args = run_args(&["--gait", "trot", "--duration", "1.5", "--no-record", "-q"]);
-    let p = prepare(&args.spec()).unwrap();
+    let p = prepare(&RunSpec::for_gait("trot", DURATION)).unwrap();
     let opts = RerunOptions { recording_id: Some("quadcpg-test".into()), ..RerunOptions::default() };
     let (mut rr, storage) = RerunRecorder::memory(&opts).unwrap();
     let mut mem = MemoryRecorder::default();
-    simulate(&p, &mut Tee(&mut mem, &mut rr), &AtomicBool::new(false)).unwrap();
+    simulate(&p, &mut (&mut mem, &mut rr), &AtomicBool::new(false)).unwrap();
     let chunks = recording_chunks(storage.take());
     let scene = mem.scene.as_ref().unwrap();
 
