@@ -2,8 +2,9 @@
 //! events, duty factor and footfall phase per leg, stride frequency, speed, drift, heading,
 //! posture, falls, cost of transport Σ|τ·q̇| / (m g v) and Froude number v² / (g h).
 //!
-//! Contact is decided with hysteresis on the normal force (on above [`ON_N`], off below
-//! [`OFF_N`]); an air phase shorter than [`MIN_AIR_S`] is a bounce, not a new step, and a contact
+//! Contact is decided with hysteresis on the normal force (on above [`Thresholds::on_n`], off
+//! below [`Thresholds::off_n`]: [`ON_N`] and [`OFF_N`] on the built-in model, scaled with the
+//! robot's weight elsewhere); an air phase shorter than [`MIN_AIR_S`] is a bounce, not a new step, and a contact
 //! shorter than [`MIN_CONTACT_S`] is a scuff during swing (its touchdown event is reported once the
 //! contact has lasted that long, stamped with its start). Metrics are
 //! taken over a window that skips the start-up transient ([`Analyzer::window_start`]).
@@ -12,10 +13,30 @@
 use serde::Serialize;
 use std::f64::consts::TAU;
 
-/// Normal force above which a foot is in contact, N.
-pub const ON_N: f64 = 5.0;
-/// Normal force below which a foot is off the ground, N.
-pub const OFF_N: f64 = 1.0;
+/// Normal force above which a foot of the built-in model is in contact, N.
+pub const ON_N: f64 = crate::robot::desc::BUILTIN_CONTACT_ON_N;
+/// Normal force below which a foot of the built-in model is off the ground, N.
+pub const OFF_N: f64 = crate::robot::desc::BUILTIN_CONTACT_OFF_N;
+
+/// The size- and weight-dependent thresholds of the analysis (from the robot description).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Thresholds {
+    /// Contact on above this normal force, N.
+    pub on_n: f64,
+    /// Contact off below this normal force, N.
+    pub off_n: f64,
+    /// A fall: the trunk below this fraction of the nominal height.
+    pub fall_height_fraction: f64,
+}
+
+impl Thresholds {
+    /// The built-in model's.
+    pub const BUILTIN: Thresholds = Thresholds { on_n: ON_N, off_n: OFF_N, fall_height_fraction: crate::robot::desc::FALL_HEIGHT_FRACTION };
+
+    pub fn of(robot: &crate::robot::RobotDesc) -> Self {
+        Thresholds { on_n: robot.contact_on_n, off_n: robot.contact_off_n, fall_height_fraction: robot.fall_height_fraction }
+    }
+}
 /// Shortest air phase that counts as a step, s.
 pub const MIN_AIR_S: f64 = 0.05;
 /// Shortest ground contact that counts as a step (shorter ones are scuffs), s.
@@ -82,6 +103,7 @@ pub struct Analyzer {
     nominal_height: f64,
     /// Robot mass, kg.
     mass: f64,
+    thresholds: Thresholds,
 }
 
 /// Summary of the analysed part of a run (the posture and gait fields of the `run` summary).
@@ -107,8 +129,8 @@ pub struct GaitMetrics {
 
 impl Analyzer {
     /// `window_start`: sim time from which metrics are taken, s; `nominal_height`: hip height, m;
-    /// `mass`: robot mass, kg.
-    pub fn new(window_start: f64, nominal_height: f64, mass: f64) -> Self {
+    /// `mass`: robot mass, kg; `thresholds`: contact and fall rules.
+    pub fn new(window_start: f64, nominal_height: f64, mass: f64, thresholds: Thresholds) -> Self {
         // Preallocate event storage for long runs so that the step loop does not allocate
         // (about 10 strides per second per leg at most, 10 minutes).
         let cap = 8192;
@@ -131,6 +153,7 @@ impl Analyzer {
             fell_at: None,
             nominal_height,
             mass,
+            thresholds,
         }
     }
 
@@ -154,13 +177,13 @@ impl Analyzer {
         s.rpy[2] = self.yaw_unwrapped;
         for (leg, foot) in self.feet.iter_mut().enumerate() {
             let f = s.foot_normal[leg];
-            if !foot.contact && f > ON_N {
+            if !foot.contact && f > self.thresholds.on_n {
                 foot.contact = true;
                 foot.since = s.t;
                 // A short air phase is a bounce: keep the previous touchdown.
                 let bounce = !self.touchdowns[leg].is_empty() && s.t - foot.last_liftoff < MIN_AIR_S;
                 foot.pending = !bounce;
-            } else if foot.contact && f < OFF_N {
+            } else if foot.contact && f < self.thresholds.off_n {
                 foot.contact = false;
                 if foot.pending {
                     // Lifted again before MIN_CONTACT_S: a scuff during swing, not a step.
@@ -194,7 +217,7 @@ impl Analyzer {
             self.pitch_sq += s.rpy[1] * s.rpy[1] * dt;
         }
         self.max_tilt = self.max_tilt.max(s.rpy[0].abs()).max(s.rpy[1].abs());
-        if self.fell_at.is_none() && (s.body_contact || s.base_pos[2] < 0.5 * self.nominal_height || s.rpy[0].abs() > 1.0 || s.rpy[1].abs() > 1.0) {
+        if self.fell_at.is_none() && (s.body_contact || s.base_pos[2] < self.thresholds.fall_height_fraction * self.nominal_height || s.rpy[0].abs() > 1.0 || s.rpy[1].abs() > 1.0) {
             self.fell_at = Some(s.t);
         }
         if self.first.is_none() {

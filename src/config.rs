@@ -163,9 +163,10 @@ pub struct RecordSection {
 /// Locomotion parameters of one gait: leg mapping, PD and rhythm. SI units.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct GaitPreset {
-    /// CPG base frequency ω₁, rad/s, when given by the user; for a preset, the locked rhythm Ω
-    /// it steps at (equal to ω₁ except for the gallops).
-    pub omega1: f64,
+    /// Locked rhythm Ω the gait steps at, rad/s (equal to ω₁ except for the gallops). For a
+    /// preset, the tuned stride; once a run is planned, the designed Ω (also when the user set
+    /// ω₁ itself, `--omega1` / `gait.omega1`).
+    pub rhythm: f64,
     pub duty_factor: f64,
     /// m
     pub step_length: f64,
@@ -188,11 +189,12 @@ pub struct GaitPreset {
 }
 
 impl GaitPreset {
-    /// Defaults per gait name, tuned on the built-in Go1-class model (README, "Gaits").
+    /// The rows of the built-in Go1-class model, tuned by sweeps (README, "Gait presets"); other
+    /// robots get them scaled ([`crate::robot::RobotDesc::preset`]).
     pub fn for_gait(name: &str) -> Self {
         use std::f64::consts::TAU;
         let base = GaitPreset {
-            omega1: TAU * 2.5,
+            rhythm: TAU * 2.5,
             duty_factor: 0.5,
             step_length: 0.15,
             step_height: 0.05,
@@ -207,7 +209,7 @@ impl GaitPreset {
         match name {
             "walk-diagonal" => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..GaitPreset::for_gait("walk") },
             "walk" => GaitPreset {
-                omega1: TAU * 1.75,
+                rhythm: TAU * 1.75,
                 duty_factor: 0.75,
                 step_length: 0.20,
                 step_height: 0.05,
@@ -217,29 +219,30 @@ impl GaitPreset {
                 sway: 0.03,
                 ..base
             },
-            "pace" => GaitPreset { omega1: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, ..base },
-            "bound" => GaitPreset { omega1: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, footfall_gain: 0.1, ..base },
+            "pace" => GaitPreset { rhythm: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, ..base },
+            "bound" => GaitPreset { rhythm: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, footfall_gain: 0.1, ..base },
             "gallop-rotary" => {
-                GaitPreset { omega1: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
+                GaitPreset { rhythm: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
             }
             "gallop-transverse" => GaitPreset { kd: 3.0, ..GaitPreset::for_gait("gallop-rotary") },
-            "pronk" => GaitPreset { omega1: TAU * 3.0, step_length: 0.08, step_height: 0.05, kp: 300.0, kd: 2.0, ..base },
+            "pronk" => GaitPreset { rhythm: TAU * 3.0, step_length: 0.08, step_height: 0.05, kp: 300.0, kd: 2.0, ..base },
             _ => base,
         }
     }
 
-    /// Apply the `[gait]` section of a config file.
+    /// Apply the `[gait]` section of a config file (all but `omega1`, which sets the design's
+    /// ω₁, not a field of the preset).
     pub fn apply(&mut self, s: &GaitSection) {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain);
+        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain);
     }
 
     /// Check every field; the error names it.
     pub fn validate(&self) -> Result<()> {
         use crate::error::{finite, positive};
-        positive("omega1", self.omega1)?;
+        positive("rhythm", self.rhythm)?;
         if !(self.duty_factor > 0.0 && self.duty_factor < 1.0) {
             return Err(Error::input(format!("gait.duty_factor must be in (0, 1), got {}", self.duty_factor)));
         }

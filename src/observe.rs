@@ -7,8 +7,9 @@ use crate::error::{Error, Result};
 use crate::record::FootFrame;
 use crate::robot::Robot;
 
-/// Joint speed beyond which the simulation is considered diverged, rad/s.
-pub const MAX_JOINT_SPEED: f64 = 200.0;
+/// Joint speed beyond which the built-in model is considered diverged, rad/s (other robots:
+/// [`crate::robot::RobotDesc::max_joint_speed`]).
+pub const MAX_JOINT_SPEED: f64 = crate::robot::desc::BUILTIN_MAX_JOINT_SPEED;
 
 /// MuJoCo's warnings that mean the simulation is unstable; any of them ends the run. A NaN or
 /// huge control (`mjWARN_BADCTRL`, e.g. from a CPG driven too fast for the control rate) would
@@ -26,8 +27,8 @@ pub fn warning_counts(data: &MjData<&MjModel>) -> [i32; 4] {
 }
 
 /// An [`Error::Physics`] when MuJoCo warned of instability since `warnings0`, the state is not
-/// finite, or a leg joint moves faster than [`MAX_JOINT_SPEED`].
-pub fn check_divergence(data: &MjData<&MjModel>, robot: &Robot, warnings0: &[i32; 4]) -> Result<()> {
+/// finite, or a leg joint moves faster than `max_joint_speed` (rad/s).
+pub fn check_divergence(data: &MjData<&MjModel>, robot: &Robot, warnings0: &[i32; 4], max_joint_speed: f64) -> Result<()> {
     let t = data.time();
     for ((w, what), n0) in UNSTABLE_WARNINGS.iter().zip(warnings0) {
         if data.warning()[*w as usize].number > *n0 {
@@ -38,10 +39,10 @@ pub fn check_divergence(data: &MjData<&MjModel>, robot: &Robot, warnings0: &[i32
         return Err(Error::Physics { t, reason: "the state became NaN or infinite".into() });
     }
     let qvel = data.qvel();
-    if let Some(i) = (0..12).find(|&i| qvel[robot.dof_adr[i]].abs() > MAX_JOINT_SPEED) {
+    if let Some(i) = (0..12).find(|&i| qvel[robot.dof_adr[i]].abs() > max_joint_speed) {
         return Err(Error::Physics {
             t,
-            reason: format!("joint '{}' moved at {:.0} rad/s (limit {MAX_JOINT_SPEED})", robot.joint_names[i], qvel[robot.dof_adr[i]]),
+            reason: format!("joint '{}' moved at {:.0} rad/s (limit {max_joint_speed:.0})", robot.joint_names[i], qvel[robot.dof_adr[i]]),
         });
     }
     Ok(())

@@ -7,6 +7,7 @@ use mujoco_rs::prelude::MjModel;
 use std::sync::atomic::AtomicBool;
 
 use crate::config::{ConfigFile, GaitPreset};
+use crate::robot::RobotDesc;
 use crate::cpg;
 use crate::error::{positive, Error, Result};
 use crate::record::{Recorder, RunMeta};
@@ -29,7 +30,7 @@ impl Prepared {
     pub fn plan_with_omega1(&self, omega1: f64) -> Result<RunPlan> {
         let mut plan = self.plan.clone();
         plan.design = plan.design.with_omega1(omega1)?;
-        plan.preset.omega1 = omega1;
+        plan.preset.rhythm = plan.design.locked_frequency;
         Ok(plan)
     }
 
@@ -48,15 +49,12 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     .merged(&spec.overrides);
     let gait: cpg::Gait = spec.gait.parse()?;
     let gait_name = gait.name().to_string();
-    let mut preset = GaitPreset::for_gait(&gait_name);
-    preset.apply(&cfg.gait);
-    if let Some(w) = spec.omega1 {
-        preset.omega1 = w;
-    }
-    preset.validate().map_err(|e| match spec.omega1 {
-        Some(_) if e.to_string().starts_with("omega1") => Error::input(e.to_string().replacen("omega1", "--omega1", 1)),
-        _ => e,
-    })?;
+    // ω₁ itself, when the user gives it (a flag wins over the config file).
+    let omega1_user = match (spec.omega1, cfg.gait.omega1) {
+        (Some(w), _) => Some(positive("--omega1", w)?),
+        (None, Some(w)) => Some(positive("gait.omega1", w)?),
+        (None, None) => None,
+    };
     let duration = spec.duration.or(cfg.sim.duration).unwrap_or(DEFAULT_DURATION_S);
     let duration_name = if spec.duration.is_none() && cfg.sim.duration.is_some() { "sim.duration" } else { "--duration" };
     positive(duration_name, duration)?;
@@ -75,32 +73,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         return Err(Error::input(format!("cpg.initial_amplitude must be in (0, 1], got {initial_amplitude}")));
     }
 
-    let mut dspec = cpg::DesignSpec::for_gait(gait);
-    let omega1_given = spec.omega1.is_some() || cfg.gait.omega1.is_some();
-    if omega1_given {
-        // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
-        dspec.omega1 = preset.omega1;
-        dspec.rhythm = None;
-    } else {
-        // Preset: step at the preset's rhythm (Ω = ω₁ except for the gallops, where Ω − ω₁ ≠ 0).
-        dspec.rhythm = Some(preset.omega1);
-    }
-    if let Some(mu) = cfg.cpg.mu {
-        dspec.mu = positive("cpg.mu", mu)?;
-    }
-    if let Some(k) = cfg.cpg.kmax {
-        dspec.kmax = positive("cpg.kmax", k)?;
-    }
-    if let Some(m) = &cfg.cpg.method {
-        dspec.method = m.parse()?;
-    }
-    // The presets at the default μ, kmax and method pass the basin check (tests, 200 starts);
-    // a changed [cpg] section gets it here (and the best gains that pass it).
-    if cfg.cpg.mu.is_some() || cfg.cpg.kmax.is_some() || cfg.cpg.method.is_some() {
-        dspec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
-    }
-    let design = cpg::design(&dspec)?;
-
+    // The robot, bound before the presets: they depend on its size.
     let map = match &spec.robot {
         Some(p) => RobotMap::from_file(p)?,
         None => RobotMap::builtin(),
@@ -127,7 +100,39 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         Some(p) => Error::input(format!("{e}: {}", p.display())),
         None => e,
     })?;
-    let schedule = schedule(spec, duration, &gait_name, &design, &preset, &cfg, &dspec)?;
+    let desc = describe(spec, &robot)?;
+
+    let mut preset = desc.preset(&gait_name);
+    preset.apply(&cfg.gait);
+    preset.validate()?;
+    let mut dspec = cpg::DesignSpec::for_gait(gait);
+    match omega1_user {
+        // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
+        Some(w) => {
+            dspec.omega1 = w;
+            dspec.rhythm = None;
+        }
+        // Preset: step at the preset's rhythm (Ω = ω₁ except for the gallops, where Ω − ω₁ ≠ 0).
+        None => dspec.rhythm = Some(preset.rhythm),
+    }
+    if let Some(mu) = cfg.cpg.mu {
+        dspec.mu = positive("cpg.mu", mu)?;
+    }
+    if let Some(k) = cfg.cpg.kmax {
+        dspec.kmax = positive("cpg.kmax", k)?;
+    }
+    if let Some(m) = &cfg.cpg.method {
+        dspec.method = m.parse()?;
+    }
+    // The presets at the default μ, kmax and method pass the basin check (tests, 200 starts);
+    // a changed [cpg] section gets it here (and the best gains that pass it).
+    if cfg.cpg.mu.is_some() || cfg.cpg.kmax.is_some() || cfg.cpg.method.is_some() {
+        dspec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
+    }
+    let design = cpg::design(&dspec)?;
+    // From here on the preset's rhythm is the designed one.
+    preset.rhythm = design.locked_frequency;
+    let schedule = schedule(spec, duration, &gait_name, &design, &preset, &cfg, &dspec, &desc)?;
     let speed = match spec.speed {
         None => None,
         Some(v) => {
@@ -142,6 +147,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     let settle_s = if speed.is_some() { duration / 2.0 } else { (duration / 3.0).min(3.0) };
     let plan = RunPlan {
         gait: gait_name.clone(),
+        robot: desc,
         preset,
         design: design.clone(),
         timestep,
@@ -174,6 +180,7 @@ fn schedule(
     preset: &GaitPreset,
     cfg: &ConfigFile,
     dspec: &cpg::DesignSpec,
+    desc: &RobotDesc,
 ) -> Result<Option<Schedule>> {
     // Checked even when unused: a bad value is a mistake on the command line either way.
     if !(spec.transition_tau.is_finite() && spec.transition_tau > 0.0) {
@@ -199,7 +206,7 @@ fn schedule(
     for t in &spec.transitions {
         crate::error::finite("--transition", t.omega1)?;
         let g: cpg::Gait = t.gait.trim().parse()?;
-        let mut p = GaitPreset::for_gait(g.name());
+        let mut p = desc.preset(g.name());
         p.apply(&cfg.gait);
         p.validate()?;
         let mut sp = cpg::DesignSpec::for_gait(g);
@@ -209,10 +216,21 @@ fn schedule(
         sp.rhythm = None;
         sp.omega1 = t.omega1;
         let d = cpg::design(&sp)?;
+        p.rhythm = d.locked_frequency;
         stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend: Blend::new(&d, &p) });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
     Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s: spec.transition_tau, stages }))
+}
+
+/// The description of the bound robot: the built-in model's own, or another model's scaled
+/// against the built-in one (bound once more here to measure it).
+fn describe(spec: &RunSpec, robot: &Robot) -> Result<RobotDesc> {
+    let Some(path) = &spec.model else { return Ok(RobotDesc::builtin(robot)) };
+    let builtin = sim::load_model(None)?;
+    let reference = RobotDesc::builtin(&Robot::bind(&builtin, &RobotMap::builtin())?);
+    let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    Ok(RobotDesc::scaled(&name, robot, &reference))
 }
 
 /// Run a prepared plan into `rec`.

@@ -18,14 +18,14 @@ use mujoco_rs::prelude::*;
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::analysis::{Analyzer, Event, GaitMetrics, Sample};
+use crate::analysis::{Analyzer, Event, GaitMetrics, Sample, Thresholds};
 use crate::config::GaitPreset;
 use crate::control::{Controller, LegGeometry, Observation};
 use crate::cpg::{self, Design};
 use crate::error::{Error, Result};
 use crate::observe;
 use crate::record::{FootFrame, Frame, Recorder, RunMeta, Scene};
-use crate::robot::Robot;
+use crate::robot::{Robot, RobotDesc};
 use crate::schedule::{Schedule, SpeedControl, Transition};
 
 pub use crate::observe::MAX_JOINT_SPEED;
@@ -53,8 +53,11 @@ pub fn forward_mujoco_log() {
 #[derive(Clone, Debug, Serialize)]
 pub struct RunPlan {
     pub gait: String,
+    /// The robot's size and what it implies (thresholds, preset scaling).
+    pub robot: RobotDesc,
+    /// The gait's parameters for this robot (a preset row, config applied).
     pub preset: GaitPreset,
-    /// The CPG design for `gait` with `preset.omega1`.
+    /// The CPG design for `gait` (its locked rhythm is `preset.rhythm`).
     #[serde(skip)]
     pub design: Design,
     /// Physics timestep, s.
@@ -164,7 +167,7 @@ impl<'m> Sim<'m> {
             model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0]
         });
         let warnings0 = observe::warning_counts(&data);
-        let analyzer = Analyzer::new(plan.settle_s, plan.preset.body_height, robot.mass);
+        let analyzer = Analyzer::new(plan.settle_s, plan.preset.body_height, robot.mass, Thresholds::of(&plan.robot));
         // Put the joints at their first targets (a standing pose) before the first step.
         let first = *controller.initial_targets(analyzer.yaw());
         for i in 0..12 {
@@ -241,7 +244,7 @@ impl<'m> Sim<'m> {
             self.steps += 1;
         }
         // 4. Divergence, then observation.
-        observe::check_divergence(&self.data, &self.robot, &self.warnings0)?;
+        observe::check_divergence(&self.data, &self.robot, &self.warnings0, self.plan.robot.max_joint_speed)?;
         self.observe();
         Ok(())
     }

@@ -1,0 +1,182 @@
+//! What a robot's size and weight imply. A [`RobotDesc`] holds the measured leg length (thigh +
+//! calf), total mass and nominal standing height of a bound model, and the thresholds that
+//! depend on them:
+//!
+//! - **Gait presets** ([`RobotDesc::preset`]): the built-in model has rows tuned by sweeps
+//!   ([`GaitPreset::for_gait`]); any other model gets those rows scaled by dynamic similarity
+//!   ([`Similarity`]): with s its leg length and M its mass relative to the built-in model,
+//!   lengths × s, frequencies × s^−½, stiffness × M·s, damping × M·s^1.5 (the scaling that keeps
+//!   the Froude number and the relative joint deflection under load the same).
+//! - **Contact** on above [`RobotDesc::contact_on_n`], off below [`RobotDesc::contact_off_n`]:
+//!   5 N and 1 N on the built-in 12.7 kg model (4 % and 0.8 % of one leg's share of the
+//!   weight), × M elsewhere.
+//! - **Divergence**: a leg joint faster than [`RobotDesc::max_joint_speed`] (200 rad/s on the
+//!   built-in model, × s^−½ elsewhere).
+//! - **Falls**: the trunk below [`RobotDesc::fall_height_fraction`] of the stance height.
+
+use serde::Serialize;
+
+use super::bind::Robot;
+use crate::config::GaitPreset;
+
+/// The built-in model's contact thresholds, N.
+pub const BUILTIN_CONTACT_ON_N: f64 = 5.0;
+pub const BUILTIN_CONTACT_OFF_N: f64 = 1.0;
+/// The built-in model's divergence speed limit, rad/s.
+pub const BUILTIN_MAX_JOINT_SPEED: f64 = 200.0;
+/// A fall: the trunk below this fraction of the stance height.
+pub const FALL_HEIGHT_FRACTION: f64 = 0.5;
+/// The built-in model's nominal hip height in stance, m (the trot's).
+pub const BUILTIN_STANDING_HEIGHT_M: f64 = 0.26;
+
+/// Scale factors of a robot against the built-in model (dynamic similarity).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Similarity {
+    /// Leg length ratio s.
+    pub length: f64,
+    /// Mass ratio M.
+    pub mass: f64,
+}
+
+impl Similarity {
+    /// The identity (the built-in model itself).
+    pub const ONE: Similarity = Similarity { length: 1.0, mass: 1.0 };
+
+    /// A length, m.
+    pub fn length(&self, x: f64) -> f64 {
+        x * self.length
+    }
+    /// A frequency, rad/s or Hz: × s^−½ (equal Froude number).
+    pub fn frequency(&self, x: f64) -> f64 {
+        x / self.length.sqrt()
+    }
+    /// A force, N: × M.
+    pub fn force(&self, x: f64) -> f64 {
+        x * self.mass
+    }
+    /// A joint stiffness, N·m/rad: × M·s (torque M·s per unit angle).
+    pub fn stiffness(&self, x: f64) -> f64 {
+        x * self.mass * self.length
+    }
+    /// A joint damping, N·m·s/rad: × M·s^1.5 (stiffness × time).
+    pub fn damping(&self, x: f64) -> f64 {
+        x * self.mass * self.length * self.length.sqrt()
+    }
+}
+
+/// A robot's size and weight and what they imply (see the module docs).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RobotDesc {
+    /// "built-in", or the model file's name.
+    pub name: String,
+    /// Thigh + calf, mean over the four legs, m.
+    pub leg_length_m: f64,
+    /// Total mass, kg.
+    pub mass_kg: f64,
+    /// Nominal hip height in stance, m.
+    pub standing_height_m: f64,
+    /// Scale against the built-in model; `None` for the built-in model itself, whose presets are
+    /// its own tuned rows.
+    pub similarity: Option<Similarity>,
+    /// Normal force above which a foot is in contact, N.
+    pub contact_on_n: f64,
+    /// Normal force below which a foot is off the ground, N.
+    pub contact_off_n: f64,
+    /// Leg joint speed beyond which the simulation is considered diverged, rad/s.
+    pub max_joint_speed: f64,
+    /// A fall: the trunk below this fraction of the stance height.
+    pub fall_height_fraction: f64,
+}
+
+/// Thigh + calf, mean over the legs, m.
+pub fn leg_length(robot: &Robot) -> f64 {
+    robot.leg.iter().map(|l| l.thigh + l.calf).sum::<f64>() / 4.0
+}
+
+impl RobotDesc {
+    /// The built-in model, bound as `robot`.
+    pub fn builtin(robot: &Robot) -> Self {
+        RobotDesc {
+            name: "built-in".into(),
+            leg_length_m: leg_length(robot),
+            mass_kg: robot.mass,
+            standing_height_m: BUILTIN_STANDING_HEIGHT_M,
+            similarity: None,
+            contact_on_n: BUILTIN_CONTACT_ON_N,
+            contact_off_n: BUILTIN_CONTACT_OFF_N,
+            max_joint_speed: BUILTIN_MAX_JOINT_SPEED,
+            fall_height_fraction: FALL_HEIGHT_FRACTION,
+        }
+    }
+
+    /// Another model, bound as `robot`, scaled against the built-in one (`reference`).
+    pub fn scaled(name: &str, robot: &Robot, reference: &RobotDesc) -> Self {
+        let sim = Similarity { length: leg_length(robot) / reference.leg_length_m, mass: robot.mass / reference.mass_kg };
+        RobotDesc {
+            name: name.into(),
+            leg_length_m: leg_length(robot),
+            mass_kg: robot.mass,
+            standing_height_m: sim.length(reference.standing_height_m),
+            similarity: Some(sim),
+            contact_on_n: sim.force(reference.contact_on_n),
+            contact_off_n: sim.force(reference.contact_off_n),
+            max_joint_speed: sim.frequency(reference.max_joint_speed),
+            fall_height_fraction: reference.fall_height_fraction,
+        }
+    }
+
+    /// The preset of `gait` for this robot (see the module docs).
+    pub fn preset(&self, gait: &str) -> GaitPreset {
+        let row = GaitPreset::for_gait(gait);
+        match self.similarity {
+            None => row,
+            Some(s) => row.scaled(&s),
+        }
+    }
+}
+
+impl GaitPreset {
+    /// This preset on a robot `s` times the built-in one (dynamic similarity).
+    pub fn scaled(&self, s: &Similarity) -> GaitPreset {
+        GaitPreset {
+            rhythm: s.frequency(self.rhythm),
+            duty_factor: self.duty_factor,
+            step_length: s.length(self.step_length),
+            step_height: s.length(self.step_height),
+            body_height: s.length(self.body_height),
+            foot_x_offset: s.length(self.foot_x_offset),
+            kp: s.stiffness(self.kp),
+            kd: s.damping(self.kd),
+            heading_gain: self.heading_gain,
+            sway: s.length(self.sway),
+            footfall_gain: self.footfall_gain,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Scaling by the identity changes nothing, bit for bit; scaling by s then by 1/s returns
+    /// the row (to rounding); the Froude number v²/(g h) of a stride is invariant: (L·f)² / h
+    /// scales as s²·(1/s) / s = 1.
+    #[test]
+    fn similarity_is_consistent() {
+        for g in ["walk", "trot", "bound", "gallop-rotary"] {
+            let p = GaitPreset::for_gait(g);
+            assert_eq!(p.scaled(&Similarity::ONE), p);
+            let s = Similarity { length: 2.5, mass: 40.0 };
+            let back = p.scaled(&s).scaled(&Similarity { length: 1.0 / 2.5, mass: 1.0 / 40.0 });
+            for (a, b) in [(p.step_length, back.step_length), (p.rhythm, back.rhythm), (p.kp, back.kp), (p.kd, back.kd)] {
+                assert!((a - b).abs() <= 1e-12 * a.abs(), "{g}: {a} vs {b}");
+            }
+            let q = p.scaled(&s);
+            let froude = |x: &GaitPreset| (x.step_length * x.rhythm).powi(2) / x.body_height;
+            assert!((froude(&q) / froude(&p) - 1.0).abs() < 1e-12);
+            // Natural frequency of a joint under stiffness kp with a mass M·s² inertia: × s^−½.
+            let wn = |x: &GaitPreset, inertia: f64| (x.kp / inertia).sqrt();
+            assert!((wn(&q, 40.0 * 2.5 * 2.5) / wn(&p, 1.0) - 1.0 / 2.5f64.sqrt()).abs() < 1e-12);
+        }
+    }
+}
