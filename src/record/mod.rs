@@ -12,6 +12,7 @@ pub mod scene;
 pub mod threaded;
 
 pub use memory::MemoryRecorder;
+pub use threaded::Threaded;
 pub use scene::{BodyInfo, GeomInfo, MeshData, Scene, Shape};
 
 use crate::error::Result;
@@ -55,6 +56,72 @@ pub struct Frame<'a> {
     pub omega1: f64,
     /// Name of the gait in force (changes during transitions).
     pub gait: &'a str,
+}
+
+/// An owned copy of a [`Frame`]: the one shape in which frames are kept (the threaded sinks
+/// hand these over, the memory sink stores them, replay reads them back).
+#[derive(Clone, Debug)]
+pub struct OwnedFrame {
+    pub t: f64,
+    pub body_pos: Vec<[f64; 3]>,
+    pub body_quat: Vec<[f64; 4]>,
+    pub phases: [f64; 4],
+    pub phase_diffs: [f64; 3],
+    pub target_diffs: [f64; 3],
+    pub osc: [[f64; 2]; 4],
+    pub q_des: [f64; 12],
+    pub q: [f64; 12],
+    pub qd: [f64; 12],
+    pub tau: [f64; 12],
+    pub feet: [FootFrame; 4],
+    pub forward_speed: f64,
+    pub omega1: f64,
+    pub gait: String,
+}
+
+impl From<&Frame<'_>> for OwnedFrame {
+    fn from(f: &Frame<'_>) -> Self {
+        OwnedFrame {
+            t: f.t,
+            body_pos: f.body_pos.to_vec(),
+            body_quat: f.body_quat.to_vec(),
+            phases: f.phases,
+            phase_diffs: f.phase_diffs,
+            target_diffs: f.target_diffs,
+            osc: f.osc,
+            q_des: f.q_des,
+            q: f.q,
+            qd: f.qd,
+            tau: f.tau,
+            feet: f.feet,
+            forward_speed: f.forward_speed,
+            omega1: f.omega1,
+            gait: f.gait.to_string(),
+        }
+    }
+}
+
+impl OwnedFrame {
+    /// Borrow as a [`Frame`] (to replay into another recorder).
+    pub fn as_frame(&self) -> Frame<'_> {
+        Frame {
+            t: self.t,
+            body_pos: &self.body_pos,
+            body_quat: &self.body_quat,
+            phases: self.phases,
+            phase_diffs: self.phase_diffs,
+            target_diffs: self.target_diffs,
+            osc: self.osc,
+            q_des: self.q_des,
+            q: self.q,
+            qd: self.qd,
+            tau: self.tau,
+            feet: self.feet,
+            forward_speed: self.forward_speed,
+            omega1: self.omega1,
+            gait: &self.gait,
+        }
+    }
 }
 
 /// Static facts about a run, given to [`Recorder::begin`].

@@ -2,12 +2,11 @@
 //! `.rrd` recording (`--rrd`), on a `sim_time` timeline; the last stage of the pipeline
 //! (observe ─► recorders).
 //!
-//! On the simulation thread [`RerunRecorder::record`] only copies the borrowed [`Frame`] into a
-//! column buffer. Every [`BATCH_FRAMES`] frames (or, with a live viewer, every [`BATCH_WALL`] of
-//! wall time) the buffer goes through a bounded channel to a worker thread that owns the
-//! `RecordingStream` and sends one chunk per entity with `send_columns` (see [`worker`] for the
-//! entity paths). Memory stays flat in run length: at most [`QUEUE_BATCHES`] batches are in
-//! flight, the file sink streams to disk, and a viewer that stalls or goes away only loses its
+//! Like the MCAP sink, it runs on its own thread ([`Threaded`]): the simulation thread only
+//! copies each frame and hands batches over a bounded channel. On that thread a [`RerunWriter`]
+//! gathers [`BATCH_FRAMES`] frames (or, with a live viewer, [`BATCH_WALL`] of wall time) and
+//! sends one chunk per entity with `send_columns` (see [`worker`] for the entity paths). Memory
+//! stays flat in run length: the channel is bounded, the file sink streams to disk, and a viewer that stalls or goes away only loses its
 //! own messages ([`viewer`]). The `.rrd` is written under a temporary name and renamed when the
 //! recording is complete. Files are reproducible: no wall-clock timeline unless asked for, and
 //! a fixed recording id with `--recording-id`.
@@ -16,19 +15,17 @@ pub mod viewer;
 pub mod worker;
 
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{self, SyncSender};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use ::rerun::external::re_uri::{ProxyUri, RedapUri};
 use ::rerun::sink::{FileSink, FileSinkOptions, GrpcSinkConnectionState, LogSink, MemorySinkStorage};
 use ::rerun::{RecordingStream, RecordingStreamBuilder};
 
-use super::{Frame, Recorder, RunMeta, Scene};
+use super::{Frame, Recorder, RunMeta, Scene, Threaded};
 use crate::error::{Error, Result};
 use crate::output;
 use viewer::{ViewerHandle, ViewerSink};
-use worker::{Batch, Row, ToWorker};
+use worker::Batch;
 
 /// Rerun application id of every recording.
 pub const APP_ID: &str = "quadcpg";
@@ -42,8 +39,6 @@ pub const VIEWER_MISSING: &str = "the Rerun viewer was not found on PATH; instal
 pub const BATCH_FRAMES: usize = 250;
 /// With a live viewer, a batch is also handed over once it is this old (wall time).
 pub const BATCH_WALL: Duration = Duration::from_millis(50);
-/// Batches queued for the worker before the simulation waits for it.
-pub const QUEUE_BATCHES: usize = 4;
 
 /// Where a run's Rerun stream goes (the `run`/`replay` flags `--spawn`, `--connect`, `--rrd`,
 /// `--recording-id`, `--log-wall-time`, as plain values).
@@ -150,7 +145,7 @@ impl RerunSinks {
         }
         let opts = self.options();
         let rec = builder(&opts).set_sinks(sinks).map_err(|e| Error::runtime(format!("cannot start the Rerun recording: {e}")))?;
-        Ok(Some(Box::new(RerunRecorder::start(rec, &opts, file, viewers)?)))
+        Ok(Some(Box::new(start(rec, &opts, file, viewers)?)))
     }
 }
 
@@ -218,16 +213,45 @@ fn alive(pid: u32) -> bool {
         .unwrap_or(false)
 }
 
-/// The Rerun recorder (simulation-thread side). See the module docs.
-pub struct RerunRecorder {
-    tx: Option<SyncSender<ToWorker>>,
-    worker: Option<JoinHandle<std::result::Result<(), String>>>,
+/// Start the Rerun sink on an existing stream (its sinks already set): a [`RerunWriter`] on its
+/// own thread ([`Threaded`]). `file` is the (temporary, final) path of an `.rrd`, renamed when
+/// the recording is complete; `viewers` are the live viewers streamed to.
+pub fn start(rec: RecordingStream, opts: &RerunOptions, file: Option<(PathBuf, PathBuf)>, viewers: Vec<ViewerHandle>) -> Result<Threaded> {
+    // Nothing but sim time by default: files depend only on the run.
+    rec.set_log_time_enabled(opts.log_wall_time);
+    rec.set_log_tick_enabled(false);
+    let live = !viewers.is_empty();
+    let writer = RerunWriter {
+        worker: Some(worker::Worker::new(rec, opts.log_wall_time)),
+        batch: Batch::with_capacity(opts.batch_frames.max(1)),
+        batch_frames: opts.batch_frames.max(1),
+        batch_started: Instant::now(),
+        log_wall_time: opts.log_wall_time,
+        file,
+        live,
+        viewers,
+        finished: false,
+        warnings: Vec::new(),
+    };
+    let threaded = Threaded::new("rerun", writer)?;
+    Ok(if live { threaded.with_wall_flush(BATCH_WALL) } else { threaded })
+}
+
+/// A Rerun sink into memory (for tests): the storage holds every message once finished.
+pub fn memory(opts: &RerunOptions) -> Result<(Threaded, MemorySinkStorage)> {
+    let (rec, storage) = builder(opts).memory().map_err(|e| Error::runtime(format!("cannot start the Rerun recording: {e}")))?;
+    Ok((start(rec, opts, None, Vec::new())?, storage))
+}
+
+/// The Rerun sink's inner side, on its own thread: gathers frames into batches of
+/// `batch_frames` (or, with a live viewer, of [`BATCH_WALL`] of wall time) and turns each into
+/// one `send_columns` chunk per entity ([`worker::Worker`]).
+pub struct RerunWriter {
+    worker: Option<worker::Worker>,
     batch: Batch,
     batch_frames: usize,
     batch_started: Instant,
     log_wall_time: bool,
-    nbody: usize,
-    last_gait: String,
     /// (temporary, final) path of the `.rrd`.
     file: Option<(PathBuf, PathBuf)>,
     viewers: Vec<ViewerHandle>,
@@ -238,66 +262,19 @@ pub struct RerunRecorder {
     warnings: Vec<String>,
 }
 
-impl RerunRecorder {
-    /// Run on an existing stream (its sinks already set).
-    pub fn start(rec: RecordingStream, opts: &RerunOptions, file: Option<(PathBuf, PathBuf)>, viewers: Vec<ViewerHandle>) -> Result<Self> {
-        // Nothing but sim time by default: files depend only on the run.
-        rec.set_log_time_enabled(opts.log_wall_time);
-        rec.set_log_tick_enabled(false);
-        let (tx, rx) = mpsc::sync_channel(QUEUE_BATCHES);
-        let log_wall_time = opts.log_wall_time;
-        let worker = std::thread::Builder::new()
-            .name("quadcpg-rerun".into())
-            .spawn(move || worker::run(rec, log_wall_time, rx))
-            .map_err(|e| Error::runtime(format!("cannot start the Rerun thread: {e}")))?;
-        Ok(RerunRecorder {
-            tx: Some(tx),
-            worker: Some(worker),
-            batch: Batch::default(),
-            batch_frames: opts.batch_frames.max(1),
-            batch_started: Instant::now(),
-            log_wall_time,
-            nbody: 0,
-            last_gait: String::new(),
-            file,
-            live: !viewers.is_empty(),
-            viewers,
-            finished: false,
-            warnings: Vec::new(),
-        })
-    }
+fn rerun_err(e: impl std::fmt::Display) -> Error {
+    Error::runtime(format!("rerun: {e}"))
+}
 
-    /// A recorder into memory (for tests): the storage holds every message once finished.
-    pub fn memory(opts: &RerunOptions) -> Result<(Self, MemorySinkStorage)> {
-        let (rec, storage) = builder(opts).memory().map_err(|e| Error::runtime(format!("cannot start the Rerun recording: {e}")))?;
-        Ok((Self::start(rec, opts, None, Vec::new())?, storage))
-    }
-
-    fn worker_error(&mut self) -> Error {
-        self.tx = None;
-        let msg = match self.worker.take().map(JoinHandle::join) {
-            Some(Ok(Err(e))) => e,
-            Some(Err(_)) => "the Rerun thread panicked".to_string(),
-            _ => "the Rerun thread stopped".to_string(),
-        };
-        Error::runtime(format!("rerun: {msg}"))
-    }
-
-    fn send(&mut self, msg: ToWorker) -> Result<()> {
-        let ok = self.tx.as_ref().is_some_and(|tx| tx.send(msg).is_ok());
-        if ok {
-            Ok(())
-        } else {
-            Err(self.worker_error())
-        }
-    }
-
+impl RerunWriter {
     fn send_batch(&mut self) -> Result<()> {
-        if self.batch.rows.is_empty() {
+        if self.batch.is_empty() {
             return Ok(());
         }
-        let b = std::mem::replace(&mut self.batch, Batch::with_capacity(self.batch_frames, self.nbody));
-        self.send(ToWorker::Batch(Box::new(b)))
+        let w = self.worker.as_mut().ok_or_else(|| rerun_err("recording already finished"))?;
+        let res = w.batch(&self.batch).map_err(rerun_err);
+        self.batch.clear();
+        res
     }
 
     /// What went wrong with the viewers, for the caller to tell the user.
@@ -320,15 +297,14 @@ impl RerunRecorder {
     }
 }
 
-impl Recorder for RerunRecorder {
+impl Recorder for RerunWriter {
     fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
-        self.nbody = scene.bodies.len();
-        self.batch = Batch::with_capacity(self.batch_frames, self.nbody);
-        self.send(ToWorker::Begin(Box::new(scene.clone()), Box::new(meta.clone())))
+        let w = self.worker.as_mut().ok_or_else(|| rerun_err("recording already finished"))?;
+        w.begin(scene, meta).map_err(rerun_err)
     }
 
     fn record(&mut self, f: &Frame<'_>) -> Result<()> {
-        if self.live && self.batch.rows.is_empty() {
+        if self.live && self.batch.is_empty() {
             self.batch_started = Instant::now();
         }
         let wall_ns = if self.log_wall_time {
@@ -336,32 +312,9 @@ impl Recorder for RerunRecorder {
         } else {
             0
         };
-        self.batch.rows.push(Row {
-            t: f.t,
-            wall_ns,
-            phases: f.phases,
-            diffs: f.phase_diffs,
-            targets: f.target_diffs,
-            osc: f.osc,
-            q_des: f.q_des,
-            q: f.q,
-            tau: f.tau,
-            feet: f.feet,
-            speed: f.forward_speed,
-            omega1: f.omega1,
-        });
-        let nb = self.nbody;
-        self.batch.nbody = nb;
-        for b in 0..nb {
-            let pos = f.body_pos.get(b).copied().unwrap_or_default();
-            let q = f.body_quat.get(b).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]);
-            self.batch.poses.push((pos, q));
-        }
-        if f.gait != self.last_gait {
-            self.last_gait = f.gait.to_string();
-            self.batch.gait.push((f.t, self.last_gait.clone()));
-        }
-        if self.batch.rows.len() >= self.batch_frames || (self.live && self.batch_started.elapsed() >= BATCH_WALL) {
+        self.batch.frames.push(f.into());
+        self.batch.wall_ns.push(wall_ns);
+        if self.batch.len() >= self.batch_frames || (self.live && self.batch_started.elapsed() >= BATCH_WALL) {
             self.send_batch()?;
         }
         Ok(())
@@ -372,13 +325,11 @@ impl Recorder for RerunRecorder {
             return Ok(());
         }
         self.finished = true;
-        let sent = self.send_batch().and_then(|()| self.send(ToWorker::Finish(summary.clone())));
-        self.tx = None;
-        let worked = sent.and_then(|()| match self.worker.take().map(JoinHandle::join) {
-            Some(Ok(Ok(()))) | None => Ok(()),
-            Some(Ok(Err(e))) => Err(Error::runtime(format!("rerun: {e}"))),
-            Some(Err(_)) => Err(Error::runtime("rerun: the Rerun thread panicked")),
-        });
+        let sent = self.send_batch();
+        let worked = match self.worker.take() {
+            Some(w) => sent.and(w.finish(summary).map_err(rerun_err)),
+            None => sent,
+        };
         self.report_viewers();
         let Some((tmp, path)) = self.file.take() else { return worked };
         match worked {
@@ -393,10 +344,5 @@ impl Recorder for RerunRecorder {
     }
 }
 
-impl Drop for RerunRecorder {
-    fn drop(&mut self) {
-        // Not finished (a panic upstream): let the worker close the file; it stays under its
-        // temporary name.
-        self.tx = None;
-    }
-}
+// Dropped without `finish` (an error upstream): the worker and its stream go with it, which
+// flushes the file; it stays under its temporary name.

@@ -1,4 +1,4 @@
-//! Run any [`Recorder`] on a worker thread: the simulation thread only copies each frame into an
+//! Run any [`Recorder`] on a worker thread (both sinks, Rerun and MCAP, run this way): the simulation thread only copies each frame into an
 //! owned buffer and hands batches of them over a bounded channel; encoding, compression and
 //! writing happen on the other core. The channel is bounded, so a slow sink slows the run instead
 //! of growing memory. Errors of the inner sink come back at the next call and at `finish`.
@@ -12,9 +12,9 @@
 
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-use super::memory::OwnedFrame;
-use super::{Frame, Recorder, RunMeta, Scene};
+use super::{Frame, OwnedFrame, Recorder, RunMeta, Scene};
 use crate::error::{Error, Result};
 
 enum Msg {
@@ -30,11 +30,17 @@ const BATCH_MAX: usize = 64;
 /// Batches in flight at most (about 2 s of sim time).
 const QUEUE: usize = 10;
 
+/// A [`Recorder`] run on its own thread (see the module docs). Every sink is one of these.
 pub struct Threaded {
     tx: Option<SyncSender<Msg>>,
     errors: Option<Receiver<Error>>,
-    worker: Option<JoinHandle<()>>,
+    /// The worker hands back the inner sink's warnings when it ends.
+    worker: Option<JoinHandle<Vec<String>>>,
     batch: Vec<OwnedFrame>,
+    /// Also hand a batch over once it is this old in wall time (a live viewer), if set.
+    wall_flush: Option<Duration>,
+    batch_started: Instant,
+    warnings: Vec<String>,
 }
 
 impl Threaded {
@@ -58,7 +64,7 @@ impl Threaded {
                             if let Err(e) = r {
                                 let _ = etx.send(e);
                             }
-                            return;
+                            return inner.take_warnings();
                         }
                     };
                     if let Err(e) = res {
@@ -67,9 +73,34 @@ impl Threaded {
                     }
                 }
                 // Channel closed without Finish: dropping `inner` here lets it clean up.
+                inner.take_warnings()
             })
             .map_err(|e| Error::runtime(format!("cannot start the {name} recording thread: {e}")))?;
-        Ok(Threaded { tx: Some(tx), errors: Some(erx), worker: Some(worker), batch: Vec::with_capacity(BATCH_MAX) })
+        Ok(Threaded {
+            tx: Some(tx),
+            errors: Some(erx),
+            worker: Some(worker),
+            batch: Vec::with_capacity(BATCH_MAX),
+            wall_flush: None,
+            batch_started: Instant::now(),
+            warnings: Vec::new(),
+        })
+    }
+
+    /// Also hand frames over once the oldest waiting one is `age` old in wall time: for a live
+    /// viewer, which should not wait for [`BATCH_SPAN_S`] of sim time when the run is slow.
+    pub fn with_wall_flush(mut self, age: Duration) -> Self {
+        self.wall_flush = Some(age);
+        self
+    }
+
+    fn join(&mut self) {
+        if let Some(w) = self.worker.take() {
+            match w.join() {
+                Ok(w) => self.warnings.extend(w),
+                Err(_) => self.warnings.push("the recording thread panicked".into()),
+            }
+        }
     }
 
     /// Hand the frames gathered so far to the worker.
@@ -97,9 +128,13 @@ impl Recorder for Threaded {
         self.send(Msg::Begin(Box::new(scene.clone()), Box::new(meta.clone())))
     }
     fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
+        if self.batch.is_empty() && self.wall_flush.is_some() {
+            self.batch_started = Instant::now();
+        }
         self.batch.push(frame.into());
         let span = frame.t - self.batch[0].t;
-        if span >= BATCH_SPAN_S - 1e-9 || self.batch.len() >= BATCH_MAX {
+        let old = self.wall_flush.is_some_and(|age| self.batch_started.elapsed() >= age);
+        if span >= BATCH_SPAN_S - 1e-9 || self.batch.len() >= BATCH_MAX || old {
             self.send_batch()?;
         }
         Ok(())
@@ -107,13 +142,14 @@ impl Recorder for Threaded {
     fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
         let sent = self.send_batch().and_then(|()| self.send(Msg::Finish(summary.clone())));
         self.tx = None;
-        if let Some(w) = self.worker.take() {
-            let _ = w.join();
-        }
+        self.join();
         if let Some(e) = self.errors.take().and_then(|r| r.try_recv().ok()) {
             return Err(e);
         }
         sent
+    }
+    fn take_warnings(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.warnings)
     }
 }
 
@@ -123,8 +159,6 @@ impl Drop for Threaded {
         // recorded, and its own drop decides what to keep.
         let _ = self.send_batch();
         self.tx = None;
-        if let Some(w) = self.worker.take() {
-            let _ = w.join();
-        }
+        self.join();
     }
 }

@@ -200,7 +200,7 @@ fn mcap_file_reads_back_and_replays_the_run() {
         assert_eq!(a.body_quat, b.body_quat, "body orientations at t = {}", a.t);
         assert_eq!(a.body_pos[base], b.body_pos[base]);
         assert_eq!((a.q, a.qd, a.tau, a.q_des), (b.q, b.qd, b.tau, b.q_des));
-        let all = |f: &quadcpg::record::memory::OwnedFrame| {
+        let all = |f: &quadcpg::record::OwnedFrame| {
             let mut v: Vec<f64> = f.phases.to_vec();
             v.extend(f.phase_diffs);
             v.extend(f.target_diffs);

@@ -3,7 +3,7 @@
 //! that stall or hang up do not stop the run or its file.
 
 use quadcpg::{prepare, simulate, RunSpec};
-use quadcpg::record::rerun::{RerunOptions, RerunRecorder};
+use quadcpg::record::rerun::RerunOptions;
 use quadcpg::record::MemoryRecorder;
 use quadcpg::sim::Sim;
 use ::rerun::log::{Chunk, LogMsg};
@@ -87,7 +87,7 @@ const DURATION: f64 = 1.5;
 fn records_the_model_geometry_every_frame_and_mujocos_base_pose() {
     let p = prepare(&RunSpec::for_gait("trot", DURATION)).unwrap();
     let opts = RerunOptions { recording_id: Some("quadcpg-test".into()), ..RerunOptions::default() };
-    let (mut rr, storage) = RerunRecorder::memory(&opts).unwrap();
+    let (mut rr, storage) = quadcpg::record::rerun::memory(&opts).unwrap();
     let mut mem = MemoryRecorder::default();
     simulate(&p, &mut (&mut mem, &mut rr), &AtomicBool::new(false)).unwrap();
     let chunks = recording_chunks(storage.take());

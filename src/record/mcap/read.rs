@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use super::{BaseMsg, CpgMsg, FeetMsg, META_RUN, META_SUMMARY, SCENE_ATTACHMENT};
 use super::{TOPIC_BASE, TOPIC_CPG, TOPIC_FEET, TOPIC_JOINT_STATES, TOPIC_JOINT_TARGETS, TOPIC_TF};
 use crate::error::{Error, Result};
-use crate::record::memory::OwnedFrame;
+use crate::record::OwnedFrame;
 use crate::record::{FootFrame, Recorder, RunMeta, Scene};
 
 /// How to treat a file that does not end properly.

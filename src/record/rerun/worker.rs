@@ -19,7 +19,6 @@
 
 use std::collections::VecDeque;
 use std::f64::consts::TAU;
-use std::sync::mpsc::Receiver;
 
 use ::rerun::blueprint::components::{PanelState, PlayState};
 use ::rerun::blueprint::{
@@ -33,7 +32,7 @@ use ::rerun::{
     TextLog, TimeColumn, Transform3D, TransformAxes3D, ViewCoordinates,
 };
 
-use crate::record::{FootFrame, RunMeta, Scene, Shape};
+use crate::record::{OwnedFrame, RunMeta, Scene, Shape};
 
 /// Name of the timeline everything temporal is logged on (sim time, seconds).
 pub const SIM_TIME: &str = "sim_time";
@@ -56,45 +55,29 @@ const TRAIL_POINTS: usize = 50;
 const GRID_STEP: f64 = 0.5;
 const GRID_MAX_HALF: f64 = 10.0;
 
-/// One recorded instant, owned (the fixed-size part of a [`crate::record::Frame`]).
-#[derive(Clone, Copy, Debug)]
-pub struct Row {
-    pub t: f64,
-    /// Wall clock, ns since the Unix epoch (only used with `--log-wall-time`).
-    pub wall_ns: i64,
-    pub phases: [f64; 4],
-    pub diffs: [f64; 3],
-    pub targets: [f64; 3],
-    pub osc: [[f64; 2]; 4],
-    pub q_des: [f64; 12],
-    pub q: [f64; 12],
-    pub tau: [f64; 12],
-    pub feet: [FootFrame; 4],
-    pub speed: f64,
-    pub omega1: f64,
-}
-
-/// A batch of frames in columns, handed from the simulation thread to the worker.
+/// Frames gathered for one `send_columns` chunk per entity.
 #[derive(Debug, Default)]
 pub struct Batch {
-    pub rows: Vec<Row>,
-    /// Body poses, `nbody` per row: (position, quaternion w x y z).
-    pub poses: Vec<([f64; 3], [f64; 4])>,
-    pub nbody: usize,
-    /// Gait name changes (sim time, name).
-    pub gait: Vec<(f64, String)>,
+    pub frames: Vec<OwnedFrame>,
+    /// Wall clock when each frame reached the sink, ns since the Unix epoch (only with
+    /// `--log-wall-time`).
+    pub wall_ns: Vec<i64>,
 }
 
 impl Batch {
-    pub fn with_capacity(frames: usize, nbody: usize) -> Self {
-        Batch { rows: Vec::with_capacity(frames), poses: Vec::with_capacity(frames * nbody), nbody, gait: Vec::new() }
+    pub fn with_capacity(frames: usize) -> Self {
+        Batch { frames: Vec::with_capacity(frames), wall_ns: Vec::with_capacity(frames) }
     }
-}
-
-pub enum ToWorker {
-    Begin(Box<Scene>, Box<RunMeta>),
-    Batch(Box<Batch>),
-    Finish(serde_json::Value),
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+    pub fn clear(&mut self) {
+        self.frames.clear();
+        self.wall_ns.clear();
+    }
 }
 
 /// Paths of the per-frame entities, resolved once in `begin`.
@@ -116,6 +99,7 @@ struct Paths {
     events: EntityPath,
 }
 
+/// Turns a run into Rerun entities on one `RecordingStream` (it runs on the sink's thread).
 pub struct Worker {
     rec: RecordingStream,
     log_wall_time: bool,
@@ -124,20 +108,13 @@ pub struct Worker {
     stance: [Option<bool>; 4],
     trail: VecDeque<[f32; 3]>,
     frames: u64,
+    last_gait: String,
 }
 
-/// Run the worker until `Finish` (or until the recorder is dropped).
-pub fn run(rec: RecordingStream, log_wall_time: bool, rx: Receiver<ToWorker>) -> Result<(), String> {
-    let mut w = Worker { rec, log_wall_time, paths: None, base_body: 1, stance: [None; 4], trail: VecDeque::new(), frames: 0 };
-    for msg in rx {
-        match msg {
-            ToWorker::Begin(scene, meta) => w.begin(&scene, &meta).map_err(|e| e.to_string())?,
-            ToWorker::Batch(b) => w.batch(&b).map_err(|e| e.to_string())?,
-            ToWorker::Finish(summary) => return w.finish(&summary),
-        }
+impl Worker {
+    pub fn new(rec: RecordingStream, log_wall_time: bool) -> Self {
+        Worker { rec, log_wall_time, paths: None, base_body: 1, stance: [None; 4], trail: VecDeque::new(), frames: 0, last_gait: String::new() }
     }
-    // The recorder went away without finishing: still close the file properly.
-    w.finish(&serde_json::Value::Null)
 }
 
 /// `a/b/<name>` with `name` taken verbatim (no path syntax interpreted).
@@ -181,7 +158,7 @@ fn quat(q: [f64; 4]) -> Quaternion {
 }
 
 impl Worker {
-    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> RecordingStreamResult<()> {
+    pub fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> RecordingStreamResult<()> {
         let rec = &self.rec;
         self.base_body = scene.base_body;
         rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
@@ -355,18 +332,18 @@ impl Worker {
         Ok(())
     }
 
-    fn batch(&mut self, b: &Batch) -> RecordingStreamResult<()> {
+    pub fn batch(&mut self, b: &Batch) -> RecordingStreamResult<()> {
         let Some(paths) = &self.paths else { return Ok(()) };
-        let n = b.rows.len();
+        let n = b.len();
         if n == 0 {
             return Ok(());
         }
         let rec = &self.rec;
-        let mut times = vec![TimeColumn::new_duration_secs(SIM_TIME, b.rows.iter().map(|r| r.t))];
+        let mut times = vec![TimeColumn::new_duration_secs(SIM_TIME, b.frames.iter().map(|r| r.t))];
         if self.log_wall_time {
-            times.push(TimeColumn::new_timestamp_nanos_since_epoch(LOG_TIME, b.rows.iter().map(|r| r.wall_ns)));
+            times.push(TimeColumn::new_timestamp_nanos_since_epoch(LOG_TIME, b.wall_ns.iter().copied()));
         }
-        let nb = b.nbody;
+        let nb = b.frames.iter().map(|f| f.body_pos.len().min(f.body_quat.len())).min().unwrap_or(0);
 
         // Body poses.
         for (body, p) in paths.bodies.iter().enumerate() {
@@ -374,8 +351,8 @@ impl Worker {
             if body >= nb {
                 break;
             }
-            let tr = (0..n).map(|i| v3(b.poses[i * nb + body].0));
-            let qu = (0..n).map(|i| quat(b.poses[i * nb + body].1));
+            let tr = b.frames.iter().map(|f| v3(f.body_pos[body]));
+            let qu = b.frames.iter().map(|f| quat(f.body_quat[body]));
             rec.send_columns(
                 p.clone(),
                 times.clone(),
@@ -384,17 +361,17 @@ impl Worker {
         }
 
         // Scalars, `k` instances per row.
-        let scalars = |p: &EntityPath, k: usize, f: &dyn Fn(&Row, &mut Vec<f64>)| -> RecordingStreamResult<()> {
+        let scalars = |p: &EntityPath, k: usize, f: &dyn Fn(&OwnedFrame, &mut Vec<f64>)| -> RecordingStreamResult<()> {
             let mut v = Vec::with_capacity(n * k);
-            for r in &b.rows {
+            for r in &b.frames {
                 f(r, &mut v);
             }
             rec.send_columns(p.clone(), times.clone(), Scalars::new(v).columns(std::iter::repeat_n(k, n))?)
         };
         scalars(&paths.phase, 4, &|r, v| v.extend(r.phases.map(|p| p.rem_euclid(TAU))))?;
         // Drawn within ±π of its target, so that a locked difference of π does not jump between ±π.
-        scalars(&paths.diff, 3, &|r, v| v.extend((0..3).map(|d| r.targets[d] + wrap_pi(r.diffs[d] - r.targets[d]))))?;
-        scalars(&paths.target, 3, &|r, v| v.extend(r.targets))?;
+        scalars(&paths.diff, 3, &|r, v| v.extend((0..3).map(|d| r.target_diffs[d] + wrap_pi(r.phase_diffs[d] - r.target_diffs[d]))))?;
+        scalars(&paths.target, 3, &|r, v| v.extend(r.target_diffs))?;
         for (l, leg) in paths.joints.iter().enumerate() {
             let j = 3 * l..3 * l + 3;
             scalars(&leg[0], 3, &|r, v| v.extend(&r.q_des[j.clone()]))?;
@@ -402,15 +379,15 @@ impl Worker {
             scalars(&leg[2], 3, &|r, v| v.extend(&r.tau[j.clone()]))?;
         }
         scalars(&paths.omega1, 1, &|r, v| v.push(r.omega1))?;
-        scalars(&paths.speed, 1, &|r, v| v.push(r.speed))?;
+        scalars(&paths.speed, 1, &|r, v| v.push(r.forward_speed))?;
 
         // Oscillator states (Im negated, see `begin`).
-        let z = b.rows.iter().flat_map(|r| r.osc.map(|[re, im]| [re as f32, -im as f32]));
+        let z = b.frames.iter().flat_map(|r| r.osc.map(|[re, im]| [re as f32, -im as f32]));
         rec.send_columns(paths.osc.clone(), times.clone(), Arrows2D::from_vectors(z).columns(std::iter::repeat_n(4, n))?)?;
 
         // Contacts: a point and a force arrow per foot on the ground.
         let (mut lens, mut pts, mut vecs, mut cols) = (Vec::with_capacity(n), Vec::new(), Vec::new(), Vec::new());
-        for r in &b.rows {
+        for r in &b.frames {
             let mut k = 0;
             for (l, f) in r.feet.iter().enumerate() {
                 if f.contact {
@@ -436,9 +413,9 @@ impl Worker {
         // Base trail: the recent path of the base body.
         let base = self.base_body.min(nb.saturating_sub(1));
         let (mut trail_t, mut strips) = (Vec::new(), Vec::new());
-        for (i, r) in b.rows.iter().enumerate() {
-            if self.frames % TRAIL_EVERY == 0 {
-                self.trail.push_back(v3(b.poses[i * nb + base].0));
+        for r in &b.frames {
+            if self.frames % TRAIL_EVERY == 0 && nb > 0 {
+                self.trail.push_back(v3(r.body_pos[base]));
                 if self.trail.len() > TRAIL_POINTS {
                     self.trail.pop_front();
                 }
@@ -459,7 +436,7 @@ impl Worker {
         for l in 0..4 {
             let mut t = Vec::new();
             let mut s = Vec::new();
-            for r in &b.rows {
+            for r in &b.frames {
                 let c = r.feet[l].contact;
                 if self.stance[l] != Some(c) {
                     self.stance[l] = Some(c);
@@ -476,17 +453,21 @@ impl Worker {
             }
         }
 
-        for (t, g) in &b.gait {
-            rec.send_columns(
-                paths.events.clone(),
-                [TimeColumn::new_duration_secs(SIM_TIME, [*t])],
-                TextLog::new(format!("gait: {g}")).columns_of_unit_batches()?,
-            )?;
+        // Gait changes (the first frame's gait included).
+        for r in &b.frames {
+            if r.gait != self.last_gait {
+                self.last_gait.clone_from(&r.gait);
+                rec.send_columns(
+                    paths.events.clone(),
+                    [TimeColumn::new_duration_secs(SIM_TIME, [r.t])],
+                    TextLog::new(format!("gait: {}", r.gait)).columns_of_unit_batches()?,
+                )?;
+            }
         }
         Ok(())
     }
 
-    fn finish(self, summary: &serde_json::Value) -> Result<(), String> {
+    pub fn finish(self, summary: &serde_json::Value) -> Result<(), String> {
         if !summary.is_null() {
             let mut summary = summary.clone();
             if let (false, Some(m)) = (self.log_wall_time, summary.as_object_mut()) {
