@@ -10,48 +10,25 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Parse TOML into `T`, reporting `file:line:column: message` on one line.
+/// Parse TOML into `T`, reporting `file:line:column: key: message` on one line. The key
+/// (`section.key`) comes from `serde_path_to_error`, for messages that do not name it (a wrong
+/// type says what it expected, not where).
 pub fn parse_toml<T: DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
-    toml::from_str(text).map_err(|e| {
-        let msg = e.message().replace('\n', " ");
-        match e.span() {
+    serde_path_to_error::deserialize(toml::Deserializer::new(text)).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        let msg = inner.message().replace('\n', " ");
+        let last = key.rsplit('.').next().unwrap_or(&key);
+        let named = key.is_empty() || key == "." || msg.contains(&format!("`{last}`"));
+        let key = if named { String::new() } else { format!("{key}: ") };
+        match inner.span() {
             Some(span) => {
                 let (line, col) = line_col(text, span.start);
-                match key_at(text, span.start) {
-                    Some(key) if !msg.contains(&format!("`{}`", key.rsplit('.').next().unwrap_or(&key))) => {
-                        Error::input(format!("{}:{line}:{col}: {key}: {msg}", path.display()))
-                    }
-                    _ => Error::input(format!("{}:{line}:{col}: {msg}", path.display())),
-                }
+                Error::input(format!("{}:{line}:{col}: {key}{msg}", path.display()))
             }
-            None => Error::input(format!("{}: {msg}", path.display())),
+            None => Error::input(format!("{}: {key}{msg}", path.display())),
         }
     })
-}
-
-/// The dotted key whose value starts at or spans `offset` (`section.key`), for messages that do
-/// not name it (a wrong type says what it expected, not where).
-fn key_at(text: &str, offset: usize) -> Option<String> {
-    let offset = offset.min(text.len());
-    let mut section = String::new();
-    let mut start = 0;
-    for line in text.split_inclusive('\n') {
-        let end = start + line.len();
-        let t = line.trim();
-        if t.starts_with('[') {
-            section = t.trim_matches(|c| c == '[' || c == ']').trim().to_string();
-        }
-        if offset < end || end == text.len() {
-            let eq = line.find('=')?;
-            if offset < start + eq || t.starts_with('#') {
-                return None;
-            }
-            let key = line[..eq].trim().trim_matches('"');
-            return Some(if section.is_empty() { key.to_string() } else { format!("{section}.{key}") });
-        }
-        start = end;
-    }
-    None
 }
 
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
@@ -288,6 +265,9 @@ mod tests {
         let err = parse_toml::<ConfigFile>("[gait]\nkp = \"stiff\"\n", Path::new("c.toml")).unwrap_err();
         assert_eq!(err.exit_code(), 2);
         assert!(err.to_string().contains("c.toml:2:"), "{err}");
+        assert!(err.to_string().contains("gait.kp: "), "{err}");
+        let err = parse_toml::<ConfigFile>("[sim]\nseed = 1\n\n[record]\nrate_hz = true\n", Path::new("c.toml")).unwrap_err();
+        assert!(err.to_string().starts_with("c.toml:5:11: record.rate_hz: "), "{err}");
     }
 
     #[test]

@@ -1,5 +1,12 @@
 //! Output files: checked before any work starts, written under a temporary name and renamed
-//! when complete, so that nothing half-written is ever left under the final name.
+//! when complete, so that nothing half-written is ever left under the final name. Two cases:
+//!
+//! - Files written at once (summary JSON, CSV, plots): [`write_atomic`] and [`write_atomic_with`],
+//!   through `tempfile` (a unique hidden name beside the target, removed on failure, `persist`ed
+//!   into place).
+//! - Recordings, written while the run goes on: under [`partial_path`] (`.NAME.partial`), a fixed
+//!   name so that a killed run leaves a file that `quadcpg recover` can repair and the next run
+//!   can point at.
 
 use std::fs;
 use std::io::Write;
@@ -34,7 +41,7 @@ pub fn check_writable(what: &str, path: &Path, overwrite: bool) -> Result<()> {
         _ => PathBuf::from("."),
     };
     if !dir.is_dir() {
-        return Err(Error::input(format!("{what}: folder does not exist: {}", dir.display())));
+        return Err(Error::input(format!("{what}: folder does not exist ({}): {}", dir.display(), path.display())));
     }
     // Probe by creating the temporary file itself.
     let probe = partial_path(path);
@@ -47,17 +54,32 @@ pub fn check_writable(what: &str, path: &Path, overwrite: bool) -> Result<()> {
     }
 }
 
-/// Write `bytes` to `path` atomically (temporary file, then rename).
+/// Write `bytes` to `path` atomically (temporary file beside it, then rename). `what` names
+/// the output in errors.
 pub fn write_atomic(what: &str, path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = partial_path(path);
-    let res = (|| -> std::io::Result<()> {
-        let mut f = fs::File::create(&tmp)?;
+    write_atomic_with(what, path, |tmp| {
+        let mut f = fs::OpenOptions::new().write(true).truncate(true).open(tmp)?;
         f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    })();
-    res.map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        Error::io(format!("cannot write {what}"), path, e)
+        f.sync_all()
     })
+}
+
+/// Let `write` fill a temporary file beside `path` (given by path, for writers that open files
+/// themselves, such as the plot backends; it keeps `path`'s extension), then rename it to
+/// `path`. On any failure the temporary file is removed and nothing is left under `path`.
+pub fn write_atomic_with(what: &str, path: &Path, write: impl FnOnce(&Path) -> std::io::Result<()>) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(&format!(".partial{ext}"))
+        .tempfile_in(&dir)
+        .map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
+    write(tmp.path()).map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
+    tmp.persist(path).map_err(|e| Error::io(format!("cannot write {what}"), path, e.error))?;
+    Ok(())
 }

@@ -2,84 +2,46 @@
 //! Fig. 3), and a sweep's speed and cost of transport against ω₁. PNG or SVG by the file's
 //! extension; written under a temporary name and renamed when complete.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::cpg::wrap;
 use crate::error::{Error, Result};
 use crate::experiment::SweepRow;
 
-/// The temporary sibling of `path` (same directory and extension, so encoders that look at the
-/// extension still work).
-pub fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp{ext}", std::process::id()))
+/// Draw with `draw` into a temporary file beside `path` and rename it into place.
+fn write_plot(path: &Path, draw: impl FnOnce(&Path) -> std::result::Result<(), String>) -> Result<()> {
+    let mut failed = None;
+    let res = crate::output::write_atomic_with("plot", path, |tmp| {
+        draw(tmp).map_err(|msg| {
+            failed = Some(msg.clone());
+            std::io::Error::other(msg)
+        })
+    });
+    match (res, failed) {
+        (Err(_), Some(msg)) => Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display()))),
+        (res, _) => res,
+    }
 }
 
-fn commit(what: &str, tmp: &Path, path: &Path) -> Result<()> {
-    std::fs::rename(tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(tmp);
-        Error::io(format!("cannot write {what}"), path, e)
-    })
-}
-
-/// Register a TrueType font for plot text once; false when none is found (text is then left out).
-/// Looks at $QUADCPG_FONT, then common system locations.
+/// Register the embedded font (DejaVu Sans, from the `dejavu` crate) for plot text, once, so
+/// that plots look the same on every machine. Returns whether text can be drawn.
 pub fn ensure_font() -> bool {
     use std::sync::OnceLock;
     static FONT: OnceLock<bool> = OnceLock::new();
-    *FONT.get_or_init(|| {
-        let mut candidates: Vec<PathBuf> = Vec::new();
-        if let Some(p) = std::env::var_os("QUADCPG_FONT") {
-            if p.is_empty() {
-                return false; // explicit opt-out
-            }
-            candidates.push(PathBuf::from(p));
-        }
-        for p in [
-            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/TTF/DejaVuSans.ttf",
-            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
-            "/usr/share/fonts/truetype/freefont/FreeSans.ttf",
-            "/Library/Fonts/Arial.ttf",
-            "/System/Library/Fonts/Supplemental/Arial.ttf",
-            "C:\\Windows\\Fonts\\arial.ttf",
-        ] {
-            candidates.push(PathBuf::from(p));
-        }
-        for p in candidates {
-            if let Ok(bytes) = std::fs::read(&p) {
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, bytes).is_ok() {
-                    return true;
-                }
-            }
-        }
-        false
-    })
+    *FONT.get_or_init(|| plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, dejavu::sans::regular()).is_ok())
 }
 
 /// Phase differences against time with dashed targets, like the paper's Fig. 3. Each d_e is drawn
 /// in (d*_e − π, d*_e + π] so that a lock at ±π does not jump across the plot.
 pub fn phase_plot(path: &Path, title: &str, target: [f64; 3], samples: &[(f64, [f64; 3])]) -> Result<()> {
-    let is_svg = match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
-        Some(e) if e == "svg" => true,
-        Some(e) if e == "png" => false,
-        _ => return Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", path.display()))),
-    };
-    let tmp = temp_path(path);
-    let res = if is_svg {
-        draw(plotters::backend::SVGBackend::new(&tmp, (960, 540)), title, target, samples)
-    } else {
-        draw(plotters::backend::BitMapBackend::new(&tmp, (960, 540)), title, target, samples)
-    };
-    if let Err(msg) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display())));
-    }
-    commit("plot", &tmp, path)
+    let is_svg = plot_is_svg(path)?;
+    write_plot(path, |tmp| {
+        if is_svg {
+            draw(plotters::backend::SVGBackend::new(tmp, (960, 540)), title, target, samples)
+        } else {
+            draw(plotters::backend::BitMapBackend::new(tmp, (960, 540)), title, target, samples)
+        }
+    })
 }
 
 fn draw<DB: plotters::prelude::DrawingBackend>(
@@ -157,22 +119,13 @@ pub fn plot_is_svg(path: &Path) -> Result<bool> {
 /// (same extension, for the encoder) and renamed.
 pub fn sweep_plot(path: &Path, rows: &[SweepRow]) -> Result<()> {
     let is_svg = plot_is_svg(path)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let ext = if is_svg { "svg" } else { "png" };
-    let tmp = path.with_file_name(format!(".{name}.partial.{ext}"));
     let size = (1000, 760);
-    let res = if is_svg {
-        draw_sweep(plotters::backend::SVGBackend::new(&tmp, size), rows)
-    } else {
-        draw_sweep(plotters::backend::BitMapBackend::new(&tmp, size), rows)
-    };
-    if let Err(msg) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::runtime(format!("cannot draw the plot ({msg}): {}", path.display())));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io("cannot write plot", path, e)
+    write_plot(path, |tmp| {
+        if is_svg {
+            draw_sweep(plotters::backend::SVGBackend::new(tmp, size), rows)
+        } else {
+            draw_sweep(plotters::backend::BitMapBackend::new(tmp, size), rows)
+        }
     })
 }
 

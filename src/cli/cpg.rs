@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use super::design::SpecArgs;
 use crate::cpg::{phase_error, wrap, Design, Network, SplitMix64};
 use crate::error::{positive, Error, Result};
-use crate::plot::temp_path;
 
 /// `quadcpg cpg` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -37,6 +36,9 @@ pub struct CpgArgs {
     /// Plot output, PNG or SVG by extension.
     #[arg(long, value_name = "PATH")]
     pub plot: Option<PathBuf>,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// One recorded sample.
@@ -48,37 +50,25 @@ struct Row {
     r: [f64; 4],
 }
 
-/// Check that `path` can be created (creating and removing its temporary sibling).
-fn preflight(what: &str, path: &Path) -> Result<()> {
+/// Check that `path` can be created, before the integration runs.
+fn preflight(what: &str, path: &Path, force: bool) -> Result<()> {
     if path.file_name().is_none() || path.is_dir() {
         return Err(Error::input(format!("{what}: not a file path: {}", path.display())));
     }
-    let tmp = temp_path(path);
-    std::fs::File::create(&tmp).map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
-    let _ = std::fs::remove_file(&tmp);
-    Ok(())
+    crate::output::check_writable(what, path, force)
 }
 
 fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
-    use std::fmt::Write;
-    let mut s = String::with_capacity(rows.len() * 160 + 64);
-    s.push_str("t,phi1,phi2,phi3,phi4,d12,d23,d34,r1,r2,r3,r4\n");
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(rows.len() * 160 + 64));
+    let io = |e: csv::Error| Error::runtime(format!("cannot write CSV ({e}): {}", path.display()));
+    w.write_record(["t", "phi1", "phi2", "phi3", "phi4", "d12", "d23", "d34", "r1", "r2", "r3", "r4"]).map_err(io)?;
     for r in rows {
-        let _ = write!(s, "{}", r.t);
-        for v in r.phi.iter().chain(&r.d).chain(&r.r) {
-            let _ = write!(s, ",{v}");
-        }
-        s.push('\n');
+        // Rust's shortest round-trip form of every number.
+        let fields = std::iter::once(r.t).chain(r.phi).chain(r.d).chain(r.r).map(|v| v.to_string());
+        w.write_record(fields).map_err(io)?;
     }
-    let tmp = temp_path(path);
-    std::fs::write(&tmp, s).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io("cannot write CSV", path, e)
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io("cannot write CSV", path, e)
-    })
+    let bytes = w.into_inner().map_err(|e| Error::runtime(format!("cannot write CSV ({e}): {}", path.display())))?;
+    crate::output::write_atomic("CSV", path, &bytes)
 }
 
 /// Result of an integration run.
@@ -129,13 +119,13 @@ pub fn execute(args: &CpgArgs) -> Result<()> {
     }
     let steps = steps as usize;
     if let Some(p) = &args.csv {
-        preflight("CSV", p)?;
+        preflight("--csv", p, args.force)?;
     }
     if let Some(p) = &args.plot {
         if !matches!(p.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref(), Some("png" | "svg")) {
             return Err(Error::input(format!("--plot: the file name must end in .png or .svg: {}", p.display())));
         }
-        preflight("plot", p)?;
+        preflight("--plot", p, args.force)?;
     }
 
     let mut net = Network::new(&design);

@@ -144,7 +144,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     // First, so that a signal during set-up also ends in a finished recording.
     let stop = super::stop_flag();
     if let Some(p) = &args.summary_json {
-        output::check_writable("--summary-json", p, true)?;
+        output::check_writable("--summary-json", p, args.force)?;
     }
     let (rerun, mcap) = (args.rerun.sinks(), args.mcap.sink());
     rerun.validate(args.force)?;

@@ -230,45 +230,75 @@ pub fn monotone_ranges(rows: &[SweepRow]) -> Vec<(String, Option<MonotoneRun>)> 
     out
 }
 
-/// The CSV header; the columns follow [`SweepRow`]'s fields in order.
+/// Numbers in a CSV cell: Rust's shortest round-trip form (`15`, not `15.0`), so equal text
+/// means bitwise-equal numbers.
+struct Num(f64);
+
+impl Serialize for Num {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.collect_str(&self.0)
+    }
+}
+
+/// One CSV row: [`SweepRow`]'s fields in order, with `steady` before `error`.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    gait: &'a str,
+    omega1: Num,
+    locked_frequency_hz: Num,
+    mean_forward_speed_mps: Option<Num>,
+    cost_of_transport: Option<Num>,
+    fell: bool,
+    fell_at_s: Option<Num>,
+    stride_frequency_hz: Option<Num>,
+    duty_factor_mean: Option<Num>,
+    froude: Option<Num>,
+    distance_m: Option<Num>,
+    lateral_drift_m: Option<Num>,
+    yaw_change_deg: Option<Num>,
+    strides: Option<usize>,
+    duration_s: Num,
+    diverged: bool,
+    steady: bool,
+    error: Option<&'a str>,
+}
+
+/// The CSV header (a contract other tools read; see README).
 pub const CSV_HEADER: &str = "gait,omega1,locked_frequency_hz,mean_forward_speed_mps,cost_of_transport,fell,fell_at_s,\
 stride_frequency_hz,duty_factor_mean,froude,distance_m,lateral_drift_m,yaw_change_deg,strides,duration_s,diverged,steady,error";
 
-/// The rows as CSV text: numbers in Rust's shortest round-trip form (so equal text means
-/// bitwise-equal numbers), empty cells for missing values, the error quoted.
+/// The rows as CSV text (the `csv` crate: quoting where needed), numbers in Rust's shortest
+/// round-trip form, empty cells for missing values.
 pub fn to_csv(rows: &[SweepRow]) -> String {
-    use std::fmt::Write;
-    fn opt<T: std::fmt::Display>(v: &Option<T>) -> String {
-        v.as_ref().map_or(String::new(), |x| x.to_string())
-    }
-    let mut s = String::with_capacity(64 + rows.len() * 200);
-    s.push_str(CSV_HEADER);
-    s.push('\n');
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(64 + rows.len() * 200));
+    let n = |v: Option<f64>| v.map(Num);
     for r in rows {
-        let err = r.error.as_ref().map_or(String::new(), |e| format!("\"{}\"", e.replace('"', "\"\"")));
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.gait,
-            r.omega1,
-            r.locked_frequency_hz,
-            opt(&r.mean_forward_speed_mps),
-            opt(&r.cost_of_transport),
-            r.fell,
-            opt(&r.fell_at_s),
-            opt(&r.stride_frequency_hz),
-            opt(&r.duty_factor_mean),
-            opt(&r.froude),
-            opt(&r.distance_m),
-            opt(&r.lateral_drift_m),
-            opt(&r.yaw_change_deg),
-            opt(&r.strides),
-            r.duration_s,
-            r.diverged,
-            r.steady(),
-            err
-        );
+        let row = CsvRow {
+            gait: &r.gait,
+            omega1: Num(r.omega1),
+            locked_frequency_hz: Num(r.locked_frequency_hz),
+            mean_forward_speed_mps: n(r.mean_forward_speed_mps),
+            cost_of_transport: n(r.cost_of_transport),
+            fell: r.fell,
+            fell_at_s: n(r.fell_at_s),
+            stride_frequency_hz: n(r.stride_frequency_hz),
+            duty_factor_mean: n(r.duty_factor_mean),
+            froude: n(r.froude),
+            distance_m: n(r.distance_m),
+            lateral_drift_m: n(r.lateral_drift_m),
+            yaw_change_deg: n(r.yaw_change_deg),
+            strides: r.strides,
+            duration_s: Num(r.duration_s),
+            diverged: r.diverged,
+            steady: r.steady(),
+            error: r.error.as_deref(),
+        };
+        // Writing to memory cannot fail.
+        let _ = w.serialize(row);
     }
-    s
+    if rows.is_empty() {
+        return format!("{CSV_HEADER}\n");
+    }
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }
 

@@ -110,6 +110,7 @@ fn parallel_and_sequential_sweeps_are_bitwise_identical() {
         }
     }
     assert_eq!(par.rows.len(), 8);
+    assert_eq!(to_csv(&par.rows).lines().next(), Some(sweep::CSV_HEADER));
     assert_eq!(to_csv(&par.rows), to_csv(&one.rows));
     assert_eq!(to_csv(&par.rows), to_csv(&seq));
     assert_eq!(par.rows, seq);
@@ -157,7 +158,14 @@ fn a_diverging_trial_is_a_row() {
         assert!(r.diverged && r.error.as_deref().unwrap_or("").contains("diverged"), "{r:?}");
         assert!(r.mean_forward_speed_mps.is_none() && !r.steady());
     }
-    assert!(to_csv(&report.rows).lines().nth(1).unwrap().contains(",true,false,\"physics diverged"));
+    let text = to_csv(&report.rows);
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let header = rd.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let row = rd.records().next().unwrap().unwrap();
+    assert_eq!((&row[col("diverged")], &row[col("steady")]), ("true", "false"));
+    assert!(row[col("error")].starts_with("physics diverged"), "{:?}", &row[col("error")]);
+    assert_eq!(&row[col("mean_forward_speed_mps")], "");
 }
 
 /// SIGINT stops a sweep: the rows finished so far are written, the exit code is 1.
