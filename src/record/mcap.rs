@@ -29,6 +29,7 @@ mod scene_update;
 
 use foxglove::messages::{FrameTransform, FrameTransforms, JointState, JointStates, Quaternion, SceneUpdate, Timestamp, Vector3};
 use foxglove::Encode;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -96,88 +97,64 @@ impl McapSink {
     }
 }
 
-/// Payload of `/cpg` (`quadcpg.CpgState`).
-#[derive(Clone, Debug, Serialize, Deserialize)]
+/// Payload of `/cpg` (`quadcpg.CpgState`). The channel's JSON schema is derived from this
+/// struct (`schemars`), so the two cannot drift apart.
+#[derive(Clone, Debug, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "quadcpg.CpgState", description = "State of the Stuart-Landau CPG network at one instant")]
 pub struct CpgMsg<'a> {
-    /// Sim time, s (the log time rounds it to ns).
+    /// sim time, s (the log time rounds it to ns)
     pub t: f64,
+    /// oscillator phases phi1..phi4, rad, unwrapped
     pub phases: [f64; 4],
+    /// phase differences d12, d23, d34 wrapped to (-pi, pi], rad
     pub phase_diffs: [f64; 3],
+    /// design targets of the phase differences, rad
     pub target_diffs: [f64; 3],
+    /// oscillator states z_i = (Re, Im)
     pub osc: [[f64; 2]; 4],
+    /// CPG base frequency omega1, rad/s
     pub omega1: f64,
+    /// gait in force
     pub gait: std::borrow::Cow<'a, str>,
 }
 
 /// One foot in `/feet`.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, JsonSchema)]
 pub struct FootMsg<'a> {
+    /// LF, RF, LH or RH
     pub leg: std::borrow::Cow<'a, str>,
+    /// the foot touches the ground
     pub contact: bool,
+    /// contact point in the world (foot centre when in the air), m
     pub pos: [f64; 3],
+    /// force of the ground on the foot, world frame, N
     pub force: [f64; 3],
 }
 
 /// Payload of `/feet` (`quadcpg.FeetState`).
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "quadcpg.FeetState", description = "Foot contacts, in leg order LF, RF, LH, RH")]
 pub struct FeetMsg<'a> {
+    /// one per leg, LF, RF, LH, RH
     pub feet: Vec<FootMsg<'a>>,
 }
 
 /// Payload of `/base` (`quadcpg.BaseState`).
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "quadcpg.BaseState", description = "The floating base")]
 pub struct BaseMsg {
+    /// base velocity along its heading, m/s
     pub forward_speed: f64,
+    /// world position, m
     pub position: [f64; 3],
+    /// world orientation, quaternion (w, x, y, z)
     pub orientation: [f64; 4],
 }
 
-const CPG_SCHEMA: &str = r#"{
-  "title": "quadcpg.CpgState",
-  "description": "State of the Stuart-Landau CPG network at one instant",
-  "type": "object",
-  "properties": {
-    "t": {"type": "number", "description": "sim time, s"},
-    "phases": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4, "description": "oscillator phases phi1..phi4, rad, unwrapped"},
-    "phase_diffs": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "phase differences d12, d23, d34 wrapped to (-pi, pi], rad"},
-    "target_diffs": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "design targets of the phase differences, rad"},
-    "osc": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}, "minItems": 4, "maxItems": 4, "description": "oscillator states z_i = (Re, Im)"},
-    "omega1": {"type": "number", "description": "CPG base frequency omega1, rad/s"},
-    "gait": {"type": "string", "description": "gait in force"}
-  },
-  "required": ["t", "phases", "phase_diffs", "target_diffs", "osc", "omega1", "gait"]
-}"#;
-
-const FEET_SCHEMA: &str = r#"{
-  "title": "quadcpg.FeetState",
-  "description": "Foot contacts, in leg order LF, RF, LH, RH",
-  "type": "object",
-  "properties": {
-    "feet": {"type": "array", "minItems": 4, "maxItems": 4, "items": {
-      "type": "object",
-      "properties": {
-        "leg": {"type": "string"},
-        "contact": {"type": "boolean", "description": "the foot touches the ground"},
-        "pos": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "contact point in the world (foot centre when in the air), m"},
-        "force": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "force of the ground on the foot, world frame, N"}
-      },
-      "required": ["leg", "contact", "pos", "force"]
-    }}
-  },
-  "required": ["feet"]
-}"#;
-
-const BASE_SCHEMA: &str = r#"{
-  "title": "quadcpg.BaseState",
-  "description": "The floating base",
-  "type": "object",
-  "properties": {
-    "forward_speed": {"type": "number", "description": "base velocity along its heading, m/s"},
-    "position": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "world position, m"},
-    "orientation": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4, "description": "world orientation, quaternion (w, x, y, z)"}
-  },
-  "required": ["forward_speed", "position", "orientation"]
-}"#;
+/// The JSON schema of a JSON channel's payload, derived from its struct.
+pub fn json_schema<T: JsonSchema>() -> String {
+    serde_json::to_string_pretty(&schemars::schema_for!(T)).unwrap_or_default()
+}
 
 /// The writer options shared by the sink and `recover`: zstd chunks buffered in memory and
 /// written whole (no seeking back into a half-written chunk), single-threaded compression.
@@ -311,9 +288,9 @@ impl McapRecorder {
             contacts: proto_channel::<SceneUpdate>(&mut w, TOPIC_CONTACTS)?,
             joints: proto_channel::<JointStates>(&mut w, TOPIC_JOINT_STATES)?,
             targets: proto_channel::<JointStates>(&mut w, TOPIC_JOINT_TARGETS)?,
-            cpg: json_channel(&mut w, TOPIC_CPG, "quadcpg.CpgState", CPG_SCHEMA)?,
-            feet: json_channel(&mut w, TOPIC_FEET, "quadcpg.FeetState", FEET_SCHEMA)?,
-            base: json_channel(&mut w, TOPIC_BASE, "quadcpg.BaseState", BASE_SCHEMA)?,
+            cpg: json_channel(&mut w, TOPIC_CPG, "quadcpg.CpgState", &json_schema::<CpgMsg>())?,
+            feet: json_channel(&mut w, TOPIC_FEET, "quadcpg.FeetState", &json_schema::<FeetMsg>())?,
+            base: json_channel(&mut w, TOPIC_BASE, "quadcpg.BaseState", &json_schema::<BaseMsg>())?,
         };
         w.flush()?;
 
@@ -534,5 +511,29 @@ impl Drop for McapRecorder {
             }
             None => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod schema_tests {
+    use super::*;
+
+    /// The derived schemas say what the old hand-written ones said: titles, every field
+    /// required, fixed array lengths, descriptions from the doc comments.
+    #[test]
+    fn derived_schemas_name_and_bound_every_field() {
+        let v: serde_json::Value = serde_json::from_str(&json_schema::<CpgMsg>()).unwrap();
+        assert_eq!(v["title"], "quadcpg.CpgState");
+        let req: Vec<&str> = v["required"].as_array().unwrap().iter().map(|x| x.as_str().unwrap()).collect();
+        for f in ["t", "phases", "phase_diffs", "target_diffs", "osc", "omega1", "gait"] {
+            assert!(req.contains(&f), "{f} not required: {v}");
+        }
+        assert_eq!(v["properties"]["phases"]["minItems"], 4);
+        assert_eq!(v["properties"]["phases"]["maxItems"], 4);
+        assert!(v["properties"]["omega1"]["description"].as_str().unwrap().contains("rad/s"));
+        let f: serde_json::Value = serde_json::from_str(&json_schema::<FeetMsg>()).unwrap();
+        assert_eq!(f["title"], "quadcpg.FeetState");
+        let b: serde_json::Value = serde_json::from_str(&json_schema::<BaseMsg>()).unwrap();
+        assert_eq!(b["properties"]["orientation"]["maxItems"], 4);
     }
 }

@@ -233,7 +233,8 @@ pub fn start(rec: RecordingStream, opts: &RerunOptions, file: Option<(PathBuf, P
         finished: false,
         warnings: Vec::new(),
     };
-    let threaded = Threaded::new("rerun", writer)?;
+    // Whole chunks at a time: a batch of `batch_frames` frames crosses the thread at once.
+    let threaded = Threaded::new("rerun", writer)?.with_batches(f64::INFINITY, opts.batch_frames.max(1));
     Ok(if live { threaded.with_wall_flush(BATCH_WALL) } else { threaded })
 }
 

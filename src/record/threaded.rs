@@ -39,6 +39,9 @@ pub struct Threaded {
     batch: Vec<OwnedFrame>,
     /// Also hand a batch over once it is this old in wall time (a live viewer), if set.
     wall_flush: Option<Duration>,
+    /// A batch is handed over once it spans this much sim time (s) or holds this many frames.
+    batch_span_s: f64,
+    batch_max: usize,
     batch_started: Instant,
     warnings: Vec<String>,
 }
@@ -82,6 +85,8 @@ impl Threaded {
             worker: Some(worker),
             batch: Vec::with_capacity(BATCH_MAX),
             wall_flush: None,
+            batch_span_s: BATCH_SPAN_S,
+            batch_max: BATCH_MAX,
             batch_started: Instant::now(),
             warnings: Vec::new(),
         })
@@ -91,6 +96,16 @@ impl Threaded {
     /// viewer, which should not wait for [`BATCH_SPAN_S`] of sim time when the run is slow.
     pub fn with_wall_flush(mut self, age: Duration) -> Self {
         self.wall_flush = Some(age);
+        self
+    }
+
+    /// Hand frames over in batches spanning `span_s` of sim time or holding `max_frames`
+    /// (default [`BATCH_SPAN_S`], 64): larger batches for a sink that buffers anyway (Rerun
+    /// turns each batch into one chunk per entity), fewer wake-ups of its thread.
+    pub fn with_batches(mut self, span_s: f64, max_frames: usize) -> Self {
+        self.batch_span_s = span_s;
+        self.batch_max = max_frames.max(1);
+        self.batch = Vec::with_capacity(self.batch_max);
         self
     }
 
@@ -108,7 +123,7 @@ impl Threaded {
         if self.batch.is_empty() {
             return Ok(());
         }
-        let frames = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH_MAX));
+        let frames = std::mem::replace(&mut self.batch, Vec::with_capacity(self.batch_max));
         self.send(Msg::Frames(frames))
     }
 
@@ -134,7 +149,7 @@ impl Recorder for Threaded {
         self.batch.push(frame.into());
         let span = frame.t - self.batch[0].t;
         let old = self.wall_flush.is_some_and(|age| self.batch_started.elapsed() >= age);
-        if span >= BATCH_SPAN_S - 1e-9 || self.batch.len() >= BATCH_MAX || old {
+        if span >= self.batch_span_s - 1e-9 || self.batch.len() >= self.batch_max || old {
             self.send_batch()?;
         }
         Ok(())

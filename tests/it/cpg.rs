@@ -200,6 +200,37 @@ proptest! {
         prop_assert!(ev.iter().all(|e| e.1.abs() < 1e-9 * (1.0 + e.0.abs())), "real spectrum {:?}", ev);
     }
 
+    /// The closed-form 3×3 eigenvalues (Cardano, Newton-polished) against nalgebra's Schur
+    /// decomposition, on random matrices and on the reduced model's own Jacobians.
+    #[test]
+    fn closed_form_eigenvalues_match_nalgebra(
+        m in prop::array::uniform9(-5.0..5.0f64),
+        k in prop::array::uniform3(prop_oneof![-20.0..-0.1f64, 0.1..20.0f64]),
+        d in prop::array::uniform3(-PI..PI),
+    ) {
+        let random = nalgebra::Matrix3::from_row_slice(&m);
+        for a in [random, reduced::jacobian(d, k)] {
+            let ours = reduced::eigenvalues3(&a);
+            let theirs: Vec<(f64, f64)> = a.complex_eigenvalues().iter().map(|z| (z.re, z.im)).collect();
+            let scale = 1.0 + a.norm();
+            // As multisets: each of ours is near one of theirs, matched one to one.
+            let mut free = theirs.clone();
+            for &(re, im) in &ours {
+                let (i, dist) = free
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &(r, j))| (i, ((r - re).powi(2) + (j - im).powi(2)).sqrt()))
+                    .min_by(|x, y| x.1.total_cmp(&y.1))
+                    .unwrap();
+                // Near-double roots are only determined to about √ε of the scale.
+                prop_assert!(dist < 1e-6 * scale, "{:?} vs {:?} for {}", ours, theirs, a);
+                free.remove(i);
+            }
+            let trace: f64 = ours.iter().map(|e| e.0).sum();
+            prop_assert!((trace - a.trace()).abs() < 1e-9 * scale);
+        }
+    }
+
     #[test]
     fn sign_rule_design_is_unique_stable(d in prop::array::uniform3(-PI..PI), kmax in 0.1..30.0f64) {
         prop_assume!(d.iter().all(|x| x.cos().abs() > 1e-3));
