@@ -265,26 +265,9 @@ impl Analyzer {
 
         let w0 = start.t;
         let w1 = end.t;
-        let in_window = |leg: usize| -> Vec<f64> { self.touchdowns[leg].iter().copied().filter(|&t| t >= w0 && t <= w1).collect() };
-        let lf = in_window(0);
+        let lf: Vec<f64> = self.touchdowns_between(0, w0, w1);
         let stride_frequency_hz = if lf.len() >= 2 { (lf.len() - 1) as f64 / (lf[lf.len() - 1] - lf[0]) } else { 0.0 };
-        // Footfall phase: where in each LF stride each leg lands, averaged on the circle.
-        let mut footfall_phase = [0.0; 4];
-        for (leg, phase) in footfall_phase.iter_mut().enumerate().skip(1) {
-            let tds = in_window(leg);
-            let (mut sx, mut sy) = (0.0, 0.0);
-            for w in lf.windows(2) {
-                if let Some(&t) = tds.iter().find(|&&t| t >= w[0] && t < w[1]) {
-                    let f = (t - w[0]) / (w[1] - w[0]);
-                    sx += (TAU * f).cos();
-                    sy += (TAU * f).sin();
-                }
-            }
-            *phase = if sx == 0.0 && sy == 0.0 { f64::NAN } else { sy.atan2(sx).rem_euclid(TAU) / TAU };
-            if *phase > 1.0 - 1e-12 {
-                *phase = 0.0;
-            }
-        }
+        let footfall_phase = self.footfall_phase(w0, w1);
         let duty_factor = self.contact_time.map(|c| if self.window_time > 0.0 { c / self.window_time } else { 0.0 });
         let mean_height = if self.window_time > 0.0 { self.height_sum / self.window_time } else { end.base_pos[2] };
         let cost_of_transport = if wdist > 1e-3 && self.energy > 0.0 { Some(self.energy / (self.mass_g() * wdist)) } else { None };
@@ -311,4 +294,57 @@ impl Analyzer {
     fn mass_g(&self) -> f64 {
         self.mass * G
     }
+
+    /// Leg `leg`'s touchdowns in [w0, w1], s.
+    fn touchdowns_between(&self, leg: usize, w0: f64, w1: f64) -> Vec<f64> {
+        self.touchdowns[leg].iter().copied().filter(|&t| t >= w0 && t <= w1).collect()
+    }
+
+    /// Footfall phase of each leg over [w0, w1]: where in each LF stride the leg lands
+    /// (fraction of the stride after LF's touchdown), averaged on the circle; LF = 0, NaN for a
+    /// leg that never landed inside an LF stride.
+    pub fn footfall_phase(&self, w0: f64, w1: f64) -> [f64; 4] {
+        let lf = self.touchdowns_between(0, w0, w1);
+        let mut footfall_phase = [0.0; 4];
+        for (leg, phase) in footfall_phase.iter_mut().enumerate().skip(1) {
+            let tds = self.touchdowns_between(leg, w0, w1);
+            let (mut sx, mut sy) = (0.0, 0.0);
+            for w in lf.windows(2) {
+                if let Some(&t) = tds.iter().find(|&&t| t >= w[0] && t < w[1]) {
+                    let f = (t - w[0]) / (w[1] - w[0]);
+                    sx += (TAU * f).cos();
+                    sy += (TAU * f).sin();
+                }
+            }
+            *phase = if sx == 0.0 && sy == 0.0 { f64::NAN } else { sy.atan2(sx).rem_euclid(TAU) / TAU };
+            if *phase > 1.0 - 1e-12 {
+                *phase = 0.0;
+            }
+        }
+        footfall_phase
+    }
+
+    /// The last sample fed, if any.
+    pub fn last_sample(&self) -> Option<&Sample> {
+        self.last.as_ref()
+    }
+
+    /// The sample at the start of the analysis window, if reached.
+    pub fn window_sample(&self) -> Option<&Sample> {
+        self.at_window.as_ref()
+    }
+
+    /// Distance (m) from base position `a` to `b` along the initial heading.
+    pub fn forward_distance(&self, a: [f64; 3], b: [f64; 3]) -> f64 {
+        let yaw0 = self.first.map_or(0.0, |f| f.rpy[2]);
+        (b[0] - a[0]) * yaw0.cos() + (b[1] - a[1]) * yaw0.sin()
+    }
+}
+
+/// Signed footfall error to a target, cycles, wrapped to [−0.5, 0.5) (0.987 against 0 is −0.013).
+pub fn footfall_error(phase: [f64; 4], target: [f64; 4]) -> [f64; 4] {
+    std::array::from_fn(|l| {
+        let e = (phase[l] - target[l]).rem_euclid(1.0);
+        if e >= 0.5 { e - 1.0 } else { e }
+    })
 }

@@ -345,7 +345,122 @@ pub fn sway_abduction(preset: &GaitPreset, phases: [f64; 4], amps: [f64; 4], loc
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::robot::RobotDesc;
     use std::f64::consts::PI;
+
+    /// A bound plan without MuJoCo: the design and preset of `gait`, the built-in sizes.
+    fn plan(gait: &str) -> RunPlan {
+        let g: cpg::Gait = gait.parse().unwrap();
+        let preset = GaitPreset::for_gait(gait);
+        let mut spec = cpg::DesignSpec::for_gait(g);
+        spec.rhythm = Some(preset.rhythm);
+        let design = cpg::design(&spec).unwrap();
+        let robot = RobotDesc {
+            name: "test".into(),
+            leg_length_m: 0.426,
+            mass_kg: 12.7,
+            standing_height_m: 0.26,
+            similarity: None,
+            contact_on_n: 5.0,
+            contact_off_n: 1.0,
+            max_joint_speed: 200.0,
+            fall_height_fraction: 0.5,
+        };
+        RunPlan {
+            gait: gait.into(),
+            robot,
+            preset,
+            design,
+            timestep: 0.002,
+            substeps: 1,
+            duration: 10.0,
+            seed: 1,
+            initial_amplitude: 1.0,
+            record_rate_hz: 50.0,
+            settle_s: 3.0,
+            schedule: None,
+            speed: None,
+        }
+    }
+
+    fn geometry() -> LegGeometry {
+        LegGeometry { leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4], foot_radius: [0.023; 4] }
+    }
+
+    fn touchdown(leg: usize, t: f64) -> [Option<Event>; 4] {
+        let mut e = [None; 4];
+        e[leg] = Some(Event { leg, t, touchdown: true });
+        e
+    }
+
+    /// Footfall feedback, without MuJoCo: hind touchdowns 0.1 cycle late against the bound's
+    /// table move the hind pair's shift by −gain × 0.1 per touchdown (to the clamp), and only
+    /// after the settling strides; touchdowns on the table leave it alone.
+    #[test]
+    fn footfall_feedback_shifts_the_hind_pair_against_the_measured_error() {
+        let p = plan("bound");
+        let gain = p.preset.footfall_gain;
+        assert!(gain > 0.0);
+        let mut c = Controller::new(&p, geometry(), 0.0);
+        let stride = TAU / c.rhythm();
+        let target = cpg::gait::footfall_of(p.design.target);
+        let lf: [f64; 0] = [];
+        let tick = |c: &mut Controller, events: [Option<Event>; 4], t: f64| {
+            let obs = Observation { t, yaw: 0.0, forward_speed: 0.0, events: &events, lf_touchdowns: &lf };
+            c.tick(&obs, 0.002);
+        };
+        // Early in the run (before FOOTFALL_SETTLE_STRIDES): nothing moves.
+        tick(&mut c, touchdown(0, stride), stride);
+        tick(&mut c, touchdown(2, stride * (1.0 + target[2] + 0.1)), stride * 1.6);
+        assert_eq!(c.hind_shift(), 0.0);
+        // Later: each late hind touchdown takes out gain × 0.1 cycle.
+        let mut expect = 0.0f64;
+        for k in 0..40 {
+            let t0 = stride * (20.0 + k as f64);
+            tick(&mut c, touchdown(0, t0), t0);
+            tick(&mut c, touchdown(2, t0 + stride * (target[2] + 0.1)), t0 + 0.6 * stride);
+            expect = (expect - gain * 0.1).clamp(-MAX_HIND_SHIFT, MAX_HIND_SHIFT);
+            assert!((c.hind_shift() - expect).abs() < 1e-9, "k = {k}: {} vs {expect}", c.hind_shift());
+        }
+        assert_eq!(c.hind_shift(), -MAX_HIND_SHIFT);
+        // On the table: no change.
+        let before = c.hind_shift();
+        let t0 = stride * 80.0;
+        tick(&mut c, touchdown(0, t0), t0);
+        tick(&mut c, touchdown(3, t0 + stride * target[3]), t0 + 0.6 * stride);
+        assert!((c.hind_shift() - before).abs() < 1e-9);
+    }
+
+    /// The heading hold lengthens the steps on the side the robot turned towards: with a yaw
+    /// error of 0.2 rad (heading gain 1), every left foot's fore-aft target is 1.2 times, and
+    /// every right foot's 0.8 times, what it is without the error (read back through the
+    /// forward kinematics of the commanded angles).
+    #[test]
+    fn heading_correction_scales_each_side_by_one_plus_minus_the_turn() {
+        let p = plan("pronk");
+        assert_eq!((p.preset.heading_gain, p.preset.foot_x_offset), (1.0, 0.0));
+        let mut straight = Controller::new(&p, geometry(), 0.0);
+        let mut turned = Controller::new(&p, geometry(), 0.0);
+        let lf: [f64; 0] = [];
+        let events = [None; 4];
+        let g = geometry();
+        let mut checked = 0;
+        for k in 0..400 {
+            let t = k as f64 * 0.002;
+            let a = *straight.tick(&Observation { t, yaw: 0.0, forward_speed: 0.0, events: &events, lf_touchdowns: &lf }, 0.002);
+            let b = *turned.tick(&Observation { t, yaw: 0.2, forward_speed: 0.0, events: &events, lf_touchdowns: &lf }, 0.002);
+            for l in 0..4 {
+                let x = |q: &JointTargets| g.leg[l].forward(q.q_des[3 * l + 1], q.q_des[3 * l + 2]).0;
+                let (xa, xb) = (x(&a), x(&b));
+                if xa.abs() > 0.01 {
+                    let want = if l % 2 == 0 { 1.2 } else { 0.8 };
+                    assert!((xb / xa - want).abs() < 1e-6, "leg {l} at t = {t}: {xb} / {xa}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 400, "{checked}");
+    }
 
     fn preset(gait: &str) -> GaitPreset {
         GaitPreset::for_gait(gait)

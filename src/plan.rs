@@ -197,6 +197,19 @@ fn schedule(
         }
         None => (design.omega1, design.omega1),
     };
+    // A gait change fires when ω₁ crosses its W during the ramp: W must lie inside it.
+    for t in &spec.transitions {
+        let (lo, hi) = (a.min(b), a.max(b));
+        if spec.omega1_ramp.is_none() {
+            return Err(Error::input(format!(
+                "--transition {t} can never fire: ω₁ stays at {a:.3} rad/s without --omega1-ramp A:B (a ramp through {} rad/s)",
+                t.omega1
+            )));
+        }
+        if !(t.omega1 > lo && t.omega1 <= hi) {
+            return Err(Error::input(format!("--transition {t} can never fire: {} rad/s is outside the ramp {a}:{b} rad/s", t.omega1)));
+        }
+    }
     for w in [a, b] {
         positive("--omega1-ramp", w)?;
         design.with_omega1(w).map_err(|e| Error::input(format!("--omega1-ramp: {e}")))?;

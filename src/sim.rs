@@ -99,8 +99,41 @@ pub struct Summary {
     pub omega1_initial: f64,
     /// Gait changes of a schedule, with the strides each took.
     pub transitions: Vec<Transition>,
+    /// The gait in force at the end (differs from `gait` after a transition).
+    pub final_gait: String,
+    /// Signed footfall error to `target_footfall_phase`, cycles, in [−0.5, 0.5).
+    pub footfall_error_cycles: [f64; 4],
+    /// Each gait's part of the run: the analysis window cut at every gait change, each part from
+    /// the change's lock (or its switch, if it never locked) to the next switch. One segment
+    /// without transitions.
+    pub segments: Vec<Segment>,
     /// Commanded speed of `--speed`, m/s.
     pub speed_command_mps: Option<f64>,
+}
+
+/// One gait's part of a run (see [`Summary::segments`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct Segment {
+    pub gait: String,
+    /// s
+    pub t_start: f64,
+    /// s
+    pub t_end: f64,
+    /// Measured over the segment (LF = 0); NaN (null) where a leg never landed in an LF stride.
+    pub footfall_phase: [f64; 4],
+    /// The gait's table footfall phases.
+    pub target_footfall_phase: [f64; 4],
+    /// Signed error of `footfall_phase` to the target, cycles, in [−0.5, 0.5).
+    pub footfall_error_cycles: [f64; 4],
+    /// Along the initial heading, m/s.
+    pub mean_forward_speed_mps: f64,
+}
+
+/// A point of the run where a segment starts or ends: sim time and base position.
+#[derive(Clone, Copy, Debug)]
+struct Boundary {
+    t: f64,
+    base_pos: [f64; 3],
 }
 
 /// How a run ended.
@@ -133,6 +166,9 @@ pub struct Sim<'m> {
     /// MuJoCo's counts of the instability warnings at the start.
     warnings0: [i32; 4],
     next_record: f64,
+    /// Per transition: where it switched and where it locked (preallocated; segment ends).
+    switches: Vec<Boundary>,
+    locks: Vec<Option<Boundary>>,
 }
 
 pub use crate::control::FOOTFALL_SETTLE_STRIDES;
@@ -188,6 +224,8 @@ impl<'m> Sim<'m> {
             steps: 0,
             warnings0,
             next_record: 0.0,
+            switches: Vec::with_capacity(64),
+            locks: Vec::with_capacity(64),
         })
     }
 
@@ -234,6 +272,11 @@ impl<'m> Sim<'m> {
             for i in 0..12 {
                 ctrl[self.robot.actuator[i]] = self.tau[i] / self.gain[i];
             }
+        }
+        // Gait changes the controller made this tick: where each segment ends and starts.
+        let trs = self.controller.transitions();
+        if trs.len() > self.switches.len() || trs.iter().zip(&self.locks).any(|(t, l)| t.t_locked.is_some() && l.is_none()) {
+            mark_boundaries(trs, self.analyzer.last_sample(), &mut self.switches, &mut self.locks);
         }
         // 3. Physics.
         for _ in 0..self.plan.substeps {
@@ -357,13 +400,20 @@ impl<'m> Sim<'m> {
     }
 
     pub fn summary(&self, wall_s: f64, interrupted: bool) -> Summary {
-        let t = self.data.time();
+        // Sim time as steps × timestep: MuJoCo's own clock has summed the step rounding
+        // (4.999999999999671 for a 5 s run).
+        let t = self.steps as f64 * self.plan.timestep;
+        let metrics = self.analyzer.summary();
+        let footfall_error_cycles = crate::analysis::footfall_error(metrics.footfall_phase, self.plan.design.footfall);
         Summary {
             gait: self.plan.gait.clone(),
             omega1: self.controller.omega1(),
             duration_s: t,
             interrupted,
-            metrics: self.analyzer.summary(),
+            final_gait: self.controller.gait().to_string(),
+            footfall_error_cycles,
+            segments: self.segments(&metrics),
+            metrics,
             target_footfall_phase: self.plan.design.footfall,
             locked_frequency_hz: self.controller.rhythm() / std::f64::consts::TAU,
             sim_steps: self.steps,
@@ -373,6 +423,64 @@ impl<'m> Sim<'m> {
             omega1_initial: self.plan.design.omega1,
             transitions: self.controller.transitions().to_vec(),
             speed_command_mps: self.plan.speed.map(|c| c.target_mps),
+        }
+    }
+
+    /// Each gait's part of the analysis window (see [`Summary::segments`]).
+    fn segments(&self, metrics: &GaitMetrics) -> Vec<Segment> {
+        let (Some(w), Some(end)) = (self.analyzer.window_sample(), self.analyzer.last_sample()) else { return Vec::new() };
+        let end = if metrics.fell { metrics.analysis_window_s[1] } else { end.t };
+        let end_pos = self.analyzer.last_sample().map_or([0.0; 3], |s| s.base_pos);
+        let target_of = |gait: &str| -> [f64; 4] {
+            match &self.plan.schedule {
+                Some(sch) => sch.stages.iter().find(|st| st.gait == gait).map_or([f64::NAN; 4], |st| crate::cpg::gait::footfall_of(st.blend.target)),
+                None => self.plan.design.footfall,
+            }
+        };
+        let mut out = Vec::new();
+        let mut start = Boundary { t: w.t, base_pos: w.base_pos };
+        let mut gait = self.plan.gait.clone();
+        let trs = self.controller.transitions();
+        for (i, tr) in trs.iter().enumerate() {
+            let Some(&switch) = self.switches.get(i) else { break };
+            out.push(self.segment(&gait, target_of(&gait), start, switch, end));
+            gait = tr.to.to_string();
+            start = self.locks.get(i).copied().flatten().unwrap_or(switch);
+        }
+        out.push(self.segment(&gait, target_of(&gait), start, Boundary { t: end, base_pos: end_pos }, end));
+        out
+    }
+
+    fn segment(&self, gait: &str, target: [f64; 4], a: Boundary, b: Boundary, run_end: f64) -> Segment {
+        let (t0, t1) = (a.t, b.t.min(run_end));
+        let footfall_phase = if t1 > t0 { self.analyzer.footfall_phase(t0, t1) } else { [f64::NAN; 4] };
+        let speed = if t1 > t0 { self.analyzer.forward_distance(a.base_pos, b.base_pos) / (b.t - a.t) } else { f64::NAN };
+        Segment {
+            gait: gait.to_string(),
+            t_start: t0,
+            t_end: t1,
+            footfall_phase,
+            target_footfall_phase: target,
+            footfall_error_cycles: crate::analysis::footfall_error(footfall_phase, target),
+            mean_forward_speed_mps: speed,
+        }
+    }
+}
+
+/// Record where new switches and locks of `trs` happened: at `at`, the last sample (the state
+/// the controller saw when it switched or confirmed the lock).
+fn mark_boundaries(trs: &[Transition], at: Option<&Sample>, switches: &mut Vec<Boundary>, locks: &mut Vec<Option<Boundary>>) {
+    let Some(s) = at else { return };
+    let here = Boundary { t: s.t, base_pos: s.base_pos };
+    for (i, tr) in trs.iter().enumerate() {
+        if i >= switches.len() && switches.len() < switches.capacity() {
+            switches.push(Boundary { t: tr.t_start, base_pos: s.base_pos });
+            locks.push(None);
+        }
+        if let Some(l) = locks.get_mut(i) {
+            if l.is_none() && tr.t_locked.is_some() {
+                *l = Some(here);
+            }
         }
     }
 }

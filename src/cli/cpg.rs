@@ -196,9 +196,12 @@ fn print_summary(d: &Design, args: &CpgArgs, run: &Run, rows: usize) {
         "{} ({} design): {} RK4 steps of {:.3e} s from seed {} (|z0| <= {})",
         d.gait, d.method, run.steps, run.dt, args.seed, args.radius
     );
+    // Each difference shown within ±π of its target (−π and π are one angle), with its signed error.
+    let err: [f64; 3] = std::array::from_fn(|e| wrap(run.final_diffs[e] - d.target[e]));
+    let shown: [f64; 3] = std::array::from_fn(|e| d.target[e] + err[e]);
     out!(
-        "final d12,d23,d34 = ({:.4}, {:.4}, {:.4}) rad; target ({:.4}, {:.4}, {:.4}); error {:.2e} rad",
-        run.final_diffs[0], run.final_diffs[1], run.final_diffs[2], d.target[0], d.target[1], d.target[2], run.final_error
+        "final d12,d23,d34 = ({:.4}, {:.4}, {:.4}) rad; target ({:.4}, {:.4}, {:.4}); signed error ({:+.2e}, {:+.2e}, {:+.2e}) rad",
+        shown[0], shown[1], shown[2], d.target[0], d.target[1], d.target[2], err[0], err[1], err[2]
     );
     out!("within 0.05 rad {}; within 1e-3 rad {}", when(run.lock_005), when(run.lock_1e3));
     out!("rhythm Ω measured {:.4} rad/s, designed {:.4} rad/s; margin {:.4} 1/s", run.rhythm, d.locked_frequency, d.margin);

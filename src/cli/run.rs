@@ -207,8 +207,10 @@ fn fmt4(v: [f64; 4], digits: usize) -> String {
 
 pub fn print_summary(s: &Summary) {
     let m = &s.metrics;
+    let gait = if s.final_gait != s.gait { format!("{} -> {} (final)", s.gait, s.final_gait) } else { s.gait.clone() };
+    let signed = |v: [f64; 4]| v.iter().map(|x| format!("{x:+.3}")).collect::<Vec<_>>().join(" ");
     let rows: Vec<(&str, String)> = vec![
-        ("gait", s.gait.clone()),
+        ("gait", gait),
         ("omega1", format!("{:.3} rad/s (locked rhythm {:.3} Hz)", s.omega1, s.locked_frequency_hz)),
         ("duration", format!("{:.2} s sim, {:.2} s wall, {:.1}x real time", s.duration_s, s.wall_s, s.realtime_factor)),
         ("fell", if m.fell { format!("YES at t = {:.2} s", m.fell_at_s.unwrap_or(0.0)) } else { "no".into() }),
@@ -217,7 +219,14 @@ pub fn print_summary(s: &Summary) {
         ("yaw change", format!("{:+.1} deg", m.yaw_change_deg)),
         ("stride frequency", format!("{:.3} Hz over {} strides", m.stride_frequency_hz, m.strides)),
         ("duty factor", format!("{}   (LF RF LH RH)", fmt4(m.duty_factor, 3))),
-        ("footfall phase", format!("{}   target {}", fmt4(m.footfall_phase, 3), fmt4(s.target_footfall_phase, 3))),
+        if s.segments.len() > 1 {
+            ("footfall phase", format!("{}   (whole window, mixed gaits: see the segments below)", fmt4(m.footfall_phase, 3)))
+        } else {
+            (
+                "footfall phase",
+                format!("{}   target {}   error {} cycles", fmt4(m.footfall_phase, 3), fmt4(s.target_footfall_phase, 3), signed(s.footfall_error_cycles)),
+            )
+        },
         ("body height", format!("{:.3} m, roll {:.1} deg rms, pitch {:.1} deg rms", m.mean_body_height_m, m.roll_rms_deg, m.pitch_rms_deg)),
         ("cost of transport", m.cost_of_transport.map_or("n/a (no forward progress)".into(), |c| format!("{c:.3}"))),
         ("Froude number", format!("{:.4}", m.froude)),
@@ -233,6 +242,23 @@ pub fn print_summary(s: &Summary) {
             _ => "did not lock".into(),
         };
         rows.push(("transition", format!("{} -> {} at omega1 = {:.2} rad/s, t = {:.2} s: {how}", t.from, t.to, t.omega1, t.t_start)));
+    }
+    if s.segments.len() > 1 {
+        for g in &s.segments {
+            rows.push((
+                "segment",
+                format!(
+                    "{} {:.2}-{:.2} s: {:.3} m/s, footfalls {} target {} error {} cycles",
+                    g.gait,
+                    g.t_start,
+                    g.t_end,
+                    g.mean_forward_speed_mps,
+                    fmt4(g.footfall_phase, 3),
+                    fmt4(g.target_footfall_phase, 3),
+                    signed(g.footfall_error_cycles)
+                ),
+            ));
+        }
     }
     for (k, v) in rows {
         out!("{k:>18}  {v}");

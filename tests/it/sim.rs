@@ -198,6 +198,48 @@ fn walk_to_trot_transition_within_sixty_seconds_without_falling() {
     assert!(strides <= 10, "{t:?}");
     // The last tick samples the ramp one control step before its end.
     assert!((s.omega1 - 15.7).abs() < 1e-3, "{}", s.omega1);
+    // Each gait's part, measured on its own: the walk before the switch, the trot after its
+    // lock; footfalls against each gait's own table (lateral walk 0, .5, .75, .25; trot 0, .5,
+    // .5, 0), not the initial gait's.
+    assert_eq!(s.final_gait, "trot");
+    assert_eq!(s.segments.len(), 2, "{:?}", s.segments);
+    let (w, tr) = (&s.segments[0], &s.segments[1]);
+    assert_eq!((w.gait.as_str(), tr.gait.as_str()), ("walk", "trot"));
+    assert_eq!(w.target_footfall_phase, [0.0, 0.5, 0.75, 0.25]);
+    assert_eq!(tr.target_footfall_phase, [0.0, 0.5, 0.5, 0.0]);
+    assert!((w.t_end - t.t_start).abs() < 1e-9 && tr.t_start > t.t_locked.unwrap(), "{w:?} {tr:?} {t:?}");
+    assert!((tr.t_end - 60.0).abs() < 1e-6);
+    for g in [w, tr] {
+        for l in 0..4 {
+            // The signed error is the wrapped difference of the two numbers shown.
+            let e = (g.footfall_phase[l] - g.target_footfall_phase[l]).rem_euclid(1.0);
+            let e = if e >= 0.5 { e - 1.0 } else { e };
+            assert!((g.footfall_error_cycles[l] - e).abs() < 1e-12);
+            assert!(g.footfall_error_cycles[l].abs() < 0.06, "{} leg {l}: {g:?}", g.gait);
+        }
+        assert!(g.mean_forward_speed_mps > 0.2, "{g:?}");
+    }
+    // The trot goes faster than the walk (higher ω₁, longer stride).
+    assert!(tr.mean_forward_speed_mps > w.mean_forward_speed_mps);
+    assert!(s.segments.iter().all(|g| g.t_end > g.t_start));
+}
+
+/// The summary's sim time is steps × timestep (not MuJoCo's summed clock, which reads
+/// 4.999999999999671 after 2500 steps of 2 ms); one segment without transitions, equal to the
+/// whole window, with its footfall error to the target in [−0.5, 0.5).
+#[test]
+fn duration_is_exact_and_a_plain_run_is_one_segment() {
+    let p = prepare(&run_args("trot", 5.0)).unwrap();
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert_eq!(s.duration_s, 5.0);
+    assert_eq!(s.sim_steps, 2500);
+    assert_eq!(s.segments.len(), 1);
+    let g = &s.segments[0];
+    assert_eq!(g.footfall_phase, s.metrics.footfall_phase);
+    assert_eq!([g.t_start, g.t_end], s.metrics.analysis_window_s);
+    assert_eq!(g.footfall_error_cycles, s.footfall_error_cycles);
+    assert!(s.footfall_error_cycles.iter().all(|e| (-0.5..0.5).contains(e)));
+    assert!((g.mean_forward_speed_mps - s.metrics.mean_forward_speed_mps).abs() < 1e-12);
 }
 
 #[test]

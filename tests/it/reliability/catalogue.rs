@@ -91,6 +91,10 @@ fn cases(dev_null: &str) -> Vec<Case> {
         case("run --no-record --omega1-ramp 0:10", 2, &["--omega1-ramp"]),
         case("run --no-record --transition trot", 2, &["--transition", "GAIT@W"]),
         case("run --no-record --transition nosuch@12", 2, &["unknown gait 'nosuch'"]),
+        // --- A gait change that can never fire: no ramp, or W outside the ramp.
+        case("run --no-record --gait walk --transition trot@13.5", 2, &["--transition trot@13.5", "never fire", "--omega1-ramp"]),
+        case("run --no-record --gait walk --omega1-ramp 11:13 --transition trot@13.5", 2, &["--transition", "never fire", "outside the ramp 11:13"]),
+        case("run --no-record --gait walk --omega1-ramp 11:15 --transition trot@11", 2, &["--transition", "never fire"]),
         case("run --no-record --speed 0.5 --omega1-ramp 10:20", 2, &["--speed", "--omega1-ramp"]),
         // --- Gait names.
         case("run --no-record --gait gallop", 2, &["unknown gait 'gallop'"]),
