@@ -53,6 +53,10 @@ pub struct RecoverArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Keep the unfinished `.NAME.partial` input after a successful repair (it is removed by
+    /// default: every message it held is in the repaired file).
+    #[arg(long)]
+    pub keep: bool,
 }
 
 pub fn execute_replay(args: &ReplayArgs) -> Result<()> {
@@ -174,6 +178,9 @@ pub fn execute_recover(args: &RecoverArgs) -> Result<()> {
         })?,
     };
     let r = recover::recover(&args.input, &output, args.force)?;
+    // A run's own leftover (`.NAME.partial`) has done its job once repaired; left in place it
+    // would make the next run with `--mcap NAME` ask for a repair again.
+    let removed = !args.keep && recover::default_output(&args.input).is_some() && std::fs::remove_file(&args.input).is_ok();
     if !args.quiet {
         let how = match &r.stopped {
             None => "the input was complete".to_string(),
@@ -187,6 +194,9 @@ pub fn execute_recover(args: &RecoverArgs) -> Result<()> {
             secs(r.last_ns),
             output.display()
         ));
+        if removed {
+            say(&format!("removed the unfinished file (its messages are all in the repaired one; --keep keeps it): {}\n", args.input.display()));
+        }
     }
     Ok(())
 }

@@ -112,6 +112,14 @@ pub struct RerunFlags {
     /// Also log a wall-clock `log_time` timeline (off by default, so files depend only on the run).
     #[arg(long)]
     pub log_wall_time: bool,
+    /// Show the spawned viewer's own messages here [default: they go to a log file, named when
+    /// it starts].
+    #[arg(long)]
+    pub viewer_output: bool,
+    /// Leave the RRD footer out: memory stays flat however long the run (Rerun's tools then need
+    /// `--check-footers false`).
+    #[arg(long)]
+    pub rrd_no_footer: bool,
 }
 
 impl RerunFlags {
@@ -122,8 +130,15 @@ impl RerunFlags {
             rrd: self.rrd.clone(),
             recording_id: self.recording_id.clone(),
             log_wall_time: self.log_wall_time,
+            viewer_log: (self.spawn && !self.viewer_output).then(viewer_log_path),
+            no_footer: self.rrd_no_footer,
         }
     }
+}
+
+/// Where a spawned viewer's own messages go: one file per user in the temporary folder.
+pub fn viewer_log_path() -> PathBuf {
+    std::env::temp_dir().join("quadcpg-rerun-viewer.log")
 }
 
 /// MCAP flags of `run`.
@@ -158,6 +173,9 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         output::check_writable("recording", p, true)?;
     }
     let mut warnings = Vec::new();
+    if let (Some(log), false) = (&rerun.viewer_log, args.quiet) {
+        eprintln!("quadcpg: the Rerun viewer's own messages go to {} (--viewer-output to see them here)", log.display());
+    }
     let sink = rerun.recorder(default_rrd.as_deref(), &mut warnings);
     for w in warnings.drain(..) {
         eprintln!("quadcpg: warning: {w}");

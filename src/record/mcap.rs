@@ -81,7 +81,8 @@ impl McapSink {
         let partial = output::partial_path(path);
         if !force && partial.is_file() {
             return Err(Error::input(format!(
-                "--mcap: an unfinished recording is in the way (repair it with `quadcpg recover`, or use --force): {}",
+                "--mcap: an unfinished recording is in the way (repair it with `quadcpg recover {}`, which then removes it, or use --force to discard it): {}",
+                partial.display(),
                 partial.display()
             )));
         }

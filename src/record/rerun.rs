@@ -54,6 +54,11 @@ pub struct RerunSinks {
     pub recording_id: Option<String>,
     /// Also log a wall-clock `log_time` timeline.
     pub log_wall_time: bool,
+    /// Where a spawned viewer's own output goes (`None`: this terminal).
+    pub viewer_log: Option<PathBuf>,
+    /// Leave the RRD footer out (memory stays flat for very long runs; Rerun's own tools then
+    /// need `--check-footers false`).
+    pub no_footer: bool,
 }
 
 /// How the stream is set up, independent of where it goes.
@@ -89,7 +94,14 @@ impl RerunSinks {
             }
         }
         if let Some(url) = &self.connect {
-            parse_proxy_url(url)?;
+            let uri = parse_proxy_url(url)?;
+            // Streaming to nobody would cost the run seconds at the end (the stream waits for the
+            // viewer): say so now, within the connect timeout.
+            if !reachable(&uri) {
+                return Err(Error::input(format!(
+                    "--connect: no Rerun viewer is listening there (start one with `rerun`, or use --spawn): {url}"
+                )));
+            }
         }
         if self.spawn && find_on_path("rerun").is_none() {
             return Err(Error::input(VIEWER_MISSING));
@@ -110,7 +122,7 @@ impl RerunSinks {
         let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
         let mut viewers = Vec::new();
         if self.spawn {
-            match spawn_viewer()? {
+            match spawn_viewer(self.viewer_log.as_deref())? {
                 Some(uri) => {
                     let (s, h) = ViewerSink::new(uri);
                     sinks.push(Box::new(s));
@@ -121,9 +133,6 @@ impl RerunSinks {
         }
         if let Some(url) = &self.connect {
             let uri = parse_proxy_url(url)?;
-            if !reachable(&uri) {
-                warnings.push(format!("no Rerun viewer is listening yet; streaming to it if one appears: {url}"));
-            }
             let (s, h) = ViewerSink::new(uri);
             sinks.push(Box::new(s));
             viewers.push(h);
@@ -131,9 +140,9 @@ impl RerunSinks {
         let mut file = None;
         if let Some(path) = rrd {
             let tmp = output::partial_path(path);
-            // No footer: its chunk manifest would grow in memory with the run's length. The file
-            // is a complete, valid recording without it (`rerun rrd optimize` can add one).
-            let sink = FileSink::with_options(&tmp, FileSinkOptions { write_footer: false }).map_err(|e| match e {
+            // The footer (a chunk manifest, so that Rerun's tools accept the file as it is) grows
+            // in memory with the run's length; `no_footer` leaves it out for very long runs.
+            let sink = FileSink::with_options(&tmp, FileSinkOptions { write_footer: !self.no_footer }).map_err(|e| match e {
                 ::rerun::sink::FileSinkError::CreateFile { source, .. } => Error::io("cannot create the recording", path, source),
                 e => Error::runtime(format!("cannot create the recording ({e}): {}", path.display())),
             })?;
@@ -185,33 +194,46 @@ pub fn find_on_path(name: &str) -> Option<PathBuf> {
         .find(|p| p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false))
 }
 
-/// Start the viewer (or find one already listening) and return its address; `None` when it did
-/// not come up (e.g. no display): we stop waiting as soon as the viewer process has exited.
-fn spawn_viewer() -> Result<Option<ProxyUri>> {
-    let opts = ::rerun::SpawnOptions { wait_for_bind: false, hide_welcome_screen: true, ..Default::default() };
-    let info = ::rerun::spawn(&opts).map_err(|e| match e {
-        ::rerun::SpawnError::ExecutableNotFoundInPath { .. } => Error::input(VIEWER_MISSING),
-        e => Error::runtime(format!("cannot start the Rerun viewer: {}", e.to_string().lines().next().unwrap_or_default())),
-    })?;
-    let addr = std::net::SocketAddr::from(([127, 0, 0, 1], info.port));
+/// Start the viewer (or find one already listening on its default port) and return its
+/// address; `None` when it did not come up (e.g. no display): we stop waiting as soon as the
+/// viewer process has exited. Spawned here rather than by `rerun::spawn` so that the viewer's
+/// own log lines go to `log` instead of flooding the terminal; it runs in its own process group,
+/// so Ctrl-C on the run leaves it open.
+fn spawn_viewer(log: Option<&Path>) -> Result<Option<ProxyUri>> {
+    use std::os::unix::process::CommandExt;
+    let opts = ::rerun::SpawnOptions::default();
+    let addr = std::net::SocketAddr::from(([127, 0, 0, 1], opts.port));
+    let uri = || parse_proxy_url(&format!("rerun+http://127.0.0.1:{}/proxy", opts.port)).map(Some);
+    if std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(300)).is_ok() {
+        return uri();
+    }
+    let exe = find_on_path(&opts.executable_name).ok_or_else(|| Error::input(VIEWER_MISSING))?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.stdin(std::process::Stdio::null())
+        .arg(format!("--port={}", opts.port))
+        .arg(format!("--memory-limit={}", opts.memory_limit))
+        .arg(format!("--server-memory-limit={}", opts.server_memory_limit))
+        .arg("--expect-data-soon")
+        .arg("--hide-welcome-screen")
+        .process_group(0);
+    if let Some(log) = log {
+        let f = std::fs::File::create(log).map_err(|e| Error::io("cannot create the viewer's log", log, e))?;
+        let g = f.try_clone().map_err(|e| Error::io("cannot create the viewer's log", log, e))?;
+        cmd.stdout(f).stderr(g);
+    }
+    let mut child = cmd.spawn().map_err(|e| Error::runtime(format!("cannot start the Rerun viewer: {e}")))?;
     let deadline = Instant::now() + Duration::from_secs(15);
     loop {
         if std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
-            return parse_proxy_url(&format!("rerun+http://127.0.0.1:{}/proxy", info.port)).map(Some);
+            return uri();
         }
-        if info.child_pid.is_some_and(|pid| !alive(pid)) || Instant::now() > deadline {
+        if !matches!(child.try_wait(), Ok(None)) || Instant::now() > deadline {
             return Ok(None);
         }
         std::thread::sleep(Duration::from_millis(100));
     }
 }
 
-/// Whether process `pid` runs (exists and is not a zombie).
-fn alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| !s.rsplit(')').next().unwrap_or_default().trim_start().starts_with('Z'))
-        .unwrap_or(false)
-}
 
 /// Start the Rerun sink on an existing stream (its sinks already set): a [`RerunWriter`] on its
 /// own thread ([`Threaded`]). `file` is the (temporary, final) path of an `.rrd`, renamed when

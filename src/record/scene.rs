@@ -4,6 +4,9 @@
 use mujoco_rs::prelude::*;
 use serde::{Deserialize, Serialize};
 
+/// The drawn half extent of an infinite plane (MuJoCo size 0), m.
+pub const INFINITE_PLANE_HALF: f64 = 20.0;
+
 /// A geom's shape in MuJoCo's conventions: half sizes, capsules and cylinders centred on their
 /// body-frame origin along local +z.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -82,7 +85,10 @@ impl Scene {
         for g in 0..model.ngeom() as usize {
             let s = model.geom_size()[g];
             let shape = match model.geom_type()[g] {
-                MjtGeomBase::mjGEOM_PLANE => Shape::Plane { half: [if s[0] > 0.0 { s[0] } else { 20.0 }, if s[1] > 0.0 { s[1] } else { 20.0 }] },
+                MjtGeomBase::mjGEOM_PLANE => {
+                    let h = |x: f64| if x > 0.0 { x } else { INFINITE_PLANE_HALF };
+                    Shape::Plane { half: [h(s[0]), h(s[1])] }
+                }
                 MjtGeomBase::mjGEOM_SPHERE => Shape::Sphere { radius: s[0] },
                 MjtGeomBase::mjGEOM_CAPSULE => Shape::Capsule { radius: s[0], half_length: s[1] },
                 MjtGeomBase::mjGEOM_CYLINDER => Shape::Cylinder { radius: s[0], half_length: s[1] },

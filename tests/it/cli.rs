@@ -81,3 +81,82 @@ fn cli_and_library_give_the_same_summary() {
     assert_eq!(keep(&cli), keep(&lib));
     assert!(keep(&lib).len() > 30);
 }
+
+/// A folder holding a fake `rerun` that prints like a viewer and exits at once (no display):
+/// what a machine without a working viewer looks like to quadcpg.
+fn fake_viewer(dir: &std::path::Path) -> String {
+    use std::os::unix::fs::PermissionsExt;
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let exe = bin.join("rerun");
+    std::fs::write(&exe, "#!/bin/sh\necho '[INFO re_viewer] starting viewer (fake)'\necho 'WARN no display (fake)' >&2\nexit 1\n").unwrap();
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default())
+}
+
+/// `--spawn`: the viewer's own log lines go to a file (named on stderr), not the terminal; a
+/// viewer that cannot start leaves the run going, with one warning.
+#[test]
+fn a_spawned_viewers_output_goes_to_a_log_file() {
+    let dir = scratch("spawn");
+    let path = fake_viewer(&dir);
+    let out = Command::new(BIN)
+        .args(["run", "--duration", "0.5", "--spawn", "--rrd", "r.rrd"])
+        .current_dir(&dir)
+        .env("PATH", &path)
+        .env("TMPDIR", &dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("(fake)"), "the viewer's lines reached the terminal: {stderr}");
+    let log = dir.join("quadcpg-rerun-viewer.log");
+    assert!(stderr.contains(&log.display().to_string()), "{stderr}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("starting viewer (fake)") && text.contains("no display (fake)"), "{text}");
+    assert!(stderr.contains("did not start"), "{stderr}");
+    assert!(dir.join("r.rrd").is_file());
+}
+
+/// `replay` with a viewer that cannot start says so and points at `--rrd` (not "the Rerun sink
+/// is not available in this build").
+#[test]
+fn replay_without_a_viewer_suggests_rrd() {
+    let dir = scratch("replay");
+    let mcap = dir.join("t.mcap");
+    let rec = Command::new(BIN).args(["run", "--duration", "0.5", "-q", "--mcap"]).arg(&mcap).output().unwrap();
+    assert!(rec.status.success(), "{}", String::from_utf8_lossy(&rec.stderr));
+    let out = Command::new(BIN).args(["replay"]).arg(&mcap).env("PATH", fake_viewer(&dir)).env("TMPDIR", &dir).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("could not start") && stderr.contains("--rrd"), "{stderr}");
+    assert!(!stderr.contains("not available in this build"), "{stderr}");
+}
+
+/// `--connect` to an address where nothing listens is a one-line input error before the run
+/// (it used to add seconds to the run, waiting for a viewer at the end).
+#[test]
+fn connect_to_nobody_fails_before_the_run() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = Command::new(BIN).args(["run", "--duration", "0.2", "--connect", &url]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("--connect") && stderr.contains("no Rerun viewer is listening") && stderr.contains(&url), "{stderr}");
+    assert!(out.stdout.is_empty(), "the run went ahead");
+}
+
+/// `--force` is what lets every output flag replace a file (the one overwrite rule).
+#[test]
+fn force_lets_outputs_be_replaced() {
+    let dir = scratch("force");
+    for args in [vec!["cpg", "--gait", "trot", "--duration", "1", "--csv", "o.csv", "--plot", "o.svg"], vec!["run", "--no-record", "--duration", "0.5", "--summary-json", "o.json"]] {
+        let first = Command::new(BIN).args(&args).current_dir(&dir).output().unwrap();
+        assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+        let again = Command::new(BIN).args(&args).current_dir(&dir).output().unwrap();
+        assert_eq!(again.status.code(), Some(2), "{args:?} overwrote without --force");
+        let forced = Command::new(BIN).args(&args).arg("--force").current_dir(&dir).output().unwrap();
+        assert!(forced.status.success(), "{}", String::from_utf8_lossy(&forced.stderr));
+    }
+}

@@ -309,8 +309,9 @@ fn mcap_sigkill_mid_run_is_recovered_losing_at_most_a_second() {
     let out = quadcpg(&["inspect", partial.to_str().unwrap()], &dir);
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     let fixed = dir.join("fixed.mcap");
-    let out = quadcpg(&["recover", partial.to_str().unwrap(), "-o", fixed.to_str().unwrap()], &dir);
+    let out = quadcpg(&["recover", partial.to_str().unwrap(), "-o", fixed.to_str().unwrap(), "--keep"], &dir);
     assert!(out.status.success(), "recover failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(partial.is_file(), "--keep keeps the .partial");
 
     let buf = std::fs::read(&fixed).unwrap();
     mcap::read::footer(&buf).expect("repaired file has a footer");
@@ -326,9 +327,15 @@ fn mcap_sigkill_mid_run_is_recovered_losing_at_most_a_second() {
     assert_eq!(tf[0], 0);
     assert_eq!(tf.len(), (last * 50.0).round() as usize + 1, "frames missing before {last} s");
 
-    // The default output name of a .partial is the run's final name; the result replays.
+    // The default output name of a .partial is the run's final name; the result replays, and
+    // the repaired .partial is removed (it says so), so the next run is not told to repair it.
     let out = quadcpg(&["recover", partial.to_str().unwrap()], &dir);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!partial.exists(), "the repaired .partial is still there");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("removed the unfinished file"));
+    let again = quadcpg(&["run", "--duration", "0.5", "-q", "--mcap", path.to_str().unwrap()], &dir);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("file exists") && !err.contains("unfinished"), "{err}");
     let rec = read_recording(&path, Mode::Strict).unwrap();
     assert_eq!(rec.frames.len(), tf.len());
     assert!(rec.summary.is_none(), "a killed run has no summary");

@@ -111,7 +111,7 @@ fn records_the_model_geometry_every_frame_and_mujocos_base_pose() {
         expected.push(format!("/cpg/{e}"));
     }
     for leg in ["LF", "RF", "LH", "RH"] {
-        expected.push(format!("/gait/footfall/{leg}"));
+        expected.push(format!("/gait/footfall/{}_{leg}", quadcpg::robot::LEGS.iter().position(|l| *l == leg).unwrap() + 1));
         for s in ["q_des", "q", "tau"] {
             expected.push(format!("/joints/{leg}/{s}"));
         }
@@ -122,11 +122,13 @@ fn records_the_model_geometry_every_frame_and_mujocos_base_pose() {
     let missing: Vec<_> = expected.iter().filter(|e| !ents.contains(*e)).collect();
     assert!(missing.is_empty(), "missing entities {missing:?}; logged {ents:?}");
 
-    // One static shape per geom of the model.
+    // One static shape per geom of the model, except the infinite floor at z = 0, which the 3D
+    // view's ground grid draws (its entity is there, with its pose, and no shape: as geometry it
+    // made the default camera frame 20 m of floor with the robot a speck).
     let shapes = shape_entities(&chunks);
-    assert_eq!(shapes.len(), scene.geoms.len(), "{shapes:?}");
-    assert_eq!(shapes.len(), p.model.ngeom() as usize);
-    assert!(shapes.contains("/world/static/floor"), "{shapes:?}");
+    assert_eq!(shapes.len() + 1, scene.geoms.len(), "{shapes:?}");
+    assert_eq!(shapes.len() + 1, p.model.ngeom() as usize);
+    assert!(!shapes.contains("/world/static/floor") && ents.contains("/world/static/floor"), "{shapes:?}");
 
     // Frames: one at t = 0, then one per period.
     let logged = poses(&chunks, &base);
@@ -286,5 +288,29 @@ fn a_viewer_that_stalls_or_hangs_up_does_not_stop_the_run_or_its_file() {
         assert!(start.elapsed().as_secs_f64() < 60.0);
         let frames = poses(&read_rrd(&rrd), "/world/robot/trunk").len();
         assert!(frames.abs_diff(201) <= 1, "hang_up {hang_up}: {frames} frames");
+    }
+}
+
+/// The `.rrd` ends with Rerun's stream footer (the `FOOT` record that `rerun rrd verify` looks
+/// for) unless `--rrd-no-footer` asks for the footer-less stream of very long runs.
+#[test]
+fn rrd_files_carry_the_footer_unless_asked_not_to() {
+    let d = std::env::temp_dir().join(format!("quadcpg-rerun-footer-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let tail_has_footer = |p: &Path| {
+        let b = std::fs::read(p).unwrap();
+        b[b.len().saturating_sub(64)..].windows(4).any(|w| w == b"FOOT")
+    };
+    for (extra, want) in [(None, true), (Some("--rrd-no-footer"), false)] {
+        let rrd = d.join(format!("r{want}.rrd"));
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_quadcpg"));
+        cmd.args(["run", "--duration", "1", "-q", "--rrd"]).arg(&rrd);
+        if let Some(x) = extra {
+            cmd.arg(x);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(tail_has_footer(&rrd), want, "{extra:?}");
     }
 }

@@ -7,7 +7,8 @@
 //!   its geoms as static children `world/robot/<body>/<geom>`; geoms of the world body (the floor)
 //!   under `world/static/<geom>`; `world/trail` the base's recent path; `world/contacts/points`
 //!   and `world/contacts/forces` the feet on the ground and the ground reaction forces.
-//! - `gait/footfall/<leg>`: stance / swing per leg (a state timeline: the footfall diagram).
+//! - `gait/footfall/<n>_<leg>` (`1_LF`, `2_RF`, `3_LH`, `4_RH`: numbered so that the rows sort in
+//!   leg order): stance / swing per leg (a state timeline: the footfall diagram).
 //! - `cpg/phase` (φ of LF, RF, LH, RH, mod 2π), `cpg/diff` and `cpg/target` (d12, d23, d34),
 //!   `cpg/omega1`, `cpg/osc` (the four oscillator states in the complex plane).
 //! - `joints/<leg>/q_des`, `joints/<leg>/q`, `joints/<leg>/tau` (abduction, hip, knee);
@@ -44,6 +45,9 @@ pub const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
 const LEG_RGB: [[u8; 3]; 4] = [[228, 26, 28], [55, 126, 184], [77, 175, 74], [255, 127, 0]];
 const JOINT_RGB: [[u8; 3]; 3] = [[200, 60, 60], [60, 160, 60], [60, 90, 220]];
 const DIFFS: [&str; 3] = ["d12", "d23", "d34"];
+
+/// Height of a leg's row in the CPG phase plot (φ/2π spans 1 of it).
+const PHASE_ROW: f64 = 1.25;
 
 /// Ground reaction force arrows: metres drawn per newton.
 pub const FORCE_SCALE_M_PER_N: f64 = 0.004;
@@ -134,6 +138,13 @@ fn wrap_pi(a: f64) -> f64 {
     }
 }
 
+/// An infinite plane lying on z = 0, which the viewer's ground grid draws.
+fn is_ground_grid(pos: [f64; 3], quat: [f64; 4], half: [f64; 2]) -> bool {
+    let infinite = half.iter().all(|&h| h >= crate::record::scene::INFINITE_PLANE_HALF);
+    let level = (quat[0].abs() - 1.0).abs() < 1e-9 && quat[1..].iter().all(|q| q.abs() < 1e-9);
+    infinite && level && pos[2].abs() < 1e-9
+}
+
 fn rgb(c: [u8; 3]) -> Color {
     Color::from_rgb(c[0], c[1], c[2])
 }
@@ -199,6 +210,11 @@ impl Worker {
                         .with_colors([color])
                         .with_fill_mode(FillMode::Solid),
                 )?,
+                Shape::Plane { half } if is_ground_grid(g.pos, g.quat, half) => {
+                    // An infinite floor at z = 0: the 3D view's own infinite grid shows it (see
+                    // `send_blueprint`); as geometry it would make the camera frame 20 m of floor.
+                    let _ = ent;
+                }
                 Shape::Plane { half } => {
                     // No plane primitive: a thin box whose top face is the plane, plus a grid;
                     // an infinite plane is drawn GRID_MAX_HALF around its origin.
@@ -251,7 +267,7 @@ impl Worker {
             diff: EntityPath::from("cpg/diff"),
             target: EntityPath::from("cpg/target"),
             joints: LEGS.map(|l| ["q_des", "q", "tau"].map(|s| EntityPath::from(format!("joints/{l}/{s}")))),
-            footfall: LEGS.map(|l| path("gait/footfall", l)),
+            footfall: std::array::from_fn(|l| path("gait/footfall", &format!("{}_{}", l + 1, LEGS[l]))),
             omega1: EntityPath::from("cpg/omega1"),
             speed: EntityPath::from("base/forward_speed"),
             osc: EntityPath::from("cpg/osc"),
@@ -269,7 +285,7 @@ impl Worker {
             let widths = vec![width; names.len()];
             rec.log_static(p.clone(), &SeriesLines::new().with_names(names).with_colors(colors).with_widths(widths))
         };
-        series(&paths.phase, LEGS.map(|l| format!("φ {l}")).to_vec(), LEG_RGB.map(rgb).to_vec(), 2.0)?;
+        series(&paths.phase, LEGS.map(|l| format!("φ {l} / 2π")).to_vec(), LEG_RGB.map(rgb).to_vec(), 2.0)?;
         series(&paths.diff, DIFFS.map(String::from).to_vec(), (1..4).map(|l| rgb(LEG_RGB[l])).collect(), 2.0)?;
         series(&paths.target, DIFFS.map(|d| format!("{d} target")).to_vec(), (1..4).map(|l| light(LEG_RGB[l])).collect(), 1.0)?;
         for (l, leg) in paths.joints.iter().enumerate() {
@@ -282,9 +298,10 @@ impl Worker {
         for (l, p) in paths.footfall.iter().enumerate() {
             rec.log_static(
                 p.clone(),
+                // Labelled with the leg's name: a stance bar of a fast gait is too short for "stance".
                 &StateConfiguration::new()
                     .with_values(["stance", "swing"])
-                    .with_labels(["stance", "swing"])
+                    .with_labels([LEGS[l], "swing"])
                     .with_colors([rgb(LEG_RGB[l]), Color::from_unmultiplied_rgba(0, 0, 0, 0)])
                     .with_visible([true, false]),
             )?;
@@ -294,11 +311,25 @@ impl Worker {
 
         // Oscillators in the complex plane, drawn with the imaginary axis up (the 2D view's y
         // axis points down, so Im is logged negated), with the limit cycle of radius √μ.
+        // The circle is the largest locked amplitude (couplings make them differ from √μ).
+        let amps: Vec<f64> = meta.design.get("amplitudes").and_then(|a| serde_json::from_value(a.clone()).ok()).unwrap_or_default();
+        let sqrt_mu = meta.design.get("mu").and_then(serde_json::Value::as_f64).filter(|m| *m > 0.0).map(f64::sqrt).unwrap_or(1.0);
+        let radius = amps.iter().copied().filter(|a| a.is_finite() && *a > 0.0).fold(f64::NAN, f64::max);
+        let radius = if radius.is_finite() { radius } else { sqrt_mu };
+        // Widest arrow first: legs in phase (a trot's diagonals) lie on top of each other, and
+        // the narrower one on top leaves the wider one's colour showing at its sides.
+        let widths: [f32; 4] = std::array::from_fn(|l| (0.05 - 0.011 * l as f64) as f32 * radius as f32);
+        rec.log_static(paths.osc.clone(), &Arrows2D::update_fields().with_colors(LEG_RGB.map(rgb)).with_radii(widths))?;
+        // The legend: one labelled dot per leg along the top (labels on the arrows would overlap
+        // for legs in phase).
+        let rl = radius as f32;
         rec.log_static(
-            paths.osc.clone(),
-            &Arrows2D::update_fields().with_colors(LEG_RGB.map(rgb)).with_labels(LEGS).with_radii([0.025]),
+            paths.osc.join(&EntityPath::from("legend")),
+            &::rerun::Points2D::new((0..4).map(|l| [(-0.9 + 0.6 * l as f32) * rl, -1.3 * rl]))
+                .with_colors(LEG_RGB.map(rgb))
+                .with_labels(LEGS)
+                .with_radii([0.04 * rl]),
         )?;
-        let radius = meta.design.get("mu").and_then(serde_json::Value::as_f64).filter(|m| *m > 0.0).map(f64::sqrt).unwrap_or(1.0);
         let circle: Vec<[f32; 2]> =
             (0..=96).map(|i| i as f64 * TAU / 96.0).map(|a| [(radius * a.cos()) as f32, (radius * a.sin()) as f32]).collect();
         let r = 1.2 * radius as f32;
@@ -327,7 +358,8 @@ impl Worker {
             &TextDocument::new(format!("```json\n{}\n```\n", pretty(&meta.design))).with_media_type(::rerun::MediaType::markdown()),
         )?;
 
-        send_blueprint(rec, &blueprint(&paths), paths.bodies.get(scene.base_body).and_then(Option::as_ref))?;
+        let targets: Vec<f64> = meta.design.get("target").and_then(|t| serde_json::from_value(t.clone()).ok()).unwrap_or_default();
+        send_blueprint(rec, &blueprint(&paths), paths.bodies.get(scene.base_body).and_then(Option::as_ref), radius, &targets)?;
         self.paths = Some(paths);
         Ok(())
     }
@@ -368,7 +400,9 @@ impl Worker {
             }
             rec.send_columns(p.clone(), times.clone(), Scalars::new(v).columns(std::iter::repeat_n(k, n))?)
         };
-        scalars(&paths.phase, 4, &|r, v| v.extend(r.phases.map(|p| p.rem_euclid(TAU))))?;
+        // One row per leg (LF on top), so that legs in phase (a trot's diagonals) do not hide
+        // each other: φ/2π in [0, 1) plus the row's offset.
+        scalars(&paths.phase, 4, &|r, v| v.extend((0..4).map(|l| r.phases[l].rem_euclid(TAU) / TAU + PHASE_ROW * (3 - l) as f64)))?;
         // Drawn within ±π of its target, so that a locked difference of π does not jump between ±π.
         scalars(&paths.diff, 3, &|r, v| v.extend((0..3).map(|d| r.target_diffs[d] + wrap_pi(r.phase_diffs[d] - r.target_diffs[d]))))?;
         scalars(&paths.target, 3, &|r, v| v.extend(r.target_diffs))?;
@@ -485,6 +519,11 @@ impl Worker {
     }
 }
 
+/// View titles (the blueprint's properties are attached to views by these).
+const PHASES_VIEW: &str = "CPG phases φ/2π, a row per leg (LF top)";
+const OSC_VIEW: &str = "Oscillators z";
+const DIFFS_VIEW: &str = "Phase differences vs targets";
+
 /// The default layout: the 3D view and the footfall diagram on the left, the plots on the right,
 /// `sim_time` selected.
 fn blueprint(p: &Paths) -> Blueprint {
@@ -509,12 +548,12 @@ fn blueprint(p: &Paths) -> Blueprint {
     .with_row_shares([3.0, 1.0]);
     let right = Vertical::new([
         Horizontal::new([
-            TimeSeriesView::new("CPG phases (mod 2π)").with_origin("cpg/phase").into(),
-            Spatial2DView::new("Oscillators z (complex plane, Im up)").with_origin("cpg/osc").into(),
+            TimeSeriesView::new(PHASES_VIEW).with_origin("cpg/phase").into(),
+            Spatial2DView::new(OSC_VIEW).with_origin("cpg/osc").into(),
         ])
         .with_column_shares([2.0, 1.0])
         .into(),
-        TimeSeriesView::new("Phase differences vs targets")
+        TimeSeriesView::new(DIFFS_VIEW)
             .with_origin("cpg")
             .with_contents(["/cpg/diff", "/cpg/target"])
             .into(),
@@ -526,12 +565,17 @@ fn blueprint(p: &Paths) -> Blueprint {
         .with_time_panel(TimePanel::new().with_timeline(SIM_TIME).with_state(PanelState::Collapsed).with_play_state(PlayState::Following))
 }
 
-/// Send `bp`, with the 3D view's camera following `track` (the base body). The Rust blueprint
-/// API of 0.36 has no setter for a 3D view's eye, so the blueprint goes through a staging
-/// stream first and gets its `EyeControls3D` property added there.
-fn send_blueprint(rec: &RecordingStream, bp: &Blueprint, track: Option<&EntityPath>) -> RecordingStreamResult<()> {
-    use ::rerun::external::re_sdk_types::blueprint::archetypes::{EyeControls3D, ViewBlueprint};
+/// Send `bp` with the view properties the Rust blueprint API of 0.36 has no setters for: the 3D
+/// view's camera following `track` (the base body) and an infinite ground grid, the oscillator
+/// view's bounds (the limit cycle of radius `radius` with a margin, so arrows stay in view), and
+/// the phase-difference plot's y range (the `targets` with a margin, so lines at π or 0 do not
+/// sit on its edges). The blueprint goes through a staging stream first and gets those
+/// properties added there, as chunks at `<view>/<Archetype>`.
+fn send_blueprint(rec: &RecordingStream, bp: &Blueprint, track: Option<&EntityPath>, radius: f64, targets: &[f64]) -> RecordingStreamResult<()> {
+    use ::rerun::external::re_sdk_types::blueprint::archetypes::{EyeControls3D, LineGrid3D, ScalarAxis, ViewBlueprint, VisualBounds2D};
     use ::rerun::external::re_sdk_types::blueprint::components::ViewClass;
+    use ::rerun::external::re_sdk_types::components::{Name, Range1D};
+    use ::rerun::external::re_sdk_types::datatypes::Range2D;
     use ::rerun::log::{Chunk, LogMsg, RowId};
 
     let (staging, storage) = ::rerun::RecordingStreamBuilder::new(super::APP_ID).recording_id("quadcpg-blueprint").memory()?;
@@ -546,26 +590,50 @@ fn send_blueprint(rec: &RecordingStream, bp: &Blueprint, track: Option<&EntityPa
         }
     }
     let Some(cmd) = cmd else { return Ok(()) };
-    if let Some(track) = track {
-        let class = ViewBlueprint::descriptor_class_identifier().component;
-        let mut view3d = None;
-        for m in &msgs {
-            if let LogMsg::ArrowMsg(_, a) = m {
-                let c = Chunk::from_arrow_msg(a)?;
-                if c.iter_component::<ViewClass>(class).any(|v| v.first().is_some_and(|x| x.as_str() == "3D")) {
-                    view3d = Some(c.entity_path().clone());
-                }
-            }
+    // Every view's entity path, class and title.
+    let class = ViewBlueprint::descriptor_class_identifier().component;
+    let title = ViewBlueprint::descriptor_display_name().component;
+    let mut views: Vec<(EntityPath, String, String)> = Vec::new();
+    for m in &msgs {
+        if let LogMsg::ArrowMsg(_, a) = m {
+            let c = Chunk::from_arrow_msg(a)?;
+            let Some(k) = c.iter_component::<ViewClass>(class).find_map(|v| v.first().map(|x| x.as_str().to_string())) else { continue };
+            let name = c.iter_component::<Name>(title).find_map(|v| v.first().map(|x| x.as_str().to_string())).unwrap_or_default();
+            views.push((c.entity_path().clone(), k, name));
         }
-        if let Some(view) = view3d {
+    }
+    let find = |k: &str, name: Option<&str>| views.iter().find(|(_, c, n)| c == k && name.is_none_or(|x| x == n)).map(|v| v.0.clone());
+    let mut props: Vec<(EntityPath, &str, Box<dyn ::rerun::AsComponents>)> = Vec::new();
+    if let Some(view) = find("3D", None) {
+        if let Some(track) = track {
             let eye = EyeControls3D::new().with_tracking_entity(track.to_string()).with_position([0.9, -1.4, 0.8]).with_look_target([0.0, 0.0, 0.25]);
-            let chunk = Chunk::builder(view.join(&EntityPath::from("EyeControls3D")))
-                .with_archetype(RowId::new(), [(::rerun::Timeline::new_sequence("blueprint"), 0)], &eye)
-                .build()?;
-            // Ahead of the views themselves, so that the viewer never lays out a default eye first.
-            let at = msgs.iter().position(|m| matches!(m, LogMsg::ArrowMsg(..))).unwrap_or(msgs.len());
-            msgs.insert(at, LogMsg::ArrowMsg(cmd.blueprint_id.clone(), chunk.to_arrow_msg()?));
+            props.push((view.clone(), "EyeControls3D", Box::new(eye)));
         }
+        // The ground as an infinite grid drawn by the viewer: an infinite floor logged as geometry
+        // would make the default camera frame 20 m of floor with the robot a speck.
+        props.push((view, "LineGrid3D", Box::new(LineGrid3D::new().with_visible(true).with_spacing(0.5))));
+    }
+    if let Some(view) = find("2D", Some(OSC_VIEW)) {
+        let r = 1.45 * radius;
+        let bounds = VisualBounds2D::new(Range2D { x_range: [-r, r].into(), y_range: [-r, r].into() });
+        props.push((view, "VisualBounds2D", Box::new(bounds)));
+    }
+    if let (Some(view), false) = (find("TimeSeries", Some(DIFFS_VIEW)), targets.is_empty()) {
+        let lo = targets.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = targets.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let pad = 0.2 * (hi - lo).max(1.0);
+        props.push((view, "ScalarAxis", Box::new(ScalarAxis::new().with_range(Range1D::new(lo - pad, hi + pad)))));
+    }
+    if let Some(view) = find("TimeSeries", Some(PHASES_VIEW)) {
+        props.push((view, "ScalarAxis", Box::new(ScalarAxis::new().with_range(Range1D::new(-0.1, 3.0 * PHASE_ROW + 1.1)))));
+    }
+    // Ahead of the views themselves, so that the viewer never lays out defaults first.
+    let at = msgs.iter().position(|m| matches!(m, LogMsg::ArrowMsg(..))).unwrap_or(msgs.len());
+    for (view, arch, value) in props.into_iter().rev() {
+        let chunk = Chunk::builder(view.join(&EntityPath::from(arch)))
+            .with_archetype(RowId::new(), [(::rerun::Timeline::new_sequence("blueprint"), 0)], value.as_ref())
+            .build()?;
+        msgs.insert(at, LogMsg::ArrowMsg(cmd.blueprint_id.clone(), chunk.to_arrow_msg()?));
     }
     rec.send_blueprint(msgs, cmd);
     Ok(())
