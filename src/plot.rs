@@ -175,13 +175,18 @@ where
         let cap = if pi == 1 && !sorted.is_empty() { 4.0 * sorted[sorted.len() / 2].abs() } else { f64::INFINITY };
         let vmax = if vmax > cap && cap > 0.0 { cap } else { vmax };
         let (ylo, yhi) = if vals.is_empty() { (0.0, 1.0) } else { padded(vmin.min(0.0), vmax) };
-        let pick = move |r: &SweepRow| pick(r).map(|v| v.clamp(ylo, yhi));
+        // A value above the axis is drawn as a marker on the top edge with its value, never as
+        // a point on the line; a missing value (no forward progress) is not drawn and breaks it.
+        let value = move |r: &SweepRow| pick(r).filter(|v| v.is_finite());
         let mut builder = ChartBuilder::on(area);
         builder.margin(14);
         if text {
             builder.x_label_area_size(40).y_label_area_size(64);
             if pi == 0 {
-                builder.caption("quadcpg sweep: speed and cost of transport against ω₁ (○ unsteady, × fell or diverged)", ("sans-serif", 20));
+                builder.caption(
+                    "quadcpg sweep: speed and cost of transport against ω₁ (● steady, ○ unsteady, × fell, ◆ diverged, ▲ off scale)",
+                    ("sans-serif", 19),
+                );
             }
         }
         let mut chart = builder.build_cartesian_2d(wlo..whi, ylo..yhi).map_err(|e| e.to_string())?;
@@ -199,27 +204,50 @@ where
         for (gi, g) in gaits.iter().enumerate() {
             let c = palette[gi % palette.len()];
             let mine: Vec<&SweepRow> = rows.iter().filter(|r| r.gait == *g).collect();
-            let good: Vec<(f64, f64)> = mine.iter().filter(|r| !r.fell && !r.diverged).filter_map(|r| pick(r).map(|v| (r.omega1, v))).collect();
-            let drawn = chart.draw_series(LineSeries::new(good.iter().copied(), c.stroke_width(2))).map_err(|e| e.to_string())?;
-            if text && pi == 0 {
-                drawn.label(*g).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            // Lines join neighbouring trials that neither fell nor diverged and whose value is
+            // on the axis; anything else ends the stretch.
+            let mut stretches: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for r in &mine {
+                match value(r) {
+                    Some(v) if !r.fell && !r.diverged && r.error.is_none() && v <= yhi => stretches.last_mut().unwrap().push((r.omega1, v)),
+                    _ => stretches.push(Vec::new()),
+                }
+            }
+            for (k, st) in stretches.iter().filter(|s| !s.is_empty()).enumerate() {
+                let drawn = chart.draw_series(LineSeries::new(st.iter().copied(), c.stroke_width(2))).map_err(|e| e.to_string())?;
+                if text && pi == 0 && k == 0 {
+                    drawn.label(*g).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                }
             }
             // Steady trials filled, unsteady ones (off rhythm, sideways, turning) hollow.
-            let dots: Vec<((f64, f64), bool)> = mine
-                .iter()
-                .filter(|r| !r.fell && !r.diverged)
-                .filter_map(|r| pick(r).map(|v| ((r.omega1, v), r.steady())))
-                .collect();
+            let ok = |r: &&&SweepRow| !r.fell && !r.diverged && r.error.is_none();
+            let dots: Vec<((f64, f64), bool)> =
+                mine.iter().filter(ok).filter_map(|r| value(r).filter(|&v| v <= yhi).map(|v| ((r.omega1, v), r.steady()))).collect();
             chart
-                .draw_series(dots.iter().map(|&(p, steady)| Circle::new(p, 3, if steady { c.filled() } else { c.stroke_width(1) })))
+                .draw_series(dots.iter().map(|&(p, steady)| Circle::new(p, 5, if steady { c.filled() } else { c.stroke_width(2) })))
                 .map_err(|e| e.to_string())?;
-            // Falls at their measured value (or on the axis), divergences on the axis.
-            let bad: Vec<(f64, f64)> = mine
-                .iter()
-                .filter(|r| r.fell || r.diverged || r.error.is_some())
-                .map(|r| (r.omega1, pick(r).filter(|v| v.is_finite()).unwrap_or(ylo.max(0.0)).clamp(ylo, yhi)))
-                .collect();
-            chart.draw_series(bad.iter().map(|&p| Cross::new(p, 6, c.stroke_width(2)))).map_err(|e| e.to_string())?;
+            // Off scale: a triangle on the top edge, labelled with the value.
+            let off: Vec<(f64, f64)> = mine.iter().filter_map(|r| value(r).filter(|&v| v > yhi).map(|v| (r.omega1, v))).collect();
+            for &(w, v) in &off {
+                chart
+                    .draw_series(std::iter::once(TriangleMarker::new((w, yhi), 7, c.filled())))
+                    .map_err(|e| e.to_string())?;
+                if text {
+                    chart
+                        .draw_series(std::iter::once(Text::new(format!("{v:.1}"), (w, yhi - 0.06 * (yhi - ylo)), ("sans-serif", 13).into_font().color(&c))))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+            // Falls at their measured value (only where there is one: a fall without forward
+            // progress has no cost of transport, and 0 would read as free); divergences, which
+            // have no values, as diamonds on the ω₁ axis.
+            let fell: Vec<(f64, f64)> =
+                mine.iter().filter(|r| r.fell && !r.diverged).filter_map(|r| value(r).map(|v| (r.omega1, v.min(yhi)))).collect();
+            chart.draw_series(fell.iter().map(|&p| Cross::new(p, 7, c.stroke_width(2)))).map_err(|e| e.to_string())?;
+            let diverged: Vec<(f64, f64)> = mine.iter().filter(|r| r.diverged || r.error.is_some()).map(|r| (r.omega1, ylo.max(0.0))).collect();
+            chart
+                .draw_series(diverged.iter().map(|&(x, y)| EmptyElement::at((x, y)) + Polygon::new(vec![(0, -7), (7, 0), (0, 7), (-7, 0)], c.filled())))
+                .map_err(|e| e.to_string())?;
         }
         if text && pi == 0 {
             chart

@@ -240,3 +240,45 @@ fn bad_input_exits_2_with_one_line() {
     }
     assert!(!std::path::Path::new(txt).exists());
 }
+
+/// The sweep plot: a missing cost of transport (no forward progress) is not drawn (no point at
+/// the axis cap), a value above the capped axis is a labelled marker on the top edge instead of
+/// a point, and a fall without a cost is not drawn at cost 0.
+#[test]
+fn sweep_plot_leaves_out_missing_values_and_marks_clipped_ones() {
+    let row = |w: f64, v: f64, cot: Option<f64>, fell: bool| quadcpg::experiment::SweepRow {
+        gait: "trot".into(),
+        omega1: w,
+        locked_frequency_hz: 2.5,
+        mean_forward_speed_mps: Some(v),
+        cost_of_transport: cot,
+        fell,
+        fell_at_s: fell.then_some(3.0),
+        stride_frequency_hz: Some(2.5),
+        duty_factor_mean: Some(0.5),
+        froude: Some(0.1),
+        distance_m: Some(10.0),
+        lateral_drift_m: Some(0.0),
+        yaw_change_deg: Some(0.0),
+        strides: Some(40),
+        duration_s: 20.0,
+        diverged: false,
+        error: None,
+    };
+    let rows = vec![
+        row(10.0, 0.5, Some(1.0), false),
+        row(11.0, 0.6, Some(1.1), false),
+        row(12.0, 0.0, None, false),
+        row(13.0, 0.7, Some(99.0), false),
+        row(14.0, 0.3, None, true),
+        row(15.0, 0.8, Some(1.2), false),
+    ];
+    let dir = scratch("plot");
+    let svg = dir.join("p.svg");
+    quadcpg::plot::sweep_plot(&svg, &rows).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    // Speed panel: every trial but the fall is a dot (5); cost panel: only the three on-scale
+    // values (not the missing one, not the clipped one, not the fall).
+    assert_eq!(text.matches("<circle").count(), 8, "{text}");
+    assert!(text.split("<text").skip(1).any(|t| t.contains("99.0")), "the clipped value is not labelled");
+}
