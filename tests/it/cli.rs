@@ -160,3 +160,15 @@ fn force_lets_outputs_be_replaced() {
         assert!(forced.status.success(), "{}", String::from_utf8_lossy(&forced.stderr));
     }
 }
+
+/// `run --help` names every gait (the paper's included) and shows the defaults.
+#[test]
+fn run_help_lists_every_gait_and_the_defaults() {
+    let out = Command::new(BIN).args(["run", "--help"]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    for g in quadcpg::cpg::Gait::names() {
+        assert!(text.contains(g), "{g} missing from run --help");
+    }
+    assert!(text.contains("[default: trot]") && text.contains("else 20]") && text.contains("[default: 0.5]"), "{text}");
+}
