@@ -22,6 +22,9 @@ pub struct Prepared {
     pub robot: Robot,
     pub plan: RunPlan,
     pub meta: RunMeta,
+    /// What preparing changed or noticed that the user should hear (one line each): a floor
+    /// added, actuators converted.
+    pub notes: Vec<String>,
 }
 
 impl Prepared {
@@ -74,14 +77,21 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     }
 
     // The robot, bound before the presets: they depend on its size.
-    let map = match &spec.robot {
-        Some(p) => RobotMap::from_file(p)?,
-        None => RobotMap::builtin(),
+    let file_map = match &spec.robot {
+        Some(p) => Some(RobotMap::from_file(p)?),
+        None => None,
     };
     if spec.robot.is_some() && spec.model.is_none() {
         return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
     }
     let mut model = sim::load_model(spec.model.as_deref())?;
+    // The parts: named by the mapping file, the built-in model's names, or found from the
+    // kinematic tree of another model.
+    let map = match (file_map, &spec.model) {
+        (Some(m), _) => m,
+        (None, None) => RobotMap::builtin(),
+        (None, Some(p)) => crate::robot::discover::discover(&model).map_err(|e| Error::input(format!("{e}: {}", p.display())))?,
+    };
     let timestep = sim::prepare_model(&mut model, spec.timestep.or(cfg.sim.timestep)).map_err(|e| match spec.timestep {
         Some(_) => Error::input(e.to_string().replacen("sim.timestep", "--timestep", 1)),
         None => e,
@@ -96,10 +106,27 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     if duration < control_period {
         return Err(Error::input(format!("--duration ({duration} s) must be at least one control period ({control_period} s)")));
     }
-    let robot = Robot::bind(&model, &map).map_err(|e| match &spec.model {
-        Some(p) => Error::input(format!("{e}: {}", p.display())),
-        None => e,
-    })?;
+    let bind = |model: &MjModel| {
+        Robot::bind(model, &map).map_err(|e| match &spec.model {
+            Some(p) => Error::input(format!("{e}: {}", p.display())),
+            None => e,
+        })
+    };
+    let mut robot = bind(&model)?;
+    let mut notes = Vec::new();
+    // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
+    // to −1.94 m", exit 0). Add a plane unless asked not to.
+    let ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));
+    if let (false, Some(path)) = (ground, &spec.model) {
+        if spec.no_floor {
+            notes.push(format!("the model has no ground and --no-floor keeps it so: the robot will fall: {}", path.display()));
+        } else {
+            model = sim::load_model_with_floor(path)?;
+            sim::prepare_model(&mut model, Some(timestep))?;
+            robot = bind(&model)?;
+            notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
+        }
+    }
     let desc = describe(spec, &robot)?;
 
     let mut preset = desc.preset(&gait_name);
@@ -168,7 +195,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         design: serde_json::to_value(&design).unwrap_or_default(),
         rate_hz: rate,
     };
-    Ok(Prepared { model, robot, plan, meta })
+    Ok(Prepared { model, robot, plan, meta, notes })
 }
 
 /// The ω₁ schedule of an ω₁ ramp and gait transitions (None without either).

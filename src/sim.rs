@@ -504,6 +504,23 @@ pub fn load_model(path: Option<&std::path::Path>) -> Result<MjModel> {
     }
 }
 
+/// Name of the ground plane quadcpg adds to a model without one.
+pub const ADDED_FLOOR: &str = "quadcpg_floor";
+
+/// Load the MJCF at `path` with a ground plane added at z = 0 (an infinite plane on the world
+/// body, MuJoCo's default contact settings): for models that come without a floor.
+pub fn load_model_with_floor(path: &std::path::Path) -> Result<MjModel> {
+    let fail = |e: String| Error::input(format!("MJCF does not load ({}): {}", e.replace('\n', " ").trim(), path.display()));
+    let mut spec = MjSpec::from_xml(path).map_err(|e| fail(e.to_string()))?;
+    spec.world_body_mut()
+        .add_geom()
+        .with_type(MjtGeomBase::mjGEOM_PLANE)
+        .with_size([0.0, 0.0, 0.05])
+        .with_rgba([0.8, 0.8, 0.8, 1.0])
+        .with_name(ADDED_FLOOR);
+    spec.compile().map_err(|e| fail(e.to_string()))
+}
+
 /// Set the physics timestep (s, `None` keeps the model's) and make divergence an error instead
 /// of MuJoCo's silent reset. Call once before sharing the model between [`Sim`]s.
 pub fn prepare_model(model: &mut MjModel, timestep: Option<f64>) -> Result<f64> {

@@ -54,6 +54,8 @@ pub struct RunSpec {
     pub transition_tau: f64,
     /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
     pub speed: Option<f64>,
+    /// Keep a model without ground as it is (else a plane is added at z = 0).
+    pub no_floor: bool,
 }
 
 impl Default for RunSpec {
@@ -73,6 +75,7 @@ impl Default for RunSpec {
             transitions: Vec::new(),
             transition_tau: DEFAULT_TRANSITION_TAU_S,
             speed: None,
+            no_floor: false,
         }
     }
 }

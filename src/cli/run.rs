@@ -66,6 +66,9 @@ pub struct RunArgs {
     /// Do not save the default recording under runs/ when no sink is given.
     #[arg(long)]
     pub no_record: bool,
+    /// Keep a model without ground as it is [default: a plane is added at z = 0, and said so].
+    #[arg(long)]
+    pub no_floor: bool,
     #[command(flatten)]
     pub rerun: RerunFlags,
     #[command(flatten)]
@@ -90,6 +93,7 @@ impl RunArgs {
             transitions: self.transition.clone(),
             transition_tau: self.transition_tau,
             speed: self.speed,
+            no_floor: self.no_floor,
         }
     }
 }
@@ -165,6 +169,9 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     rerun.validate(args.force)?;
     mcap.validate(args.force)?;
     let prepared = plan::prepare(&args.spec())?;
+    for n in &prepared.notes {
+        eprintln!("quadcpg: note: {n}");
+    }
     let mut recorders = Recorders::new();
     // With no sink at all, the main job saves a Rerun recording under runs/.
     let default_rrd = (!rerun.any() && mcap.mcap.is_none() && !args.no_record).then(|| default_rrd_path(&prepared.plan.gait));

@@ -5,6 +5,7 @@
 //! similarity for any other), contact thresholds, the fall rule and the divergence speed limit.
 
 pub mod bind;
+pub mod discover;
 pub mod desc;
 
 pub use bind::{LegNames, Robot, RobotMap, JOINTS, LEGS};
