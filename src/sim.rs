@@ -101,6 +101,8 @@ pub struct Summary {
     pub transitions: Vec<Transition>,
     /// The gait in force at the end (differs from `gait` after a transition).
     pub final_gait: String,
+    /// The robot: its measured size and what it implies (see [`RobotDesc`]).
+    pub robot: RobotDesc,
     /// Signed footfall error to `target_footfall_phase`, cycles, in [−0.5, 0.5).
     pub footfall_error_cycles: [f64; 4],
     /// Each gait's part of the run: the analysis window cut at every gait change, each part from
@@ -411,6 +413,7 @@ impl<'m> Sim<'m> {
             duration_s: t,
             interrupted,
             final_gait: self.controller.gait().to_string(),
+            robot: self.plan.robot.clone(),
             footfall_error_cycles,
             segments: self.segments(&metrics),
             metrics,
@@ -508,7 +511,9 @@ pub fn load_model(path: Option<&std::path::Path>) -> Result<MjModel> {
 pub const ADDED_FLOOR: &str = "quadcpg_floor";
 
 /// Load the MJCF at `path` with a ground plane added at z = 0 (an infinite plane on the world
-/// body, MuJoCo's default contact settings): for models that come without a floor.
+/// body): for models that come without a floor. It collides with every geom that collides with
+/// anything (all contype and conaffinity bits set: a model's default class may well give new
+/// geoms conaffinity 0); friction and the rest come from the model's default class.
 pub fn load_model_with_floor(path: &std::path::Path) -> Result<MjModel> {
     let fail = |e: String| Error::input(format!("MJCF does not load ({}): {}", e.replace('\n', " ").trim(), path.display()));
     let mut spec = MjSpec::from_xml(path).map_err(|e| fail(e.to_string()))?;
@@ -517,6 +522,8 @@ pub fn load_model_with_floor(path: &std::path::Path) -> Result<MjModel> {
         .with_type(MjtGeomBase::mjGEOM_PLANE)
         .with_size([0.0, 0.0, 0.05])
         .with_rgba([0.8, 0.8, 0.8, 1.0])
+        .with_contype(i32::MAX)
+        .with_conaffinity(i32::MAX)
         .with_name(ADDED_FLOOR);
     spec.compile().map_err(|e| fail(e.to_string()))
 }

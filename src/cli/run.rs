@@ -236,6 +236,7 @@ pub fn print_summary(s: &Summary) {
     let signed = |v: [f64; 4]| v.iter().map(|x| format!("{x:+.3}")).collect::<Vec<_>>().join(" ");
     let rows: Vec<(&str, String)> = vec![
         ("gait", gait),
+        ("robot", format!("{}, {:.2} kg, legs {:.3} m (thigh + calf)", s.robot.name, s.robot.mass_kg, s.robot.leg_length_m)),
         ("omega1", format!("{:.3} rad/s (locked rhythm {:.3} Hz)", s.omega1, s.locked_frequency_hz)),
         ("duration", format!("{:.2} s sim, {:.2} s wall, {:.1}x real time", s.duration_s, s.wall_s, s.realtime_factor)),
         ("fell", if m.fell { format!("YES at t = {:.2} s", m.fell_at_s.unwrap_or(0.0)) } else { "no".into() }),

@@ -303,3 +303,44 @@ fn a_renamed_model_binds_through_a_mapping_file_and_trots() {
     assert!(err.contains("not torque motors"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Without a mapping, the parts of the built-in model are found from its kinematic tree alone:
+/// the same names as its own mapping, and so the same run, bit for bit.
+#[test]
+fn the_built_in_models_parts_are_found_from_its_tree() {
+    let model = quadcpg::sim::load_model(None).unwrap();
+    let found = quadcpg::robot::discover::discover(&model).unwrap();
+    assert_eq!(found, quadcpg::robot::RobotMap::builtin());
+    let dir = std::env::temp_dir().join(format!("quadcpg-discover-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("copy.xml");
+    std::fs::write(&path, quadcpg::sim::BUILTIN_MODEL).unwrap();
+    let mut a = run_args("trot", 4.0);
+    a.model = Some(path);
+    let (s, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&prepare(&run_args("trot", 4.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    assert_eq!(serde_json::to_string(&s.metrics).unwrap(), serde_json::to_string(&s0.metrics).unwrap());
+}
+
+/// A model without ground gets a plane at z = 0 (and a note saying so) instead of falling
+/// through nothing; with `no_floor` it is kept as it is, and the note says it will fall.
+#[test]
+fn a_model_without_ground_gets_a_floor() {
+    let xml = quadcpg::sim::BUILTIN_MODEL.lines().filter(|l| !l.contains("name=\"floor\"")).collect::<Vec<_>>().join("\n");
+    assert_ne!(xml.len(), quadcpg::sim::BUILTIN_MODEL.len());
+    let dir = std::env::temp_dir().join(format!("quadcpg-nofloor-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("nofloor.xml");
+    std::fs::write(&path, &xml).unwrap();
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(path.clone());
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("no ground") && n.contains("added a plane")), "{:?}", p.notes);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell && s.metrics.mean_forward_speed_mps > 0.3, "{s:?}");
+    a.no_floor = true;
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("--no-floor") && n.contains("will fall")), "{:?}", p.notes);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(s.metrics.fell);
+}

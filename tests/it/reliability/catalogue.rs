@@ -111,7 +111,13 @@ fn cases(dev_null: &str) -> Vec<Case> {
         case("run --no-record --robot r.toml", 2, &["--robot needs --model"]).file("r.toml", &robot_toml("LF_knee", "RH_foot")),
         case("run --no-record --model broken.xml", 2, &["MJCF does not load", "broken.xml"]).file("broken.xml", UNCLOSED_XML),
         case("run --no-record --model junk.xml", 2, &["MJCF does not load", "junk.xml"]).file("junk.xml", "this is not XML {"),
-        case("run --no-record --model ball.xml", 2, &["missing base body 'trunk'", "ball.xml"]).file("ball.xml", BALL_XML),
+        // Without --robot the parts are looked for in the kinematic tree; a ball has none of them.
+        case("run --no-record --model ball.xml", 2, &["cannot find the robot's parts", "--robot", "ball.xml"]).file("ball.xml", BALL_XML),
+        case("run --no-record --model nball.xml", 2, &["cannot find four legs", "below base 'ball'", "--robot", "nball.xml"])
+            .file("nball.xml", &BALL_XML.replace("<body>", "<body name=\"ball\">")),
+        case("run --no-record --model ball.xml --robot map.toml", 2, &["missing base body 'trunk'", "ball.xml"])
+            .file("ball.xml", BALL_XML)
+            .file("map.toml", &robot_toml("LF_knee", "RH_foot")),
         case("run --no-record --model missing.xml", 2, &["model file not found", "missing.xml"]),
         case("sweep --omega1 10:12:1 --model broken.xml", 2, &["MJCF does not load", "broken.xml"]).file("broken.xml", UNCLOSED_XML),
         // --- Output paths that cannot be written.
