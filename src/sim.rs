@@ -209,7 +209,7 @@ impl<'m> Sim<'m> {
         // Put the joints at their first targets (a standing pose) before the first step.
         let first = *controller.initial_targets(analyzer.yaw());
         for i in 0..12 {
-            data.qpos_mut()[robot.qpos_adr[i]] = first.q_des[i];
+            data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i];
         }
         data.forward();
         Ok(Sim {
@@ -263,10 +263,13 @@ impl<'m> Sim<'m> {
         {
             let qpos = self.data.qpos();
             let qvel = self.data.qvel();
+            // In the controller's convention (joint axes along +x, +y): `sign` flips a joint whose
+            // axis points the other way; `tau` is kept in the model's own direction.
             for i in 0..12 {
-                let q = qpos[self.robot.qpos_adr[i]];
-                let qd = qvel[self.robot.dof_adr[i]];
-                self.tau[i] = cmd.joint(i).torque(q, qd, self.robot.torque_range[i]);
+                let sg = self.robot.sign[i];
+                let q = sg * qpos[self.robot.qpos_adr[i]];
+                let qd = sg * qvel[self.robot.dof_adr[i]];
+                self.tau[i] = sg * cmd.joint(i).torque(q, qd, self.robot.torque_range[i]);
             }
         }
         {
@@ -328,7 +331,8 @@ impl<'m> Sim<'m> {
             phase_diffs: net.phase_diffs(),
             target_diffs: self.controller.blend().target,
             osc: net.state().map(|z| [z.re, z.im]),
-            q_des: self.controller.targets().q_des,
+            // Targets in the model's own joint coordinates, like `q`.
+            q_des: std::array::from_fn(|i| self.robot.sign[i] * self.controller.targets().q_des[i]),
             q,
             qd,
             tau: self.tau,

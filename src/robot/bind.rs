@@ -92,8 +92,11 @@ pub struct Robot {
     pub qpos_adr: [usize; 12],
     pub dof_adr: [usize; 12],
     pub actuator: [usize; 12],
-    /// Torque limits per joint, N·m: (min, max).
+    /// Torque limits per joint, N·m: (min, max), in the controller's convention (see `sign`).
     pub torque_range: [[f64; 2]; 12],
+    /// Per joint, +1 or −1: the model's joint axis along the convention's (abduction +x, hip and
+    /// knee +y) or against it. Angles, rates and torques change sign between the two.
+    pub sign: [f64; 12],
     pub joint_range: [[f64; 2]; 12],
     pub foot_geom: [usize; 4],
     pub foot_radius: [f64; 4],
@@ -229,6 +232,7 @@ impl Robot {
         }
         data.forward_kinematics();
         let mut leg = [TwoLink { thigh: 0.0, calf: 0.0 }; 4];
+        let mut sign = [1.0; 12];
         let mut hip_pos = [[0.0; 3]; 4];
         for l in 0..4 {
             let hip = data.xanchor()[joint_id[3 * l + 1]];
@@ -239,16 +243,27 @@ impl Robot {
             let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             leg[l] = TwoLink { thigh: norm(t), calf: norm(c) };
             hip_pos[l] = hip;
-            // The IK assumes a straight leg pointing down at zero angles, pitch joints about +y.
+            // The IK assumes a straight leg pointing down at zero angles and pitch joints about
+            // ±y (the sign then flips angles, rates and torques); abduction about ±x.
             let straight = t[2] < 0.0 && c[2] < 0.0 && t[0].abs() < 0.2 * norm(t) && c[0].abs() < 0.2 * norm(c);
+            let abd_axis = data.xaxis()[joint_id[3 * l]];
             let hip_axis = data.xaxis()[joint_id[3 * l + 1]];
             let knee_axis = data.xaxis()[joint_id[3 * l + 2]];
-            if !straight || hip_axis[1] < 0.9 || knee_axis[1] < 0.9 {
+            if !straight || hip_axis[1].abs() < 0.9 || knee_axis[1].abs() < 0.9 || abd_axis[0].abs() < 0.9 {
                 return Err(Error::input(format!(
                     "the model cannot be used: {} leg does not follow the convention (zero angles = straight leg pointing down, \
-                     hip and knee axes along +y)",
+                     abduction axis along ±x, hip and knee axes along ±y)",
                     LEGS[l]
                 )));
+            }
+            sign[3 * l] = abd_axis[0].signum();
+            sign[3 * l + 1] = hip_axis[1].signum();
+            sign[3 * l + 2] = knee_axis[1].signum();
+        }
+        // Torque limits in the convention's direction.
+        for i in 0..12 {
+            if sign[i] < 0.0 {
+                torque_range[i] = [-torque_range[i][1], -torque_range[i][0]];
             }
         }
         let home_key = match &map.home_key {
@@ -268,6 +283,7 @@ impl Robot {
             dof_adr,
             actuator,
             torque_range,
+            sign,
             joint_range,
             foot_geom,
             foot_radius,

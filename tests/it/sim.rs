@@ -344,3 +344,34 @@ fn a_model_without_ground_gets_a_floor() {
     let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
     assert!(s.metrics.fell);
 }
+
+/// A model whose hip and knee axes point along −y (Mini Cheetah style) and whose abduction axes
+/// point along −x is the same robot with its joint angles negated: quadcpg reads the signs from
+/// the axes, and the run matches the built-in model's (same physics, up to rounding).
+#[test]
+fn flipped_joint_axes_give_the_same_robot() {
+    let xml = quadcpg::sim::BUILTIN_MODEL
+        .replace(r#"<joint axis="1 0 0" range="-0.863 0.863"/>"#, r#"<joint axis="-1 0 0" range="-0.863 0.863"/>"#)
+        .replace(r#"<joint axis="0 1 0" range="-0.686 4.501"/>"#, r#"<joint axis="0 -1 0" range="-4.501 0.686"/>"#)
+        .replace(r#"<joint axis="0 1 0" range="-2.818 -0.888"/>"#, r#"<joint axis="0 -1 0" range="0.888 2.818"/>"#)
+        .replace("0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8", "0 -0.9 1.8 0 -0.9 1.8 0 -0.9 1.8 0 -0.9 1.8");
+    assert_eq!(xml.matches("0 -1 0").count(), 2, "the test's edits did not apply");
+    let dir = std::env::temp_dir().join(format!("quadcpg-flipped-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("flipped.xml");
+    std::fs::write(&path, &xml).unwrap();
+    for gait in ["trot", "walk"] {
+        let mut a = run_args(gait, 6.0);
+        a.model = Some(path.clone());
+        let p = prepare(&a).unwrap();
+        assert_eq!(p.robot.sign, [-1.0; 12]);
+        let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+        let (s0, _) = simulate(&prepare(&run_args(gait, 6.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+        assert!(!s.metrics.fell, "{gait}: {s:?}");
+        let (v, v0) = (s.metrics.mean_forward_speed_mps, s0.metrics.mean_forward_speed_mps);
+        assert!((v - v0).abs() < 0.02 * v0, "{gait}: {v} vs {v0}");
+        for l in 0..4 {
+            assert!((s.metrics.footfall_phase[l] - s0.metrics.footfall_phase[l]).abs() < 0.02, "{gait}: {:?} vs {:?}", s.metrics, s0.metrics);
+        }
+    }
+}
