@@ -106,6 +106,10 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     if duration < control_period {
         return Err(Error::input(format!("--duration ({duration} s) must be at least one control period ({control_period} s)")));
     }
+    let mut notes = Vec::new();
+    if spec.model.is_some() {
+        notes.extend(crate::robot::bind::to_torque_motors(&mut model, &map));
+    }
     let bind = |model: &MjModel| {
         Robot::bind(model, &map).map_err(|e| match &spec.model {
             Some(p) => Error::input(format!("{e}: {}", p.display())),
@@ -113,7 +117,6 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         })
     };
     let mut robot = bind(&model)?;
-    let mut notes = Vec::new();
     // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
     // to −1.94 m", exit 0). Add a plane unless asked not to.
     let ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));
@@ -123,6 +126,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         } else {
             model = sim::load_model_with_floor(path)?;
             sim::prepare_model(&mut model, Some(timestep))?;
+            crate::robot::bind::to_torque_motors(&mut model, &map);
             robot = bind(&model)?;
             notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
         }

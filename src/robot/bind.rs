@@ -113,6 +113,57 @@ pub struct Robot {
     pub joint_names: [String; 12],
 }
 
+/// Turn the actuators of `map`'s leg joints that are not plain torque motors (position, velocity,
+/// or general actuators with a gain or bias of their own) into torque motors, in place: gain 1,
+/// no bias, no dynamics, no control range (a position actuator's ctrlrange is in radians, not
+/// N·m); their forcerange still limits the torque. quadcpg's PD is then the only controller.
+/// Returns one note naming the converted actuators (none if all were motors already).
+pub fn to_torque_motors(model: &mut MjModel, map: &RobotMap) -> Vec<String> {
+    let trn = model.actuator_trnid().to_vec();
+    let trntype = model.actuator_trntype().to_vec();
+    let mut converted = Vec::new();
+    for names in map.legs() {
+        for j in 0..3 {
+            let Some(joint) = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &names.joints[j]) else { continue };
+            let found = match &names.actuators {
+                Some(acts) => model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, &acts[j]),
+                None => (0..model.nu() as usize).find(|&a| trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == joint),
+            };
+            let Some(a) = found else { continue };
+            let motor = model.actuator_gaintype()[a] == mjtGain::mjGAIN_FIXED
+                && model.actuator_biastype()[a] == mjtBias::mjBIAS_NONE
+                && model.actuator_dyntype()[a] == mjtDyn::mjDYN_NONE;
+            if motor || trntype[a] != mjtTrn::mjTRN_JOINT {
+                continue;
+            }
+            converted.push(model.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a).unwrap_or("?").to_string());
+            // SAFETY: `a` < nu; the arrays hold nu entries (gainprm/biasprm mjNGAIN/mjNBIAS
+            // each); the model is not shared with any data yet.
+            unsafe {
+                let m = model.ffi_mut();
+                *m.actuator_gaintype.add(a) = mjtGain::mjGAIN_FIXED as i32;
+                *m.actuator_biastype.add(a) = mjtBias::mjBIAS_NONE as i32;
+                *m.actuator_dyntype.add(a) = mjtDyn::mjDYN_NONE as i32;
+                let (ng, nb) = (mujoco_rs::mujoco_c::mjNGAIN as usize, mujoco_rs::mujoco_c::mjNBIAS as usize);
+                for k in 0..ng {
+                    *m.actuator_gainprm.add(a * ng + k) = if k == 0 { 1.0 } else { 0.0 };
+                }
+                for k in 0..nb {
+                    *m.actuator_biasprm.add(a * nb + k) = 0.0;
+                }
+                *m.actuator_ctrllimited.add(a) = false;
+            }
+        }
+    }
+    if converted.is_empty() {
+        return Vec::new();
+    }
+    vec![format!(
+        "actuators {} were not torque motors (position, velocity or general with a bias); turned into torque motors so that quadcpg's PD is the only controller (their forcerange still limits the torque)",
+        converted.join(", ")
+    )]
+}
+
 impl Robot {
     /// Bind `map` to `model`; the error lists everything that is missing or unusable.
     pub fn bind(model: &MjModel, map: &RobotMap) -> Result<Self> {
@@ -199,10 +250,21 @@ impl Robot {
                 bad.push(name);
                 continue;
             }
+            // The tightest of: ctrlrange × gain, forcerange × gear, the joint's actuatorfrcrange.
+            let clip = |range: &mut [f64; 2], lo: f64, hi: f64| *range = [range[0].max(lo.min(hi)), range[1].min(lo.max(hi))];
             if model.actuator_ctrllimited()[a] {
                 let r = model.actuator_ctrlrange()[a];
                 let (lo, hi) = (r[0] * gain, r[1] * gain);
                 torque_range[i] = [lo.min(hi), lo.max(hi)];
+            }
+            if model.actuator_forcelimited()[a] {
+                let (r, g) = (model.actuator_forcerange()[a], model.actuator_gear()[a][0]);
+                clip(&mut torque_range[i], r[0] * g, r[1] * g);
+            }
+            let j = joint_id[i];
+            if model.jnt_actfrclimited()[j] {
+                let r = model.jnt_actfrcrange()[j];
+                clip(&mut torque_range[i], r[0], r[1]);
             }
         }
         if !bad.is_empty() {

@@ -294,13 +294,13 @@ fn a_renamed_model_binds_through_a_mapping_file_and_trots() {
     assert!(err.contains("FL_nope") && err.contains("RR_nofoot") && !err.contains('\n'), "{err}");
     assert!(err.contains("renamed.xml"), "{err}");
 
-    // Position actuators are rejected, naming them.
+    // A position actuator is turned into a torque motor, naming it in a note.
     let pos_xml = xml.replacen("<motor name=\"LF_hip_motor\"", "<position kp=\"50\" name=\"LF_hip_motor\"", 1);
     assert_ne!(pos_xml, xml);
     std::fs::write(&model_path, &pos_xml).unwrap();
     std::fs::write(&map_path, &toml).unwrap();
-    let err = prepare(&a).err().expect("must fail").to_string();
-    assert!(err.contains("not torque motors"), "{err}");
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("LF_hip_motor") && n.contains("turned into torque motors")), "{:?}", p.notes);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -374,4 +374,49 @@ fn flipped_joint_axes_give_the_same_robot() {
             assert!((s.metrics.footfall_phase[l] - s0.metrics.footfall_phase[l]).abs() < 0.02, "{gait}: {:?} vs {:?}", s.metrics, s0.metrics);
         }
     }
+}
+
+/// Position actuators (as MuJoCo Menagerie's Go1 uses: `<position kp=… forcerange=…>`) are turned
+/// into torque motors at load, with a note; the torque limit is their forcerange, not their
+/// ctrlrange (radians). The built-in model so rewritten runs exactly as the built-in model.
+#[test]
+fn position_actuators_become_torque_motors_limited_by_forcerange() {
+    let xml = quadcpg::sim::BUILTIN_MODEL
+        .replace(r#"<motor ctrllimited="true"/>"#, r#"<position ctrllimited="true" forcelimited="true" kp="80" kv="2"/>"#)
+        .replace(r#"<motor ctrlrange="-23.7 23.7"/>"#, r#"<position ctrlrange="-3 3" forcerange="-23.7 23.7"/>"#)
+        .replace(r#"<motor ctrlrange="-35.55 35.55"/>"#, r#"<position ctrlrange="-3 3" forcerange="-35.55 35.55"/>"#)
+        .replace("<motor ", "<position ");
+    assert!(!xml.contains("<motor"));
+    let dir = std::env::temp_dir().join(format!("quadcpg-position-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("position.xml");
+    std::fs::write(&path, &xml).unwrap();
+    let mut a = run_args("trot", 4.0);
+    a.model = Some(path);
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("turned into torque motors") && n.contains("LF_knee")), "{:?}", p.notes);
+    let p0 = prepare(&run_args("trot", 4.0)).unwrap();
+    assert_eq!(p.robot.torque_range, p0.robot.torque_range);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&p0, &mut (), &AtomicBool::new(false)).unwrap();
+    assert_eq!(serde_json::to_string(&s.metrics).unwrap(), serde_json::to_string(&s0.metrics).unwrap());
+}
+
+/// A motor whose forcerange is tighter than its ctrlrange × gear (Menagerie's Go1: ctrlrange
+/// ±45.43, forcerange ±23.7) is limited by the forcerange.
+#[test]
+fn the_tightest_actuator_limit_is_the_torque_limit() {
+    let xml = quadcpg::sim::BUILTIN_MODEL
+        .replace(r#"<motor ctrlrange="-23.7 23.7"/>"#, r#"<motor ctrlrange="-45.43 45.43" forcelimited="true" forcerange="-23.7 23.7"/>"#);
+    let dir = std::env::temp_dir().join(format!("quadcpg-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("limits.xml");
+    std::fs::write(&path, &xml).unwrap();
+    let mut a = run_args("trot", 1.0);
+    a.model = Some(path);
+    let p = prepare(&a).unwrap();
+    for i in [0, 1, 3, 4] {
+        assert_eq!(p.robot.torque_range[i], [-23.7, 23.7], "joint {i}");
+    }
+    assert_eq!(p.robot.torque_range[2], [-35.55, 35.55]);
 }
