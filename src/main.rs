@@ -26,6 +26,8 @@ enum Command {
     Recover(commands::mcap_tools::RecoverArgs),
     /// Measure the pipeline against bare mj_step, with and without recording.
     Bench(commands::bench::BenchArgs),
+    /// Show what quadcpg binds in a model: legs, joints and signs, lengths, feet, torque limits, mass.
+    Robot(commands::robot::RobotArgs),
     /// Run gaits over a grid of ω₁ in parallel; tabulate and plot speed, cost of transport, falls.
     Sweep(commands::sweep::SweepArgs),
     /// Find the ω₁ at which a gait goes a wanted forward speed, and verify it by a run.
@@ -80,6 +82,7 @@ fn main() {
         Command::Run(args) => commands::run::execute(args),
         Command::Bench(args) => commands::bench::execute(args),
         Command::Sweep(args) => commands::sweep::execute(args),
+        Command::Robot(args) => commands::robot::execute(args),
         Command::Tune(args) => commands::tune::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),

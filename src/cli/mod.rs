@@ -42,6 +42,7 @@ pub mod bench;
 pub mod cpg;
 pub mod design;
 pub mod mcap_tools;
+pub mod robot;
 pub mod run;
 pub mod sweep;
 pub mod tune;

@@ -30,6 +30,8 @@ fn a_closed_stdout_is_not_a_crash() {
         "tune --gait trot --speed 1.1 --duration 12 --points 9",
         "bench --duration 0.5 --repeat 1 --no-recording",
         "bench --duration 0.5 --repeat 1 --no-recording --json",
+        "robot",
+        "robot --json",
     ]
     .iter()
     .map(|c| c.split_whitespace().map(|a| if a == "CSV" { csv.display().to_string() } else { a.to_string() }).collect())
@@ -171,4 +173,20 @@ fn run_help_lists_every_gait_and_the_defaults() {
         assert!(text.contains(g), "{g} missing from run --help");
     }
     assert!(text.contains("[default: trot]") && text.contains("else 20]") && text.contains("[default: 0.5]"), "{text}");
+}
+
+/// `quadcpg robot --json` reports what was bound: four legs in order with three joints each,
+/// lengths that add up to the description's leg length, signs of ±1, and the built-in rows.
+#[test]
+fn robot_report_says_what_was_bound() {
+    let out = Command::new(BIN).args(["robot", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let legs = v["legs"].as_array().unwrap();
+    assert_eq!(legs.iter().map(|l| l["leg"].as_str().unwrap()).collect::<Vec<_>>(), ["LF", "RF", "LH", "RH"]);
+    let mean: f64 = legs.iter().map(|l| l["thigh_m"].as_f64().unwrap() + l["calf_m"].as_f64().unwrap()).sum::<f64>() / 4.0;
+    assert!((mean - v["description"]["leg_length_m"].as_f64().unwrap()).abs() < 1e-12);
+    assert!(legs.iter().all(|l| l["signs"].as_array().unwrap().iter().all(|s| s.as_f64().unwrap().abs() == 1.0)));
+    assert!(v["description"]["similarity"].is_null());
+    assert_eq!(v["base"], "trunk");
 }
