@@ -461,7 +461,12 @@ impl Recorder for McapRecorder {
         // Before writing: a process killed at any point has written no frame after the last
         // one it announced.
         if self.trace {
-            eprintln!("mcap: recording t = {:.6}", frame.t);
+            // One write(2) for the whole line: `eprintln!` writes the pieces of a formatted float
+            // separately, so a process killed between them left a torn line ("t = 205" for
+            // 205.500000) that read as an earlier time than the frame being written.
+            use std::io::Write as _;
+            let line = format!("mcap: recording t = {:.6}\n", frame.t);
+            let _ = std::io::stderr().lock().write_all(line.as_bytes());
         }
         open.frame(frame).map_err(|e| self.err(e))
     }
