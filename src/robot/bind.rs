@@ -209,8 +209,11 @@ impl Robot {
             let foot = &names.foot;
             let geom = model.name_to_id(MjtObjBase::mjOBJ_GEOM, foot).or_else(|| {
                 let body = model.name_to_id(MjtObjBase::mjOBJ_BODY, foot)?;
-                let geoms: Vec<usize> = (0..model.ngeom() as usize).filter(|&g| model.geom_bodyid()[g] as usize == body).collect();
-                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE).or(geoms.first().copied())
+                // Colliding geoms first (a visual copy of the foot never touches the ground).
+                let collides = |g: &usize| model.geom_contype()[*g] != 0 || model.geom_conaffinity()[*g] != 0;
+                let mut geoms: Vec<usize> = (0..model.ngeom() as usize).filter(|&g| model.geom_bodyid()[g] as usize == body).collect();
+                geoms.sort_by_key(|g| !collides(g));
+                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE && collides(&g)).or(geoms.first().copied())
             });
             match geom {
                 None => missing.push(format!("{} foot geom or body '{foot}'", LEGS[l])),

@@ -3,8 +3,9 @@
 //! The base is the body with the (one) free joint. Each direct child subtree of the base that
 //! holds hinge joints is a leg candidate; a leg has exactly three hinges along one path (abduction,
 //! hip, knee, in that order from the base). The four legs are told apart by where their first
-//! hinge sits in the base frame at the zero pose (x > 0 front, y > 0 left). The foot is the geom of
-//! the knee's subtree that sits lowest at the zero pose (a sphere if there is one). A keyframe
+//! hinge sits in the base frame at the zero pose (x > 0 front, y > 0 left). The foot is the
+//! colliding geom of the knee's subtree that sits lowest at the zero pose (a sphere if there is
+//! one). A keyframe
 //! named `home` is the start pose if the model has one. Anything else gets one line saying what
 //! was found, and `--robot MAP` names the parts instead.
 
@@ -113,7 +114,11 @@ pub fn discover(model: &MjModel) -> Result<RobotMap> {
         }
         // The foot: the lowest geom below the knee's body at the zero pose, spheres first.
         let knee_body = model.jnt_bodyid()[js[2]] as usize;
-        let geoms: Vec<usize> = (0..model.ngeom() as usize).filter(|&g| is_under(model.geom_bodyid()[g] as usize, knee_body)).collect();
+        // Only geoms that can touch anything: a visual copy of the foot (contype = conaffinity
+        // = 0) sits at the same place and would never report a contact.
+        let collides = |g: usize| model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0;
+        let geoms: Vec<usize> =
+            (0..model.ngeom() as usize).filter(|&g| collides(g) && is_under(model.geom_bodyid()[g] as usize, knee_body)).collect();
         let sphere = |g: usize| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE;
         let lowest = |gs: &mut dyn Iterator<Item = usize>| gs.min_by(|&a, &b| data.geom_xpos()[a][2].total_cmp(&data.geom_xpos()[b][2]));
         let foot = lowest(&mut geoms.iter().copied().filter(|&g| sphere(g))).or_else(|| lowest(&mut geoms.iter().copied()));

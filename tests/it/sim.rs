@@ -420,3 +420,18 @@ fn the_tightest_actuator_limit_is_the_torque_limit() {
     }
     assert_eq!(p.robot.torque_range[2], [-35.55, 35.55]);
 }
+
+/// A visual copy of a foot (no contact bits) sitting just below the real one is not taken for
+/// the foot: it would never touch the ground, and no touchdown would ever be seen.
+#[test]
+fn a_visual_copy_of_the_foot_is_not_the_foot() {
+    let xml = quadcpg::sim::BUILTIN_MODEL.replace(
+        r#"<geom name="LF_foot" class="foot""#,
+        r#"<geom type="sphere" size="0.023" pos="0 0 -0.214" contype="0" conaffinity="0" mass="0"/>
+          <geom name="LF_foot" class="foot""#,
+    );
+    assert_ne!(xml, quadcpg::sim::BUILTIN_MODEL);
+    let model = mujoco_rs::prelude::MjModel::from_xml_string(&xml).unwrap();
+    let found = quadcpg::robot::discover::discover(&model).unwrap();
+    assert_eq!(found.lf.foot, "LF_foot");
+}
