@@ -95,6 +95,10 @@ pub struct Summary {
     pub wall_s: f64,
     pub realtime_factor: f64,
     pub ik_clamped_ticks: u64,
+    /// Control ticks on which at least one joint's torque was at its limit.
+    pub torque_limited_ticks: u64,
+    /// That count over all control ticks, in [0, 1].
+    pub torque_limited_fraction: f64,
     /// ω₁ at the start (differs from `omega1`, the final one, under a schedule or `--speed`).
     pub omega1_initial: f64,
     /// Gait changes of a schedule, with the strides each took.
@@ -168,6 +172,8 @@ pub struct Sim<'m> {
     /// MuJoCo's counts of the instability warnings at the start.
     warnings0: [i32; 4],
     next_record: f64,
+    /// Control ticks with a joint torque at its limit.
+    torque_limited: u64,
     /// Per transition: where it switched and where it locked (preallocated; segment ends).
     switches: Vec<Boundary>,
     locks: Vec<Option<Boundary>>,
@@ -226,6 +232,7 @@ impl<'m> Sim<'m> {
             steps: 0,
             warnings0,
             next_record: 0.0,
+            torque_limited: 0,
             switches: Vec::with_capacity(64),
             locks: Vec::with_capacity(64),
         })
@@ -265,12 +272,17 @@ impl<'m> Sim<'m> {
             let qvel = self.data.qvel();
             // In the controller's convention (joint axes along +x, +y): `sign` flips a joint whose
             // axis points the other way; `tau` is kept in the model's own direction.
+            let mut limited = false;
             for i in 0..12 {
                 let sg = self.robot.sign[i];
                 let q = sg * qpos[self.robot.qpos_adr[i]];
                 let qd = sg * qvel[self.robot.dof_adr[i]];
-                self.tau[i] = sg * cmd.joint(i).torque(q, qd, self.robot.torque_range[i]);
+                let range = self.robot.torque_range[i];
+                let t = cmd.joint(i).torque(q, qd, range);
+                limited |= t <= range[0] || t >= range[1];
+                self.tau[i] = sg * t;
             }
+            self.torque_limited += limited as u64;
         }
         {
             let ctrl = self.data.ctrl_mut();
@@ -427,6 +439,8 @@ impl<'m> Sim<'m> {
             wall_s,
             realtime_factor: if wall_s > 0.0 { t / wall_s } else { 0.0 },
             ik_clamped_ticks: self.controller.ik_clamped(),
+            torque_limited_ticks: self.torque_limited,
+            torque_limited_fraction: self.torque_limited as f64 / (self.steps / self.plan.substeps as u64).max(1) as f64,
             omega1_initial: self.plan.design.omega1,
             transitions: self.controller.transitions().to_vec(),
             speed_command_mps: self.plan.speed.map(|c| c.target_mps),

@@ -226,6 +226,22 @@ pub fn write_summary(path: &Path, s: &Summary) -> Result<()> {
     output::write_atomic("summary", path, text.as_bytes())
 }
 
+/// What the run saw that may explain a fall: foot targets out of reach, torques at their limits.
+fn saw(s: &Summary) -> String {
+    let mut parts = Vec::new();
+    if s.ik_clamped_ticks > 0 {
+        parts.push(format!("a foot target out of the leg's reach on {} leg-ticks (hip height or step too large for the legs)", s.ik_clamped_ticks));
+    }
+    if s.torque_limited_ticks > 0 {
+        parts.push(format!("a joint torque at its limit on {:.0} % of control ticks", 100.0 * s.torque_limited_fraction));
+    }
+    if parts.is_empty() {
+        "no foot target out of reach, no torque at its limit".into()
+    } else {
+        format!("saw {}", parts.join("; "))
+    }
+}
+
 fn fmt4(v: [f64; 4], digits: usize) -> String {
     v.iter().map(|x| format!("{x:.digits$}")).collect::<Vec<_>>().join("  ")
 }
@@ -239,7 +255,7 @@ pub fn print_summary(s: &Summary) {
         ("robot", format!("{}, {:.2} kg, legs {:.3} m (thigh + calf)", s.robot.name, s.robot.mass_kg, s.robot.leg_length_m)),
         ("omega1", format!("{:.3} rad/s (locked rhythm {:.3} Hz)", s.omega1, s.locked_frequency_hz)),
         ("duration", format!("{:.2} s sim, {:.2} s wall, {:.1}x real time", s.duration_s, s.wall_s, s.realtime_factor)),
-        ("fell", if m.fell { format!("YES at t = {:.2} s", m.fell_at_s.unwrap_or(0.0)) } else { "no".into() }),
+        ("fell", if m.fell { format!("YES at t = {:.2} s; {}", m.fell_at_s.unwrap_or(0.0), saw(s)) } else { "no".into() }),
         ("forward speed", format!("{:.3} m/s (window {:.1}-{:.1} s)", m.mean_forward_speed_mps, m.analysis_window_s[0], m.analysis_window_s[1])),
         ("distance", format!("{:.3} m forward, {:+.3} m lateral drift", m.distance_m, m.lateral_drift_m)),
         ("yaw change", format!("{:+.1} deg", m.yaw_change_deg)),
@@ -259,6 +275,9 @@ pub fn print_summary(s: &Summary) {
         ("sim steps", format!("{}", s.sim_steps)),
     ];
     let mut rows = rows;
+    if s.torque_limited_ticks > 0 && !m.fell {
+        rows.push(("torque limits", format!("a joint at its limit on {:.1} % of control ticks", 100.0 * s.torque_limited_fraction)));
+    }
     if let Some(v) = s.speed_command_mps {
         rows.push(("speed command", format!("{v:.3} m/s; omega1 {:.3} -> {:.3} rad/s", s.omega1_initial, s.omega1)));
     }

@@ -435,3 +435,33 @@ fn a_visual_copy_of_the_foot_is_not_the_foot() {
     let found = quadcpg::robot::discover::discover(&model).unwrap();
     assert_eq!(found.lf.foot, "LF_foot");
 }
+
+/// `torque_limited_ticks` counts the control ticks on which some joint's torque sat at its limit:
+/// recounted here from the torques the simulation applied, tick by tick; stiffer gains saturate
+/// more often.
+#[test]
+fn torque_limited_ticks_are_counted_from_the_applied_torques() {
+    let p = prepare(&run_args("trot", 3.0)).unwrap();
+    let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
+    let n = (3.0 / p.plan.timestep).round() as usize;
+    let mut count = 0;
+    for _ in 0..n {
+        sim.tick().unwrap();
+        let at_limit = (0..12).any(|i| {
+            let [lo, hi] = p.robot.torque_range[i];
+            sim.tau[i] <= lo || sim.tau[i] >= hi
+        });
+        count += at_limit as u64;
+    }
+    let s = sim.summary(1.0, false);
+    assert_eq!(s.torque_limited_ticks, count);
+    assert!((s.torque_limited_fraction - count as f64 / n as f64).abs() < 1e-12);
+    let dir = std::env::temp_dir().join(format!("quadcpg-stiff-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("stiff.toml");
+    std::fs::write(&cfg, "[gait]\nkp = 2000.0\nkd = 5.0\n").unwrap();
+    let mut a = run_args("trot", 3.0);
+    a.config = Some(cfg);
+    let (stiff, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(stiff.torque_limited_fraction > s.torque_limited_fraction + 0.1, "{} vs {}", stiff.torque_limited_fraction, s.torque_limited_fraction);
+}
