@@ -465,3 +465,60 @@ fn torque_limited_ticks_are_counted_from_the_applied_torques() {
     let (stiff, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
     assert!(stiff.torque_limited_fraction > s.torque_limited_fraction + 0.1, "{} vs {}", stiff.torque_limited_fraction, s.torque_limited_fraction);
 }
+
+/// Dynamic similarity on a robot 1.7 times as long and 4 times as heavy as the built-in one (the
+/// built-in model with every length × 1.7, mass × 4, torque limit × 4·1.7, armature × 4·1.7²,
+/// damping × 4·1.7^1.5): with no config, the scaled presets carry it, and the speed follows the
+/// Froude rule, v ∝ √L (the same Froude number v²/(g h)) — within 5 % of √1.7 times the
+/// built-in model's speed — with the footfall pattern kept.
+#[test]
+fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() {
+    let (s, m) = (1.7f64, 4.0f64);
+    let scale_list = |v: &str, k: f64| v.split_whitespace().map(|x| format!("{}", x.parse::<f64>().unwrap() * k)).collect::<Vec<_>>().join(" ");
+    let mut xml = String::new();
+    for line in quadcpg::sim::BUILTIN_MODEL.lines() {
+        let mut l = line.to_string();
+        let rewrite = |l: &mut String, attr: &str, k: f64| {
+            let key = format!(" {attr}=\"");
+            if let Some(i) = l.find(&key) {
+                let start = i + key.len();
+                let end = start + l[start..].find('"').unwrap();
+                let v = scale_list(&l[start..end], k);
+                l.replace_range(start..end, &v);
+            }
+        };
+        for a in ["pos", "fromto"] {
+            rewrite(&mut l, a, s);
+        }
+        if !l.contains("type=\"plane\"") && !l.contains("<light") {
+            rewrite(&mut l, "size", s);
+        }
+        rewrite(&mut l, "mass", m);
+        rewrite(&mut l, "ctrlrange", m * s);
+        rewrite(&mut l, "armature", m * s * s);
+        rewrite(&mut l, "damping", m * s * s.sqrt());
+        xml.push_str(&l);
+        xml.push('\n');
+    }
+    // The home key: base height × s, joint angles unchanged.
+    xml = xml.replace("qpos=\"0 0 0.30 1", &format!("qpos=\"0 0 {} 1", 0.30 * s));
+    let dir = std::env::temp_dir().join(format!("quadcpg-big-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("big.xml");
+    std::fs::write(&path, &xml).unwrap();
+    for gait in ["trot", "walk"] {
+        let mut a = run_args(gait, 20.0);
+        a.model = Some(path.clone());
+        let p = prepare(&a).unwrap();
+        let sim = p.plan.robot.similarity.expect("scaled");
+        assert!((sim.length - s).abs() < 1e-9 && (sim.mass - m).abs() < 1e-9, "{sim:?}");
+        let (big, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+        let (small, _) = simulate(&prepare(&run_args(gait, 20.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+        assert!(!big.metrics.fell, "{gait}: {big:?}");
+        let ratio = big.metrics.mean_forward_speed_mps / small.metrics.mean_forward_speed_mps;
+        assert!((ratio / s.sqrt() - 1.0).abs() < 0.05, "{gait}: speed ratio {ratio}, Froude rule {}", s.sqrt());
+        for l in 0..4 {
+            assert!(big.footfall_error_cycles[l].abs() < 0.05, "{gait}: {:?}", big.footfall_error_cycles);
+        }
+    }
+}
