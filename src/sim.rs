@@ -28,8 +28,6 @@ use crate::record::{FootFrame, Frame, Recorder, RunMeta, Scene};
 use crate::robot::{Robot, RobotDesc};
 use crate::schedule::{Schedule, SpeedControl, Transition};
 
-pub use crate::observe::MAX_JOINT_SPEED;
-
 /// Send MuJoCo's messages to stderr as one line each, `quadcpg: warning: mujoco: …`, instead of
 /// MuJoCo's default of printing several lines and appending to `MUJOCO_LOG.TXT` in the current
 /// folder. Warnings that mean divergence also end the run ([`Sim`] checks the counts).
@@ -179,8 +177,6 @@ pub struct Sim<'m> {
     locks: Vec<Option<Boundary>>,
 }
 
-pub use crate::control::FOOTFALL_SETTLE_STRIDES;
-
 /// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
 pub fn rpy(q: [f64; 4]) -> [f64; 3] {
     let [w, x, y, z] = q;
@@ -247,11 +243,6 @@ impl<'m> Sim<'m> {
         self.steps
     }
 
-    /// Joint targets of the last tick, rad.
-    pub fn q_des(&self) -> [f64; 12] {
-        self.controller.targets().q_des
-    }
-
     /// One control tick: controller, PD, `substeps` physics steps, observation.
     pub fn tick(&mut self) -> Result<()> {
         self.tick_with(None)
@@ -291,8 +282,10 @@ impl<'m> Sim<'m> {
             }
         }
         // Gait changes the controller made this tick: where each segment ends and starts.
+        // (Only the newest transition can switch or lock on a given tick.)
         let trs = self.controller.transitions();
-        if trs.len() > self.switches.len() || trs.iter().zip(&self.locks).any(|(t, l)| t.t_locked.is_some() && l.is_none()) {
+        let newly_locked = trs.last().is_some_and(|t| t.t_locked.is_some()) && self.locks.last().is_some_and(Option::is_none);
+        if trs.len() > self.switches.len() || newly_locked {
             mark_boundaries(trs, self.analyzer.last_sample(), &mut self.switches, &mut self.locks);
         }
         // 3. Physics.

@@ -47,6 +47,27 @@ pub mod run;
 pub mod sweep;
 pub mod tune;
 
+/// The model flags of `run`, `sweep`, `tune` and `robot`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ModelFlags {
+    /// MJCF model [default: the built-in Go1-class model, models/quadruped.xml].
+    #[arg(long, value_name = "PATH")]
+    pub model: Option<std::path::PathBuf>,
+    /// TOML name mapping of the model's parts [default: found from its kinematic tree] (see README).
+    #[arg(long, value_name = "PATH")]
+    pub robot: Option<std::path::PathBuf>,
+    /// Keep a model without ground as it is [default: a plane is added at z = 0, and said so].
+    #[arg(long)]
+    pub no_floor: bool,
+}
+
+impl ModelFlags {
+    /// `spec` with these flags' model, mapping and floor choice.
+    pub fn apply(&self, spec: crate::spec::RunSpec) -> crate::spec::RunSpec {
+        crate::spec::RunSpec { model: self.model.clone(), robot: self.robot.clone(), no_floor: self.no_floor, ..spec }
+    }
+}
+
 /// A flag set by SIGINT and SIGTERM; the step loop polls it.
 pub fn stop_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
@@ -60,7 +81,6 @@ pub fn stop_flag() -> Arc<AtomicBool> {
 /// terminal, as indicatif does).
 pub struct Bar {
     bar: indicatif::ProgressBar,
-    unit: &'static str,
 }
 
 impl Bar {
@@ -70,7 +90,7 @@ impl Bar {
         if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
             bar.set_style(style);
         }
-        Bar { bar, unit }
+        Bar { bar }
     }
 
     pub fn finish(&self) {
@@ -86,7 +106,6 @@ impl Progress for Bar {
         self.bar.inc(n);
     }
     fn note(&self, text: &str) {
-        let _ = self.unit;
         self.bar.suspend(|| eprintln!("{text}"));
     }
 }

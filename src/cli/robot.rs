@@ -5,7 +5,6 @@
 use clap::Args;
 use mujoco_rs::prelude::*;
 use serde::Serialize;
-use std::path::PathBuf;
 
 use crate::error::{Error, Result};
 use crate::plan;
@@ -14,15 +13,8 @@ use crate::spec::RunSpec;
 
 #[derive(Args, Debug, Clone)]
 pub struct RobotArgs {
-    /// MJCF model [default: the built-in model].
-    #[arg(long, value_name = "PATH")]
-    pub model: Option<PathBuf>,
-    /// TOML name mapping (default: the parts are found from the kinematic tree).
-    #[arg(long, value_name = "PATH")]
-    pub robot: Option<PathBuf>,
-    /// Keep a model without ground as it is.
-    #[arg(long)]
-    pub no_floor: bool,
+    #[command(flatten)]
+    pub models: super::ModelFlags,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -58,7 +50,7 @@ pub struct RobotReport {
 }
 
 pub fn execute(args: &RobotArgs) -> Result<()> {
-    let spec = RunSpec { model: args.model.clone(), robot: args.robot.clone(), no_floor: args.no_floor, duration: Some(1.0), ..RunSpec::default() };
+    let spec = args.models.apply(RunSpec { duration: Some(1.0), ..RunSpec::default() });
     let p = plan::prepare(&spec)?;
     let (m, r) = (&p.model, &p.robot);
     let name = |t: MjtObjBase, id: usize| m.id_to_name(t, id).unwrap_or("?").to_string();

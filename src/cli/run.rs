@@ -24,12 +24,8 @@ pub struct RunArgs {
     /// Simulated time, s [default: the config's, else 20].
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// MJCF model [default: the built-in Go1-class model, models/quadruped.xml].
-    #[arg(long, value_name = "PATH")]
-    pub model: Option<PathBuf>,
-    /// TOML name mapping for another quadruped model (see README).
-    #[arg(long, value_name = "PATH")]
-    pub robot: Option<PathBuf>,
+    #[command(flatten)]
+    pub models: super::ModelFlags,
     /// TOML run configuration (see README for its sections and fields).
     #[arg(long, value_name = "PATH")]
     pub config: Option<PathBuf>,
@@ -66,9 +62,6 @@ pub struct RunArgs {
     /// Do not save the default recording under runs/ when no sink is given.
     #[arg(long)]
     pub no_record: bool,
-    /// Keep a model without ground as it is [default: a plane is added at z = 0, and said so].
-    #[arg(long)]
-    pub no_floor: bool,
     #[command(flatten)]
     pub rerun: RerunFlags,
     #[command(flatten)]
@@ -78,12 +71,10 @@ pub struct RunArgs {
 impl RunArgs {
     /// The library's specification of this run.
     pub fn spec(&self) -> RunSpec {
-        RunSpec {
+        self.models.apply(RunSpec {
             gait: self.gait.clone(),
             omega1: self.omega1,
             duration: self.duration,
-            model: self.model.clone(),
-            robot: self.robot.clone(),
             config: self.config.clone(),
             overrides: Default::default(),
             seed: self.seed,
@@ -93,8 +84,8 @@ impl RunArgs {
             transitions: self.transition.clone(),
             transition_tau: self.transition_tau,
             speed: self.speed,
-            no_floor: self.no_floor,
-        }
+            ..RunSpec::default()
+        })
     }
 }
 

@@ -43,12 +43,8 @@ pub struct SweepArgs {
     /// Do not print the table.
     #[arg(long, short)]
     pub quiet: bool,
-    /// MJCF model (default: the built-in Go1-class model).
-    #[arg(long, value_name = "PATH")]
-    pub model: Option<PathBuf>,
-    /// TOML name mapping for another quadruped model (needs --model).
-    #[arg(long, value_name = "PATH")]
-    pub robot: Option<PathBuf>,
+    #[command(flatten)]
+    pub models: super::ModelFlags,
     /// TOML run configuration (as for `run`; its gait.omega1 is ignored: the grid sets ω₁).
     #[arg(long, value_name = "PATH")]
     pub config: Option<PathBuf>,
@@ -59,7 +55,7 @@ impl SweepArgs {
     pub fn spec(&self) -> Result<SweepSpec> {
         let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
         let omega1 = self.omega1.ok_or_else(|| Error::input("--omega1 START:STOP:STEP (rad/s) is required"))?;
-        let run = RunSpec { duration: self.duration, model: self.model.clone(), robot: self.robot.clone(), config: self.config.clone(), ..RunSpec::default() };
+        let run = self.models.apply(RunSpec { duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
         Ok(SweepSpec { gaits, omega1, run, jobs: self.jobs, allow_many: self.yes })
     }
 }

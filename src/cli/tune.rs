@@ -35,12 +35,8 @@ pub struct TuneArgs {
     /// Parallel trials in the scan [default: the number of available cores].
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
-    /// MJCF model (default: the built-in Go1-class model).
-    #[arg(long, value_name = "PATH")]
-    pub model: Option<PathBuf>,
-    /// TOML name mapping for another quadruped model (needs --model).
-    #[arg(long, value_name = "PATH")]
-    pub robot: Option<PathBuf>,
+    #[command(flatten)]
+    pub models: super::ModelFlags,
     /// TOML run configuration (as for `run`; its gait.omega1 only sets the default range).
     #[arg(long, value_name = "PATH")]
     pub config: Option<PathBuf>,
@@ -50,14 +46,7 @@ impl TuneArgs {
     /// The library's specification of this tuning problem.
     pub fn spec(&self) -> Result<TuneSpec> {
         let speed = self.speed.ok_or_else(|| Error::input("--speed V (m/s) is required"))?;
-        let run = RunSpec {
-            gait: self.gait.clone(),
-            duration: self.duration,
-            model: self.model.clone(),
-            robot: self.robot.clone(),
-            config: self.config.clone(),
-            ..RunSpec::default()
-        };
+        let run = self.models.apply(RunSpec { gait: self.gait.clone(), duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
         Ok(TuneSpec { speed, run, omega1_range: self.omega1_range, points: self.points, tolerance: self.tolerance, jobs: self.jobs })
     }
 }

@@ -185,41 +185,29 @@ impl<A: Recorder, B: Recorder> Recorder for (A, B) {
     }
 }
 
-impl<R: Recorder + ?Sized> Recorder for &mut R {
-    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
-        (**self).begin(scene, meta)
-    }
-    fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
-        (**self).record(frame)
-    }
-    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
-        (**self).finish(summary)
-    }
-    fn active(&self) -> bool {
-        (**self).active()
-    }
-    fn take_warnings(&mut self) -> Vec<String> {
-        (**self).take_warnings()
-    }
+/// A borrowed or boxed recorder is a recorder (so `(&mut a, &mut b)` is a tee).
+macro_rules! forward_recorder {
+    ($($t:ty),*) => {$(
+        impl<R: Recorder + ?Sized> Recorder for $t {
+            fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
+                (**self).begin(scene, meta)
+            }
+            fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
+                (**self).record(frame)
+            }
+            fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
+                (**self).finish(summary)
+            }
+            fn active(&self) -> bool {
+                (**self).active()
+            }
+            fn take_warnings(&mut self) -> Vec<String> {
+                (**self).take_warnings()
+            }
+        }
+    )*};
 }
-
-impl<R: Recorder + ?Sized> Recorder for Box<R> {
-    fn begin(&mut self, scene: &Scene, meta: &RunMeta) -> Result<()> {
-        (**self).begin(scene, meta)
-    }
-    fn record(&mut self, frame: &Frame<'_>) -> Result<()> {
-        (**self).record(frame)
-    }
-    fn finish(&mut self, summary: &serde_json::Value) -> Result<()> {
-        (**self).finish(summary)
-    }
-    fn active(&self) -> bool {
-        (**self).active()
-    }
-    fn take_warnings(&mut self) -> Vec<String> {
-        (**self).take_warnings()
-    }
-}
+forward_recorder!(&mut R, Box<R>);
 
 /// The null sink: recording off costs nothing.
 impl Recorder for () {

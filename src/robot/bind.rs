@@ -113,27 +113,40 @@ pub struct Robot {
     pub joint_names: [String; 12],
 }
 
+/// Whether actuator `a` is a plain torque motor: fixed gain, no bias, no dynamics.
+fn is_motor(model: &MjModel, a: usize) -> bool {
+    model.actuator_gaintype()[a] == mjtGain::mjGAIN_FIXED
+        && model.actuator_biastype()[a] == mjtBias::mjBIAS_NONE
+        && model.actuator_dyntype()[a] == mjtDyn::mjDYN_NONE
+}
+
+/// The first actuator whose transmission is joint `joint`.
+fn actuator_on(model: &MjModel, joint: usize) -> Option<usize> {
+    let (trn, trntype) = (model.actuator_trnid(), model.actuator_trntype());
+    (0..model.nu() as usize).find(|&a| trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == joint)
+}
+
+/// Whether geom `g` can touch anything (a visual-only geom has contype = conaffinity = 0).
+pub fn geom_collides(model: &MjModel, g: usize) -> bool {
+    model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0
+}
+
 /// Turn the actuators of `map`'s leg joints that are not plain torque motors (position, velocity,
 /// or general actuators with a gain or bias of their own) into torque motors, in place: gain 1,
 /// no bias, no dynamics, no control range (a position actuator's ctrlrange is in radians, not
 /// N·m); their forcerange still limits the torque. quadcpg's PD is then the only controller.
 /// Returns one note naming the converted actuators (none if all were motors already).
 pub fn to_torque_motors(model: &mut MjModel, map: &RobotMap) -> Vec<String> {
-    let trn = model.actuator_trnid().to_vec();
-    let trntype = model.actuator_trntype().to_vec();
     let mut converted = Vec::new();
     for names in map.legs() {
         for j in 0..3 {
             let Some(joint) = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &names.joints[j]) else { continue };
             let found = match &names.actuators {
                 Some(acts) => model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, &acts[j]),
-                None => (0..model.nu() as usize).find(|&a| trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == joint),
+                None => actuator_on(model, joint),
             };
             let Some(a) = found else { continue };
-            let motor = model.actuator_gaintype()[a] == mjtGain::mjGAIN_FIXED
-                && model.actuator_biastype()[a] == mjtBias::mjBIAS_NONE
-                && model.actuator_dyntype()[a] == mjtDyn::mjDYN_NONE;
-            if motor || trntype[a] != mjtTrn::mjTRN_JOINT {
+            if is_motor(model, a) || model.actuator_trntype()[a] != mjtTrn::mjTRN_JOINT {
                 continue;
             }
             converted.push(model.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a).unwrap_or("?").to_string());
@@ -197,7 +210,7 @@ impl Robot {
                                 }
                                 Some(a) => Some(a),
                             },
-                            None => (0..model.nu() as usize).find(|&a| trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == id),
+                            None => actuator_on(model, id),
                         };
                         match found {
                             None => missing.push(format!("an actuator for {} {} joint '{name}'", LEGS[l], JOINTS[j])),
@@ -210,10 +223,9 @@ impl Robot {
             let geom = model.name_to_id(MjtObjBase::mjOBJ_GEOM, foot).or_else(|| {
                 let body = model.name_to_id(MjtObjBase::mjOBJ_BODY, foot)?;
                 // Colliding geoms first (a visual copy of the foot never touches the ground).
-                let collides = |g: &usize| model.geom_contype()[*g] != 0 || model.geom_conaffinity()[*g] != 0;
                 let mut geoms: Vec<usize> = (0..model.ngeom() as usize).filter(|&g| model.geom_bodyid()[g] as usize == body).collect();
-                geoms.sort_by_key(|g| !collides(g));
-                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE && collides(&g)).or(geoms.first().copied())
+                geoms.sort_by_key(|&g| !geom_collides(model, g));
+                geoms.iter().copied().find(|&g| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE && geom_collides(model, g)).or(geoms.first().copied())
             });
             match geom {
                 None => missing.push(format!("{} foot geom or body '{foot}'", LEGS[l])),
@@ -239,11 +251,7 @@ impl Robot {
         for i in 0..12 {
             let a = actuator[i];
             let name = model.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, a).unwrap_or("?").to_string();
-            let motor = model.actuator_gaintype()[a] == mjtGain::mjGAIN_FIXED
-                && model.actuator_biastype()[a] == mjtBias::mjBIAS_NONE
-                && model.actuator_dyntype()[a] == mjtDyn::mjDYN_NONE
-                && trntype[a] == mjtTrn::mjTRN_JOINT
-                && trn[a][0] as usize == joint_id[i];
+            let motor = is_motor(model, a) && trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == joint_id[i];
             if !motor {
                 bad.push(name);
                 continue;

@@ -12,7 +12,7 @@
 use mujoco_rs::mujoco_c::mjtJoint;
 use mujoco_rs::prelude::*;
 
-use super::bind::{LegNames, RobotMap, LEGS};
+use super::bind::{geom_collides, LegNames, RobotMap, LEGS};
 use crate::error::{Error, Result};
 
 /// A mapping found from the kinematic tree of `model` (see the module docs).
@@ -116,9 +116,8 @@ pub fn discover(model: &MjModel) -> Result<RobotMap> {
         let knee_body = model.jnt_bodyid()[js[2]] as usize;
         // Only geoms that can touch anything: a visual copy of the foot (contype = conaffinity
         // = 0) sits at the same place and would never report a contact.
-        let collides = |g: usize| model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0;
         let geoms: Vec<usize> =
-            (0..model.ngeom() as usize).filter(|&g| collides(g) && is_under(model.geom_bodyid()[g] as usize, knee_body)).collect();
+            (0..model.ngeom() as usize).filter(|&g| geom_collides(model, g) && is_under(model.geom_bodyid()[g] as usize, knee_body)).collect();
         let sphere = |g: usize| model.geom_type()[g] == MjtGeomBase::mjGEOM_SPHERE;
         let lowest = |gs: &mut dyn Iterator<Item = usize>| gs.min_by(|&a, &b| data.geom_xpos()[a][2].total_cmp(&data.geom_xpos()[b][2]));
         let foot = lowest(&mut geoms.iter().copied().filter(|&g| sphere(g))).or_else(|| lowest(&mut geoms.iter().copied()));

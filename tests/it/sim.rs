@@ -7,6 +7,15 @@ use quadcpg::leg::TwoLink;
 use quadcpg::pd::JointCommand;
 use std::sync::atomic::AtomicBool;
 
+/// `text` (a model or a config) written to file `name` in a folder of its own (per test and process).
+fn model_file(test: &str, name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("quadcpg-{test}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 fn run_args(gait: &str, duration: f64) -> RunSpec {
     RunSpec::for_gait(gait, duration)
 }
@@ -311,10 +320,7 @@ fn the_built_in_models_parts_are_found_from_its_tree() {
     let model = quadcpg::sim::load_model(None).unwrap();
     let found = quadcpg::robot::discover::discover(&model).unwrap();
     assert_eq!(found, quadcpg::robot::RobotMap::builtin());
-    let dir = std::env::temp_dir().join(format!("quadcpg-discover-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("copy.xml");
-    std::fs::write(&path, quadcpg::sim::BUILTIN_MODEL).unwrap();
+    let path = model_file("discover", "copy.xml", quadcpg::sim::BUILTIN_MODEL);
     let mut a = run_args("trot", 4.0);
     a.model = Some(path);
     let (s, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
@@ -328,10 +334,7 @@ fn the_built_in_models_parts_are_found_from_its_tree() {
 fn a_model_without_ground_gets_a_floor() {
     let xml = quadcpg::sim::BUILTIN_MODEL.lines().filter(|l| !l.contains("name=\"floor\"")).collect::<Vec<_>>().join("\n");
     assert_ne!(xml.len(), quadcpg::sim::BUILTIN_MODEL.len());
-    let dir = std::env::temp_dir().join(format!("quadcpg-nofloor-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("nofloor.xml");
-    std::fs::write(&path, &xml).unwrap();
+    let path = model_file("nofloor", "nofloor.xml", &xml);
     let mut a = run_args("trot", 6.0);
     a.model = Some(path.clone());
     let p = prepare(&a).unwrap();
@@ -356,10 +359,7 @@ fn flipped_joint_axes_give_the_same_robot() {
         .replace(r#"<joint axis="0 1 0" range="-2.818 -0.888"/>"#, r#"<joint axis="0 -1 0" range="0.888 2.818"/>"#)
         .replace("0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8", "0 -0.9 1.8 0 -0.9 1.8 0 -0.9 1.8 0 -0.9 1.8");
     assert_eq!(xml.matches("0 -1 0").count(), 2, "the test's edits did not apply");
-    let dir = std::env::temp_dir().join(format!("quadcpg-flipped-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("flipped.xml");
-    std::fs::write(&path, &xml).unwrap();
+    let path = model_file("flipped", "flipped.xml", &xml);
     for gait in ["trot", "walk"] {
         let mut a = run_args(gait, 6.0);
         a.model = Some(path.clone());
@@ -387,10 +387,7 @@ fn position_actuators_become_torque_motors_limited_by_forcerange() {
         .replace(r#"<motor ctrlrange="-35.55 35.55"/>"#, r#"<position ctrlrange="-3 3" forcerange="-35.55 35.55"/>"#)
         .replace("<motor ", "<position ");
     assert!(!xml.contains("<motor"));
-    let dir = std::env::temp_dir().join(format!("quadcpg-position-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("position.xml");
-    std::fs::write(&path, &xml).unwrap();
+    let path = model_file("position", "position.xml", &xml);
     let mut a = run_args("trot", 4.0);
     a.model = Some(path);
     let p = prepare(&a).unwrap();
@@ -408,10 +405,7 @@ fn position_actuators_become_torque_motors_limited_by_forcerange() {
 fn the_tightest_actuator_limit_is_the_torque_limit() {
     let xml = quadcpg::sim::BUILTIN_MODEL
         .replace(r#"<motor ctrlrange="-23.7 23.7"/>"#, r#"<motor ctrlrange="-45.43 45.43" forcelimited="true" forcerange="-23.7 23.7"/>"#);
-    let dir = std::env::temp_dir().join(format!("quadcpg-limits-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("limits.xml");
-    std::fs::write(&path, &xml).unwrap();
+    let path = model_file("limits", "limits.xml", &xml);
     let mut a = run_args("trot", 1.0);
     a.model = Some(path);
     let p = prepare(&a).unwrap();
@@ -456,10 +450,7 @@ fn torque_limited_ticks_are_counted_from_the_applied_torques() {
     let s = sim.summary(1.0, false);
     assert_eq!(s.torque_limited_ticks, count);
     assert!((s.torque_limited_fraction - count as f64 / n as f64).abs() < 1e-12);
-    let dir = std::env::temp_dir().join(format!("quadcpg-stiff-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("stiff.toml");
-    std::fs::write(&cfg, "[gait]\nkp = 2000.0\nkd = 5.0\n").unwrap();
+    let cfg = model_file("stiff", "stiff.toml", "[gait]\nkp = 2000.0\nkd = 5.0\n");
     let mut a = run_args("trot", 3.0);
     a.config = Some(cfg);
     let (stiff, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
@@ -502,10 +493,7 @@ fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() 
     }
     // The home key: base height × s, joint angles unchanged.
     xml = xml.replace("qpos=\"0 0 0.30 1", &format!("qpos=\"0 0 {} 1", 0.30 * s));
-    let dir = std::env::temp_dir().join(format!("quadcpg-big-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("big.xml");
-    std::fs::write(&path, &xml).unwrap();
+    let path = model_file("big", "big.xml", &xml);
     for gait in ["trot", "walk"] {
         let mut a = run_args(gait, 20.0);
         a.model = Some(path.clone());
