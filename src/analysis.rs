@@ -1,17 +1,28 @@
 //! Gait analysis from foot–floor contact forces and the base trajectory: touchdown and liftoff
-//! events, duty factor and footfall phase per leg, stride frequency, speed, drift, heading,
-//! posture, falls, cost of transport Σ|τ·q̇| / (m g v) and Froude number v² / (g h).
+//! events, duty factor, footfall phase and touchdowns per CPG cycle per leg, stride frequency,
+//! speed, drift, heading, posture, falls, cost of transport Σ|τ·q̇| / (m g v) and Froude number
+//! v² / (g h).
 //!
-//! Contact is decided with hysteresis on the normal force (on above [`Thresholds::on_n`], off
-//! below [`Thresholds::off_n`]: [`ON_N`] and [`OFF_N`] on the built-in model, scaled with the
-//! robot's weight elsewhere); an air phase shorter than [`MIN_AIR_S`] is a bounce, not a new step, and a contact
-//! shorter than [`MIN_CONTACT_S`] is a scuff during swing (its touchdown event is reported once the
-//! contact has lasted that long, stamped with its start). Metrics are
-//! taken over a window that skips the start-up transient ([`Analyzer::window_start`]).
-//! Pure: fed one sample per control tick, no MuJoCo access.
+//! **Contacts** (the README's rule, in this order):
+//! 1. *raw contact*: hysteresis on the normal force, on above [`Thresholds::on_n`] and off below
+//!    [`Thresholds::off_n`] ([`ON_N`] and [`OFF_N`] on the built-in model, scaled with the
+//!    robot's weight elsewhere);
+//! 2. *bounces*: raw contacts separated by an air phase shorter than [`MIN_AIR_S`] are one
+//!    contact, from the first piece's start to the last piece's end (at 500 Hz a landing is often
+//!    a string of short pieces with one- or two-tick gaps at zero force);
+//! 3. *scuffs*: a contact (after merging) shorter than [`MIN_CONTACT_S`] is not a step.
+//!
+//! A step's touchdown is its first touch; its liftoff is the end of its last piece. Events are
+//! reported when they are certain: a touchdown once the contact has lasted [`MIN_CONTACT_S`]
+//! (stamped with its start), a liftoff once the air phase has lasted [`MIN_AIR_S`] (stamped with
+//! its start). The duty factor is the time from touchdown to liftoff over the window's time.
+//!
+//! Metrics are taken over a window that skips the start-up transient
+//! ([`Analyzer::window_start`]) and ends at the last sample or at a fall. Pure: fed one sample
+//! per control tick, no MuJoCo access.
 
 use serde::Serialize;
-use std::f64::consts::TAU;
+use std::f64::consts::{PI, TAU};
 
 /// Normal force above which a foot of the built-in model is in contact, N.
 pub const ON_N: f64 = crate::robot::desc::BUILTIN_CONTACT_ON_N;
@@ -37,10 +48,12 @@ impl Thresholds {
         Thresholds { on_n: robot.contact_on_n, off_n: robot.contact_off_n, fall_height_fraction: robot.fall_height_fraction }
     }
 }
-/// Shortest air phase that counts as a step, s.
+/// Air phases shorter than this are bounces (the contacts on either side are one), s.
 pub const MIN_AIR_S: f64 = 0.05;
-/// Shortest ground contact that counts as a step (shorter ones are scuffs), s.
+/// Contacts (after merging bounces) shorter than this are scuffs, not steps, s.
 pub const MIN_CONTACT_S: f64 = 0.03;
+/// Slack on the two durations above for the sum of float timesteps, s.
+const TIME_EPS: f64 = 1e-9;
 /// Gravity, m/s².
 pub const G: f64 = 9.81;
 
@@ -58,17 +71,27 @@ pub struct Sample {
     pub power: f64,
     /// A part of the robot other than the feet touches the ground.
     pub body_contact: bool,
+    /// Each leg's oscillator phase, rad (wrapped or not; the analyzer unwraps it into cycles).
+    pub cpg_phase: [f64; 4],
+    /// Mean height of the hip (thigh) joints above the ground, m.
+    pub hip_height: f64,
 }
 
+/// Contact state of one foot.
 #[derive(Clone, Copy, Debug, Default)]
 struct Foot {
-    contact: bool,
-    /// Time of the last liftoff (for bounce rejection).
-    last_liftoff: f64,
-    /// Time the current contact began.
-    since: f64,
-    /// A contact began but has not lasted MIN_CONTACT_S yet.
-    pending: bool,
+    /// Raw contact (hysteresis on the normal force).
+    raw: bool,
+    /// A contact (a string of raw pieces with air gaps under MIN_AIR_S) is open.
+    open: bool,
+    /// Its first touch, s.
+    start: f64,
+    /// The CPG cycles of the leg at `start`.
+    start_cycles: f64,
+    /// It has lasted MIN_CONTACT_S: a step, reported.
+    confirmed: bool,
+    /// End of its latest raw piece (start of the current air gap), s.
+    gap_since: f64,
 }
 
 /// A touchdown or liftoff event.
@@ -84,9 +107,14 @@ pub struct Event {
 pub struct Analyzer {
     window_start: f64,
     feet: [Foot; 4],
-    /// Touchdown times per leg (after bounce merging).
+    /// Touchdown times per leg.
     touchdowns: [Vec<f64>; 4],
-    contact_time: [f64; 4],
+    /// The leg's CPG cycles (unwrapped phase / 2π) at each touchdown.
+    touchdown_cycles: [Vec<f64>; 4],
+    /// Liftoff times per leg (of confirmed steps, in order; one per touchdown but the open one).
+    liftoffs: [Vec<f64>; 4],
+    /// Unwrapped CPG phase per leg, cycles.
+    cycles: [f64; 4],
     window_time: f64,
     energy: f64,
     last_t: Option<f64>,
@@ -95,11 +123,12 @@ pub struct Analyzer {
     last: Option<Sample>,
     yaw_unwrapped: f64,
     height_sum: f64,
+    hip_height_sum: f64,
     roll_sq: f64,
     pitch_sq: f64,
     max_tilt: f64,
     fell_at: Option<f64>,
-    /// Hip height used for falls and the Froude number, m.
+    /// Hip height used for falls, m.
     nominal_height: f64,
     /// Robot mass, kg.
     mass: f64,
@@ -111,34 +140,54 @@ pub struct Analyzer {
 pub struct GaitMetrics {
     pub fell: bool,
     pub fell_at_s: Option<f64>,
+    /// Distance over the window along the initial heading / the window's duration, m/s.
     pub mean_forward_speed_mps: f64,
+    /// Over the window, along the initial heading, m.
     pub distance_m: f64,
+    /// Over the window, across the initial heading (left positive), m.
     pub lateral_drift_m: f64,
+    /// Over the window, deg.
     pub yaw_change_deg: f64,
+    /// Per leg, time from touchdown to liftoff over the window's time.
     pub duty_factor: [f64; 4],
     pub footfall_phase: [f64; 4],
+    /// LF's touchdowns per second over the window (first to last touchdown), Hz.
     pub stride_frequency_hz: f64,
     pub strides: usize,
+    /// Per leg, touchdowns per CPG cycle over the window (first to last touchdown, cycles of the
+    /// leg's own oscillator): 1.0 when the leg steps once per cycle; 0 with fewer than two.
+    pub touchdowns_per_cycle: [f64; 4],
+    /// Per leg, the leg's CPG phase at its touchdowns (circular mean, cycles in [−0.5, 0.5)):
+    /// 0 when the feet land when the foot path says (φ ≡ 0), negative when early. NaN without one.
+    pub touchdown_phase_cycles: [f64; 4],
+    /// The oscillators' mean frequency over the window (LF's, first to last touchdown), Hz.
+    pub cpg_frequency_hz: f64,
     pub cost_of_transport: Option<f64>,
+    /// v² / (g h) with h the mean measured hip height over the window.
     pub froude: f64,
     pub mean_body_height_m: f64,
+    /// Mean height of the hip joints above the ground over the window, m.
+    pub mean_hip_height_m: f64,
     pub roll_rms_deg: f64,
     pub pitch_rms_deg: f64,
     pub analysis_window_s: [f64; 2],
 }
 
 impl Analyzer {
-    /// `window_start`: sim time from which metrics are taken, s; `nominal_height`: hip height, m;
-    /// `mass`: robot mass, kg; `thresholds`: contact and fall rules.
+    /// `window_start`: sim time from which metrics are taken, s; `nominal_height`: hip height, m
+    /// (the fall rule); `mass`: robot mass, kg; `thresholds`: contact and fall rules.
     pub fn new(window_start: f64, nominal_height: f64, mass: f64, thresholds: Thresholds) -> Self {
         // Preallocate event storage for long runs so that the step loop does not allocate
         // (about 10 strides per second per leg at most, 10 minutes).
         let cap = 8192;
+        let vecs = || std::array::from_fn(|_| Vec::with_capacity(cap));
         Analyzer {
             window_start,
             feet: [Foot::default(); 4],
-            touchdowns: std::array::from_fn(|_| Vec::with_capacity(cap)),
-            contact_time: [0.0; 4],
+            touchdowns: vecs(),
+            touchdown_cycles: vecs(),
+            liftoffs: vecs(),
+            cycles: [0.0; 4],
             window_time: 0.0,
             energy: 0.0,
             last_t: None,
@@ -147,6 +196,7 @@ impl Analyzer {
             last: None,
             yaw_unwrapped: 0.0,
             height_sum: 0.0,
+            hip_height_sum: 0.0,
             roll_sq: 0.0,
             pitch_sq: 0.0,
             max_tilt: 0.0,
@@ -161,44 +211,52 @@ impl Analyzer {
         self.window_start
     }
 
-    /// Feed one sample; returns the events it caused (touchdown/liftoff per leg).
+    /// Feed one sample; returns the events it made certain (touchdown/liftoff per leg).
     pub fn push(&mut self, s: Sample) -> [Option<Event>; 4] {
         let mut events = [None; 4];
         let dt = self.last_t.map_or(0.0, |t| s.t - t);
-        // Unwrap yaw.
         let mut s = s;
+        // Unwrap yaw and the CPG phases.
         if let Some(prev) = self.last {
-            let mut dy = s.rpy[2] - prev.rpy[2];
-            dy = crate::cpg::network::rem_tau(dy + std::f64::consts::PI) - std::f64::consts::PI;
-            self.yaw_unwrapped += dy;
+            self.yaw_unwrapped += wrap_pi(s.rpy[2] - prev.rpy[2]);
+            for l in 0..4 {
+                self.cycles[l] += wrap_pi(s.cpg_phase[l] - prev.cpg_phase[l]) / TAU;
+            }
         } else {
             self.yaw_unwrapped = s.rpy[2];
+            self.cycles = s.cpg_phase.map(|p| p / TAU);
         }
+        let raw_phase = s.cpg_phase;
         s.rpy[2] = self.yaw_unwrapped;
-        for (leg, foot) in self.feet.iter_mut().enumerate() {
-            let f = s.foot_normal[leg];
-            if !foot.contact && f > self.thresholds.on_n {
-                foot.contact = true;
-                foot.since = s.t;
-                // A short air phase is a bounce: keep the previous touchdown.
-                let bounce = !self.touchdowns[leg].is_empty() && s.t - foot.last_liftoff < MIN_AIR_S;
-                foot.pending = !bounce;
-            } else if foot.contact && f < self.thresholds.off_n {
-                foot.contact = false;
-                if foot.pending {
-                    // Lifted again before MIN_CONTACT_S: a scuff during swing, not a step.
-                    foot.pending = false;
-                } else {
-                    foot.last_liftoff = s.t;
-                    events[leg] = Some(Event { leg, t: s.t, touchdown: false });
+        for leg in 0..4 {
+            let foot = &mut self.feet[leg];
+            // An air phase that has lasted MIN_AIR_S ends the contact before it: a liftoff.
+            if foot.open && !foot.raw && s.t - foot.gap_since >= MIN_AIR_S - TIME_EPS {
+                foot.open = false;
+                if foot.confirmed && self.liftoffs[leg].len() < self.liftoffs[leg].capacity() {
+                    self.liftoffs[leg].push(foot.gap_since);
+                    events[leg] = Some(Event { leg, t: foot.gap_since, touchdown: false });
                 }
             }
-            if foot.pending && s.t - foot.since >= MIN_CONTACT_S {
-                foot.pending = false;
-                if self.touchdowns[leg].len() < self.touchdowns[leg].capacity() {
-                    self.touchdowns[leg].push(foot.since);
+            let f = s.foot_normal[leg];
+            let raw = if foot.raw { f >= self.thresholds.off_n } else { f > self.thresholds.on_n };
+            if raw && !foot.raw && !foot.open {
+                // A first touch after a real air phase: a new contact (a step if it lasts).
+                *foot = Foot { raw, open: true, start: s.t, start_cycles: self.cycles[leg], confirmed: false, gap_since: s.t };
+            } else if !raw && foot.raw {
+                foot.gap_since = s.t;
+            }
+            foot.raw = raw;
+            if foot.open && !foot.confirmed {
+                let end = if raw { s.t } else { foot.gap_since };
+                if end - foot.start >= MIN_CONTACT_S - TIME_EPS {
+                    foot.confirmed = true;
+                    if self.touchdowns[leg].len() < self.touchdowns[leg].capacity() {
+                        self.touchdowns[leg].push(foot.start);
+                        self.touchdown_cycles[leg].push(foot.start_cycles);
+                    }
+                    events[leg] = Some(Event { leg, t: foot.start, touchdown: true });
                 }
-                events[leg] = Some(Event { leg, t: foot.since, touchdown: true });
             }
         }
         if s.t >= self.window_start && self.fell_at.is_none() {
@@ -206,13 +264,9 @@ impl Analyzer {
                 self.at_window = Some(s);
             }
             self.window_time += dt;
-            for leg in 0..4 {
-                if self.feet[leg].contact {
-                    self.contact_time[leg] += dt;
-                }
-            }
             self.energy += s.power * dt;
             self.height_sum += s.base_pos[2] * dt;
+            self.hip_height_sum += s.hip_height * dt;
             self.roll_sq += s.rpy[0] * s.rpy[0] * dt;
             self.pitch_sq += s.rpy[1] * s.rpy[1] * dt;
         }
@@ -220,6 +274,8 @@ impl Analyzer {
         if self.fell_at.is_none() && (s.body_contact || s.base_pos[2] < self.thresholds.fall_height_fraction * self.nominal_height || s.rpy[0].abs() > 1.0 || s.rpy[1].abs() > 1.0) {
             self.fell_at = Some(s.t);
         }
+        // The stored sample keeps the phases as fed (the next tick unwraps against them).
+        s.cpg_phase = raw_phase;
         if self.first.is_none() {
             self.first = Some(s);
         }
@@ -233,9 +289,10 @@ impl Analyzer {
         self.fell_at.is_some()
     }
 
-    /// Whether leg `leg` is currently in contact.
-    pub fn in_contact(&self, leg: usize) -> bool {
-        self.feet[leg].contact
+    /// Whether leg `leg` is in a step now (touched down, not lifted off; bounces merged, not
+    /// counting a contact until it has lasted [`MIN_CONTACT_S`]).
+    pub fn in_stance(&self, leg: usize) -> bool {
+        self.feet[leg].open && self.feet[leg].confirmed
     }
 
     /// Current unwrapped yaw, rad.
@@ -243,8 +300,20 @@ impl Analyzer {
         self.yaw_unwrapped
     }
 
+    /// Leg `leg`'s touchdown times, s.
     pub fn touchdowns(&self, leg: usize) -> &[f64] {
         &self.touchdowns[leg]
+    }
+
+    /// Leg `leg`'s liftoff times, s.
+    pub fn liftoffs(&self, leg: usize) -> &[f64] {
+        &self.liftoffs[leg]
+    }
+
+    /// The end of the window: the fall, or the last sample.
+    fn window_end(&self) -> f64 {
+        let last = self.last.map_or(0.0, |s| s.t);
+        self.fell_at.map_or(last, |f| f.min(last))
     }
 
     /// The metrics over the window `[window_start, last sample]` (or up to the fall).
@@ -255,49 +324,111 @@ impl Analyzer {
         let start = self.at_window.unwrap_or(first);
         let end = last;
         let span = (end.t - start.t).max(1e-12);
-        let yaw0 = first.rpy[2];
-        // Forward/lateral in the initial heading frame.
-        let (c, s) = (yaw0.cos(), yaw0.sin());
-        let along = |a: [f64; 3], b: [f64; 3]| ((b[0] - a[0]) * c + (b[1] - a[1]) * s, -(b[0] - a[0]) * s + (b[1] - a[1]) * c);
-        let (dist, lat) = along(first.base_pos, end.base_pos);
-        let (wdist, _) = along(start.base_pos, end.base_pos);
-        let speed = if self.window_time > 0.0 { wdist / span } else { 0.0 };
+        let (dist, lat) = self.along(start.base_pos, end.base_pos);
+        let speed = if self.window_time > 0.0 { dist / span } else { 0.0 };
 
-        let w0 = start.t;
-        let w1 = end.t;
-        let lf: Vec<f64> = self.touchdowns_between(0, w0, w1);
-        let stride_frequency_hz = if lf.len() >= 2 { (lf.len() - 1) as f64 / (lf[lf.len() - 1] - lf[0]) } else { 0.0 };
+        let (w0, w1) = (start.t, self.window_end());
+        let lf = self.touchdown_range(0, w0, w1);
+        let (stride_frequency_hz, cpg_frequency_hz) = self.stride_frequency(w0, w1);
+        let touchdowns_per_cycle = self.touchdowns_per_cycle(w0, w1);
         let footfall_phase = self.footfall_phase(w0, w1);
-        let duty_factor = self.contact_time.map(|c| if self.window_time > 0.0 { c / self.window_time } else { 0.0 });
-        let mean_height = if self.window_time > 0.0 { self.height_sum / self.window_time } else { end.base_pos[2] };
-        let cost_of_transport = if wdist > 1e-3 && self.energy > 0.0 { Some(self.energy / (self.mass_g() * wdist)) } else { None };
+        let duty_factor = self.duty_factor(w0, w1);
+        let mean = |sum: f64, now: f64| if self.window_time > 0.0 { sum / self.window_time } else { now };
+        let mean_hip_height_m = mean(self.hip_height_sum, end.hip_height);
+        let cost_of_transport = if dist > 1e-3 && self.energy > 0.0 { Some(self.energy / (self.mass * G * dist)) } else { None };
         GaitMetrics {
             fell: self.fell_at.is_some(),
             fell_at_s: self.fell_at,
             mean_forward_speed_mps: speed,
             distance_m: dist,
             lateral_drift_m: lat,
-            yaw_change_deg: (end.rpy[2] - yaw0).to_degrees(),
+            yaw_change_deg: (end.rpy[2] - start.rpy[2]).to_degrees(),
             duty_factor,
             footfall_phase,
             stride_frequency_hz,
             strides: lf.len().saturating_sub(1),
+            touchdowns_per_cycle,
+            touchdown_phase_cycles: self.touchdown_phase(w0, w1),
+            cpg_frequency_hz,
             cost_of_transport,
-            froude: speed * speed / (G * self.nominal_height),
-            mean_body_height_m: mean_height,
+            froude: if mean_hip_height_m > 0.0 { speed * speed / (G * mean_hip_height_m) } else { f64::NAN },
+            mean_body_height_m: mean(self.height_sum, end.base_pos[2]),
+            mean_hip_height_m,
             roll_rms_deg: (self.roll_sq / self.window_time.max(1e-12)).sqrt().to_degrees(),
             pitch_rms_deg: (self.pitch_sq / self.window_time.max(1e-12)).sqrt().to_degrees(),
             analysis_window_s: [w0, w1],
         }
     }
 
-    fn mass_g(&self) -> f64 {
-        self.mass * G
+    /// LF's touchdowns per second over [w0, w1] (first to last touchdown in it), and LF's
+    /// oscillator cycles per second over the same span, Hz; zeros with fewer than two.
+    pub fn stride_frequency(&self, w0: f64, w1: f64) -> (f64, f64) {
+        let r = self.touchdown_range(0, w0, w1);
+        if r.len() < 2 {
+            return (0.0, 0.0);
+        }
+        let (t, c) = (&self.touchdowns[0], &self.touchdown_cycles[0]);
+        let span = t[r.end - 1] - t[r.start];
+        ((r.len() - 1) as f64 / span, (c[r.end - 1] - c[r.start]) / span)
     }
 
     /// Leg `leg`'s touchdowns in [w0, w1], s.
     fn touchdowns_between(&self, leg: usize, w0: f64, w1: f64) -> Vec<f64> {
         self.touchdowns[leg].iter().copied().filter(|&t| t >= w0 && t <= w1).collect()
+    }
+
+    /// Indices of leg `leg`'s touchdowns in [w0, w1].
+    fn touchdown_range(&self, leg: usize, w0: f64, w1: f64) -> std::ops::Range<usize> {
+        let td = &self.touchdowns[leg];
+        td.partition_point(|&t| t < w0)..td.partition_point(|&t| t <= w1)
+    }
+
+    /// Per leg, touchdowns per CPG cycle over [w0, w1]: from the first touchdown in it to the
+    /// last, (n − 1) / (the leg's oscillator cycles between them); 0 with fewer than two.
+    pub fn touchdowns_per_cycle(&self, w0: f64, w1: f64) -> [f64; 4] {
+        std::array::from_fn(|leg| {
+            let r = self.touchdown_range(leg, w0, w1);
+            if r.len() < 2 {
+                return 0.0;
+            }
+            let c = &self.touchdown_cycles[leg];
+            let cycles = c[r.end - 1] - c[r.start];
+            if cycles > 0.0 { (r.len() - 1) as f64 / cycles } else { 0.0 }
+        })
+    }
+
+    /// Per leg, the circular mean of its CPG phase at its touchdowns in [w0, w1], cycles in
+    /// [−0.5, 0.5); NaN without a touchdown.
+    pub fn touchdown_phase(&self, w0: f64, w1: f64) -> [f64; 4] {
+        std::array::from_fn(|leg| {
+            let r = self.touchdown_range(leg, w0, w1);
+            let (sx, sy) = self.touchdown_cycles[leg][r].iter().fold((0.0, 0.0), |(x, y), c| (x + (TAU * c).cos(), y + (TAU * c).sin()));
+            if sx == 0.0 && sy == 0.0 { f64::NAN } else { sy.atan2(sx) / TAU }
+        })
+    }
+
+    /// Per leg, the time from touchdown to liftoff inside [w0, w1] over w1 − w0.
+    pub fn duty_factor(&self, w0: f64, w1: f64) -> [f64; 4] {
+        if w1 <= w0 {
+            return [0.0; 4];
+        }
+        let last = self.last.map_or(w1, |s| s.t);
+        std::array::from_fn(|leg| {
+            let (td, lo) = (&self.touchdowns[leg], &self.liftoffs[leg]);
+            let mut time = 0.0;
+            for (i, &a) in td.iter().enumerate() {
+                // The step still open at the end lasts until its latest raw contact.
+                let b = match lo.get(i) {
+                    Some(&b) => b,
+                    None => {
+                        let f = &self.feet[leg];
+                        if f.raw { last } else { f.gap_since }
+                    }
+                };
+                time += (b.min(w1) - a.max(w0)).max(0.0);
+            }
+            time / (w1 - w0)
+        })
     }
 
     /// Footfall phase of each leg over [w0, w1]: where in each LF stride the leg lands
@@ -334,11 +465,23 @@ impl Analyzer {
         self.at_window.as_ref()
     }
 
+    /// Displacement from base position `a` to `b` along and across the initial heading, m.
+    fn along(&self, a: [f64; 3], b: [f64; 3]) -> (f64, f64) {
+        let yaw0 = self.first.map_or(0.0, |f| f.rpy[2]);
+        let (c, s) = (yaw0.cos(), yaw0.sin());
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        (dx * c + dy * s, -dx * s + dy * c)
+    }
+
     /// Distance (m) from base position `a` to `b` along the initial heading.
     pub fn forward_distance(&self, a: [f64; 3], b: [f64; 3]) -> f64 {
-        let yaw0 = self.first.map_or(0.0, |f| f.rpy[2]);
-        (b[0] - a[0]) * yaw0.cos() + (b[1] - a[1]) * yaw0.sin()
+        self.along(a, b).0
     }
+}
+
+/// `x` wrapped to [−π, π).
+fn wrap_pi(x: f64) -> f64 {
+    crate::cpg::network::rem_tau(x + PI) - PI
 }
 
 /// Signed footfall error to a target, cycles, wrapped to [−0.5, 0.5) (0.987 against 0 is −0.013).
@@ -347,4 +490,46 @@ pub fn footfall_error(phase: [f64; 4], target: [f64; 4]) -> [f64; 4] {
         let e = (phase[l] - target[l]).rem_euclid(1.0);
         if e >= 0.5 { e - 1.0 } else { e }
     })
+}
+
+/// Largest footfall error (cycles) of a gait that is the one commanded.
+pub const FOOTFALL_TOL: f64 = 0.05;
+/// Largest relative difference of a leg's touchdowns per CPG cycle from 1, and of the stride
+/// frequency from the oscillators' frequency, of a gait that is the one commanded.
+pub const CYCLE_TOL: f64 = 0.03;
+
+/// What the feet did, for the gait verdict: a part of the run with one gait in force.
+#[derive(Clone, Copy, Debug)]
+pub struct GaitEvidence {
+    /// Signed footfall error per leg to the gait table, cycles (NaN: the leg never landed
+    /// inside an LF stride).
+    pub footfall_error: [f64; 4],
+    pub touchdowns_per_cycle: [f64; 4],
+    pub stride_frequency_hz: f64,
+    pub cpg_frequency_hz: f64,
+}
+
+/// The gait verdict: the reasons (one short clause each) why the feet did not walk the gait
+/// commanded; empty when they did. Footfalls within [`FOOTFALL_TOL`] of the table, every leg
+/// stepping once per CPG cycle within [`CYCLE_TOL`], the stride at the oscillators' frequency
+/// within [`CYCLE_TOL`]. A fall is reported by the caller.
+pub fn gait_verdict(e: &GaitEvidence) -> Vec<String> {
+    let mut out = Vec::new();
+    for l in 1..4 {
+        let err = e.footfall_error[l];
+        if err.is_nan() {
+            out.push(format!("{} never landed inside an LF stride", crate::robot::bind::LEGS[l]));
+        } else if err.abs() > FOOTFALL_TOL {
+            out.push(format!("{} lands {:.2} cycle {} (tolerance {FOOTFALL_TOL})", crate::robot::bind::LEGS[l], err.abs(), if err < 0.0 { "early" } else { "late" }));
+        }
+    }
+    for (l, &n) in e.touchdowns_per_cycle.iter().enumerate() {
+        if (n - 1.0).abs() > CYCLE_TOL {
+            out.push(format!("{} steps {n:.2} times per CPG cycle", crate::robot::bind::LEGS[l]));
+        }
+    }
+    if e.cpg_frequency_hz > 0.0 && (e.stride_frequency_hz / e.cpg_frequency_hz - 1.0).abs() > CYCLE_TOL {
+        out.push(format!("stride {:.2} Hz against the CPG's {:.2} Hz", e.stride_frequency_hz, e.cpg_frequency_hz));
+    }
+    out
 }

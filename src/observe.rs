@@ -119,3 +119,10 @@ pub fn joint_power(data: &MjData<&MjModel>, robot: &Robot, tau: &[f64; 12]) -> f
     }
     power
 }
+
+/// World height (m) of a point at `p` in the base frame, the base at `base_pos` with orientation
+/// `quat` (w, x, y, z): the third row of the rotation matrix.
+pub fn height_of(base_pos: [f64; 3], quat: [f64; 4], p: [f64; 3]) -> f64 {
+    let [w, x, y, z] = quat;
+    base_pos[2] + 2.0 * (x * z - w * y) * p[0] + 2.0 * (y * z + w * x) * p[1] + (1.0 - 2.0 * (x * x + y * y)) * p[2]
+}

@@ -113,6 +113,11 @@ pub struct Summary {
     pub segments: Vec<Segment>,
     /// Commanded speed of `--speed`, m/s.
     pub speed_command_mps: Option<f64>,
+    /// The feet walked the gait in force at the end, over its segment, and did not fall (see
+    /// [`crate::analysis::gait_verdict`]).
+    pub gait_ok: bool,
+    /// Why not, one clause each (empty when `gait_ok`).
+    pub gait_warnings: Vec<String>,
 }
 
 /// One gait's part of a run (see [`Summary::segments`]).
@@ -129,6 +134,12 @@ pub struct Segment {
     pub target_footfall_phase: [f64; 4],
     /// Signed error of `footfall_phase` to the target, cycles, in [−0.5, 0.5).
     pub footfall_error_cycles: [f64; 4],
+    /// Per leg, touchdowns per CPG cycle over the segment (1.0: a step every cycle).
+    pub touchdowns_per_cycle: [f64; 4],
+    /// LF's touchdowns per second over the segment, Hz.
+    pub stride_frequency_hz: f64,
+    /// The oscillators' frequency over the segment, Hz.
+    pub cpg_frequency_hz: f64,
     /// Along the initial heading, m/s.
     pub mean_forward_speed_mps: f64,
 }
@@ -175,6 +186,12 @@ pub struct Sim<'m> {
     /// Per transition: where it switched and where it locked (preallocated; segment ends).
     switches: Vec<Boundary>,
     locks: Vec<Option<Boundary>>,
+    /// Mean hip (thigh joint) position in the base frame, m.
+    hip_mean: [f64; 3],
+}
+
+fn robot_hips_mean(hips: &[[f64; 3]; 4], k: usize) -> f64 {
+    hips.iter().map(|h| h[k]).sum::<f64>() / 4.0
 }
 
 /// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
@@ -214,6 +231,7 @@ impl<'m> Sim<'m> {
             data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i];
         }
         data.forward();
+        let robot_hips = robot.hip_pos;
         Ok(Sim {
             model,
             data,
@@ -231,6 +249,7 @@ impl<'m> Sim<'m> {
             torque_limited: 0,
             switches: Vec::with_capacity(64),
             locks: Vec::with_capacity(64),
+            hip_mean: std::array::from_fn(|k| robot_hips_mean(&robot_hips, k)),
         })
     }
 
@@ -307,7 +326,9 @@ impl<'m> Sim<'m> {
         let (normal, body_contact) = observe::foot_contacts(self.model, &self.data, &self.robot, &mut self.feet);
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
         let power = observe::joint_power(&self.data, &self.robot, &self.tau);
-        self.events = self.analyzer.push(Sample { t: self.data.time(), foot_normal: normal, base_pos, rpy: rpy(quat), power, body_contact });
+        let hip_height = observe::height_of(base_pos, quat, self.hip_mean);
+        let cpg_phase = self.controller.network().phases();
+        self.events = self.analyzer.push(Sample { t: self.data.time(), foot_normal: normal, base_pos, rpy: rpy(quat), power, body_contact, cpg_phase, hip_height });
     }
 
     /// Build the current frame (body poses made consistent with qpos first) and hand it over.
@@ -416,7 +437,23 @@ impl<'m> Sim<'m> {
         let t = self.steps as f64 * self.plan.timestep;
         let metrics = self.analyzer.summary();
         let footfall_error_cycles = crate::analysis::footfall_error(metrics.footfall_phase, self.plan.design.footfall);
+        let segments = self.segments(&metrics);
+        let mut gait_warnings = Vec::new();
+        if let Some(t) = metrics.fell_at_s {
+            gait_warnings.push(format!("fell at {t:.2} s"));
+        }
+        match segments.last() {
+            Some(seg) if seg.t_end > seg.t_start => gait_warnings.extend(crate::analysis::gait_verdict(&crate::analysis::GaitEvidence {
+                footfall_error: seg.footfall_error_cycles,
+                touchdowns_per_cycle: seg.touchdowns_per_cycle,
+                stride_frequency_hz: seg.stride_frequency_hz,
+                cpg_frequency_hz: seg.cpg_frequency_hz,
+            })),
+            _ => gait_warnings.push("no analysis window (the run was too short)".into()),
+        }
         Summary {
+            gait_ok: gait_warnings.is_empty(),
+            gait_warnings,
             gait: self.plan.gait.clone(),
             omega1: self.controller.omega1(),
             duration_s: t,
@@ -424,7 +461,7 @@ impl<'m> Sim<'m> {
             final_gait: self.controller.gait().to_string(),
             robot: self.plan.robot.clone(),
             footfall_error_cycles,
-            segments: self.segments(&metrics),
+            segments,
             metrics,
             target_footfall_phase: self.plan.design.footfall,
             locked_frequency_hz: self.controller.rhythm() / std::f64::consts::TAU,
@@ -468,6 +505,7 @@ impl<'m> Sim<'m> {
     fn segment(&self, gait: &str, target: [f64; 4], a: Boundary, b: Boundary, run_end: f64) -> Segment {
         let (t0, t1) = (a.t, b.t.min(run_end));
         let footfall_phase = if t1 > t0 { self.analyzer.footfall_phase(t0, t1) } else { [f64::NAN; 4] };
+        let (stride_frequency_hz, cpg_frequency_hz) = self.analyzer.stride_frequency(t0, t1);
         let speed = if t1 > t0 { self.analyzer.forward_distance(a.base_pos, b.base_pos) / (b.t - a.t) } else { f64::NAN };
         Segment {
             gait: gait.to_string(),
@@ -476,6 +514,9 @@ impl<'m> Sim<'m> {
             footfall_phase,
             target_footfall_phase: target,
             footfall_error_cycles: crate::analysis::footfall_error(footfall_phase, target),
+            touchdowns_per_cycle: self.analyzer.touchdowns_per_cycle(t0, t1),
+            stride_frequency_hz,
+            cpg_frequency_hz,
             mean_forward_speed_mps: speed,
         }
     }

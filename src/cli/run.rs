@@ -191,6 +191,9 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     if !args.quiet {
         print_summary(&summary);
     }
+    if !summary.gait_ok && ending != Ending::Interrupted {
+        eprintln!("quadcpg: warning: {}", verdict_line(&summary));
+    }
     if let Some(p) = &args.summary_json {
         write_summary(p, &summary)?;
     }
@@ -233,6 +236,11 @@ fn saw(s: &Summary) -> String {
     }
 }
 
+/// The one-line gait warning: which gait the feet did not walk, and why.
+pub fn verdict_line(s: &Summary) -> String {
+    format!("the feet did not walk the {} as designed: {}", s.final_gait, s.gait_warnings.join("; "))
+}
+
 fn fmt4(v: [f64; 4], digits: usize) -> String {
     v.iter().map(|x| format!("{x:.digits$}")).collect::<Vec<_>>().join("  ")
 }
@@ -252,6 +260,7 @@ pub fn print_summary(s: &Summary) {
         ("yaw change", format!("{:+.1} deg", m.yaw_change_deg)),
         ("stride frequency", format!("{:.3} Hz over {} strides", m.stride_frequency_hz, m.strides)),
         ("duty factor", format!("{}   (LF RF LH RH)", fmt4(m.duty_factor, 3))),
+        ("steps per cycle", format!("{}   (touchdowns per CPG cycle; CPG {:.3} Hz)", fmt4(m.touchdowns_per_cycle, 3), m.cpg_frequency_hz)),
         if s.segments.len() > 1 {
             ("footfall phase", format!("{}   (whole window, mixed gaits: see the segments below)", fmt4(m.footfall_phase, 3)))
         } else {
@@ -296,6 +305,7 @@ pub fn print_summary(s: &Summary) {
             ));
         }
     }
+    rows.push(("verdict", if s.gait_ok { format!("the feet walk the {} as designed", s.final_gait) } else { format!("NOT the {}: {}", s.final_gait, s.gait_warnings.join("; ")) }));
     for (k, v) in rows {
         out!("{k:>18}  {v}");
     }

@@ -261,11 +261,17 @@ struct CsvRow<'a> {
     diverged: bool,
     steady: bool,
     error: Option<&'a str>,
+    gait_ok: bool,
+    footfall_error_max_cycles: Option<Num>,
+    touchdowns_per_cycle_min: Option<Num>,
+    touchdowns_per_cycle_max: Option<Num>,
+    gait_warnings: &'a str,
 }
 
 /// The CSV header (a contract other tools read; see README).
 pub const CSV_HEADER: &str = "gait,omega1,locked_frequency_hz,mean_forward_speed_mps,cost_of_transport,fell,fell_at_s,\
-stride_frequency_hz,duty_factor_mean,froude,distance_m,lateral_drift_m,yaw_change_deg,strides,duration_s,diverged,steady,error";
+stride_frequency_hz,duty_factor_mean,froude,distance_m,lateral_drift_m,yaw_change_deg,strides,duration_s,diverged,steady,error,\
+gait_ok,footfall_error_max_cycles,touchdowns_per_cycle_min,touchdowns_per_cycle_max,gait_warnings";
 
 /// The rows as CSV text (the `csv` crate: quoting where needed), numbers in Rust's shortest
 /// round-trip form, empty cells for missing values.
@@ -292,6 +298,11 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             diverged: r.diverged,
             steady: r.steady(),
             error: r.error.as_deref(),
+            gait_ok: r.gait_ok,
+            footfall_error_max_cycles: n(r.footfall_error_max_cycles),
+            touchdowns_per_cycle_min: n(r.touchdowns_per_cycle_min),
+            touchdowns_per_cycle_max: n(r.touchdowns_per_cycle_max),
+            gait_warnings: &r.gait_warnings,
         };
         // Writing to memory cannot fail.
         let _ = w.serialize(row);

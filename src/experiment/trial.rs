@@ -43,13 +43,26 @@ pub struct SweepRow {
     pub diverged: bool,
     /// Why the trial did not complete (divergence or another failure), one line.
     pub error: Option<String>,
+    /// The gait verdict of the run summary: the feet walked the gait designed
+    /// ([`crate::analysis::gait_verdict`]); false for a fall or failure.
+    pub gait_ok: bool,
+    /// Largest |footfall error| of the legs, cycles (`None` also when a leg never landed in an
+    /// LF stride).
+    pub footfall_error_max_cycles: Option<f64>,
+    /// Smallest and largest touchdowns per CPG cycle of the four legs.
+    pub touchdowns_per_cycle_min: Option<f64>,
+    pub touchdowns_per_cycle_max: Option<f64>,
+    /// Why the feet did not walk the gait, clauses joined by "; " (empty when `gait_ok`).
+    pub gait_warnings: String,
 }
 
 impl SweepRow {
     /// Why a trial that neither fell nor diverged is still not a steady gait: its feet did not
     /// follow the CPG's rhythm (measured stride frequency more than [`STRIDE_MATCH`] off the
-    /// locked rhythm: skipped or extra steps), it went sideways more than [`MAX_DRIFT_RATIO`] of
-    /// the way forward, or it turned more than [`MAX_YAW_DEG`]. `None` when steady (or failed).
+    /// locked rhythm: skipped or extra steps), they did not walk the gait designed (the run's
+    /// gait verdict: footfalls off the table, a leg skipping or adding steps), it went sideways
+    /// more than [`MAX_DRIFT_RATIO`] of the way forward, or it turned more than [`MAX_YAW_DEG`].
+    /// `None` when steady (or failed).
     pub fn unsteady(&self) -> Option<&'static str> {
         if self.fell || self.diverged || self.error.is_some() {
             return None;
@@ -59,6 +72,9 @@ impl SweepRow {
         let f = self.stride_frequency_hz.unwrap_or(0.0);
         if !within(f / self.locked_frequency_hz - 1.0, STRIDE_MATCH) {
             return Some("off rhythm");
+        }
+        if !self.gait_ok {
+            return Some("not the gait");
         }
         if !within(self.lateral_drift_m.unwrap_or(f64::NAN), MAX_DRIFT_RATIO * self.distance_m.unwrap_or(0.0).abs()) {
             return Some("sideways");
@@ -106,6 +122,11 @@ pub fn run_trial(p: &Prepared, omega1: f64, stop: &AtomicBool) -> Option<SweepRo
         duration_s: t,
         diverged,
         error: Some(msg.replace('\n', " ")),
+        gait_ok: false,
+        footfall_error_max_cycles: None,
+        touchdowns_per_cycle_min: None,
+        touchdowns_per_cycle_max: None,
+        gait_warnings: String::new(),
     };
     if stop.load(Ordering::Relaxed) {
         return None;
@@ -142,6 +163,11 @@ pub fn run_trial(p: &Prepared, omega1: f64, stop: &AtomicBool) -> Option<SweepRo
                 duration_s: s.duration_s,
                 diverged: false,
                 error: None,
+                gait_ok: s.gait_ok,
+                footfall_error_max_cycles: finite(s.footfall_error_cycles.iter().fold(0.0f64, |a, e| if e.is_nan() || a.is_nan() { f64::NAN } else { a.max(e.abs()) })),
+                touchdowns_per_cycle_min: finite(m.touchdowns_per_cycle.iter().copied().fold(f64::INFINITY, f64::min)),
+                touchdowns_per_cycle_max: finite(m.touchdowns_per_cycle.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+                gait_warnings: s.gait_warnings.join("; "),
             })
         }
         Err(Error::Physics { t, reason }) => Some(failed(locked_hz, t, true, format!("physics diverged at t = {t:.3} s: {reason}"))),

@@ -105,7 +105,7 @@ impl McapSink {
 pub struct CpgMsg<'a> {
     /// sim time, s (the log time rounds it to ns)
     pub t: f64,
-    /// oscillator phases phi1..phi4, rad, unwrapped
+    /// oscillator phases phi1..phi4, rad, wrapped to (-pi, pi]
     pub phases: [f64; 4],
     /// phase differences d12, d23, d34 wrapped to (-pi, pi], rad
     pub phase_diffs: [f64; 3],

@@ -36,7 +36,7 @@ pub struct Frame<'a> {
     pub body_pos: &'a [[f64; 3]],
     /// World orientation of every body, quaternion (w, x, y, z).
     pub body_quat: &'a [[f64; 4]],
-    /// CPG phases φ1..φ4, rad (unwrapped).
+    /// CPG phases φ1..φ4, rad, wrapped to (−π, π].
     pub phases: [f64; 4],
     /// Phase differences d12, d23, d34 wrapped to (−π, π], rad.
     pub phase_diffs: [f64; 3],

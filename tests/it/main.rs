@@ -1,4 +1,5 @@
 mod sim;
+mod analysis;
 mod cli;
 mod rerun;
 mod mcap;

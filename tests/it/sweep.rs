@@ -264,6 +264,11 @@ fn sweep_plot_leaves_out_missing_values_and_marks_clipped_ones() {
         duration_s: 20.0,
         diverged: false,
         error: None,
+        gait_ok: !fell,
+        footfall_error_max_cycles: Some(0.01),
+        touchdowns_per_cycle_min: Some(1.0),
+        touchdowns_per_cycle_max: Some(1.0),
+        gait_warnings: String::new(),
     };
     let rows = vec![
         row(10.0, 0.5, Some(1.0), false),

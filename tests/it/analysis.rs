@@ -1,0 +1,252 @@
+//! The contact reading of the gait analyzer on synthetic 500 Hz contact strings: chatter
+//! (strings of short pieces with one-tick gaps), bounces, scuffs, hysteresis, and the cycle
+//! counts. Expected values come from the README's rule applied by hand, not from the analyzer.
+
+use quadcpg::analysis::{Analyzer, Sample, Thresholds, MIN_AIR_S, MIN_CONTACT_S};
+use std::f64::consts::TAU;
+
+const DT: f64 = 0.002;
+
+/// Feed `n` ticks; `force(leg, k)` is the normal force of leg `leg` at tick k (time k·DT);
+/// the CPG phase of every leg advances at `cpg_hz` (touchdown at phase 0 when the foot path is
+/// followed). Returns the analyzer.
+fn feed(n: usize, window_start: f64, cpg_hz: f64, force: impl Fn(usize, usize) -> f64) -> Analyzer {
+    let mut a = Analyzer::new(window_start, 0.25, 10.0, Thresholds::BUILTIN);
+    for k in 0..n {
+        let t = k as f64 * DT;
+        let phase = (TAU * cpg_hz * t).rem_euclid(TAU);
+        a.push(Sample {
+            t,
+            foot_normal: std::array::from_fn(|l| force(l, k)),
+            base_pos: [0.5 * t, 0.0, 0.25],
+            cpg_phase: [phase; 4],
+            hip_height: 0.25,
+            ..Default::default()
+        });
+    }
+    a
+}
+
+fn assert_times(got: &[f64], want: &[f64]) {
+    assert_eq!(got.len(), want.len(), "{got:?} vs {want:?}");
+    for (g, w) in got.iter().zip(want) {
+        assert!((g - w).abs() < 1e-9, "{got:?} vs {want:?}");
+    }
+}
+
+/// A landing as the physics makes it at 500 Hz: from tick `k0`, `pieces` one-tick contacts of
+/// 30 N separated by one-tick gaps at zero force, then a solid contact up to tick `k1`.
+fn chattering(k: usize, k0: usize, pieces: usize, k1: usize) -> f64 {
+    if k < k0 || k >= k1 {
+        return 0.0;
+    }
+    let j = k - k0;
+    if j < 2 * pieces && j % 2 == 1 {
+        0.0
+    } else {
+        30.0
+    }
+}
+
+#[test]
+fn a_chattering_landing_is_one_step_from_its_first_touch() {
+    // 2 Hz strides of 250 ticks: contact from tick 0 to 150 of each (60 % duty), with 20
+    // one-tick pieces at its start. 10 s.
+    let period = 250;
+    let a = feed(5000, 1.0, 2.0, |_, k| chattering(k % period, 0, 20, 150));
+    let td = a.touchdowns(0);
+    assert_eq!(td.len(), 20, "{td:?}");
+    for (i, &t) in td.iter().enumerate() {
+        assert!((t - i as f64 * 0.5).abs() < 1e-9, "touchdown {i} at {t}");
+    }
+    // Liftoff at the end of the last piece (tick 150 is the first at zero force).
+    for (i, &t) in a.liftoffs(0).iter().enumerate() {
+        assert!((t - (i as f64 * 0.5 + 0.3)).abs() < 1e-9, "liftoff {i} at {t}");
+    }
+    let m = a.summary();
+    // Duty factor: touchdown to liftoff, 0.3 s of each 0.5 s, over the window [1, 9.998].
+    for d in m.duty_factor {
+        assert!((d - 0.6).abs() < 0.005, "duty {d}");
+    }
+    assert!((m.stride_frequency_hz - 2.0).abs() < 1e-9);
+    for n in m.touchdowns_per_cycle {
+        assert!((n - 1.0).abs() < 1e-9, "{n}");
+    }
+    // The feet land exactly at phase 0.
+    for p in m.touchdown_phase_cycles {
+        assert!(p.abs() < 1e-9, "{p}");
+    }
+}
+
+#[test]
+fn bounces_merge_and_scuffs_are_not_steps() {
+    // Per 0.5 s stride (250 ticks): a scuff of 10 ms in mid-swing (ticks 200-205, air on both
+    // sides much longer than 50 ms), a landing at tick 0 for 40 ms, a 20 ms bounce in the air,
+    // then stance to tick 150.
+    let a = feed(2500, 0.0, 2.0, |_, k| {
+        let j = k % 250;
+        let on = (200..205).contains(&j) || j < 20 || (30..150).contains(&j);
+        if on { 40.0 } else { 0.0 }
+    });
+    let td = a.touchdowns(0);
+    assert_eq!(td.len(), 10, "one step per stride: {td:?}");
+    for (i, &t) in td.iter().enumerate() {
+        assert!((t - i as f64 * 0.5).abs() < 1e-9, "touchdown at the first touch, not after the bounce: {t}");
+    }
+    // A scuff inside 50 ms of a landing is a bounce of that landing: it moves the touchdown to
+    // the scuff (the rule as written).
+    let b = feed(500, 0.0, 2.0, |_, k| if (100..105).contains(&k) || (120..200).contains(&k) { 40.0 } else { 0.0 });
+    assert_times(b.touchdowns(0), &[0.2]);
+    // The same scuff 60 ms before the landing is dropped.
+    let c = feed(500, 0.0, 2.0, |_, k| if (100..105).contains(&k) || (135..200).contains(&k) { 40.0 } else { 0.0 });
+    assert_eq!(c.touchdowns(0).len(), 1);
+    assert!((c.touchdowns(0)[0] - 0.27).abs() < 1e-9);
+    // Shorter than MIN_CONTACT_S in total, even as several pieces: a scuff.
+    let pieces = (MIN_CONTACT_S / DT) as usize / 2 - 1;
+    let d = feed(500, 0.0, 2.0, |_, k| chattering(k, 100, pieces, 100 + 2 * pieces));
+    assert!(d.touchdowns(0).is_empty(), "{:?}", d.touchdowns(0));
+}
+
+#[test]
+fn contact_has_hysteresis_on_the_normal_force() {
+    let th = Thresholds::BUILTIN;
+    // Rises above `on`, then sags between `off` and `on` for 100 ms: one contact throughout.
+    let mid = 0.5 * (th.on_n + th.off_n);
+    let a = feed(500, 0.0, 2.0, |_, k| match k {
+        100..120 => th.on_n + 1.0,
+        120..170 => mid,
+        _ => 0.0,
+    });
+    assert_times(a.touchdowns(0), &[0.2]);
+    assert_times(a.liftoffs(0), &[0.34]);
+    // Never above `on`: no contact at all.
+    let b = feed(500, 0.0, 2.0, |_, k| if (100..200).contains(&k) { mid } else { 0.0 });
+    assert!(b.touchdowns(0).is_empty());
+}
+
+#[test]
+fn an_air_phase_of_min_air_s_ends_a_step() {
+    let gap = (MIN_AIR_S / DT).round() as usize;
+    // Two contacts separated by exactly MIN_AIR_S: two steps. By one tick less: one.
+    let two = feed(600, 0.0, 2.0, |_, k| if (50..100).contains(&k) || (100 + gap..200 + gap).contains(&k) { 30.0 } else { 0.0 });
+    assert_eq!(two.touchdowns(0).len(), 2);
+    let one = feed(600, 0.0, 2.0, |_, k| if (50..100).contains(&k) || (99 + gap..200 + gap).contains(&k) { 30.0 } else { 0.0 });
+    assert_eq!(one.touchdowns(0).len(), 1);
+}
+
+#[test]
+fn footfall_phases_and_skipped_cycles_in_closed_form() {
+    // LF lands at 0, RF at 0.5, LH at 0.25 of each 2 Hz stride; RH skips every fourth cycle.
+    let period = 250;
+    let lands = [0usize, 125, 62, 187];
+    let a = feed(25_000, 2.0, 2.0, |l, k| {
+        let j = (k + period - lands[l]) % period;
+        let cycle = (k + period - lands[l]) / period;
+        if l == 3 && cycle % 4 == 0 {
+            return 0.0;
+        }
+        if j < 100 { 30.0 } else { 0.0 }
+    });
+    let m = a.summary();
+    let expect = [0.0, 0.5, 62.0 / 250.0, 187.0 / 250.0];
+    for l in 0..4 {
+        assert!((m.footfall_phase[l] - expect[l]).abs() < 1e-9, "leg {l}: {} vs {}", m.footfall_phase[l], expect[l]);
+    }
+    for l in 0..3 {
+        assert!((m.touchdowns_per_cycle[l] - 1.0).abs() < 1e-9);
+    }
+    // Three touchdowns in four cycles, first to last: within one step of 0.75.
+    assert!((m.touchdowns_per_cycle[3] - 0.75).abs() < 0.01, "{}", m.touchdowns_per_cycle[3]);
+    // The CPG says every leg lands at phase 0; RF lands half a cycle after it.
+    assert!(m.touchdown_phase_cycles[0].abs() < 1e-9);
+    assert!((m.touchdown_phase_cycles[1].abs() - 0.5).abs() < 1e-9);
+    // Speed, distance and Froude over the window: 0.5 m/s, h = 0.25 m.
+    assert!((m.mean_forward_speed_mps - 0.5).abs() < 1e-9);
+    assert!((m.distance_m - 0.5 * (m.analysis_window_s[1] - 2.0)).abs() < 1e-9);
+    assert!((m.froude - 0.25 / (9.81 * 0.25)).abs() < 1e-9);
+}
+
+/// The summary's footfall phases, stride count and duty factors against the README's rule
+/// applied here, offline, to the foot forces of a 500 Hz MCAP recording (every control tick) of
+/// a pace: the gait whose landings chatter most (hundreds of contact pieces for a hundred steps).
+#[test]
+fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
+    use quadcpg::{prepare, simulate, RunSpec};
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("analysis-500hz");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("pace.mcap");
+    let mut spec = RunSpec::for_gait("pace", 12.0);
+    spec.overrides.record.rate_hz = Some(500.0);
+    let prepared = prepare(&spec).unwrap();
+    assert_eq!(prepared.plan.timestep * prepared.plan.substeps as f64, DT, "one frame per control tick");
+    let mut sink = quadcpg::record::mcap::McapSink { mcap: Some(path.clone()) }.recorder(false).unwrap().unwrap();
+    let (summary, _) = simulate(&prepared, &mut sink, &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    drop(sink);
+
+    // Vertical ground force per foot per frame (the floor is flat: its normal is +z).
+    let buf = std::fs::read(&path).unwrap();
+    let mut frames: Vec<(f64, [f64; 4])> = Vec::new();
+    for m in mcap::MessageStream::new(&buf).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/feet" {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let f: Vec<f64> = v["feet"].as_array().unwrap().iter().map(|f| f["force"][2].as_f64().unwrap()).collect();
+        frames.push((m.log_time as f64 * 1e-9, [f[0], f[1], f[2], f[3]]));
+    }
+    assert!(frames.len() > 5000);
+    // The rule, offline: hysteresis 5 N / 1 N → pieces; gaps < 50 ms merged; < 30 ms dropped.
+    let mut steps: [Vec<(f64, f64)>; 4] = Default::default();
+    let mut pieces = 0;
+    for leg in 0..4 {
+        let mut raw: Vec<(f64, f64)> = Vec::new();
+        let mut on: Option<f64> = None;
+        for (t, f) in frames.iter().map(|&(t, f)| (t, f[leg])) {
+            match on {
+                None if f > 5.0 => on = Some(t),
+                Some(t0) if f < 1.0 => {
+                    raw.push((t0, t));
+                    on = None;
+                }
+                _ => {}
+            }
+        }
+        pieces += raw.len();
+        let mut merged: Vec<(f64, f64)> = Vec::new();
+        for p in raw {
+            match merged.last_mut() {
+                Some(last) if p.0 - last.1 < 0.05 - 1e-6 => last.1 = p.1,
+                _ => merged.push(p),
+            }
+        }
+        steps[leg] = merged.into_iter().filter(|s| s.1 - s.0 >= 0.03 - 1e-6).collect();
+    }
+    let total: usize = steps.iter().map(Vec::len).sum();
+    assert!(pieces > 2 * total, "the recording chatters ({pieces} pieces for {total} steps), or this test tests nothing");
+    let [w0, w1] = summary.metrics.analysis_window_s;
+    let lf: Vec<f64> = steps[0].iter().map(|s| s.0).filter(|&t| t >= w0 && t <= w1).collect();
+    assert_eq!(summary.metrics.strides, lf.len() - 1);
+    for leg in 1..4 {
+        let (mut x, mut y) = (0.0, 0.0);
+        for w in lf.windows(2) {
+            if let Some(s) = steps[leg].iter().find(|s| s.0 >= w[0] && s.0 < w[1]) {
+                let f = (s.0 - w[0]) / (w[1] - w[0]);
+                x += (TAU * f).cos();
+                y += (TAU * f).sin();
+            }
+        }
+        let phase = (y.atan2(x) / TAU).rem_euclid(1.0);
+        let got = summary.metrics.footfall_phase[leg];
+        let d = (phase - got + 0.5).rem_euclid(1.0) - 0.5;
+        assert!(d.abs() < 1e-6, "leg {leg}: summary {got}, offline {phase}");
+        // And the pace is a pace.
+        assert!(summary.footfall_error_cycles[leg].abs() < 0.03, "{:?}", summary.footfall_error_cycles);
+    }
+    for leg in 0..4 {
+        let stance: f64 = steps[leg].iter().map(|s| (s.1.min(w1) - s.0.max(w0)).max(0.0)).sum();
+        let duty = stance / (w1 - w0);
+        assert!((duty - summary.metrics.duty_factor[leg]).abs() < 0.01, "leg {leg}: duty {duty} vs {}", summary.metrics.duty_factor[leg]);
+    }
+}
