@@ -50,6 +50,8 @@ pub struct ConfigFile {
     pub cpg: CpgSection,
     #[serde(default)]
     pub record: RecordSection,
+    #[serde(default)]
+    pub feedback: FeedbackSection,
 }
 
 impl ConfigFile {
@@ -64,7 +66,8 @@ impl ConfigFile {
             ($sec:ident: $($f:ident),*) => { $( if over.$sec.$f.is_some() { self.$sec.$f.clone_from(&over.$sec.$f); } )* };
         }
         take!(sim: timestep, substeps, duration, seed);
-        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain);
+        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain);
+        take!(feedback: load_gain);
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
         self
@@ -113,6 +116,10 @@ pub struct GaitSection {
     /// table) taken out per hind touchdown by shifting the hind pair's foot paths in time
     /// (0 = off).
     pub footfall_gain: Option<f64>,
+    /// Posture: fraction of trunk roll and pitch taken out of the foot paths, [0, 1] (0 = off).
+    pub posture_gain: Option<f64>,
+    /// Raibert foot placement gain, dimensionless, [0, 5] (0 = off).
+    pub placement_gain: Option<f64>,
 }
 
 /// `[cpg]`: oscillator parameters (see `quadcpg design`).
@@ -127,6 +134,16 @@ pub struct CpgSection {
     pub method: Option<String>,
     /// Initial oscillator amplitude as a fraction of √μ (the soft start), in (0, 1].
     pub initial_amplitude: Option<f64>,
+}
+
+/// `[feedback]`: sensory feedback into the oscillators (README, "Sensory feedback").
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FeedbackSection {
+    /// Local load feedback (Owaki & Ishiguro's "Tegotae"): each oscillator's phase velocity gets
+    /// −load_gain × Ω × (N_i / m g) × sin(φ_i − π D), N_i the leg's ground normal force, Ω the
+    /// locked rhythm, D the duty factor. Dimensionless, [0, 10]; 0 = off (the designed network).
+    pub load_gain: Option<f64>,
 }
 
 /// `[record]`: logging rate for recorders.
@@ -163,6 +180,17 @@ pub struct GaitPreset {
     pub sway: f64,
     /// per touchdown, in [0, 1)
     pub footfall_gain: f64,
+    /// Posture: the fraction of the trunk's roll and pitch taken out of the foot paths, in
+    /// [0, 1]. The foot paths are laid out in the level frame under each hip (at the stance
+    /// height below it), so stance legs level the trunk and hold the hip height. 0: off.
+    pub posture_gain: f64,
+    /// Foot placement (Raibert): the touchdown point moves by `placement_gain` × √(h/g) ×
+    /// (v − v_nominal) forward and × the lateral velocity sideways (h: stance height, v_nominal:
+    /// the stance stroke over the stance time). Dimensionless, ≥ 0. 0: off.
+    pub placement_gain: f64,
+    /// Local load feedback into the oscillators (`[feedback] load_gain`; see
+    /// [`FeedbackSection::load_gain`]). 0: off, the network is exactly the designed one.
+    pub load_gain: f64,
 }
 
 impl GaitPreset {
@@ -182,6 +210,9 @@ impl GaitPreset {
             heading_gain: 1.0,
             sway: 0.0,
             footfall_gain: 0.0,
+            posture_gain: 0.0,
+            placement_gain: 0.0,
+            load_gain: 0.0,
         };
         match name {
             "walk-diagonal" => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..GaitPreset::for_gait("walk") },
@@ -197,12 +228,42 @@ impl GaitPreset {
                 ..base
             },
             "pace" => GaitPreset { rhythm: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, ..base },
-            "bound" => GaitPreset { rhythm: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, footfall_gain: 0.1, ..base },
-            "gallop-rotary" => {
-                GaitPreset { rhythm: TAU * 4.0, duty_factor: 0.4, step_length: 0.12, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, ..base }
-            }
-            "gallop-transverse" => GaitPreset { kd: 3.0, ..GaitPreset::for_gait("gallop-rotary") },
-            "pronk" => GaitPreset { rhythm: TAU * 3.0, step_length: 0.08, step_height: 0.05, kp: 300.0, kd: 2.0, ..base },
+            // The flight gaits (issue 12): found by a random search over the leg mapping, PD and
+            // the feedback gains (README, "Every gait"), checked on seeds 1-5 for 60 s.
+            "bound" => GaitPreset { rhythm: TAU * 4.5, step_length: 0.06, step_height: 0.04, body_height: 0.24, kp: 300.0, kd: 2.0, footfall_gain: 0.1, load_gain: 1.0, ..base },
+            "gallop-rotary" => GaitPreset {
+                rhythm: TAU * 4.0,
+                duty_factor: 0.5,
+                step_length: 0.12,
+                step_height: 0.03,
+                body_height: 0.24,
+                kp: 150.0,
+                kd: 8.0,
+                footfall_gain: 0.1,
+                ..base
+            },
+            "gallop-transverse" => GaitPreset {
+                rhythm: TAU * 4.0,
+                duty_factor: 0.4,
+                step_length: 0.08,
+                step_height: 0.07,
+                body_height: 0.24,
+                kp: 100.0,
+                kd: 4.0,
+                footfall_gain: 0.1,
+                load_gain: 1.5,
+                ..base
+            },
+            "pronk" => GaitPreset {
+                rhythm: TAU * 3.0,
+                step_length: 0.12,
+                step_height: 0.07,
+                body_height: 0.22,
+                kp: 150.0,
+                kd: 2.0,
+                placement_gain: 0.5,
+                ..base
+            },
             _ => base,
         }
     }
@@ -213,7 +274,14 @@ impl GaitPreset {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain);
+        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain);
+    }
+
+    /// Apply the `[feedback]` section of a config file.
+    pub fn apply_feedback(&mut self, s: &FeedbackSection) {
+        if let Some(v) = s.load_gain {
+            self.load_gain = v;
+        }
     }
 
     /// Check every field; the error names it.
@@ -240,6 +308,15 @@ impl GaitPreset {
         }
         if !(self.sway.is_finite() && self.sway >= 0.0 && self.sway < 0.1) {
             return Err(Error::input(format!("gait.sway must be in [0, 0.1) m, got {}", self.sway)));
+        }
+        if !(self.posture_gain.is_finite() && (0.0..=1.0).contains(&self.posture_gain)) {
+            return Err(Error::input(format!("gait.posture_gain must be in [0, 1], got {}", self.posture_gain)));
+        }
+        if !(self.placement_gain.is_finite() && self.placement_gain >= 0.0 && self.placement_gain <= 5.0) {
+            return Err(Error::input(format!("gait.placement_gain must be in [0, 5], got {}", self.placement_gain)));
+        }
+        if !(self.load_gain.is_finite() && (0.0..=10.0).contains(&self.load_gain)) {
+            return Err(Error::input(format!("feedback.load_gain must be in [0, 10], got {}", self.load_gain)));
         }
         if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
             return Err(Error::input(format!("gait.heading_gain must be a finite number >= 0, got {}", self.heading_gain)));

@@ -39,6 +39,19 @@ pub struct Observation<'a> {
     pub events: &'a [Option<Event>; 4],
     /// LF's touchdown times so far, s (the stride count of a transition).
     pub lf_touchdowns: &'a [f64],
+    /// Roll and pitch of the base, rad (read by posture control).
+    pub attitude: [f64; 2],
+    /// Base velocity across the heading (left positive), m/s (read by foot placement).
+    pub lateral_speed: f64,
+    /// Each foot's ground normal force over the robot's weight (read by load feedback).
+    pub load: [f64; 4],
+}
+
+impl<'a> Observation<'a> {
+    /// An observation with only time and yaw (the rest zero, no events).
+    pub fn at(t: f64, yaw: f64, events: &'a [Option<Event>; 4], lf_touchdowns: &'a [f64]) -> Self {
+        Observation { t, yaw, forward_speed: 0.0, events, lf_touchdowns, attitude: [0.0; 2], lateral_speed: 0.0, load: [0.0; 4] }
+    }
 }
 
 /// The robot facts the controller needs (no MuJoCo types).
@@ -48,6 +61,8 @@ pub struct LegGeometry {
     pub leg: [TwoLink; 4],
     /// Foot sphere radius per leg, m.
     pub foot_radius: [f64; 4],
+    /// Hip (thigh joint) position per leg in the trunk frame, m (read by posture control).
+    pub hip: [[f64; 3]; 4],
 }
 
 /// Twelve joint commands, binding order (per leg: abduction, hip, knee).
@@ -150,8 +165,19 @@ impl Controller {
             self.footfall_feedback(obs.events, gain);
         }
         self.adapt(obs, dt);
-        self.net.step(dt);
+        let lg = self.blend.preset.load_gain;
+        if lg > 0.0 {
+            let omega = self.omega1 + self.blend.rhythm_offset;
+            let sigma = obs.load.map(|n| lg * omega * n);
+            self.net.step_with_feedback(dt, sigma, std::f64::consts::PI * self.blend.preset.duty_factor);
+        } else {
+            self.net.step(dt);
+        }
         self.map_legs(obs.yaw);
+        let p = &self.blend.preset;
+        if p.posture_gain > 0.0 || p.placement_gain > 0.0 {
+            self.balance(obs);
+        }
         &self.out
     }
 
@@ -276,9 +302,74 @@ impl Controller {
         }
     }
 
-    /// Whether [`Observation::forward_speed`] is used (speed control is on).
+    /// Posture and foot placement (off unless `gait.posture_gain` or `gait.placement_gain` >
+    /// 0; recomputes the joint targets of [`Controller::map_legs`]).
+    ///
+    /// *Posture* (attitude by leg length): each foot target is moved down by `posture_gain` ×
+    /// (x_i sin θ − y_i sin ψ), with (x_i, y_i) the hip in the trunk frame, θ the pitch (nose
+    /// down positive) and ψ the roll (left side up positive): the legs under a low hip extend,
+    /// those under a high hip shorten, so the stance legs level the trunk, and a swinging foot
+    /// meets the ground at the phase its path says although the trunk is tilted. (Rotating the
+    /// foot paths into the level frame instead, the obvious alternative, is positive feedback
+    /// for stance legs: turning a grounded leg towards the vertical turns the trunk the other
+    /// way. Measured: the trot falls.)
+    ///
+    /// *Placement* (Raibert): the touchdown point moves by `placement_gain` × √(h/g) × (v −
+    /// v_nominal) forward and × the lateral velocity sideways; the offset grows through the
+    /// swing and is held through the stance.
+    fn balance(&mut self, obs: &Observation<'_>) {
+        let phases = self.net.phases();
+        let amps = self.net.amplitudes();
+        let omega = self.omega1 + self.blend.rhythm_offset;
+        let preset = self.blend.preset;
+        let locked_amp = self.blend.amplitudes;
+        let turn = heading_turn(&preset, obs.yaw - self.yaw0);
+        let abduction = sway_abduction(&preset, phases, amps, locked_amp);
+        let (sin_pitch, sin_roll) = (obs.attitude[1].sin(), obs.attitude[0].sin());
+        // Raibert: v_nominal = stance stroke / stance time; capture time √(h/g).
+        let t_capture = (preset.body_height / crate::analysis::G).sqrt();
+        let v_nominal = preset.step_length * omega / (TAU * preset.duty_factor);
+        let k = preset.placement_gain * t_capture;
+        let place_x = k * (obs.forward_speed - v_nominal);
+        let place_y = k * obs.lateral_speed;
+        let tan_abd = abduction.tan();
+        for l in 0..4 {
+            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
+            let side = if l % 2 == 0 { 1.0 + turn } else { 1.0 - turn };
+            let traj = Trajectory {
+                step_length: preset.step_length,
+                step_height: preset.step_height,
+                body_height: preset.body_height,
+                duty_factor: preset.duty_factor,
+                foot_radius: self.geometry.foot_radius[l],
+                x_offset: preset.foot_x_offset,
+            };
+            let shift = if l >= 2 { self.hind_shift } else { 0.0 };
+            let f = traj.foot(phases[l] - TAU * shift, a * side);
+            let w = if f.stance { 1.0 } else { swing_progress(phases[l] - TAU * shift, preset.duty_factor) };
+            let hip = self.geometry.hip[l];
+            let dz = preset.posture_gain * (hip[0] * sin_pitch - hip[1] * sin_roll);
+            let (x, z) = (f.x + w * a * place_x, f.z - dz);
+            let y = -f.z * tan_abd + w * a * place_y;
+            let abd = y.atan2(-z);
+            let depth = y.hypot(z);
+            let leg: TwoLink = self.geometry.leg[l];
+            let (q, rates, clamped) = leg.inverse_with_rates(x, -depth, f.dx * omega, f.dz * omega);
+            self.ik_clamped += clamped as u64;
+            let (i, j, kk) = (3 * l, 3 * l + 1, 3 * l + 2);
+            let out = &mut self.out;
+            out.q_des[i] = abd;
+            out.qd_des[i] = 0.0;
+            out.q_des[j] = q[0];
+            out.q_des[kk] = q[1];
+            out.qd_des[j] = rates[0];
+            out.qd_des[kk] = rates[1];
+        }
+    }
+
+    /// Whether [`Observation::forward_speed`] is used (speed control or foot placement is on).
     pub fn uses_speed(&self) -> bool {
-        self.speed_ctl.is_some()
+        self.speed_ctl.is_some() || self.blend.preset.placement_gain > 0.0
     }
     /// The oscillator network.
     pub fn network(&self) -> &Network {
@@ -316,6 +407,14 @@ impl Controller {
     pub fn targets(&self) -> &JointTargets {
         &self.out
     }
+}
+
+/// How far a leg at phase `phi` is through its swing, in [0, 1] (smooth: 0 at liftoff, 1 at
+/// touchdown).
+fn swing_progress(phi: f64, duty: f64) -> f64 {
+    let s = crate::cpg::network::rem_tau(phi) / TAU;
+    let u = ((s - duty) / (1.0 - duty)).clamp(0.0, 1.0);
+    0.5 * (1.0 - (std::f64::consts::PI * u).cos())
 }
 
 /// Heading correction: the relative step-length difference between the sides for a yaw error
@@ -384,7 +483,7 @@ mod tests {
     }
 
     fn geometry() -> LegGeometry {
-        LegGeometry { leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4], foot_radius: [0.023; 4] }
+        LegGeometry { leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4], foot_radius: [0.023; 4], hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]] }
     }
 
     fn touchdown(leg: usize, t: f64) -> [Option<Event>; 4] {
@@ -406,7 +505,7 @@ mod tests {
         let target = cpg::gait::footfall_of(p.design.target);
         let lf: [f64; 0] = [];
         let tick = |c: &mut Controller, events: [Option<Event>; 4], t: f64| {
-            let obs = Observation { t, yaw: 0.0, forward_speed: 0.0, events: &events, lf_touchdowns: &lf };
+            let obs = Observation::at(t, 0.0, &events, &lf);
             c.tick(&obs, 0.002);
         };
         // Early in the run (before FOOTFALL_SETTLE_STRIDES): nothing moves.
@@ -447,8 +546,8 @@ mod tests {
         let mut checked = 0;
         for k in 0..400 {
             let t = k as f64 * 0.002;
-            let a = *straight.tick(&Observation { t, yaw: 0.0, forward_speed: 0.0, events: &events, lf_touchdowns: &lf }, 0.002);
-            let b = *turned.tick(&Observation { t, yaw: 0.2, forward_speed: 0.0, events: &events, lf_touchdowns: &lf }, 0.002);
+            let a = *straight.tick(&Observation::at(t, 0.0, &events, &lf), 0.002);
+            let b = *turned.tick(&Observation::at(t, 0.2, &events, &lf), 0.002);
             for l in 0..4 {
                 let x = |q: &JointTargets| g.leg[l].forward(q.q_des[3 * l + 1], q.q_des[3 * l + 2]).0;
                 let (xa, xb) = (x(&a), x(&b));

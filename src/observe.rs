@@ -110,6 +110,14 @@ pub fn forward_speed(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> f64 {
     data.qvel()[d] * yaw.cos() + data.qvel()[d + 1] * yaw.sin()
 }
 
+/// Base velocity along and across (left positive) the heading `yaw` (rad), m/s.
+pub fn planar_velocity(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> (f64, f64) {
+    let d = robot.base_dof;
+    let (vx, vy) = (data.qvel()[d], data.qvel()[d + 1]);
+    let (s, c) = yaw.sin_cos();
+    (vx * c + vy * s, -vx * s + vy * c)
+}
+
 /// Mechanical power Σ|τ_i q̇_i| of the leg joints, W.
 pub fn joint_power(data: &MjData<&MjModel>, robot: &Robot, tau: &[f64; 12]) -> f64 {
     let qvel = data.qvel();

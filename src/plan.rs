@@ -135,6 +135,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
 
     let mut preset = desc.preset(&gait_name);
     preset.apply(&cfg.gait);
+    preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
     let mut dspec = cpg::DesignSpec::for_gait(gait);
     match omega1_user {
@@ -252,6 +253,7 @@ fn schedule(
         let g: cpg::Gait = t.gait.trim().parse()?;
         let mut p = desc.preset(g.name());
         p.apply(&cfg.gait);
+        p.apply_feedback(&cfg.feedback);
         p.validate()?;
         let mut sp = cpg::DesignSpec::for_gait(g);
         sp.mu = dspec.mu;

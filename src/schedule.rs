@@ -78,6 +78,9 @@ impl Blend {
         mix(&mut p.heading_gain, q.heading_gain);
         mix(&mut p.sway, q.sway);
         mix(&mut p.footfall_gain, q.footfall_gain);
+        mix(&mut p.posture_gain, q.posture_gain);
+        mix(&mut p.placement_gain, q.placement_gain);
+        mix(&mut p.load_gain, q.load_gain);
     }
 
     /// Network parameters at base frequency `omega1` (rad/s).

@@ -188,6 +188,8 @@ pub struct Sim<'m> {
     locks: Vec<Option<Boundary>>,
     /// Mean hip (thigh joint) position in the base frame, m.
     hip_mean: [f64; 3],
+    /// The robot's weight, N.
+    weight: f64,
 }
 
 fn robot_hips_mean(hips: &[[f64; 3]; 4], k: usize) -> f64 {
@@ -217,7 +219,7 @@ impl<'m> Sim<'m> {
         // Start from the mapping's own stance pose so that the first tick does not jerk.
         data.forward();
         let yaw0 = rpy(observe::base_pose(&data, &robot).1)[2];
-        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius };
+        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos };
         let mut controller = Controller::new(&plan, geometry, yaw0);
         let gain = std::array::from_fn(|i| {
             let a = robot.actuator[i];
@@ -232,6 +234,7 @@ impl<'m> Sim<'m> {
         }
         data.forward();
         let robot_hips = robot.hip_pos;
+        let robot_mass = robot.mass;
         Ok(Sim {
             model,
             data,
@@ -250,6 +253,7 @@ impl<'m> Sim<'m> {
             switches: Vec::with_capacity(64),
             locks: Vec::with_capacity(64),
             hip_mean: std::array::from_fn(|k| robot_hips_mean(&robot_hips, k)),
+            weight: robot_mass * crate::analysis::G,
         })
     }
 
@@ -273,8 +277,12 @@ impl<'m> Sim<'m> {
         // 1. Controller, on what the previous tick measured.
         let yaw = self.analyzer.yaw();
         // The speed only matters to speed control (two trigonometric calls saved otherwise).
-        let forward_speed = if self.controller.uses_speed() { observe::forward_speed(&self.data, &self.robot, yaw) } else { 0.0 };
-        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0) };
+        let (forward_speed, lateral_speed) = if self.controller.uses_speed() { observe::planar_velocity(&self.data, &self.robot, yaw) } else { (0.0, 0.0) };
+        let (attitude, load) = match self.analyzer.last_sample() {
+            Some(s) => ([s.rpy[0], s.rpy[1]], s.foot_normal.map(|f| f / self.weight)),
+            None => ([0.0; 2], [0.0; 4]),
+        };
+        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
         let cmd = self.controller.tick(&obs, dt_ctrl);
         // 2. PD, clamped to the actuator limits.
         {

@@ -150,6 +150,9 @@ impl GaitPreset {
             heading_gain: self.heading_gain,
             sway: s.length(self.sway),
             footfall_gain: self.footfall_gain,
+            posture_gain: self.posture_gain,
+            placement_gain: self.placement_gain,
+            load_gain: self.load_gain,
         }
     }
 }
