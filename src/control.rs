@@ -536,7 +536,9 @@ mod tests {
     /// forward kinematics of the commanded angles).
     #[test]
     fn heading_correction_scales_each_side_by_one_plus_minus_the_turn() {
-        let p = plan("pronk");
+        let mut p = plan("pronk");
+        // Foot placement off: it moves the touchdown points with the (here zero) speed.
+        p.preset.placement_gain = 0.0;
         assert_eq!((p.preset.heading_gain, p.preset.foot_x_offset), (1.0, 0.0));
         let mut straight = Controller::new(&p, geometry(), 0.0);
         let mut turned = Controller::new(&p, geometry(), 0.0);
