@@ -620,3 +620,88 @@ fn design_json_and_cpg_outputs() {
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3, "no temporary files left");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Load feedback (Tegotae), in closed form on uncoupled oscillators: with a constant load the
+/// phase obeys φ̇ = ω − σ sin(φ − φ_c), which for σ > ω stops at φ* = φ_c + asin(ω/σ) (the
+/// leg held in stance while it carries weight), and for σ < ω rotates with mean frequency
+/// √(ω² − σ²) (Adler's equation).
+#[test]
+fn load_feedback_holds_a_loaded_phase_and_slows_it_in_closed_form() {
+    let omega = 10.0;
+    let params = Params { mu: 10.0, b: 0.0, omega: [omega; 4], graph: Graph::chain([0.0; 3], [0.0; 3]) };
+    let phi_c = 0.4;
+    // Held: σ = 2ω.
+    let mut net = Network::from_params(params);
+    for _ in 0..5000 {
+        net.step_with_feedback(0.001, [2.0 * omega; 4], phi_c);
+    }
+    let want = phi_c + (0.5f64).asin();
+    for p in net.phases() {
+        assert!((p - want).abs() < 1e-6, "{p} vs {want}");
+    }
+    // Slowed: σ = 0.6 ω → mean frequency 0.8 ω: the time of 20 full turns.
+    let mut net = Network::from_params(params);
+    let dt = 0.0002;
+    let (mut turned, mut t) = (0.0, 0.0);
+    let mut last = net.phases()[0];
+    while turned < 20.0 * TAU {
+        net.step_with_feedback(dt, [0.6 * omega; 4], phi_c);
+        let p = net.phases()[0];
+        turned += cpg::network::rem_tau(p - last + PI) - PI;
+        last = p;
+        t += dt;
+    }
+    let mean = 20.0 * TAU / t;
+    assert!((mean / (0.8 * omega) - 1.0).abs() < 1e-3, "mean frequency {mean} vs {}", 0.8 * omega);
+    // No load, no change: bit for bit the designed network's step.
+    let d = design(&DesignSpec::for_gait(Gait::Trot)).unwrap();
+    let (mut a, mut b) = (Network::new(&d), Network::new(&d));
+    for _ in 0..1000 {
+        a.step(0.002);
+        b.step_with_feedback(0.002, [0.0; 4], phi_c);
+    }
+    assert_eq!(a.state(), b.state());
+}
+
+/// What the designer still guarantees with load feedback on: when every leg's load is the same
+/// function of its own phase (a symmetric robot on the gait's pattern), the feedback adds the
+/// same term to each oscillator along the designed pattern, so the pattern stays a phase-locked
+/// solution on average (the term is a function of each leg's own phase, so within a cycle the
+/// phase differences wobble: legs are slowed at different moments). Here, from perturbed
+/// starts, the networks of the presets that use load feedback (trot, pace, transverse gallop,
+/// at their gains) with a stance-load profile N(φ) = 1/(4D) in stance (φ < 2πD), 0 in swing,
+/// end on their tables: the phase differences averaged over the last cycles within 0.015 rad,
+/// the wobble within 0.1 rad. (Not a guarantee for every gain: a walk at gain 0.5 settles
+/// 0.028 rad off its table with a 0.17 rad wobble, a bound at 1.0 wobbles 0.4 rad.)
+#[test]
+fn designed_pattern_stays_the_attractor_with_symmetric_load_feedback() {
+    for (g, duty, gain) in [(Gait::Trot, 0.5, 0.2), (Gait::Pace, 0.5, 0.2), (Gait::GallopTransverse, 0.4, 1.5)] {
+        let d = design(&DesignSpec::for_gait(g)).unwrap();
+        let omega = d.locked_frequency;
+        let mut rng = SplitMix64::new(7);
+        for start in 0..5 {
+            let mut net = Network::new(&d);
+            let z = net.state().map(|z| z * C64::from_polar(1.0, 0.6 * (rng.next_f64() - 0.5)));
+            net.set_state(z);
+            let (mut sum, mut wobble) = ([C64::new(0.0, 0.0); 3], 0.0f64);
+            for k in 0..20_000 {
+                let sigma = net.phases().map(|p| {
+                    let s = (p.rem_euclid(TAU)) / TAU;
+                    if s < duty { gain * omega / (4.0 * duty) } else { 0.0 }
+                });
+                net.step_with_feedback(0.001, sigma, PI * duty);
+                if k >= 15_000 {
+                    let diffs = net.phase_diffs();
+                    for e in 0..3 {
+                        sum[e] += C64::from_polar(1.0, diffs[e]);
+                    }
+                    wobble = wobble.max(phase_error(diffs, d.target));
+                }
+            }
+            let mean = sum.map(|z| z.arg());
+            let err = phase_error(mean, d.target);
+            assert!(err < 0.015, "{g:?} start {start}: mean phase error {err} rad");
+            assert!(wobble < 0.1, "{g:?} start {start}: wobble {wobble} rad");
+        }
+    }
+}

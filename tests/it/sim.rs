@@ -181,6 +181,58 @@ fn bound_sixty_seconds_matches_the_gait_table_from_several_starts() {
     }
 }
 
+/// Issue 12's acceptance on one seed: every gait of the table runs 60 s without a fall, its
+/// footfalls within 0.03 cycle of the table (NOTES §5, written out here), every leg stepping
+/// once per CPG cycle (0.98-1.02), the heading within 10°, and the summary's verdict agrees.
+#[test]
+fn every_gait_walks_as_designed_for_sixty_seconds() {
+    let table = [
+        ("walk", [0.0, 0.5, 0.75, 0.25]),
+        ("walk-diagonal", [0.0, 0.5, 0.25, 0.75]),
+        ("trot", [0.0, 0.5, 0.5, 0.0]),
+        ("pace", [0.0, 0.5, 0.0, 0.5]),
+        ("bound", [0.0, 0.0, 0.5, 0.5]),
+        ("gallop-transverse", [0.0, 0.1, 0.5, 0.6]),
+        ("gallop-rotary", [0.0, 0.1, 0.6, 0.5]),
+        ("pronk", [0.0, 0.0, 0.0, 0.0]),
+    ];
+    let failures: Vec<String> = std::thread::scope(|sc| {
+        let handles: Vec<_> = table
+            .iter()
+            .map(|(gait, want)| {
+                sc.spawn(move || {
+                    let p = prepare(&run_args(gait, 60.0)).unwrap();
+                    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+                    let m = &s.metrics;
+                    let mut bad = Vec::new();
+                    if m.fell {
+                        bad.push(format!("fell at {:?}", m.fell_at_s));
+                    }
+                    for leg in 0..4 {
+                        let d = cycle_dist(m.footfall_phase[leg], want[leg]);
+                        if !(d <= 0.03) {
+                            bad.push(format!("leg {leg} footfall {} vs {}", m.footfall_phase[leg], want[leg]));
+                        }
+                        let n = m.touchdowns_per_cycle[leg];
+                        if !(0.98..=1.02).contains(&n) {
+                            bad.push(format!("leg {leg} {n} touchdowns per cycle"));
+                        }
+                    }
+                    if m.yaw_change_deg.abs() > 10.0 {
+                        bad.push(format!("yaw {}", m.yaw_change_deg));
+                    }
+                    if bad.is_empty() != s.gait_ok {
+                        bad.push(format!("verdict {} with {:?}", s.gait_ok, s.gait_warnings));
+                    }
+                    bad.iter().map(|b| format!("{gait}: {b}")).collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
 #[test]
 fn pace_and_bound_run_without_error() {
     for g in ["pace", "bound"] {
