@@ -112,6 +112,8 @@ pub struct Controller {
     lf_touchdown: Option<f64>,
     ik_clamped: u64,
     out: JointTargets,
+    /// Load feedback's phase-velocity term per oscillator at the last tick's start, rad/s.
+    feedback: [f64; 4],
 }
 
 impl Controller {
@@ -147,6 +149,7 @@ impl Controller {
             hind_shift: 0.0,
             lf_touchdown: None,
             ik_clamped: 0,
+            feedback: [0.0; 4],
             out: JointTargets::default(),
         }
     }
@@ -169,7 +172,10 @@ impl Controller {
         if lg > 0.0 {
             let omega = self.omega1 + self.blend.rhythm_offset;
             let sigma = obs.load.map(|n| lg * omega * n);
-            self.net.step_with_feedback(dt, sigma, std::f64::consts::PI * self.blend.preset.duty_factor);
+            let phi_c = std::f64::consts::PI * self.blend.preset.duty_factor;
+            let phases = self.net.phases();
+            self.feedback = std::array::from_fn(|l| -sigma[l] * (phases[l] - phi_c).sin());
+            self.net.step_with_feedback(dt, sigma, phi_c);
         } else {
             self.net.step(dt);
         }
@@ -406,6 +412,10 @@ impl Controller {
     /// The last commands.
     pub fn targets(&self) -> &JointTargets {
         &self.out
+    }
+    /// Load feedback's term in each oscillator's phase velocity at the last tick, rad/s.
+    pub fn feedback(&self) -> [f64; 4] {
+        self.feedback
     }
 }
 

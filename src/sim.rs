@@ -374,6 +374,11 @@ impl<'m> Sim<'m> {
             forward_speed,
             omega1: self.controller.omega1(),
             gait: self.controller.gait(),
+            feedback: self.controller.feedback(),
+            measured_phase: std::array::from_fn(|l| match self.analyzer.touchdowns(l).last() {
+                Some(&td) => ((self.data.time() - td) * self.controller.rhythm() / std::f64::consts::TAU).rem_euclid(1.0),
+                None => f64::NAN,
+            }),
         };
         rec.record(&frame)
     }

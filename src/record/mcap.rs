@@ -117,6 +117,13 @@ pub struct CpgMsg<'a> {
     pub omega1: f64,
     /// gait in force
     pub gait: std::borrow::Cow<'a, str>,
+    /// load feedback's term in each oscillator's phase velocity, rad/s (0 when off)
+    #[serde(default)]
+    pub feedback: [f64; 4],
+    /// each leg's measured phase: time since its latest touchdown at the CPG's frequency,
+    /// cycles in [0, 1) (null before the first); equals phases/2pi mod 1 when the feet land on time
+    #[serde(default)]
+    pub measured_phase: [Option<f64>; 4],
 }
 
 /// One foot in `/feet`.
@@ -418,6 +425,8 @@ impl Open {
             osc: f.osc,
             omega1: f.omega1,
             gait: f.gait.into(),
+            feedback: f.feedback,
+            measured_phase: f.measured_phase.map(|p| Some(p).filter(|p| p.is_finite())),
         };
         self.json(self.ch.cpg, ns, &cpg)?;
         let feet = FeetMsg { feet: f.feet.iter().zip(LEGS).map(|(ft, leg)| FootMsg { leg: leg.into(), contact: ft.contact, pos: ft.pos, force: ft.force }).collect() };

@@ -56,6 +56,12 @@ pub struct Frame<'a> {
     pub omega1: f64,
     /// Name of the gait in force (changes during transitions).
     pub gait: &'a str,
+    /// Load feedback's term in each oscillator's phase velocity, rad/s (0 when off).
+    pub feedback: [f64; 4],
+    /// Each leg's *measured* phase, cycles in [0, 1): the time since its latest measured
+    /// touchdown at the CPG's frequency (NaN before the first). It equals the commanded φ/2π
+    /// when the feet land as the CPG says.
+    pub measured_phase: [f64; 4],
 }
 
 /// An owned copy of a [`Frame`]: the one shape in which frames are kept (the threaded sinks
@@ -77,6 +83,8 @@ pub struct OwnedFrame {
     pub forward_speed: f64,
     pub omega1: f64,
     pub gait: String,
+    pub feedback: [f64; 4],
+    pub measured_phase: [f64; 4],
 }
 
 impl From<&Frame<'_>> for OwnedFrame {
@@ -97,6 +105,8 @@ impl From<&Frame<'_>> for OwnedFrame {
             forward_speed: f.forward_speed,
             omega1: f.omega1,
             gait: f.gait.to_string(),
+            feedback: f.feedback,
+            measured_phase: f.measured_phase,
         }
     }
 }
@@ -120,6 +130,8 @@ impl OwnedFrame {
             forward_speed: self.forward_speed,
             omega1: self.omega1,
             gait: &self.gait,
+            feedback: self.feedback,
+            measured_phase: self.measured_phase,
         }
     }
 }

@@ -337,6 +337,8 @@ pub fn read_recording(path: &Path, mode: Mode) -> Result<Recording> {
             forward_speed: base.forward_speed,
             omega1: cpg.omega1,
             gait: cpg.gait.into_owned(),
+            feedback: cpg.feedback,
+            measured_phase: cpg.measured_phase.map(|p| p.unwrap_or(f64::NAN)),
         });
     }
     Ok(Recording { scene, meta, summary, frames, incomplete_frames: incomplete, complete: ::mcap::read::footer(&buf).is_ok() })

@@ -9,7 +9,9 @@
 //!   and `world/contacts/forces` the feet on the ground and the ground reaction forces.
 //! - `gait/footfall/<n>_<leg>` (`1_LF`, `2_RF`, `3_LH`, `4_RH`: numbered so that the rows sort in
 //!   leg order): stance / swing per leg (a state timeline: the footfall diagram).
-//! - `cpg/phase` (φ of LF, RF, LH, RH, mod 2π), `cpg/diff` and `cpg/target` (d12, d23, d34),
+//! - `cpg/phase` (φ of LF, RF, LH, RH, mod 2π) with `cpg/measured` (each leg's measured phase: the time since
+//!   its latest touchdown at the CPG frequency), `cpg/feedback` (load feedback's phase-velocity term),
+//!   `cpg/diff` and `cpg/target` (d12, d23, d34),
 //!   `cpg/omega1`, `cpg/osc` (the four oscillator states in the complex plane).
 //! - `joints/<leg>/q_des`, `joints/<leg>/q`, `joints/<leg>/tau` (abduction, hip, knee);
 //!   `base/forward_speed`.
@@ -89,6 +91,10 @@ struct Paths {
     /// Per body id; `None` for the world body (static).
     bodies: Vec<Option<EntityPath>>,
     phase: EntityPath,
+    /// Measured phase per leg (time since its touchdown at the CPG frequency).
+    measured: EntityPath,
+    /// Load feedback's phase-velocity term per leg.
+    feedback: EntityPath,
     diff: EntityPath,
     target: EntityPath,
     /// Per leg: q_des, q, tau (three instances each: abduction, hip, knee).
@@ -264,6 +270,8 @@ impl Worker {
         let paths = Paths {
             bodies,
             phase: EntityPath::from("cpg/phase"),
+            measured: EntityPath::from("cpg/measured"),
+            feedback: EntityPath::from("cpg/feedback"),
             diff: EntityPath::from("cpg/diff"),
             target: EntityPath::from("cpg/target"),
             joints: LEGS.map(|l| ["q_des", "q", "tau"].map(|s| EntityPath::from(format!("joints/{l}/{s}")))),
@@ -286,6 +294,8 @@ impl Worker {
             rec.log_static(p.clone(), &SeriesLines::new().with_names(names).with_colors(colors).with_widths(widths))
         };
         series(&paths.phase, LEGS.map(|l| format!("φ {l} / 2π")).to_vec(), LEG_RGB.map(rgb).to_vec(), 2.0)?;
+        series(&paths.measured, LEGS.map(|l| format!("{l} measured (since touchdown)")).to_vec(), LEG_RGB.map(light).to_vec(), 1.0)?;
+        series(&paths.feedback, LEGS.map(|l| format!("{l} load feedback, rad/s")).to_vec(), LEG_RGB.map(rgb).to_vec(), 1.5)?;
         series(&paths.diff, DIFFS.map(String::from).to_vec(), (1..4).map(|l| rgb(LEG_RGB[l])).collect(), 2.0)?;
         series(&paths.target, DIFFS.map(|d| format!("{d} target")).to_vec(), (1..4).map(|l| light(LEG_RGB[l])).collect(), 1.0)?;
         for (l, leg) in paths.joints.iter().enumerate() {
@@ -403,6 +413,10 @@ impl Worker {
         // One row per leg (LF on top), so that legs in phase (a trot's diagonals) do not hide
         // each other: φ/2π in [0, 1) plus the row's offset.
         scalars(&paths.phase, 4, &|r, v| v.extend((0..4).map(|l| r.phases[l].rem_euclid(TAU) / TAU + PHASE_ROW * (3 - l) as f64)))?;
+        // The measured phase on the same rows: a sawtooth that restarts at each touchdown and
+        // lies on the commanded one when the feet land as the CPG says (NaN: a gap).
+        scalars(&paths.measured, 4, &|r, v| v.extend((0..4).map(|l| r.measured_phase[l] + PHASE_ROW * (3 - l) as f64)))?;
+        scalars(&paths.feedback, 4, &|r, v| v.extend(r.feedback))?;
         // Drawn within ±π of its target, so that a locked difference of π does not jump between ±π.
         scalars(&paths.diff, 3, &|r, v| v.extend((0..3).map(|d| r.target_diffs[d] + wrap_pi(r.phase_diffs[d] - r.target_diffs[d]))))?;
         scalars(&paths.target, 3, &|r, v| v.extend(r.target_diffs))?;
@@ -509,7 +523,15 @@ impl Worker {
                 m.remove("wall_s");
                 m.remove("realtime_factor");
             }
-            let text = format!("```json\n{}\n```\n", serde_json::to_string_pretty(&summary).unwrap_or_default());
+            let verdict = match (summary.get("gait_ok").and_then(|v| v.as_bool()), summary.get("final_gait").and_then(|v| v.as_str())) {
+                (Some(true), Some(g)) => format!("**Verdict**: the feet walk the {g} as designed.\n\n"),
+                (Some(false), Some(g)) => {
+                    let why: Vec<&str> = summary.get("gait_warnings").and_then(|v| v.as_array()).map_or(Vec::new(), |a| a.iter().filter_map(|w| w.as_str()).collect());
+                    format!("**Verdict**: NOT the {g}: {}.\n\n", why.join("; "))
+                }
+                _ => String::new(),
+            };
+            let text = format!("{verdict}```json\n{}\n```\n", serde_json::to_string_pretty(&summary).unwrap_or_default());
             let _ = self.rec.log_static("run/summary", &TextDocument::new(text).with_media_type(::rerun::MediaType::markdown()));
         }
         let flushed = self.rec.flush_blocking();
@@ -539,6 +561,7 @@ fn blueprint(p: &Paths) -> Blueprint {
     }
     leg_tabs.push(TimeSeriesView::new("Joint torques").with_origin("joints").with_contents(p.joints.iter().map(|j| abs(&j[2]))).into());
     leg_tabs.push(TimeSeriesView::new("Forward speed").with_origin("base").into());
+    leg_tabs.push(TimeSeriesView::new("Load feedback (phase velocity)").with_origin("cpg/feedback").into());
     leg_tabs.push(TextDocumentView::new("Run").with_origin("run").into());
 
     let left = Vertical::new([
@@ -548,7 +571,7 @@ fn blueprint(p: &Paths) -> Blueprint {
     .with_row_shares([3.0, 1.0]);
     let right = Vertical::new([
         Horizontal::new([
-            TimeSeriesView::new(PHASES_VIEW).with_origin("cpg/phase").into(),
+            TimeSeriesView::new(PHASES_VIEW).with_origin("cpg").with_contents(["/cpg/phase", "/cpg/measured"]).into(),
             Spatial2DView::new(OSC_VIEW).with_origin("cpg/osc").into(),
         ])
         .with_column_shares([2.0, 1.0])
