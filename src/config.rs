@@ -271,6 +271,44 @@ impl GaitPreset {
         }
     }
 
+    /// `self` and `other` mixed: `self` + t (`other` − `self`) in every field but the rhythm
+    /// (kept), t in [0, 1]. Exact at t = 0 and where both agree.
+    pub fn lerp(&self, other: &GaitPreset, t: f64) -> GaitPreset {
+        let m = |a: f64, b: f64| if a == b { a } else { a + (b - a) * t };
+        GaitPreset {
+            rhythm: self.rhythm,
+            duty_factor: m(self.duty_factor, other.duty_factor),
+            step_length: m(self.step_length, other.step_length),
+            step_height: m(self.step_height, other.step_height),
+            body_height: m(self.body_height, other.body_height),
+            foot_x_offset: m(self.foot_x_offset, other.foot_x_offset),
+            kp: m(self.kp, other.kp),
+            kd: m(self.kd, other.kd),
+            heading_gain: m(self.heading_gain, other.heading_gain),
+            sway: m(self.sway, other.sway),
+            footfall_gain: m(self.footfall_gain, other.footfall_gain),
+            posture_gain: m(self.posture_gain, other.posture_gain),
+            placement_gain: m(self.placement_gain, other.placement_gain),
+            load_gain: m(self.load_gain, other.load_gain),
+        }
+    }
+
+    /// The speed anchors of a gait whose leg mapping changes with ω₁ (built-in model, rad/s):
+    /// the trot steps long and slow (duty 0.7: most of the stride on the ground) below ω₁ = 12,
+    /// as its preset from ω₁ = 15 to 22, and with longer, stiffer-damped steps from ω₁ = 28,
+    /// linear in between (README, "The trot from 0.3 to 2 m/s"; found by random search at each
+    /// end, checked over the whole range by `quadcpg sweep`). Empty for the other gaits.
+    pub fn speed_anchors(name: &str) -> Vec<(f64, GaitPreset)> {
+        if name != "trot" {
+            return Vec::new();
+        }
+        let trot = GaitPreset::for_gait("trot");
+        let slow = GaitPreset { duty_factor: 0.7, step_length: 0.14, step_height: 0.04, kp: 100.0, kd: 4.0, placement_gain: 0.3, load_gain: 0.5, ..trot };
+        let mid = GaitPreset { duty_factor: 0.65, step_length: 0.16, kp: 150.0, kd: 6.0, load_gain: 0.5, ..trot };
+        let fast = GaitPreset { step_length: 0.2, body_height: 0.24, kd: 8.0, placement_gain: 0.3, load_gain: 0.5, ..trot };
+        vec![(12.0, slow), (13.5, mid), (14.8, mid), (15.5, trot), (22.0, trot), (28.0, fast)]
+    }
+
     /// Apply the `[gait]` section of a config file (all but `omega1`, which sets the design's
     /// ω₁, not a field of the preset).
     pub fn apply(&mut self, s: &GaitSection) {

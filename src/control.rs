@@ -95,6 +95,8 @@ pub struct Controller {
     b: f64,
     schedule: Option<Schedule>,
     speed_ctl: Option<SpeedControl>,
+    /// The leg mapping as a function of ω₁, followed under speed control.
+    preset_schedule: Option<crate::schedule::PresetSchedule>,
     /// Parameters in force (they move during gait transitions).
     blend: Blend,
     /// ω₁ in force, rad/s.
@@ -139,6 +141,7 @@ impl Controller {
             b: plan.design.b,
             schedule: plan.schedule.clone(),
             speed_ctl: plan.speed,
+            preset_schedule: plan.preset_schedule.clone(),
             blend: Blend::new(&plan.design, &plan.preset),
             omega1: plan.design.omega1,
             stage: 0,
@@ -213,6 +216,12 @@ impl Controller {
         }
         if let Some(ctl) = &mut self.speed_ctl {
             self.omega1 = ctl.update(self.omega1, obs.forward_speed, dt);
+            if let Some(s) = &self.preset_schedule {
+                // The leg mapping follows ω₁ (the trot's speed anchors).
+                let rhythm = self.blend.preset.rhythm;
+                self.blend.preset = s.at(self.omega1);
+                self.blend.preset.rhythm = rhythm;
+            }
         }
         self.net.set_params(self.blend.params(self.mu, self.b, self.omega1));
         // A transition ends when the phase differences stay within LOCK_TOL of the new target
@@ -489,6 +498,7 @@ mod tests {
             settle_s: 3.0,
             schedule: None,
             speed: None,
+            preset_schedule: None,
         }
     }
 

@@ -33,6 +33,11 @@ impl Prepared {
     pub fn plan_with_omega1(&self, omega1: f64) -> Result<RunPlan> {
         let mut plan = self.plan.clone();
         plan.design = plan.design.with_omega1(omega1)?;
+        if let Some(s) = &plan.preset_schedule {
+            // A gait whose leg mapping follows ω₁ (the trot's speed anchors).
+            plan.preset = s.at(omega1);
+            plan.preset.validate()?;
+        }
         plan.preset.rhythm = plan.design.locked_frequency;
         Ok(plan)
     }
@@ -137,6 +142,19 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     preset.apply(&cfg.gait);
     preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
+    // A gait whose leg mapping follows ω₁: the config's values win at every anchor.
+    let preset_schedule = desc.preset_schedule(&gait_name).map(|mut s| {
+        for (_, p) in &mut s.anchors {
+            p.apply(&cfg.gait);
+            p.apply_feedback(&cfg.feedback);
+        }
+        s
+    });
+    if let Some(s) = &preset_schedule {
+        for (_, p) in &s.anchors {
+            p.validate()?;
+        }
+    }
     let mut dspec = cpg::DesignSpec::for_gait(gait);
     match omega1_user {
         // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
@@ -162,6 +180,9 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         dspec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
     }
     let design = cpg::design(&dspec)?;
+    if let Some(s) = &preset_schedule {
+        preset = s.at(design.omega1);
+    }
     // From here on the preset's rhythm is the designed one.
     preset.rhythm = design.locked_frequency;
     let schedule = schedule(spec, duration, &gait_name, &design, &preset, &cfg, &dspec, &desc)?;
@@ -191,6 +212,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         settle_s,
         schedule,
         speed,
+        preset_schedule,
     };
     let model_path = spec.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {

@@ -238,3 +238,33 @@ mod tests {
         assert_eq!(SpeedControl::new(100.0, 5.0, 30.0).update(29.99, 0.0, 1.0), 30.0);
     }
 }
+
+/// A gait's leg mapping as a function of ω₁: anchors (ω₁ in rad/s, ascending, with the preset
+/// there) and linear interpolation between them, held constant beyond the ends
+/// ([`crate::config::GaitPreset::speed_anchors`], scaled to the robot, config overrides applied
+/// to every anchor).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PresetSchedule {
+    pub anchors: Vec<(f64, GaitPreset)>,
+}
+
+impl PresetSchedule {
+    /// The preset at `omega1`; its rhythm is the first anchor's (the caller sets the designed one).
+    pub fn at(&self, omega1: f64) -> GaitPreset {
+        let a = &self.anchors;
+        let Some(first) = a.first() else { return GaitPreset::for_gait("trot") };
+        if omega1 <= first.0 {
+            return first.1;
+        }
+        for w in a.windows(2) {
+            let ((w0, p0), (w1, p1)) = (w[0], w[1]);
+            if omega1 < w1 {
+                return p0.lerp(&p1, (omega1 - w0) / (w1 - w0));
+            }
+            if omega1 == w1 {
+                return p1;
+            }
+        }
+        a[a.len() - 1].1
+    }
+}

@@ -76,6 +76,9 @@ pub struct RunPlan {
     pub schedule: Option<Schedule>,
     /// Closed-loop ω₁ for a commanded speed (`--speed`).
     pub speed: Option<SpeedControl>,
+    /// The gait's leg mapping as a function of ω₁ (the trot's), config overrides included;
+    /// `preset` is its value at the design's ω₁, and speed control follows it as ω₁ moves.
+    pub preset_schedule: Option<crate::schedule::PresetSchedule>,
 }
 
 /// The `run` summary (its field names are a contract; see README).

@@ -125,6 +125,20 @@ impl RobotDesc {
         }
     }
 
+    /// The speed anchors of `gait` for this robot ([`GaitPreset::speed_anchors`]: ω₁ and
+    /// presets scaled like the presets), `None` for a gait without them.
+    pub fn preset_schedule(&self, gait: &str) -> Option<crate::schedule::PresetSchedule> {
+        let anchors = GaitPreset::speed_anchors(gait);
+        if anchors.is_empty() {
+            return None;
+        }
+        let anchors = match self.similarity {
+            None => anchors,
+            Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), p.scaled(&s))).collect(),
+        };
+        Some(crate::schedule::PresetSchedule { anchors })
+    }
+
     /// The preset of `gait` for this robot (see the module docs).
     pub fn preset(&self, gait: &str) -> GaitPreset {
         let row = GaitPreset::for_gait(gait);

@@ -69,6 +69,43 @@ fn trot_speed_rises_monotonically_with_omega1() {
     assert_eq!(run.map(|m| (m.first, m.last)), Some((0, 5)));
 }
 
+/// Issue 12: the trot is steady over its ω₁ range with its speed rising monotonically from
+/// 0.3 m/s or less to about 1.9 m/s (the leg mapping follows ω₁: long, slow steps at the low
+/// end, longer and better damped ones at the top); every trial passes the gait verdict.
+#[test]
+fn trot_is_steady_from_a_slow_to_a_fast_trot() {
+    let mut spec = SweepSpec::new("trot", "9:30:3".parse().unwrap(), 20.0).unwrap();
+    spec.jobs = Some(2);
+    let report = sweep::sweep(&spec, &AtomicBool::new(false), &()).unwrap();
+    let speeds: Vec<f64> = report.rows.iter().map(|r| r.good_speed().unwrap_or_else(|| panic!("not steady: {r:?}"))).collect();
+    assert!(report.rows.iter().all(|r| r.gait_ok), "{:?}", report.rows);
+    for w in speeds.windows(2) {
+        assert!(w[1] > w[0], "not rising: {speeds:?}");
+    }
+    assert!(speeds[0] <= 0.3 && speeds[speeds.len() - 1] >= 1.85, "{speeds:?}");
+}
+
+/// The trot's leg mapping as a function of ω₁: each anchor exactly at its ω₁, the plateau
+/// between equal anchors exact (the preset at the default ω₁ is bit for bit the trot preset),
+/// linear in between, held beyond the ends.
+#[test]
+fn the_trots_speed_anchors_interpolate_linearly_and_exactly_at_anchors() {
+    use quadcpg::config::GaitPreset;
+    let anchors = GaitPreset::speed_anchors("trot");
+    let s = quadcpg::schedule::PresetSchedule { anchors: anchors.clone() };
+    for (w, p) in &anchors {
+        assert_eq!(s.at(*w), *p);
+    }
+    assert_eq!(s.at(std::f64::consts::TAU * 2.5), GaitPreset::for_gait("trot"));
+    assert_eq!(s.at(1.0), anchors[0].1);
+    assert_eq!(s.at(100.0), anchors[anchors.len() - 1].1);
+    let ((w0, p0), (w1, p1)) = (anchors[0], anchors[1]);
+    let mid = s.at(0.5 * (w0 + w1));
+    assert!((mid.duty_factor - 0.5 * (p0.duty_factor + p1.duty_factor)).abs() < 1e-12);
+    assert!((mid.kp - 0.5 * (p0.kp + p1.kp)).abs() < 1e-9);
+    assert!(GaitPreset::speed_anchors("walk").is_empty());
+}
+
 #[test]
 fn tune_reaches_a_requested_trot_speed_within_10_percent() {
     let mut args = TuneSpec::new("trot", 1.1, 12.0);
