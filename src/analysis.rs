@@ -520,7 +520,7 @@ pub fn gait_verdict(e: &GaitEvidence) -> Vec<String> {
         if err.is_nan() {
             out.push(format!("{} never landed inside an LF stride", crate::robot::bind::LEGS[l]));
         } else if err.abs() > FOOTFALL_TOL {
-            out.push(format!("{} lands {:.2} cycle {} (tolerance {FOOTFALL_TOL})", crate::robot::bind::LEGS[l], err.abs(), if err < 0.0 { "early" } else { "late" }));
+            out.push(format!("{} lands {:.3} cycle {} (tolerance {FOOTFALL_TOL})", crate::robot::bind::LEGS[l], err.abs(), if err < 0.0 { "early" } else { "late" }));
         }
     }
     for (l, &n) in e.touchdowns_per_cycle.iter().enumerate() {

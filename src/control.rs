@@ -116,6 +116,8 @@ pub struct Controller {
     out: JointTargets,
     /// Load feedback's phase-velocity term per oscillator at the last tick's start, rad/s.
     feedback: [f64; 4],
+    /// The oscillator phases the last targets were made from, rad.
+    phases: [f64; 4],
 }
 
 impl Controller {
@@ -153,6 +155,7 @@ impl Controller {
             lf_touchdown: None,
             ik_clamped: 0,
             feedback: [0.0; 4],
+            phases: [0.0; 4],
             out: JointTargets::default(),
         }
     }
@@ -244,6 +247,7 @@ impl Controller {
     /// Heading and sway shaping, foot paths and IK: joint targets from the CPG state.
     fn map_legs(&mut self, yaw: f64) {
         let phases = self.net.phases();
+        self.phases = phases;
         let amps = self.net.amplitudes();
         let omega = self.omega1 + self.blend.rhythm_offset;
         let preset = self.blend.preset;
@@ -421,6 +425,10 @@ impl Controller {
     /// The last commands.
     pub fn targets(&self) -> &JointTargets {
         &self.out
+    }
+    /// The oscillator phases the last joint targets were made from (the network's now), rad.
+    pub fn phases(&self) -> [f64; 4] {
+        self.phases
     }
     /// Load feedback's term in each oscillator's phase velocity at the last tick, rad/s.
     pub fn feedback(&self) -> [f64; 4] {

@@ -338,7 +338,7 @@ impl<'m> Sim<'m> {
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
         let power = observe::joint_power(&self.data, &self.robot, &self.tau);
         let hip_height = observe::height_of(base_pos, quat, self.hip_mean);
-        let cpg_phase = self.controller.network().phases();
+        let cpg_phase = self.controller.phases();
         self.events = self.analyzer.push(Sample { t: self.data.time(), foot_normal: normal, base_pos, rpy: rpy(quat), power, body_contact, cpg_phase, hip_height });
     }
 

@@ -145,7 +145,16 @@ struct JsonOut<'a> {
     #[serde(flatten)]
     design: &'a Design,
     other_locks: Vec<cpg::OtherLock>,
+    /// What the certificate covers once sensory feedback is on (a run's `[feedback]`).
+    with_feedback: &'static str,
 }
+
+/// What the certificate (stability, margin, basin) still says with load feedback on.
+pub const WITH_FEEDBACK: &str = "the certificate is for the network alone (feedback off: a run's network is exactly this one); \
+with load feedback each leg's extra phase velocity is a function of its own phase and load: when every leg's load is the same \
+function of its own phase the pattern stays locked on average, wobbling within a cycle (tested on stance-load profiles: trot \
+and pace at gain 0.2, the transverse gallop at 1.5, within 0.015 rad of the target on average and 0.1 rad at any instant); \
+larger gains and unequal loads can shift it (a walk at 0.5: 0.028 rad); on the robot the footfalls are measured, not guaranteed";
 
 fn v3(v: [f64; 3]) -> String {
     format!("({:9.4}, {:9.4}, {:9.4})", v[0], v[1], v[2])
@@ -244,6 +253,7 @@ pub fn report(d: &Design, others: &[cpg::OtherLock]) -> String {
         }
     }
     let _ = writeln!(s, "verdict: {verdict}");
+    let _ = writeln!(s, "with feedback: {WITH_FEEDBACK}");
     s
 }
 
@@ -257,7 +267,7 @@ pub fn execute(args: &DesignArgs) -> Result<()> {
     let d = cpg::design(&spec)?;
     let others = cpg::other_locks(&d);
     if args.json {
-        let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others })
+        let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
             .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
         out!("{text}");
     } else {
