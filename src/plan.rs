@@ -156,6 +156,15 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         }
     }
     let mut dspec = cpg::DesignSpec::for_gait(gait);
+    // Under --speed, a gait whose leg mapping follows ω₁ starts where its nominal speed (stance
+    // stroke / stance time) is the one asked for; speed control then trims ω₁. Starting at the
+    // preset's ω₁ instead, the integrator sweeps ω₁ through the anchors in a few seconds, and
+    // the feet can be left in another pattern (a trot at 1.4-1.5 m/s on two seeds of three).
+    let speed_start = matches!((omega1_user, spec.speed, &preset_schedule), (None, Some(v), Some(_)) if v.is_finite() && v > 0.0);
+    let omega1_user = match (omega1_user, spec.speed, &preset_schedule) {
+        (None, Some(v), Some(s)) if speed_start => Some(s.omega1_for_nominal_speed(v, 0.3 * preset.rhythm, 2.5 * preset.rhythm)),
+        _ => omega1_user,
+    };
     match omega1_user {
         // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
         Some(w) => {
@@ -194,7 +203,15 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
                 return Err(Error::input("--speed cannot be combined with --omega1-ramp or --transition"));
             }
             let w = design.omega1;
-            Some(SpeedControl::new(v, 0.3 * w, 2.5 * w))
+            let mut ctl = SpeedControl::new(v, 0.3 * w, 2.5 * w);
+            if speed_start {
+                // Started at the commanded speed's ω₁: the band is the preset's, and the
+                // integrator waits out the soft start.
+                let p = preset_schedule.as_ref().map_or(w, |_| desc.preset(&gait_name).rhythm);
+                ctl = SpeedControl::new(v, 0.3 * p, 2.5 * p);
+                ctl.hold_s = 2.0;
+            }
+            Some(ctl)
         }
     };
     let settle_s = if speed.is_some() { duration / 2.0 } else { (duration / 3.0).min(3.0) };

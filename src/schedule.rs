@@ -166,16 +166,28 @@ pub struct SpeedControl {
     pub omega1_max: f64,
     /// Filtered speed, m/s.
     pub speed_filtered: f64,
+    /// ω₁ is held (the speed only filtered) for this long from the start, s: when the run
+    /// starts at the ω₁ of the commanded speed, so that the soft start's slow first strides do
+    /// not wind the integrator up. 0 for the others.
+    pub hold_s: f64,
+    /// Time since the start, s.
+    pub elapsed_s: f64,
 }
 
 impl SpeedControl {
     pub fn new(target_mps: f64, omega1_min: f64, omega1_max: f64) -> Self {
-        SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0 }
+        SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0, hold_s: 0.0, elapsed_s: 0.0 }
     }
 
     /// Update with the measured speed `v` over `dt`; returns the new ω₁ from the current one.
     pub fn update(&mut self, omega1: f64, v: f64, dt: f64) -> f64 {
         self.speed_filtered += (v - self.speed_filtered) * (dt / self.filter_s).min(1.0);
+        if self.hold_s > 0.0 {
+            self.elapsed_s += dt;
+            if self.elapsed_s < self.hold_s {
+                return omega1;
+            }
+        }
         let w = omega1 + self.ki * (self.target_mps - self.speed_filtered) * dt;
         w.clamp(self.omega1_min, self.omega1_max)
     }
@@ -249,6 +261,32 @@ pub struct PresetSchedule {
 }
 
 impl PresetSchedule {
+    /// The ω₁ in [lo, hi] (rad/s) at which the nominal speed L f / D of the preset there (stance
+    /// stroke over stance time, f = ω₁ / 2π) is `v` m/s, by bisection (the nominal speed rises
+    /// with ω₁ over the anchors); an end when `v` is outside.
+    pub fn omega1_for_nominal_speed(&self, v: f64, lo: f64, hi: f64) -> f64 {
+        let nominal = |w: f64| {
+            let p = self.at(w);
+            p.step_length * w / (std::f64::consts::TAU * p.duty_factor)
+        };
+        let (mut a, mut b) = (lo, hi);
+        if nominal(a) >= v {
+            return a;
+        }
+        if nominal(b) <= v {
+            return b;
+        }
+        for _ in 0..60 {
+            let m = 0.5 * (a + b);
+            if nominal(m) < v {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        0.5 * (a + b)
+    }
+
     /// The preset at `omega1`; its rhythm is the first anchor's (the caller sets the designed one).
     pub fn at(&self, omega1: f64) -> GaitPreset {
         let a = &self.anchors;

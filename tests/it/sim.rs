@@ -305,14 +305,26 @@ fn duration_is_exact_and_a_plain_run_is_one_segment() {
 
 #[test]
 fn speed_command_is_held_in_closed_loop() {
-    for v in [0.5, 0.9] {
-        let mut a = run_args("trot", 30.0);
-        a.speed = Some(v);
-        let p = prepare(&a).unwrap();
-        let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    // From the slow trot to the fast one (issue 12): held within 2 % and still a trot.
+    let runs: Vec<_> = std::thread::scope(|sc| {
+        let hs: Vec<_> = [0.3, 0.9, 2.0]
+            .map(|v| {
+                sc.spawn(move || {
+                    let mut a = run_args("trot", 40.0);
+                    a.speed = Some(v);
+                    let p = prepare(&a).unwrap();
+                    (v, simulate(&p, &mut (), &AtomicBool::new(false)).unwrap().0)
+                })
+            })
+            .into_iter()
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (v, s) in runs {
         assert!(!s.metrics.fell);
         let err = (s.metrics.mean_forward_speed_mps - v).abs() / v;
-        assert!(err < 0.05, "commanded {v}, got {}", s.metrics.mean_forward_speed_mps);
+        assert!(err < 0.02, "commanded {v}, got {}", s.metrics.mean_forward_speed_mps);
+        assert!(s.gait_ok, "{v} m/s: {:?}", s.gait_warnings);
     }
 }
 
