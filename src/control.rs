@@ -2,14 +2,19 @@
 //! to twelve joint commands, with no MuJoCo access, in named stages:
 //!
 //! ```text
-//! footfall feedback (last tick's touchdowns) ─► schedule / speed control (ω₁, blended gait)
-//!   ─► CPG step (RK4) ─► heading and sway shaping ─► foot paths ─► IK (q*, q̇*) ─► commands
+//! footfall feedback (last tick's touchdowns: the hind pair's time shift)
+//!   ─► schedule / speed control (ω₁, blended gait; the trot's leg mapping follows ω₁)
+//!   ─► CPG step (RK4; with load feedback, the measured foot loads in the phase equations)
+//!   ─► heading and sway shaping ─► foot paths ─► IK (q*, q̇*)
+//!   ─► [placement and posture: the same stages with the touchdown point and leg length moved]
+//!   ─► commands
 //! ```
 //!
 //! Everything that flows between stages is an argument or a return value; the controller's own
 //! state (network, blended parameters, the hind pair's footfall shift, transitions) is what
 //! carries over between ticks. [`crate::sim::Sim`] owns one, feeds it the observation of the
-//! previous physics steps and applies the commands through PD.
+//! previous physics steps and applies the commands through PD. Every feedback term is off at
+//! gain 0, and then the code path is the one without it (bit for bit the same trajectory).
 
 use std::f64::consts::TAU;
 
