@@ -306,7 +306,7 @@ impl GaitPreset {
         let slow = GaitPreset { duty_factor: 0.7, step_length: 0.14, step_height: 0.04, kp: 100.0, kd: 4.0, placement_gain: 0.3, load_gain: 0.5, ..trot };
         let mid = GaitPreset { duty_factor: 0.65, step_length: 0.16, kp: 150.0, kd: 6.0, load_gain: 0.5, footfall_gain: 0.1, ..trot };
         let mid_long = GaitPreset { step_length: 0.17, ..mid };
-        let fast = GaitPreset { step_length: 0.2, body_height: 0.24, kd: 8.0, placement_gain: 0.3, load_gain: 0.5, ..trot };
+        let fast = GaitPreset { step_length: 0.2, body_height: 0.24, kd: 8.0, placement_gain: 0.3, load_gain: 0.5, footfall_gain: 0.1, ..trot };
         vec![(12.0, slow), (13.5, mid), (15.45, mid_long), (15.65, trot), (22.0, trot), (28.0, fast)]
     }
 
