@@ -70,11 +70,11 @@ fn trot_speed_rises_monotonically_with_omega1() {
 }
 
 /// Issue 12: the trot is steady over its ω₁ range with its speed rising monotonically from
-/// 0.3 m/s or less to about 1.9 m/s (the leg mapping follows ω₁: long, slow steps at the low
+/// 0.3 m/s or less to 2 m/s and more (the leg mapping follows ω₁: long, slow steps at the low
 /// end, longer and better damped ones at the top); every trial passes the gait verdict.
 #[test]
 fn trot_is_steady_from_a_slow_to_a_fast_trot() {
-    let mut spec = SweepSpec::new("trot", "9:30:3".parse().unwrap(), 20.0).unwrap();
+    let mut spec = SweepSpec::new("trot", "9:33:3".parse().unwrap(), 20.0).unwrap();
     spec.jobs = Some(2);
     let report = sweep::sweep(&spec, &AtomicBool::new(false), &()).unwrap();
     let speeds: Vec<f64> = report.rows.iter().map(|r| r.good_speed().unwrap_or_else(|| panic!("not steady: {r:?}"))).collect();
@@ -82,7 +82,7 @@ fn trot_is_steady_from_a_slow_to_a_fast_trot() {
     for w in speeds.windows(2) {
         assert!(w[1] > w[0], "not rising: {speeds:?}");
     }
-    assert!(speeds[0] <= 0.3 && speeds[speeds.len() - 1] >= 1.85, "{speeds:?}");
+    assert!(speeds[0] <= 0.3 && speeds[speeds.len() - 1] >= 2.0, "{speeds:?}");
 }
 
 /// The trot's leg mapping as a function of ω₁: each anchor exactly at its ω₁, the plateau
