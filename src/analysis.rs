@@ -514,20 +514,44 @@ pub struct GaitEvidence {
 /// stepping once per CPG cycle within [`CYCLE_TOL`], the stride at the oscillators' frequency
 /// within [`CYCLE_TOL`]. A fall is reported by the caller.
 pub fn gait_verdict(e: &GaitEvidence) -> Vec<String> {
-    let mut out = Vec::new();
+    let legs = crate::robot::bind::LEGS;
+    // (what, legs): legs with the same clause are named together ("LF, RF step 0.74 times …").
+    let mut clauses: Vec<(String, Vec<&str>)> = Vec::new();
+    fn add(clauses: &mut Vec<(String, Vec<&'static str>)>, what: String, leg: &'static str) {
+        match clauses.iter_mut().find(|(w, _)| *w == what) {
+            Some((_, ls)) => ls.push(leg),
+            None => clauses.push((what, vec![leg])),
+        }
+    }
     for l in 1..4 {
         let err = e.footfall_error[l];
         if err.is_nan() {
-            out.push(format!("{} never landed inside an LF stride", crate::robot::bind::LEGS[l]));
+            add(&mut clauses, "never landed inside an LF stride".into(), legs[l]);
         } else if err.abs() > FOOTFALL_TOL {
-            out.push(format!("{} lands {:.3} cycle {} (tolerance {FOOTFALL_TOL})", crate::robot::bind::LEGS[l], err.abs(), if err < 0.0 { "early" } else { "late" }));
+            add(&mut clauses, format!("{:.3} cycle {} (tolerance {FOOTFALL_TOL})", err.abs(), if err < 0.0 { "early" } else { "late" }), legs[l]);
         }
     }
+    let footfalls = clauses.len();
     for (l, &n) in e.touchdowns_per_cycle.iter().enumerate() {
-        if (n - 1.0).abs() > CYCLE_TOL {
-            out.push(format!("{} steps {n:.2} times per CPG cycle", crate::robot::bind::LEGS[l]));
+        if n == 0.0 {
+            add(&mut clauses, "fewer than two times in the window".into(), legs[l]);
+        } else if (n - 1.0).abs() > CYCLE_TOL {
+            add(&mut clauses, format!("{n:.2} times per CPG cycle"), legs[l]);
         }
     }
+    let mut out: Vec<String> = clauses
+        .into_iter()
+        .enumerate()
+        .map(|(i, (what, ls))| {
+            let one = ls.len() == 1;
+            let verb = match (i < footfalls, what.starts_with("never")) {
+                (_, true) => "",
+                (true, _) => if one { "lands " } else { "land " },
+                (false, _) => if one { "steps " } else { "step " },
+            };
+            format!("{} {verb}{what}", ls.join(", "))
+        })
+        .collect();
     if e.cpg_frequency_hz > 0.0 && (e.stride_frequency_hz / e.cpg_frequency_hz - 1.0).abs() > CYCLE_TOL {
         out.push(format!("stride {:.2} Hz against the CPG's {:.2} Hz", e.stride_frequency_hz, e.cpg_frequency_hz));
     }
