@@ -66,7 +66,7 @@ impl ConfigFile {
             ($sec:ident: $($f:ident),*) => { $( if over.$sec.$f.is_some() { self.$sec.$f.clone_from(&over.$sec.$f); } )* };
         }
         take!(sim: timestep, substeps, duration, seed);
-        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain);
+        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, speed_anchors);
         take!(feedback: load_gain);
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
@@ -120,6 +120,9 @@ pub struct GaitSection {
     pub posture_gain: Option<f64>,
     /// Raibert foot placement gain, dimensionless, [0, 5] (0 = off).
     pub placement_gain: Option<f64>,
+    /// Whether a gait whose leg mapping follows ω₁ (the trot's speed anchors) does so
+    /// (default true; false: the preset's one mapping at every ω₁, as before issue 12).
+    pub speed_anchors: Option<bool>,
 }
 
 /// `[cpg]`: oscillator parameters (see `quadcpg design`).
@@ -215,9 +218,10 @@ impl GaitPreset {
             load_gain: 0.0,
         };
         match name {
-            // Load feedback holds the trot's footfalls and heading (seeds 1-5, 60 s: footfalls
-            // within 0.03, heading within 3 degrees; without it, up to 12 degrees).
-            "trot" => GaitPreset { load_gain: 0.2, ..base },
+            // Load feedback holds the trot's heading (seeds 1-5, 60 s: within 4 degrees; without
+            // it, up to 12), the hind shift its footfalls (within 0.01; without it 0.03 here and
+            // 0.05-0.34 on larger third-party robots).
+            "trot" => GaitPreset { load_gain: 0.2, footfall_gain: 0.1, ..base },
             "walk-diagonal" => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..GaitPreset::for_gait("walk") },
             "walk" => GaitPreset {
                 rhythm: TAU * 1.75,
@@ -228,6 +232,9 @@ impl GaitPreset {
                 kp: 60.0,
                 kd: 2.0,
                 sway: 0.03,
+                // The hind shift: footfalls within 0.001 here, and the hind pair on the table
+                // for larger third-party robots (HyQReal 1: 0.12 off without it).
+                footfall_gain: 0.1,
                 ..base
             },
             "pace" => GaitPreset { rhythm: TAU * 3.5, step_length: 0.20, step_height: 0.05, kp: 150.0, kd: 4.0, sway: 0.04, load_gain: 0.2, placement_gain: 0.3, ..base },
@@ -303,7 +310,7 @@ impl GaitPreset {
             return Vec::new();
         }
         let trot = GaitPreset::for_gait("trot");
-        let slow = GaitPreset { duty_factor: 0.7, step_length: 0.14, step_height: 0.04, kp: 100.0, kd: 4.0, placement_gain: 0.3, load_gain: 0.5, ..trot };
+        let slow = GaitPreset { duty_factor: 0.7, step_length: 0.14, step_height: 0.04, kp: 100.0, kd: 4.0, placement_gain: 0.3, load_gain: 0.5, footfall_gain: 0.0, ..trot };
         let mid = GaitPreset { duty_factor: 0.65, step_length: 0.16, kp: 150.0, kd: 6.0, load_gain: 0.5, footfall_gain: 0.1, ..trot };
         let mid_long = GaitPreset { step_length: 0.17, ..mid };
         let fast = GaitPreset { step_length: 0.2, body_height: 0.24, kd: 8.0, placement_gain: 0.3, load_gain: 0.5, footfall_gain: 0.1, ..trot };

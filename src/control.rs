@@ -123,6 +123,9 @@ pub struct Controller {
     feedback: [f64; 4],
     /// The oscillator phases the last targets were made from, rad.
     phases: [f64; 4],
+    /// Phase differences minus their target, averaged over about a stride (the lock test of a
+    /// transition under load feedback), rad.
+    diff_avg: Option<[f64; 3]>,
 }
 
 impl Controller {
@@ -161,6 +164,7 @@ impl Controller {
             ik_clamped: 0,
             feedback: [0.0; 4],
             phases: [0.0; 4],
+            diff_avg: None,
             out: JointTargets::default(),
         }
     }
@@ -208,6 +212,7 @@ impl Controller {
             self.omega1 = sch.omega1(t);
             let stage = sch.stage_at(self.omega1);
             if stage != self.stage && self.transitions.len() < self.transitions.capacity() {
+                self.diff_avg = None;
                 self.transitions.push(Transition {
                     from: sch.stages[self.stage].gait,
                     to: sch.stages[stage].gait,
@@ -235,8 +240,19 @@ impl Controller {
         // A transition ends when the phase differences stay within LOCK_TOL of the new target
         // for one stride.
         if let Some(tr) = self.transitions.last_mut().filter(|tr| tr.t_locked.is_none()) {
-            let err = cpg::phase_error(self.net.phase_diffs(), self.blend.target);
             let stride = TAU / (self.omega1 + self.blend.rhythm_offset).max(1e-6);
+            let mut err = cpg::phase_error(self.net.phase_diffs(), self.blend.target);
+            if self.blend.preset.load_gain > 0.0 {
+                // Load feedback makes the phase differences wobble within each stride: the lock
+                // is judged on their average over about a stride (signed, around the target).
+                let d = self.net.phase_diffs();
+                let x: [f64; 3] = std::array::from_fn(|e| cpg::network::rem_tau(d[e] - self.blend.target[e] + std::f64::consts::PI) - std::f64::consts::PI);
+                let avg = self.diff_avg.get_or_insert(x);
+                for e in 0..3 {
+                    avg[e] += (x[e] - avg[e]) * (dt / stride).min(1.0);
+                }
+                err = avg.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            }
             if err < LOCK_TOL {
                 let since = *self.lock_since.get_or_insert(t);
                 if t - since >= stride {

@@ -143,7 +143,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
     // A gait whose leg mapping follows ω₁: the config's values win at every anchor.
-    let preset_schedule = desc.preset_schedule(&gait_name).map(|mut s| {
+    let preset_schedule = desc.preset_schedule(&gait_name).filter(|_| cfg.gait.speed_anchors != Some(false)).map(|mut s| {
         for (_, p) in &mut s.anchors {
             p.apply(&cfg.gait);
             p.apply_feedback(&cfg.feedback);
@@ -290,7 +290,11 @@ fn schedule(
     for t in &spec.transitions {
         crate::error::finite("--transition", t.omega1)?;
         let g: cpg::Gait = t.gait.trim().parse()?;
-        let mut p = desc.preset(g.name());
+        // A gait whose leg mapping follows ω₁ takes the mapping of the ω₁ it switches at.
+        let mut p = match desc.preset_schedule(g.name()).filter(|_| cfg.gait.speed_anchors != Some(false)) {
+            Some(s) => s.at(t.omega1),
+            None => desc.preset(g.name()),
+        };
         p.apply(&cfg.gait);
         p.apply_feedback(&cfg.feedback);
         p.validate()?;

@@ -280,8 +280,10 @@ fn walk_to_trot_transition_within_sixty_seconds_without_falling() {
         }
         assert!(g.mean_forward_speed_mps > 0.2, "{g:?}");
     }
-    // The trot goes faster than the walk (higher ω₁, longer stride).
-    assert!(tr.mean_forward_speed_mps > w.mean_forward_speed_mps);
+    // And the feet walk the trot after the change (the verdict over the trot's segment). (Not
+    // faster than the walk: at 13.5-15.7 rad/s the trot takes the mapping of its speed anchors
+    // there, a slow trot of duty 0.65: 0.575 m/s against the walk's 0.584 m/s at 11-13.5.)
+    assert!(s.gait_ok, "{:?}", s.gait_warnings);
     assert!(s.segments.iter().all(|g| g.t_end > g.t_start));
 }
 
