@@ -233,7 +233,7 @@ impl<'m> Sim<'m> {
         // Put the joints at their first targets (a standing pose) before the first step.
         let first = *controller.initial_targets(analyzer.yaw());
         for i in 0..12 {
-            data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i];
+            data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i] + robot.offset[i];
         }
         data.forward();
         let robot_hips = robot.hip_pos;
@@ -296,7 +296,7 @@ impl<'m> Sim<'m> {
             let mut limited = false;
             for i in 0..12 {
                 let sg = self.robot.sign[i];
-                let q = sg * qpos[self.robot.qpos_adr[i]];
+                let q = sg * (qpos[self.robot.qpos_adr[i]] - self.robot.offset[i]);
                 let qd = sg * qvel[self.robot.dof_adr[i]];
                 let range = self.robot.torque_range[i];
                 let t = cmd.joint(i).torque(q, qd, range);
@@ -369,7 +369,7 @@ impl<'m> Sim<'m> {
             target_diffs: self.controller.blend().target,
             osc: net.state().map(|z| [z.re, z.im]),
             // Targets in the model's own joint coordinates, like `q`.
-            q_des: std::array::from_fn(|i| self.robot.sign[i] * self.controller.targets().q_des[i]),
+            q_des: std::array::from_fn(|i| self.robot.sign[i] * self.controller.targets().q_des[i] + self.robot.offset[i]),
             q,
             qd,
             tau: self.tau,

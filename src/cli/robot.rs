@@ -28,6 +28,8 @@ pub struct LegReport {
     pub joints: [String; 3],
     /// +1 / −1 per joint: the model's axis along or against the convention's.
     pub signs: [f64; 3],
+    /// The model's angle at the controller's zero per joint, rad (the mapping's `offsets`).
+    pub offsets: [f64; 3],
     /// m
     pub thigh_m: f64,
     /// m
@@ -64,6 +66,7 @@ pub fn execute(args: &RobotArgs) -> Result<()> {
                 leg: LEGS[l],
                 joints: std::array::from_fn(|k| r.joint_names[3 * l + k].clone()),
                 signs: std::array::from_fn(|k| r.sign[3 * l + k]),
+                offsets: std::array::from_fn(|k| r.offset[3 * l + k]),
                 thigh_m: r.leg[l].thigh,
                 calf_m: r.leg[l].calf,
                 foot: name(MjtObjBase::mjOBJ_GEOM, r.foot_geom[l]),
@@ -99,8 +102,9 @@ pub fn execute(args: &RobotArgs) -> Result<()> {
     );
     for l in &report.legs {
         let lim = |k: usize| format!("{:+.1}..{:+.1}", l.torque_limits[k][0], l.torque_limits[k][1]);
+        let off = if l.offsets.iter().any(|&o| o != 0.0) { format!("; zero offsets {:+.3} / {:+.3} / {:+.3} rad", l.offsets[0], l.offsets[1], l.offsets[2]) } else { String::new() };
         out!(
-            "{}        {} ({:+}) / {} ({:+}) / {} ({:+}); thigh {:.3} m, calf {:.3} m; foot {} (r {:.3} m); torque N·m {} / {} / {}",
+            "{}        {} ({:+}) / {} ({:+}) / {} ({:+}); thigh {:.3} m, calf {:.3} m; foot {} (r {:.3} m); torque N·m {} / {} / {}{off}",
             l.leg, l.joints[0], l.signs[0], l.joints[1], l.signs[1], l.joints[2], l.signs[2], l.thigh_m, l.calf_m, l.foot, l.foot_radius_m, lim(0), lim(1), lim(2)
         );
     }

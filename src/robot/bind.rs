@@ -30,6 +30,15 @@ pub struct LegNames {
     pub actuators: Option<[String; 3]>,
     /// The foot: a geom name, or a body name whose first sphere (or any) geom is the foot.
     pub foot: String,
+    /// Optional: +1 or −1 per joint, overriding the sign read from the joint axes (−1: the
+    /// model's angle, rate and torque are the controller's negated).
+    #[serde(default)]
+    pub signs: Option<[f64; 3]>,
+    /// Optional: the model's angle of each joint (rad) where the controller's zero is (the leg
+    /// straight and pointing down); 0 when omitted. The model's angle is sign × the
+    /// controller's + offset.
+    #[serde(default)]
+    pub offsets: Option<[f64; 3]>,
 }
 
 /// Name mapping of a quadruped MJCF (the `--robot` TOML file).
@@ -65,6 +74,8 @@ impl RobotMap {
             joints: [format!("{l}_abd"), format!("{l}_hip"), format!("{l}_knee")],
             actuators: None,
             foot: format!("{l}_foot"),
+            signs: None,
+            offsets: None,
         };
         RobotMap { base: "trunk".into(), home_key: Some("home".into()), lf: leg("LF"), rf: leg("RF"), lh: leg("LH"), rh: leg("RH") }
     }
@@ -97,6 +108,9 @@ pub struct Robot {
     /// Per joint, +1 or −1: the model's joint axis along the convention's (abduction +x, hip and
     /// knee +y) or against it. Angles, rates and torques change sign between the two.
     pub sign: [f64; 12],
+    /// Per joint, the model's angle at the controller's zero, rad (the mapping's `offsets`; 0
+    /// otherwise): model angle = sign × controller angle + offset.
+    pub offset: [f64; 12],
     pub joint_range: [[f64; 2]; 12],
     pub foot_geom: [usize; 4],
     pub foot_radius: [f64; 4],
@@ -293,15 +307,33 @@ impl Robot {
             if model.jnt_limited()[j] { model.jnt_range()[j] } else { [f64::NEG_INFINITY, f64::INFINITY] }
         });
         let foot_radius = foot_geom.map(|g| model.geom_size()[g][0]);
+        // Mapping overrides: signs (each ±1) and zero offsets (rad).
+        let mut offset = [0.0; 12];
+        let mut sign_given = [None; 12];
+        for (l, names) in map.legs().iter().enumerate() {
+            for j in 0..3 {
+                if let Some(s) = names.signs.map(|s| s[j]) {
+                    if s != 1.0 && s != -1.0 {
+                        return Err(Error::input(format!("robot mapping: {}.signs[{j}] must be 1 or -1, got {s}", LEGS[l])));
+                    }
+                    sign_given[3 * l + j] = Some(s);
+                }
+                if let Some(o) = names.offsets.map(|o| o[j]) {
+                    crate::error::finite(&format!("robot mapping: {}.offsets[{j}]", LEGS[l]), o)?;
+                    offset[3 * l + j] = o;
+                }
+            }
+        }
         let root_body = model.body_rootid()[base_body] as usize;
         let mass = model.body_subtreemass()[root_body];
 
-        // Measure the legs with all leg joints at zero and the base at the origin.
+        // Measure the legs with all leg joints at the controller's zero (the model's zero plus
+        // any mapping offset) and the base at the origin.
         let mut data = MjData::new(model);
         let qpos = data.qpos_mut();
         qpos[base_qpos..base_qpos + 7].copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-        for &a in &qpos_adr {
-            qpos[a] = 0.0;
+        for (i, &a) in qpos_adr.iter().enumerate() {
+            qpos[a] = offset[i];
         }
         data.forward_kinematics();
         let mut leg = [TwoLink { thigh: 0.0, calf: 0.0 }; 4];
@@ -325,13 +357,13 @@ impl Robot {
             if !straight || hip_axis[1].abs() < 0.9 || knee_axis[1].abs() < 0.9 || abd_axis[0].abs() < 0.9 {
                 return Err(Error::input(format!(
                     "the model cannot be used: {} leg does not follow the convention (zero angles = straight leg pointing down, \
-                     abduction axis along ±x, hip and knee axes along ±y)",
+                     abduction axis along ±x, hip and knee axes along ±y; a mapping's `offsets` can say where its zero is)",
                     LEGS[l]
                 )));
             }
-            sign[3 * l] = abd_axis[0].signum();
-            sign[3 * l + 1] = hip_axis[1].signum();
-            sign[3 * l + 2] = knee_axis[1].signum();
+            sign[3 * l] = sign_given[3 * l].unwrap_or(abd_axis[0].signum());
+            sign[3 * l + 1] = sign_given[3 * l + 1].unwrap_or(hip_axis[1].signum());
+            sign[3 * l + 2] = sign_given[3 * l + 2].unwrap_or(knee_axis[1].signum());
         }
         // Torque limits in the convention's direction.
         for i in 0..12 {
@@ -357,6 +389,7 @@ impl Robot {
             actuator,
             torque_range,
             sign,
+            offset,
             joint_range,
             foot_geom,
             foot_radius,

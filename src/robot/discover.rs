@@ -133,7 +133,7 @@ pub fn discover(model: &MjModel) -> Result<RobotMap> {
                 LEGS[slot]
             )));
         }
-        slots[slot] = Some(LegNames { joints, actuators: None, foot });
+        slots[slot] = Some(LegNames { joints, actuators: None, foot, signs: None, offsets: None });
     }
     let [Some(lf), Some(rf), Some(lh), Some(rh)] = slots else {
         return Err(Error::input("cannot tell the legs apart by where they sit; name the parts with --robot MAP"));

@@ -417,6 +417,51 @@ fn a_model_without_ground_gets_a_floor() {
 /// A model whose hip and knee axes point along −y (Mini Cheetah style) and whose abduction axes
 /// point along −x is the same robot with its joint angles negated: quadcpg reads the signs from
 /// the axes, and the run matches the built-in model's (same physics, up to rounding).
+/// Joint zero offsets from the mapping (issue 13): the built-in model with every knee's zero
+/// moved by 0.5 rad (MuJoCo's joint `ref`: the XML pose is now at knee angle 0.5, so at angle 0
+/// the leg is bent) is rejected without a mapping, and with `offsets = [0, 0, 0.5]` per leg it is
+/// the built-in robot again: the same speed and footfalls, targets recorded in the model's angles.
+#[test]
+fn joint_zero_offsets_from_the_mapping_give_the_same_robot() {
+    let xml = quadcpg::sim::BUILTIN_MODEL
+        .replace(r#"<joint axis="0 1 0" range="-2.818 -0.888"/>"#, r#"<joint axis="0 1 0" range="-2.318 -0.388" ref="0.5"/>"#)
+        .replace("0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8", "0 0.9 -1.3 0 0.9 -1.3 0 0.9 -1.3 0 0.9 -1.3");
+    assert!(xml.contains(r#"ref="0.5""#) && xml.contains("-1.3 0 0.9"), "the test's edits did not apply");
+    let path = model_file("offsets", "offsets.xml", &xml);
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(path.clone());
+    let err = prepare(&a).err().expect("a bent zero pose must be rejected").to_string();
+    assert!(err.contains("does not follow the convention") && err.contains("offsets"), "{err}");
+    let mut toml = String::from("base = \"trunk\"\nhome_key = \"home\"\n");
+    for l in ["LF", "RF", "LH", "RH"] {
+        toml += &format!("[{l}]\njoints = [\"{l}_abd\", \"{l}_hip\", \"{l}_knee\"]\nfoot = \"{l}_foot\"\noffsets = [0.0, 0.0, 0.5]\n");
+    }
+    let map = model_file("offsets", "map.toml", &toml);
+    a.robot = Some(map.clone());
+    let p = prepare(&a).unwrap();
+    assert_eq!(p.robot.offset, [0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5]);
+    let p0 = prepare(&run_args("trot", 6.0)).unwrap();
+    for l in 0..4 {
+        assert!((p.robot.leg[l].thigh - p0.robot.leg[l].thigh).abs() < 1e-9 && (p.robot.leg[l].calf - p0.robot.leg[l].calf).abs() < 1e-9);
+    }
+    let mut mem = quadcpg::record::MemoryRecorder::default();
+    let (s, _) = simulate(&p, &mut mem, &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&p0, &mut (), &AtomicBool::new(false)).unwrap();
+    let (v, v0) = (s.metrics.mean_forward_speed_mps, s0.metrics.mean_forward_speed_mps);
+    assert!((v - v0).abs() < 0.01 * v0, "{v} vs {v0}");
+    for l in 0..4 {
+        assert!((s.metrics.footfall_phase[l] - s0.metrics.footfall_phase[l]).abs() < 0.02, "{:?} vs {:?}", s.metrics, s0.metrics);
+    }
+    // Knee targets recorded in the model's own angles: the folded knee near −1.3 + …, i.e. the
+    // controller's knee target (about −1.8 at stance) plus the 0.5 offset.
+    let f = mem.frames.last().unwrap();
+    assert!(f.q_des[2] > -1.6 && f.q_des[2] < -0.6, "knee target {} in model angles", f.q_des[2]);
+    // A sign that is not ±1 is an input error naming the field.
+    std::fs::write(&map, toml.replacen("offsets = [0.0, 0.0, 0.5]", "offsets = [0.0, 0.0, 0.5]\nsigns = [1, 2, 1]", 1)).unwrap();
+    let err = prepare(&a).err().expect("must fail").to_string();
+    assert!(err.contains("LF.signs[1]"), "{err}");
+}
+
 #[test]
 fn flipped_joint_axes_give_the_same_robot() {
     let xml = quadcpg::sim::BUILTIN_MODEL
