@@ -512,6 +512,8 @@ mod tests {
             contact_off_n: 1.0,
             max_joint_speed: 200.0,
             fall_height_fraction: 0.5,
+            foot_sink_m: 0.0,
+            step_height_extra_m: 0.0,
         };
         RunPlan {
             gait: gait.into(),

@@ -136,7 +136,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
             notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
         }
     }
-    let desc = describe(spec, &robot)?;
+    let desc = describe(spec, &model, &robot)?;
 
     let mut preset = desc.preset(&gait_name);
     preset.apply(&cfg.gait);
@@ -314,12 +314,20 @@ fn schedule(
 
 /// The description of the bound robot: the built-in model's own, or another model's scaled
 /// against the built-in one (bound once more here to measure it).
-fn describe(spec: &RunSpec, robot: &Robot) -> Result<RobotDesc> {
+fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc> {
     let Some(path) = &spec.model else { return Ok(RobotDesc::builtin(robot)) };
     let builtin = sim::load_model(None)?;
-    let reference = RobotDesc::builtin(&Robot::bind(&builtin, &RobotMap::builtin())?);
+    let builtin_robot = Robot::bind(&builtin, &RobotMap::builtin())?;
+    let reference = RobotDesc::builtin(&builtin_robot);
     let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
-    Ok(RobotDesc::scaled(&name, robot, &reference))
+    let mut desc = RobotDesc::scaled(&name, robot, &reference);
+    if let Some(s) = desc.similarity {
+        // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
+        use crate::robot::desc::foot_sink;
+        desc.foot_sink_m = foot_sink(model, robot, s.stiffness(200.0), s.damping(3.0));
+        desc.step_height_extra_m = (desc.foot_sink_m - s.length(foot_sink(&builtin, &builtin_robot, 200.0, 3.0))).max(0.0);
+    }
+    Ok(desc)
 }
 
 /// Run a prepared plan into `rec`.

@@ -91,7 +91,13 @@ pub fn execute(args: &RobotArgs) -> Result<()> {
     out!("base      {} ({}, {:.2} kg, legs {:.3} m thigh + calf)", report.base, d.name, d.mass_kg, d.leg_length_m);
     match d.similarity {
         None => out!("presets   the built-in model's own rows"),
-        Some(s) => out!("presets   the built-in rows scaled by dynamic similarity: length × {:.3}, mass × {:.3}", s.length, s.mass),
+        Some(s) => out!(
+            "presets   the built-in rows scaled by dynamic similarity: length × {:.3}, mass × {:.3}; feet sink {:.1} mm standing (step height + {:.1} mm)",
+            s.length,
+            s.mass,
+            1e3 * d.foot_sink_m,
+            1e3 * d.step_height_extra_m
+        ),
     }
     out!(
         "analysis  contact on > {:.2} N, off < {:.2} N; fall below {:.0} % of the stance height; divergence above {:.0} rad/s",

@@ -86,6 +86,59 @@ pub struct RobotDesc {
     pub max_joint_speed: f64,
     /// A fall: the trunk below this fraction of the stance height.
     pub fall_height_fraction: f64,
+    /// How far the feet sink into the ground standing, m ([`foot_sink`]; soft contacts sink
+    /// centimetres). Beyond the built-in model's (scaled), it is added to the swing's step
+    /// height, so that a swinging foot still clears the ground it has sunk into.
+    pub foot_sink_m: f64,
+    /// The sink beyond the built-in model's (measured the same way, × the length scale): what
+    /// the swing's step height is raised by, m (0 for the built-in model).
+    pub step_height_extra_m: f64,
+}
+
+/// How far the feet sink into the ground when the robot stands (m): the robot is started in its
+/// home pose (or at zero angles), its leg joints held there by a stiff PD (`kp` N·m/rad, `kd`
+/// N·m·s/rad, within the torque limits) for a second, and the penetration of the foot contacts
+/// is averaged over the last 0.3 s. A model or pose that does not stand gives 0.
+pub fn foot_sink(model: &mujoco_rs::prelude::MjModel, robot: &Robot, kp: f64, kd: f64) -> f64 {
+    use mujoco_rs::prelude::*;
+    let mut data = MjData::new(model);
+    match robot.home_key {
+        Some(k) if data.reset_keyframe(k).is_ok() => {}
+        _ => data.reset(),
+    }
+    data.forward();
+    let q0: [f64; 12] = std::array::from_fn(|i| data.qpos()[robot.qpos_adr[i]]);
+    let gain: [f64; 12] = std::array::from_fn(|i| {
+        let a = robot.actuator[i];
+        model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0]
+    });
+    let dt = model.opt().timestep;
+    let n = (1.0 / dt).round() as usize;
+    let (mut sum, mut count) = (0.0, 0usize);
+    for step in 0..n {
+        for i in 0..12 {
+            let (q, qd) = (data.qpos()[robot.qpos_adr[i]], data.qvel()[robot.dof_adr[i]]);
+            // In the model's own angles: the PD holds q0 whatever the axis direction.
+            let [lo, hi] = robot.torque_range[i].map(|x| robot.sign[i] * x);
+            let tau = (kp * (q0[i] - q) - kd * qd).clamp(lo.min(hi), lo.max(hi));
+            data.ctrl_mut()[robot.actuator[i]] = tau / gain[i];
+        }
+        data.step();
+        if !data.qpos().iter().all(|v| v.is_finite()) {
+            return 0.0;
+        }
+        if step as f64 * dt >= 0.7 {
+            for c in 0..data.ncon() as usize {
+                let con = &data.contact()[c];
+                let (g1, g2) = (con.geom[0] as usize, con.geom[1] as usize);
+                if robot.foot_geom.contains(&g1) || robot.foot_geom.contains(&g2) {
+                    sum += (-con.dist).max(0.0);
+                    count += 1;
+                }
+            }
+        }
+    }
+    if count == 0 { 0.0 } else { sum / count as f64 }
 }
 
 /// Thigh + calf, mean over the legs, m.
@@ -106,6 +159,8 @@ impl RobotDesc {
             contact_off_n: BUILTIN_CONTACT_OFF_N,
             max_joint_speed: BUILTIN_MAX_JOINT_SPEED,
             fall_height_fraction: FALL_HEIGHT_FRACTION,
+            foot_sink_m: 0.0,
+            step_height_extra_m: 0.0,
         }
     }
 
@@ -122,6 +177,8 @@ impl RobotDesc {
             contact_off_n: sim.force(reference.contact_off_n),
             max_joint_speed: sim.frequency(reference.max_joint_speed),
             fall_height_fraction: reference.fall_height_fraction,
+            foot_sink_m: 0.0,
+            step_height_extra_m: 0.0,
         }
     }
 
@@ -134,7 +191,7 @@ impl RobotDesc {
         }
         let anchors = match self.similarity {
             None => anchors,
-            Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), p.scaled(&s))).collect(),
+            Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), self.with_sink(p.scaled(&s)))).collect(),
         };
         Some(crate::schedule::PresetSchedule { anchors })
     }
@@ -144,8 +201,16 @@ impl RobotDesc {
         let row = GaitPreset::for_gait(gait);
         match self.similarity {
             None => row,
-            Some(s) => row.scaled(&s),
+            Some(s) => self.with_sink(row.scaled(&s)),
         }
+    }
+
+    /// `p` with the step height raised by the feet's sink beyond the built-in model's (scaled).
+    fn with_sink(&self, mut p: GaitPreset) -> GaitPreset {
+        if self.similarity.is_some() {
+            p.step_height += self.step_height_extra_m;
+        }
+        p
     }
 }
 

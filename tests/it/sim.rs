@@ -621,3 +621,47 @@ fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() 
         }
     }
 }
+
+/// Soft feet (issue 13): the built-in model with the Go1's soft foot contacts (solimp 0.015 1
+/// 0.031, priority 1, condim 6: the feet sink about 18 mm standing, the built-in's 1 mm) is
+/// measured as sinking, its swing raised by that
+/// sink beyond the built-in model's, and it walks and trots as designed; with the raise taken
+/// back (the step height forced to the preset's) its walk drags the hind feet.
+#[test]
+fn soft_feet_are_measured_and_the_swing_clears_them() {
+    let xml = quadcpg::sim::BUILTIN_MODEL.replace(r#"class="foot" type="sphere""#, r#"class="foot" solimp="0.015 1 0.031" priority="1" condim="6" type="sphere""#);
+    assert_eq!(xml.matches("solimp").count(), 4, "the test's edit did not apply");
+    let path = model_file("soft", "soft.xml", &xml);
+    let runs: Vec<_> = std::thread::scope(|sc| {
+        let hs: Vec<_> = [("walk", None), ("trot", None), ("walk", Some(0.05))]
+            .map(|(gait, h)| {
+                let path = path.clone();
+                sc.spawn(move || {
+                    let mut a = run_args(gait, 20.0);
+                    a.model = Some(path);
+                    a.overrides.gait.step_height = h;
+                    let p = prepare(&a).unwrap();
+                    let sink = p.plan.robot.foot_sink_m;
+                    assert!((p.plan.robot.step_height_extra_m - (sink - 0.001)).abs() < 5e-4, "{:?}", p.plan.robot);
+                    let height = p.plan.preset.step_height;
+                    (gait, h, sink, height, simulate(&p, &mut (), &AtomicBool::new(false)).unwrap().0)
+                })
+            })
+            .into_iter()
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (gait, forced, sink, height, s) in runs {
+        assert!(sink > 0.012 && sink < 0.03, "sink {sink} m");
+        assert!(!s.metrics.fell, "{gait}: {s:?}");
+        match forced {
+            None => {
+                // The preset's step height (built-in: 0.05 m) plus the sink beyond the built-in's.
+                // The built-in model sinks about 1 mm.
+                assert!((height - (0.05 + sink - 0.001)).abs() < 5e-4, "{gait}: step height {height}");
+                assert!(s.gait_ok, "{gait}: {:?}", s.gait_warnings);
+            }
+            Some(_) => assert!(!s.gait_ok && s.metrics.touchdowns_per_cycle[2] < 0.5, "{gait} without the raise: {:?} {:?}", s.gait_warnings, s.metrics.touchdowns_per_cycle),
+        }
+    }
+}
