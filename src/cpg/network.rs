@@ -274,50 +274,14 @@ impl Network {
     /// One classical RK4 step of `dt` seconds. No allocation.
     #[inline]
     pub fn step(&mut self, dt: f64) {
-        let p = &self.params;
-        let c = &self.coupling;
-        let z0 = self.z;
-        let axpy = |a: &[C64; LEGS], h: f64, k: &[C64; LEGS]| {
-            let mut out = *a;
-            for n in 0..LEGS {
-                out[n] += k[n] * h;
-            }
-            out
-        };
-        let k1 = p.field(c, &z0);
-        let k2 = p.field(c, &axpy(&z0, 0.5 * dt, &k1));
-        let k3 = p.field(c, &axpy(&z0, 0.5 * dt, &k2));
-        let k4 = p.field(c, &axpy(&z0, dt, &k3));
-        for n in 0..LEGS {
-            self.z[n] = z0[n] + (k1[n] + (k2[n] + k3[n]) * 2.0 + k4[n]) * (dt / 6.0);
-        }
-        self.t += dt;
+        let p = self.params;
+        let c = self.coupling;
+        self.rk4(dt, |z| p.field(&c, z));
     }
 
-    /// [`Network::step`] with sensory feedback: each oscillator's phase velocity gets
-    /// δω_i = −σ_i sin(φ_i − φ_c) added (Owaki & Ishiguro's local load feedback, "Tegotae"; with
-    /// σ_i ∝ the leg's load, a loaded leg's phase is drawn to φ_c, mid-stance, and held there
-    /// while the leg carries weight, and a leg loaded early in its swing is drawn into stance).
-    /// The term is i δω_i z_i in ż_i: it rotates z_i, so the amplitude dynamics are untouched.
-    /// `sigma` (rad/s) is held over the step.
-    pub fn step_with_feedback(&mut self, dt: f64, sigma: [f64; LEGS], phi_c: f64) {
-        let p = &self.params;
-        let c = &self.coupling;
-        let rot = C64::from_polar(1.0, -phi_c);
-        let field = |z: &[C64; LEGS]| {
-            let mut dz = p.field(c, z);
-            for n in 0..LEGS {
-                if sigma[n] != 0.0 {
-                    let r = z[n].norm();
-                    if r > 0.0 {
-                        // sin(φ − φ_c) for b = 0; with b, φ = θ − b ln r.
-                        let s = if p.b == 0.0 { (z[n] * rot).im / r } else { (phase_of(z[n], p.b) - phi_c).sin() };
-                        dz[n] += C64::new(0.0, -sigma[n] * s) * z[n];
-                    }
-                }
-            }
-            dz
-        };
+    /// One classical RK4 step of `dt` seconds of ż = `field`(z).
+    #[inline]
+    fn rk4(&mut self, dt: f64, field: impl Fn(&[C64; LEGS]) -> [C64; LEGS]) {
         let z0 = self.z;
         let axpy = |a: &[C64; LEGS], h: f64, k: &[C64; LEGS]| {
             let mut out = *a;
@@ -334,6 +298,32 @@ impl Network {
             self.z[n] = z0[n] + (k1[n] + (k2[n] + k3[n]) * 2.0 + k4[n]) * (dt / 6.0);
         }
         self.t += dt;
+    }
+
+    /// [`Network::step`] with sensory feedback: each oscillator's phase velocity gets
+    /// δω_i = −σ_i sin(φ_i − φ_c) added (Owaki & Ishiguro's local load feedback, "Tegotae"; with
+    /// σ_i ∝ the leg's load, a loaded leg's phase is drawn to φ_c, mid-stance, and held there
+    /// while the leg carries weight, and a leg loaded early in its swing is drawn into stance).
+    /// The term is i δω_i z_i in ż_i: it rotates z_i, so the amplitude dynamics are untouched.
+    /// `sigma` (rad/s) is held over the step.
+    pub fn step_with_feedback(&mut self, dt: f64, sigma: [f64; LEGS], phi_c: f64) {
+        let p = self.params;
+        let c = self.coupling;
+        let rot = C64::from_polar(1.0, -phi_c);
+        self.rk4(dt, |z| {
+            let mut dz = p.field(&c, z);
+            for n in 0..LEGS {
+                if sigma[n] != 0.0 {
+                    let r = z[n].norm();
+                    if r > 0.0 {
+                        // sin(φ − φ_c) for b = 0; with b, φ = θ − b ln r.
+                        let s = if p.b == 0.0 { (z[n] * rot).im / r } else { (phase_of(z[n], p.b) - phi_c).sin() };
+                        dz[n] += C64::new(0.0, -sigma[n] * s) * z[n];
+                    }
+                }
+            }
+            dz
+        });
     }
 
     /// Phases φ_i = θ_i − b log r_i (rad, wrapped to (−π, π]).
