@@ -4,7 +4,7 @@ prints the README's "What each part bought" table (markdown). Python 3 standard 
 Usage: QUADCPG=path/to/quadcpg scripts/gait_ablation.py   (default: target/release/quadcpg)"""
 import json, subprocess, os, concurrent.futures as cf
 B=os.environ.get("QUADCPG", "target/release/quadcpg")
-cases=[('walk',{}),('walk',{'footfall_gain':0}),('walk-diagonal',{}),('walk-diagonal',{'footfall_gain':0}),('trot',{}),('trot',{'load_gain':0}),('trot',{'footfall_gain':0}),('trot',{'load_gain':0,'footfall_gain':0}),('pace',{}),('pace',{'load_gain':0}),('pace',{'placement_gain':0}),('pace',{'load_gain':0,'placement_gain':0}),
+cases=[('walk',{}),('walk',{'footfall_gain':0}),('walk-diagonal',{}),('walk-diagonal',{'footfall_gain':0}),('trot',{}),('trot',{'load_gain':0}),('trot',{'footfall_gain':0}),('trot',{'placement_gain':0}),('trot',{'load_gain':0,'footfall_gain':0,'placement_gain':0}),('pace',{}),('pace',{'load_gain':0}),('pace',{'placement_gain':0}),('pace',{'load_gain':0,'placement_gain':0}),
 ('bound',{}),('bound',{'footfall_gain':0}),('gallop-transverse',{}),('gallop-transverse',{'load_gain':0}),('gallop-transverse',{'footfall_gain':0}),
 ('gallop-rotary',{}),('gallop-rotary',{'footfall_gain':0}),('pronk',{}),('pronk',{'placement_gain':0})]
 def toml(c):

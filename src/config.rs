@@ -221,7 +221,8 @@ impl GaitPreset {
             // Load feedback holds the trot's heading (seeds 1-5, 60 s: within 4 degrees; without
             // it, up to 12), the hind shift its footfalls (within 0.01; without it 0.03 here and
             // 0.05-0.34 on larger third-party robots).
-            "trot" => GaitPreset { load_gain: 0.2, footfall_gain: 0.1, ..base },
+            // Raibert placement (0.3) keeps it on rhythm where torques saturate (Spot's trot).
+            "trot" => GaitPreset { load_gain: 0.2, footfall_gain: 0.1, placement_gain: 0.3, ..base },
             "walk-diagonal" => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..GaitPreset::for_gait("walk") },
             "walk" => GaitPreset {
                 rhythm: TAU * 1.75,

@@ -445,17 +445,22 @@ fn joint_zero_offsets_from_the_mapping_give_the_same_robot() {
         assert!((p.robot.leg[l].thigh - p0.robot.leg[l].thigh).abs() < 1e-9 && (p.robot.leg[l].calf - p0.robot.leg[l].calf).abs() < 1e-9);
     }
     let mut mem = quadcpg::record::MemoryRecorder::default();
+    let mut mem0 = quadcpg::record::MemoryRecorder::default();
     let (s, _) = simulate(&p, &mut mem, &AtomicBool::new(false)).unwrap();
-    let (s0, _) = simulate(&p0, &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&p0, &mut mem0, &AtomicBool::new(false)).unwrap();
     let (v, v0) = (s.metrics.mean_forward_speed_mps, s0.metrics.mean_forward_speed_mps);
     assert!((v - v0).abs() < 0.01 * v0, "{v} vs {v0}");
     for l in 0..4 {
         assert!((s.metrics.footfall_phase[l] - s0.metrics.footfall_phase[l]).abs() < 0.02, "{:?} vs {:?}", s.metrics, s0.metrics);
     }
-    // Knee targets recorded in the model's own angles: the folded knee near −1.3 + …, i.e. the
-    // controller's knee target (about −1.8 at stance) plus the 0.5 offset.
-    let f = mem.frames.last().unwrap();
-    assert!(f.q_des[2] > -1.6 && f.q_des[2] < -0.6, "knee target {} in model angles", f.q_des[2]);
+    // Targets recorded in the model's own angles: the knees' are the built-in run's plus the
+    // 0.5 offset (at the first frame, before the two runs' rounding can part them).
+    let (f, f0) = (&mem.frames[1], &mem0.frames[1]);
+    for l in 0..4 {
+        let k = 3 * l + 2;
+        assert!((f.q_des[k] - (f0.q_des[k] + 0.5)).abs() < 1e-6, "knee {l}: {} vs {} + 0.5", f.q_des[k], f0.q_des[k]);
+        assert!((f.q_des[k - 1] - f0.q_des[k - 1]).abs() < 1e-6);
+    }
     // A sign that is not ±1 is an input error naming the field.
     std::fs::write(&map, toml.replacen("offsets = [0.0, 0.0, 0.5]", "offsets = [0.0, 0.0, 0.5]\nsigns = [1, 2, 1]", 1)).unwrap();
     let err = prepare(&a).err().expect("must fail").to_string();
