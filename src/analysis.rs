@@ -372,11 +372,6 @@ impl Analyzer {
         ((r.len() - 1) as f64 / span, (c[r.end - 1] - c[r.start]) / span)
     }
 
-    /// Leg `leg`'s touchdowns in [w0, w1], s.
-    fn touchdowns_between(&self, leg: usize, w0: f64, w1: f64) -> Vec<f64> {
-        self.touchdowns[leg].iter().copied().filter(|&t| t >= w0 && t <= w1).collect()
-    }
-
     /// Indices of leg `leg`'s touchdowns in [w0, w1].
     fn touchdown_range(&self, leg: usize, w0: f64, w1: f64) -> std::ops::Range<usize> {
         let td = &self.touchdowns[leg];
@@ -435,10 +430,10 @@ impl Analyzer {
     /// (fraction of the stride after LF's touchdown), averaged on the circle; LF = 0, NaN for a
     /// leg that never landed inside an LF stride.
     pub fn footfall_phase(&self, w0: f64, w1: f64) -> [f64; 4] {
-        let lf = self.touchdowns_between(0, w0, w1);
+        let lf = &self.touchdowns[0][self.touchdown_range(0, w0, w1)];
         let mut footfall_phase = [0.0; 4];
         for (leg, phase) in footfall_phase.iter_mut().enumerate().skip(1) {
-            let tds = self.touchdowns_between(leg, w0, w1);
+            let tds = &self.touchdowns[leg][self.touchdown_range(leg, w0, w1)];
             let (mut sx, mut sy) = (0.0, 0.0);
             for w in lf.windows(2) {
                 if let Some(&t) = tds.iter().find(|&&t| t >= w[0] && t < w[1]) {

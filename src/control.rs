@@ -5,9 +5,8 @@
 //! footfall feedback (last tick's touchdowns: the hind pair's time shift)
 //!   ─► schedule / speed control (ω₁, blended gait; the trot's leg mapping follows ω₁)
 //!   ─► CPG step (RK4; with load feedback, the measured foot loads in the phase equations)
-//!   ─► heading and sway shaping ─► foot paths ─► IK (q*, q̇*)
-//!   ─► [placement and posture: the same stages with the touchdown point and leg length moved]
-//!   ─► commands
+//!   ─► heading and sway shaping ─► foot paths (with placement and posture: the touchdown
+//!      point and the leg length moved) ─► IK (q*, q̇*) ─► commands
 //! ```
 //!
 //! Everything that flows between stages is an argument or a return value; the controller's own
@@ -172,7 +171,7 @@ impl Controller {
     /// The commands for the state the controller starts in (the standing pose of the first
     /// tick), without advancing anything.
     pub fn initial_targets(&mut self, yaw: f64) -> &JointTargets {
-        self.map_legs(yaw);
+        self.map_legs(yaw, None);
         &self.out
     }
 
@@ -194,11 +193,9 @@ impl Controller {
         } else {
             self.net.step(dt);
         }
-        self.map_legs(obs.yaw);
         let p = &self.blend.preset;
-        if p.posture_gain > 0.0 || p.placement_gain > 0.0 {
-            self.balance(obs);
-        }
+        let balance = (p.posture_gain > 0.0 || p.placement_gain > 0.0).then(|| self.balance(obs));
+        self.map_legs(obs.yaw, balance);
         &self.out
     }
 
@@ -246,7 +243,7 @@ impl Controller {
                 // Load feedback makes the phase differences wobble within each stride: the lock
                 // is judged on their average over about a stride (signed, around the target).
                 let d = self.net.phase_diffs();
-                let x: [f64; 3] = std::array::from_fn(|e| cpg::network::rem_tau(d[e] - self.blend.target[e] + std::f64::consts::PI) - std::f64::consts::PI);
+                let x: [f64; 3] = std::array::from_fn(|e| cpg::network::wrap(d[e] - self.blend.target[e]));
                 let avg = self.diff_avg.get_or_insert(x);
                 for e in 0..3 {
                     avg[e] += (x[e] - avg[e]) * (dt / stride).min(1.0);
@@ -265,8 +262,39 @@ impl Controller {
         }
     }
 
-    /// Heading and sway shaping, foot paths and IK: joint targets from the CPG state.
-    fn map_legs(&mut self, yaw: f64) {
+    /// The posture and placement corrections of this tick, from what was measured (used by
+    /// [`Controller::map_legs`] when `gait.posture_gain` or `gait.placement_gain` > 0).
+    ///
+    /// *Posture* (attitude by leg length): each foot target is moved down by `posture_gain` ×
+    /// (x_i sin θ − y_i sin ψ), with (x_i, y_i) the hip in the trunk frame, θ the pitch (nose
+    /// down positive) and ψ the roll (left side up positive): the legs under a low hip extend,
+    /// those under a high hip shorten, so the stance legs level the trunk, and a swinging foot
+    /// meets the ground at the phase its path says although the trunk is tilted. (Rotating the
+    /// foot paths into the level frame instead, the obvious alternative, is positive feedback
+    /// for stance legs: turning a grounded leg towards the vertical turns the trunk the other
+    /// way. Measured: the trot falls.)
+    ///
+    /// *Placement* (Raibert): the touchdown point moves by `placement_gain` × √(h/g) × (v −
+    /// v_nominal) forward and × the lateral velocity sideways; the offset grows through the
+    /// swing and is held through the stance.
+    fn balance(&self, obs: &Observation<'_>) -> Balance {
+        let preset = &self.blend.preset;
+        let omega = self.omega1 + self.blend.rhythm_offset;
+        // Raibert: v_nominal = stance stroke / stance time; capture time √(h/g).
+        let t_capture = (preset.body_height / crate::analysis::G).sqrt();
+        let v_nominal = preset.step_length * omega / (TAU * preset.duty_factor);
+        let k = preset.placement_gain * t_capture;
+        Balance {
+            sin_pitch: obs.attitude[1].sin(),
+            sin_roll: obs.attitude[0].sin(),
+            place_x: k * (obs.forward_speed - v_nominal),
+            place_y: k * obs.lateral_speed,
+        }
+    }
+
+    /// Heading and sway shaping, foot paths and IK: joint targets from the CPG state, with the
+    /// posture and placement corrections when given.
+    fn map_legs(&mut self, yaw: f64, balance: Option<Balance>) {
         let phases = self.net.phases();
         self.phases = phases;
         let amps = self.net.amplitudes();
@@ -276,6 +304,7 @@ impl Controller {
         // Heading correction: lengthen the steps on the side the robot turned towards.
         let turn = heading_turn(&preset, yaw - self.yaw0);
         let abduction = sway_abduction(&preset, phases, amps, locked_amp);
+        let tan_abd = if balance.is_some() { abduction.tan() } else { 0.0 };
         for l in 0..4 {
             let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
             let left = l % 2 == 0;
@@ -290,12 +319,26 @@ impl Controller {
             };
             let shift = if l >= 2 { self.hind_shift } else { 0.0 };
             let f = traj.foot(phases[l] - TAU * shift, a * side);
+            let (x, z, abd) = match &balance {
+                None => (f.x, f.z, abduction),
+                Some(b) => {
+                    // Placement moves the swing's end (growing through the swing, held through
+                    // the stance); posture moves the foot down under a low hip.
+                    let w = if f.stance { 1.0 } else { swing_progress(phases[l] - TAU * shift, preset.duty_factor) };
+                    let hip = self.geometry.hip[l];
+                    let dz = preset.posture_gain * (hip[0] * b.sin_pitch - hip[1] * b.sin_roll);
+                    let (x, z) = (f.x + w * a * b.place_x, f.z - dz);
+                    // The sway's angle as a lateral offset, plus the lateral placement.
+                    let y = -f.z * tan_abd + w * a * b.place_y;
+                    (x, -y.hypot(z), y.atan2(-z))
+                }
+            };
             let leg: TwoLink = self.geometry.leg[l];
-            let (q, rates, clamped) = leg.inverse_with_rates(f.x, f.z, f.dx * omega, f.dz * omega);
+            let (q, rates, clamped) = leg.inverse_with_rates(x, z, f.dx * omega, f.dz * omega);
             self.ik_clamped += clamped as u64;
             let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
             let out = &mut self.out;
-            out.q_des[i] = abduction;
+            out.q_des[i] = abd;
             out.qd_des[i] = 0.0;
             out.q_des[j] = q[0];
             out.q_des[k] = q[1];
@@ -339,71 +382,6 @@ impl Controller {
                 err -= 1.0;
             }
             self.hind_shift = (self.hind_shift - gain * err).clamp(-MAX_HIND_SHIFT, MAX_HIND_SHIFT);
-        }
-    }
-
-    /// Posture and foot placement (off unless `gait.posture_gain` or `gait.placement_gain` >
-    /// 0; recomputes the joint targets of [`Controller::map_legs`]).
-    ///
-    /// *Posture* (attitude by leg length): each foot target is moved down by `posture_gain` ×
-    /// (x_i sin θ − y_i sin ψ), with (x_i, y_i) the hip in the trunk frame, θ the pitch (nose
-    /// down positive) and ψ the roll (left side up positive): the legs under a low hip extend,
-    /// those under a high hip shorten, so the stance legs level the trunk, and a swinging foot
-    /// meets the ground at the phase its path says although the trunk is tilted. (Rotating the
-    /// foot paths into the level frame instead, the obvious alternative, is positive feedback
-    /// for stance legs: turning a grounded leg towards the vertical turns the trunk the other
-    /// way. Measured: the trot falls.)
-    ///
-    /// *Placement* (Raibert): the touchdown point moves by `placement_gain` × √(h/g) × (v −
-    /// v_nominal) forward and × the lateral velocity sideways; the offset grows through the
-    /// swing and is held through the stance.
-    fn balance(&mut self, obs: &Observation<'_>) {
-        let phases = self.net.phases();
-        let amps = self.net.amplitudes();
-        let omega = self.omega1 + self.blend.rhythm_offset;
-        let preset = self.blend.preset;
-        let locked_amp = self.blend.amplitudes;
-        let turn = heading_turn(&preset, obs.yaw - self.yaw0);
-        let abduction = sway_abduction(&preset, phases, amps, locked_amp);
-        let (sin_pitch, sin_roll) = (obs.attitude[1].sin(), obs.attitude[0].sin());
-        // Raibert: v_nominal = stance stroke / stance time; capture time √(h/g).
-        let t_capture = (preset.body_height / crate::analysis::G).sqrt();
-        let v_nominal = preset.step_length * omega / (TAU * preset.duty_factor);
-        let k = preset.placement_gain * t_capture;
-        let place_x = k * (obs.forward_speed - v_nominal);
-        let place_y = k * obs.lateral_speed;
-        let tan_abd = abduction.tan();
-        for l in 0..4 {
-            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
-            let side = if l % 2 == 0 { 1.0 + turn } else { 1.0 - turn };
-            let traj = Trajectory {
-                step_length: preset.step_length,
-                step_height: preset.step_height,
-                body_height: preset.body_height,
-                duty_factor: preset.duty_factor,
-                foot_radius: self.geometry.foot_radius[l],
-                x_offset: preset.foot_x_offset,
-            };
-            let shift = if l >= 2 { self.hind_shift } else { 0.0 };
-            let f = traj.foot(phases[l] - TAU * shift, a * side);
-            let w = if f.stance { 1.0 } else { swing_progress(phases[l] - TAU * shift, preset.duty_factor) };
-            let hip = self.geometry.hip[l];
-            let dz = preset.posture_gain * (hip[0] * sin_pitch - hip[1] * sin_roll);
-            let (x, z) = (f.x + w * a * place_x, f.z - dz);
-            let y = -f.z * tan_abd + w * a * place_y;
-            let abd = y.atan2(-z);
-            let depth = y.hypot(z);
-            let leg: TwoLink = self.geometry.leg[l];
-            let (q, rates, clamped) = leg.inverse_with_rates(x, -depth, f.dx * omega, f.dz * omega);
-            self.ik_clamped += clamped as u64;
-            let (i, j, kk) = (3 * l, 3 * l + 1, 3 * l + 2);
-            let out = &mut self.out;
-            out.q_des[i] = abd;
-            out.qd_des[i] = 0.0;
-            out.q_des[j] = q[0];
-            out.q_des[kk] = q[1];
-            out.qd_des[j] = rates[0];
-            out.qd_des[kk] = rates[1];
         }
     }
 
@@ -455,6 +433,16 @@ impl Controller {
     pub fn feedback(&self) -> [f64; 4] {
         self.feedback
     }
+}
+
+/// The posture and placement corrections of one tick (see [`Controller::map_legs`]).
+#[derive(Clone, Copy, Debug)]
+struct Balance {
+    sin_pitch: f64,
+    sin_roll: f64,
+    /// Touchdown point offsets, forward and left, m.
+    place_x: f64,
+    place_y: f64,
 }
 
 /// How far a leg at phase `phi` is through its swing, in [0, 1] (smooth: 0 at liftoff, 1 at

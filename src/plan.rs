@@ -142,29 +142,18 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     preset.apply(&cfg.gait);
     preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
-    // A gait whose leg mapping follows ω₁: the config's values win at every anchor.
-    let preset_schedule = desc.preset_schedule(&gait_name).filter(|_| cfg.gait.speed_anchors != Some(false)).map(|mut s| {
-        for (_, p) in &mut s.anchors {
-            p.apply(&cfg.gait);
-            p.apply_feedback(&cfg.feedback);
-        }
-        s
-    });
-    if let Some(s) = &preset_schedule {
-        for (_, p) in &s.anchors {
-            p.validate()?;
-        }
-    }
+    let preset_schedule = preset_schedule(&desc, &gait_name, &cfg)?;
     let mut dspec = cpg::DesignSpec::for_gait(gait);
     // Under --speed, a gait whose leg mapping follows ω₁ starts where its nominal speed (stance
     // stroke / stance time) is the one asked for; speed control then trims ω₁. Starting at the
     // preset's ω₁ instead, the integrator sweeps ω₁ through the anchors in a few seconds, and
     // the feet can be left in another pattern (a trot at 1.4-1.5 m/s on two seeds of three).
-    let speed_start = matches!((omega1_user, spec.speed, &preset_schedule), (None, Some(v), Some(_)) if v.is_finite() && v > 0.0);
-    let omega1_user = match (omega1_user, spec.speed, &preset_schedule) {
-        (None, Some(v), Some(s)) if speed_start => Some(s.omega1_for_nominal_speed(v, 0.3 * preset.rhythm, 2.5 * preset.rhythm)),
-        _ => omega1_user,
+    let preset_rhythm = preset.rhythm;
+    let speed_start = match (omega1_user, spec.speed, &preset_schedule) {
+        (None, Some(v), Some(s)) if v.is_finite() && v > 0.0 => Some(s.omega1_for_nominal_speed(v, 0.3 * preset_rhythm, 2.5 * preset_rhythm)),
+        _ => None,
     };
+    let omega1_user = omega1_user.or(speed_start);
     match omega1_user {
         // The user's knob is ω₁ itself; the locked rhythm Ω follows from the design.
         Some(w) => {
@@ -204,11 +193,10 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
             }
             let w = design.omega1;
             let mut ctl = SpeedControl::new(v, 0.3 * w, 2.5 * w);
-            if speed_start {
+            if speed_start.is_some() {
                 // Started at the commanded speed's ω₁: the band is the preset's, and the
                 // integrator waits out the soft start.
-                let p = preset_schedule.as_ref().map_or(w, |_| desc.preset(&gait_name).rhythm);
-                ctl = SpeedControl::new(v, 0.3 * p, 2.5 * p);
+                ctl = SpeedControl::new(v, 0.3 * preset_rhythm, 2.5 * preset_rhythm);
                 ctl.hold_s = 2.0;
             }
             Some(ctl)
@@ -240,6 +228,19 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         rate_hz: rate,
     };
     Ok(Prepared { model, robot, plan, meta, notes })
+}
+
+/// The leg mapping of `gait` as a function of ω₁ (its speed anchors for this robot, the
+/// config's values winning at every anchor, each checked); `None` for a gait without anchors or
+/// with `gait.speed_anchors = false`.
+fn preset_schedule(desc: &RobotDesc, gait: &str, cfg: &ConfigFile) -> Result<Option<crate::schedule::PresetSchedule>> {
+    let Some(mut s) = desc.preset_schedule(gait).filter(|_| cfg.gait.speed_anchors != Some(false)) else { return Ok(None) };
+    for (_, p) in &mut s.anchors {
+        p.apply(&cfg.gait);
+        p.apply_feedback(&cfg.feedback);
+        p.validate()?;
+    }
+    Ok(Some(s))
 }
 
 /// The ω₁ schedule of an ω₁ ramp and gait transitions (None without either).
@@ -291,12 +292,15 @@ fn schedule(
         crate::error::finite("--transition", t.omega1)?;
         let g: cpg::Gait = t.gait.trim().parse()?;
         // A gait whose leg mapping follows ω₁ takes the mapping of the ω₁ it switches at.
-        let mut p = match desc.preset_schedule(g.name()).filter(|_| cfg.gait.speed_anchors != Some(false)) {
+        let mut p = match preset_schedule(desc, g.name(), cfg)? {
             Some(s) => s.at(t.omega1),
-            None => desc.preset(g.name()),
+            None => {
+                let mut p = desc.preset(g.name());
+                p.apply(&cfg.gait);
+                p.apply_feedback(&cfg.feedback);
+                p
+            }
         };
-        p.apply(&cfg.gait);
-        p.apply_feedback(&cfg.feedback);
         p.validate()?;
         let mut sp = cpg::DesignSpec::for_gait(g);
         sp.mu = dspec.mu;

@@ -195,10 +195,6 @@ pub struct Sim<'m> {
     weight: f64,
 }
 
-fn robot_hips_mean(hips: &[[f64; 3]; 4], k: usize) -> f64 {
-    hips.iter().map(|h| h[k]).sum::<f64>() / 4.0
-}
-
 /// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
 pub fn rpy(q: [f64; 4]) -> [f64; 3] {
     let [w, x, y, z] = q;
@@ -236,8 +232,8 @@ impl<'m> Sim<'m> {
             data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i] + robot.offset[i];
         }
         data.forward();
-        let robot_hips = robot.hip_pos;
-        let robot_mass = robot.mass;
+        let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
+        let weight = robot.mass * crate::analysis::G;
         Ok(Sim {
             model,
             data,
@@ -255,8 +251,8 @@ impl<'m> Sim<'m> {
             torque_limited: 0,
             switches: Vec::with_capacity(64),
             locks: Vec::with_capacity(64),
-            hip_mean: std::array::from_fn(|k| robot_hips_mean(&robot_hips, k)),
-            weight: robot_mass * crate::analysis::G,
+            hip_mean,
+            weight,
         })
     }
 
