@@ -75,6 +75,9 @@ pub struct Sample {
     pub cpg_phase: [f64; 4],
     /// Mean height of the hip (thigh) joints above the ground, m.
     pub hip_height: f64,
+    /// Height of the ground under the base, m (0 on flat ground; the fall rule's base height is
+    /// measured above it).
+    pub ground_z: f64,
 }
 
 /// Contact state of one foot.
@@ -265,13 +268,13 @@ impl Analyzer {
             }
             self.window_time += dt;
             self.energy += s.power * dt;
-            self.height_sum += s.base_pos[2] * dt;
+            self.height_sum += (s.base_pos[2] - s.ground_z) * dt;
             self.hip_height_sum += s.hip_height * dt;
             self.roll_sq += s.rpy[0] * s.rpy[0] * dt;
             self.pitch_sq += s.rpy[1] * s.rpy[1] * dt;
         }
         self.max_tilt = self.max_tilt.max(s.rpy[0].abs()).max(s.rpy[1].abs());
-        if self.fell_at.is_none() && (s.body_contact || s.base_pos[2] < self.thresholds.fall_height_fraction * self.nominal_height || s.rpy[0].abs() > 1.0 || s.rpy[1].abs() > 1.0) {
+        if self.fell_at.is_none() && (s.body_contact || s.base_pos[2] - s.ground_z < self.thresholds.fall_height_fraction * self.nominal_height || s.rpy[0].abs() > 1.0 || s.rpy[1].abs() > 1.0) {
             self.fell_at = Some(s.t);
         }
         // The stored sample keeps the phases as fed (the next tick unwraps against them).
@@ -352,7 +355,7 @@ impl Analyzer {
             cpg_frequency_hz,
             cost_of_transport,
             froude: if mean_hip_height_m > 0.0 { speed * speed / (G * mean_hip_height_m) } else { f64::NAN },
-            mean_body_height_m: mean(self.height_sum, end.base_pos[2]),
+            mean_body_height_m: mean(self.height_sum, end.base_pos[2] - end.ground_z),
             mean_hip_height_m,
             roll_rms_deg: (self.roll_sq / self.window_time.max(1e-12)).sqrt().to_degrees(),
             pitch_rms_deg: (self.pitch_sq / self.window_time.max(1e-12)).sqrt().to_degrees(),

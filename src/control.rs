@@ -18,6 +18,7 @@
 use std::f64::consts::TAU;
 
 use crate::analysis::Event;
+use crate::command::{Command, CommandTimeline};
 use crate::config::GaitPreset;
 use crate::cpg::{self, Network};
 use crate::leg::{Trajectory, TwoLink};
@@ -29,6 +30,16 @@ use crate::sim::RunPlan;
 pub const FOOTFALL_SETTLE_STRIDES: f64 = 8.0;
 /// Largest time shift of the hind pair's foot paths, cycles.
 pub const MAX_HIND_SHIFT: f64 = 0.35;
+/// Velocity commands: integral gain of the forward and sideways speed trims, 1/s.
+pub const CMD_TRIM_GAIN: f64 = 0.5;
+/// Velocity commands: the trims' limit, m/s.
+pub const CMD_TRIM_MAX: f64 = 0.3;
+/// Velocity commands: the trims wait this long for the soft start, s.
+pub const CMD_TRIM_HOLD_S: f64 = 2.0;
+/// Velocity commands: the yaw-rate correction from the heading error is limited to this, rad/s.
+pub const CMD_YAW_CORRECTION_MAX: f64 = 1.0;
+/// Velocity commands: the fastest change of ω₁ when a gait's leg mapping follows it, rad/s².
+pub const CMD_OMEGA_RATE: f64 = 3.0;
 
 /// What the controller sees at the start of a tick: measured after the previous physics steps.
 #[derive(Clone, Copy, Debug)]
@@ -67,6 +78,10 @@ pub struct LegGeometry {
     pub foot_radius: [f64; 4],
     /// Hip (thigh joint) position per leg in the trunk frame, m (read by posture control).
     pub hip: [[f64; 3]; 4],
+    /// Per leg, the straight leg's line relative to the abduction axis: the foot's lateral
+    /// offset and the hip joint's height from the abduction joint, m (the commanded path's
+    /// abduction IK).
+    pub abd: [[f64; 2]; 4],
 }
 
 /// Twelve joint commands, binding order (per leg: abduction, hip, knee).
@@ -125,6 +140,18 @@ pub struct Controller {
     /// Phase differences minus their target, averaged over about a stride (the lock test of a
     /// transition under load feedback), rad.
     diff_avg: Option<[f64; 3]>,
+    /// Velocity commands (`--cmd`, `--cmd-schedule`); `None`: straight ahead with the heading
+    /// hold, today's code path.
+    cmd: Option<CommandTimeline>,
+    /// The command in force.
+    cmd_now: Command,
+    /// The heading the yaw-rate command integrates to, rad.
+    yaw_ref: f64,
+    /// Integral trims of the forward and sideways speed, m/s.
+    trim: [f64; 2],
+    /// ω₁ of the design (the commanded path's floor) and the nominal speed there, m/s.
+    cmd_omega_base: f64,
+    cmd_v_base: f64,
 }
 
 impl Controller {
@@ -165,6 +192,12 @@ impl Controller {
             phases: [0.0; 4],
             diff_avg: None,
             out: JointTargets::default(),
+            cmd_now: plan.command.as_ref().map_or_else(Command::default, |c| c.at(0.0)),
+            cmd: plan.command.clone(),
+            yaw_ref: yaw0,
+            trim: [0.0; 2],
+            cmd_omega_base: plan.design.omega1,
+            cmd_v_base: plan.preset.step_length * plan.design.locked_frequency / (TAU * plan.preset.duty_factor),
         }
     }
 
@@ -182,6 +215,9 @@ impl Controller {
             self.footfall_feedback(obs.events, gain);
         }
         self.adapt(obs, dt);
+        if self.cmd.is_some() {
+            self.follow_command(obs, dt);
+        }
         let lg = self.blend.preset.load_gain;
         if lg > 0.0 {
             let omega = self.omega1 + self.blend.rhythm_offset;
@@ -282,19 +318,27 @@ impl Controller {
         let omega = self.omega1 + self.blend.rhythm_offset;
         // Raibert: v_nominal = stance stroke / stance time; capture time √(h/g).
         let t_capture = (preset.body_height / crate::analysis::G).sqrt();
-        let v_nominal = preset.step_length * omega / (TAU * preset.duty_factor);
+        // Under a velocity command the feet are placed against the commanded velocity instead
+        // (the MIT Cheetah's k (v − v_cmd)).
+        let (v_nominal, v_lateral) = match self.cmd {
+            Some(_) => (self.cmd_now.vx_mps, self.cmd_now.vy_mps),
+            None => (preset.step_length * omega / (TAU * preset.duty_factor), 0.0),
+        };
         let k = preset.placement_gain * t_capture;
         Balance {
             sin_pitch: obs.attitude[1].sin(),
             sin_roll: obs.attitude[0].sin(),
             place_x: k * (obs.forward_speed - v_nominal),
-            place_y: k * obs.lateral_speed,
+            place_y: k * (obs.lateral_speed - v_lateral),
         }
     }
 
     /// Heading and sway shaping, foot paths and IK: joint targets from the CPG state, with the
     /// posture and placement corrections when given.
     fn map_legs(&mut self, yaw: f64, balance: Option<Balance>) {
+        if self.cmd.is_some() {
+            return self.map_legs_commanded(yaw, balance);
+        }
         let phases = self.net.phases();
         self.phases = phases;
         let amps = self.net.amplitudes();
@@ -349,6 +393,118 @@ impl Controller {
         self.out.kd = preset.kd;
     }
 
+    /// The command in force at `obs.t`, the heading it integrates to, and the speed trims
+    /// (integral action on the measured forward and sideways speed, after the soft start).
+    fn follow_command(&mut self, obs: &Observation<'_>, dt: f64) {
+        let Some(tl) = &self.cmd else { return };
+        let c = tl.at(obs.t);
+        self.cmd_now = c;
+        // A gait whose leg mapping follows ω₁ (the trot's speed anchors) goes faster than its
+        // preset's nominal speed by ω₁, at the anchors' ω₁ for that speed (slower: by the
+        // stroke alone, at the design's ω₁). ω₁ moves at most CMD_OMEGA_RATE.
+        if let Some(sch) = &self.preset_schedule {
+            let v = c.vx_mps.abs();
+            let rhythm0 = self.cmd_omega_base + self.blend.rhythm_offset;
+            let want = if v > self.cmd_v_base { sch.omega1_for_nominal_speed(v, 0.3 * rhythm0, 2.5 * rhythm0) } else { self.cmd_omega_base };
+            let step = CMD_OMEGA_RATE * dt;
+            let w = self.omega1 + (want - self.omega1).clamp(-step, step);
+            if w != self.omega1 {
+                self.omega1 = w;
+                let rhythm = self.blend.preset.rhythm;
+                self.blend.preset = sch.at(w);
+                self.blend.preset.rhythm = rhythm;
+                self.net.set_params(self.blend.params(self.mu, self.b, w));
+            }
+        }
+        self.yaw_ref += c.yaw_rate_radps * dt;
+        if obs.t >= CMD_TRIM_HOLD_S {
+            let e = [c.vx_mps - obs.forward_speed, c.vy_mps - obs.lateral_speed];
+            for k in 0..2 {
+                self.trim[k] = (self.trim[k] + CMD_TRIM_GAIN * e[k] * dt).clamp(-CMD_TRIM_MAX, CMD_TRIM_MAX);
+            }
+        }
+    }
+
+    /// [`Controller::map_legs`] under a velocity command. Each foot's stance stroke is the
+    /// commanded velocity of its hip over the ground times the stance time, the MIT Cheetah's
+    /// rule: for a body velocity (vx, vy) and yaw rate r, the hip at (x_h, y_h) moves at
+    /// (vx − r y_h, vy + r x_h), so the foot sweeps that × D·2π/Ω backwards (and sideways)
+    /// under it. The yaw rate is the command's plus a correction towards the integrated heading,
+    /// r = r_cmd + K (ψ_ref − ψ), with K the heading hold's strength: a yaw error of 1 rad makes
+    /// the stride-length difference between the sides that `heading_gain` makes straight ahead,
+    /// K = heading_gain · L / (ȳ_h · D·2π/Ω). The forward and sideways speeds get integral
+    /// trims. Sway, placement, posture and the hind pair's shift act as in `map_legs`.
+    fn map_legs_commanded(&mut self, yaw: f64, balance: Option<Balance>) {
+        let phases = self.net.phases();
+        self.phases = phases;
+        let amps = self.net.amplitudes();
+        let omega = self.omega1 + self.blend.rhythm_offset;
+        let preset = self.blend.preset;
+        let locked_amp = self.blend.amplitudes;
+        let t_stance = preset.duty_factor * TAU / omega.max(1e-6);
+        let y_mean = self.geometry.hip.iter().map(|h| h[1].abs()).sum::<f64>() / 4.0;
+        let k_yaw = preset.heading_gain * preset.step_length / (y_mean.max(1e-3) * t_stance);
+        let c = self.cmd_now;
+        let r = c.yaw_rate_radps + (k_yaw * (self.yaw_ref - yaw)).clamp(-CMD_YAW_CORRECTION_MAX, CMD_YAW_CORRECTION_MAX);
+        let (vx, vy) = (c.vx_mps + self.trim[0], c.vy_mps + self.trim[1]);
+        let abduction = sway_abduction(&preset, phases, amps, locked_amp);
+        for l in 0..4 {
+            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
+            // A unit stroke: the foot path's fore-aft coordinate u runs +a/2 → −a/2 in stance.
+            let traj = Trajectory {
+                step_length: 1.0,
+                step_height: preset.step_height,
+                body_height: preset.body_height,
+                duty_factor: preset.duty_factor,
+                foot_radius: self.geometry.foot_radius[l],
+                x_offset: 0.0,
+            };
+            let shift = if l >= 2 { self.hind_shift } else { 0.0 };
+            let phi = phases[l] - TAU * shift;
+            let f = traj.foot(phi, a);
+            let hip = self.geometry.hip[l];
+            let (sx, sy) = ((vx - r * hip[1]) * t_stance, (vy + r * hip[0]) * t_stance);
+            // The sway stays an abduction angle added after the IK (as in `map_legs`: the walk's
+            // sway was tuned as that angle, with the roll it brings).
+            let (mut x, mut y, mut z) = (preset.foot_x_offset + sx * f.x, sy * f.x, f.z);
+            let (dx, dy, dz) = (sx * f.dx, sy * f.dx, f.dz);
+            if let Some(b) = &balance {
+                let w = if f.stance { 1.0 } else { swing_progress(phi, preset.duty_factor) };
+                x += w * a * b.place_x;
+                y += w * a * b.place_y;
+                z -= preset.posture_gain * (hip[0] * b.sin_pitch - hip[1] * b.sin_roll);
+            }
+            // Abduction IK with the leg's offset from the abduction axis: the straight leg's
+            // line (o_y, o_z − L) turned by θ about +x must reach the foot target (y_f, z_f),
+            // relative to the abduction joint. So L = o_z + √(r² − o_y²) with r = |(y_f, z_f)|,
+            // θ = atan2(z_f, y_f) − atan2(o_z − L, o_y). (Turning about the hip joint instead,
+            // as `map_legs` does, lifts or lowers a foot by o_y sin θ: a centimetre for a
+            // 0.2 m/s sideways stroke, and the trailing side's feet scuff.)
+            let [oy, oz] = self.geometry.abd[l];
+            let (yf, zf) = (oy + y, oz + z);
+            let r2 = yf * yf + zf * zf;
+            let s = (r2 - oy * oy).max(1e-9).sqrt();
+            let len = oz + s;
+            let abd = zf.atan2(yf) - (oz - len).atan2(oy) + abduction;
+            let dlen = (yf * dy + zf * dz) / s;
+            let dabd = (yf * dz - zf * dy) / r2.max(1e-12) + oy * dlen / r2.max(1e-12);
+            let (z_leg, dz_leg) = (-len, -dlen);
+            let leg: TwoLink = self.geometry.leg[l];
+            let (q, rates, clamped) = leg.inverse_with_rates(x, z_leg, dx * omega, dz_leg * omega);
+            self.ik_clamped += clamped as u64;
+            let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
+            let out = &mut self.out;
+            out.q_des[i] = abd;
+            out.qd_des[i] = dabd * omega;
+            out.q_des[j] = q[0];
+            out.q_des[k] = q[1];
+            out.qd_des[j] = rates[0];
+            out.qd_des[k] = rates[1];
+        }
+        self.out.kp = preset.kp;
+        self.out.kd = preset.kd;
+    }
+
     /// Footfall feedback (off unless `gait.footfall_gain` > 0): the CPG locks the *commanded*
     /// phases, but body pitch and roll can make a leg meet the ground early or late in its
     /// swing, so the measured footfall pattern drifts from the gait table (a pace's hind pair a
@@ -387,7 +543,15 @@ impl Controller {
 
     /// Whether [`Observation::forward_speed`] is used (speed control or foot placement is on).
     pub fn uses_speed(&self) -> bool {
-        self.speed_ctl.is_some() || self.blend.preset.placement_gain > 0.0
+        self.speed_ctl.is_some() || self.blend.preset.placement_gain > 0.0 || self.cmd.is_some()
+    }
+    /// The velocity command in force (zero without one).
+    pub fn command(&self) -> Command {
+        self.cmd_now
+    }
+    /// The heading the yaw-rate command has integrated to, rad.
+    pub fn yaw_reference(&self) -> f64 {
+        self.yaw_ref
     }
     /// The oscillator network.
     pub fn network(&self) -> &Network {
@@ -518,11 +682,21 @@ mod tests {
             schedule: None,
             speed: None,
             preset_schedule: None,
+            command: None,
+            terrain: crate::terrain::Terrain::Flat,
+            pushes: Vec::new(),
+            payload_kg: None,
+            friction: None,
         }
     }
 
     fn geometry() -> LegGeometry {
-        LegGeometry { leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4], foot_radius: [0.023; 4], hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]] }
+        LegGeometry {
+            leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4],
+            foot_radius: [0.023; 4],
+            hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]],
+            abd: [[0.08, 0.0], [-0.08, 0.0], [0.08, 0.0], [-0.08, 0.0]],
+        }
     }
 
     fn touchdown(leg: usize, t: f64) -> [Option<Event>; 4] {

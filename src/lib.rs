@@ -14,9 +14,11 @@
 pub mod analysis;
 #[macro_use]
 pub mod cli;
+pub mod command;
 pub mod config;
 pub mod control;
 pub mod cpg;
+pub mod disturb;
 pub mod error;
 pub mod experiment;
 pub mod leg;
@@ -30,6 +32,7 @@ pub mod robot;
 pub mod schedule;
 pub mod sim;
 pub mod spec;
+pub mod terrain;
 
 pub use experiment::{bench, sweep, tune, BenchSpec, Progress, SweepSpec, TuneSpec};
 pub use plan::{prepare, simulate, Prepared};

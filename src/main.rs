@@ -32,6 +32,8 @@ enum Command {
     Sweep(commands::sweep::SweepArgs),
     /// Find the ω₁ at which a gait goes a wanted forward speed, and verify it by a run.
     Tune(commands::tune::TuneArgs),
+    /// Run gaits under conditions (terrain, pushes, payload, friction, commands) over seeds; tabulate survival.
+    Robustness(commands::robustness::RobustnessArgs),
 }
 
 /// clap's suggestion for a misspelled flag, subcommand or value, quoted: `` `--duration` ``.
@@ -84,6 +86,7 @@ fn main() {
         Command::Sweep(args) => commands::sweep::execute(args),
         Command::Robot(args) => commands::robot::execute(args),
         Command::Tune(args) => commands::tune::execute(args),
+        Command::Robustness(args) => commands::robustness::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
         Command::Recover(args) => commands::mcap_tools::execute_recover(args),

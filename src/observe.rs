@@ -118,6 +118,15 @@ pub fn planar_velocity(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> (f64
     (vx * c + vy * s, -vx * s + vy * c)
 }
 
+/// Yaw rate of the base (world z component of its angular velocity), rad/s.
+pub fn yaw_rate(data: &MjData<&MjModel>, robot: &Robot) -> f64 {
+    // A free joint's angular velocity is in the body's own frame: turn it into the world's.
+    let d = robot.base_dof;
+    let w = &data.qvel()[d + 3..d + 6];
+    let r = data.xmat()[robot.base_body];
+    r[6] * w[0] + r[7] * w[1] + r[8] * w[2]
+}
+
 /// Mechanical power Σ|τ_i q̇_i| of the leg joints, W.
 pub fn joint_power(data: &MjData<&MjModel>, robot: &Robot, tau: &[f64; 12]) -> f64 {
     let qvel = data.qvel();

@@ -125,16 +125,36 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
     // to −1.94 m", exit 0). Add a plane unless asked not to.
     let ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));
+    let mut add_floor = false;
     if let (false, Some(path)) = (ground, &spec.model) {
         if spec.no_floor {
             notes.push(format!("the model has no ground and --no-floor keeps it so: the robot will fall: {}", path.display()));
         } else {
-            model = sim::load_model_with_floor(path)?;
-            sim::prepare_model(&mut model, Some(timestep))?;
-            crate::robot::bind::to_torque_motors(&mut model, &map);
-            robot = bind(&model)?;
+            add_floor = true;
             notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
         }
+    }
+    // The scene's edits (issue 14): terrain and payload are built into the model; friction is
+    // set on the compiled one.
+    let payload = spec.payload.map(crate::disturb::check_payload).transpose()?;
+    let friction = spec.friction.map(crate::disturb::check_friction).transpose()?;
+    let terrain = spec.terrain;
+    let ground_fn = terrain.ground();
+    if add_floor || !terrain.is_flat() || payload.is_some() {
+        let ipos = model.body_ipos()[robot.base_body];
+        let edits = sim::ModelEdits { floor: add_floor, ground: &ground_fn, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
+        model = match (add_floor, terrain.is_flat(), payload, &spec.model) {
+            (true, true, None, Some(path)) => sim::load_model_with_floor(path)?,
+            _ => sim::load_model_edited(spec.model.as_deref(), &edits)?,
+        };
+        sim::prepare_model(&mut model, Some(timestep))?;
+        if spec.model.is_some() {
+            crate::robot::bind::to_torque_motors(&mut model, &map);
+        }
+        robot = bind(&model)?;
+    }
+    if let Some(mu) = friction {
+        crate::disturb::set_friction(&mut model, mu);
     }
     let desc = describe(spec, &model, &robot)?;
 
@@ -202,6 +222,19 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
             Some(ctl)
         }
     };
+    let command = match (&spec.cmd, &spec.cmd_schedule) {
+        (Some(_), Some(_)) => return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one")),
+        (Some(c), None) => Some(crate::command::CommandTimeline::constant(*c)),
+        (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, spec.cmd_ramp)?),
+        (None, None) => None,
+    };
+    if spec.cmd_ramp && spec.cmd_schedule.is_none() {
+        return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
+    }
+    if command.is_some() && (speed.is_some() || schedule.is_some()) {
+        return Err(Error::input("--cmd/--cmd-schedule cannot be combined with --speed, --omega1-ramp or --transition (the command sets the foot strokes at the gait's omega1)"));
+    }
+    let pushes = spec.push.map_or_else(Vec::new, |p| p.pushes(duration, seed));
     let settle_s = if speed.is_some() { duration / 2.0 } else { (duration / 3.0).min(3.0) };
     let plan = RunPlan {
         gait: gait_name.clone(),
@@ -218,6 +251,11 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         schedule,
         speed,
         preset_schedule,
+        command,
+        terrain,
+        pushes,
+        payload_kg: payload,
+        friction,
     };
     let model_path = spec.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {
@@ -319,11 +357,22 @@ fn schedule(
 /// The description of the bound robot: the built-in model's own, or another model's scaled
 /// against the built-in one (bound once more here to measure it).
 fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc> {
-    let Some(path) = &spec.model else { return Ok(RobotDesc::builtin(robot)) };
+    // A payload makes the built-in robot a heavier one: it is scaled like any other model
+    // (M = its mass with the payload over the built-in one's, s = 1: stiffer legs, higher
+    // contact thresholds).
+    if spec.model.is_none() && spec.payload.is_none() {
+        return Ok(RobotDesc::builtin(robot));
+    }
     let builtin = sim::load_model(None)?;
     let builtin_robot = Robot::bind(&builtin, &RobotMap::builtin())?;
     let reference = RobotDesc::builtin(&builtin_robot);
-    let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let mut name = match &spec.model {
+        Some(path) => path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        None => reference.name.clone(),
+    };
+    if let Some(kg) = spec.payload {
+        name.push_str(&format!(" + {kg} kg payload"));
+    }
     let mut desc = RobotDesc::scaled(&name, robot, &reference);
     if let Some(s) = desc.similarity {
         // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.

@@ -79,6 +79,15 @@ pub struct RunPlan {
     /// The gait's leg mapping as a function of ω₁ (the trot's), config overrides included;
     /// `preset` is its value at the design's ω₁, and speed control follows it as ω₁ moves.
     pub preset_schedule: Option<crate::schedule::PresetSchedule>,
+    /// Velocity commands (`--cmd`, `--cmd-schedule`); `None`: straight ahead, heading held.
+    pub command: Option<crate::command::CommandTimeline>,
+    /// The ground (`--terrain`): its height function feeds the hip height and the fall rule.
+    pub terrain: crate::terrain::Terrain,
+    /// Pushes on the base (`--push`), in time order.
+    pub pushes: Vec<crate::disturb::Push>,
+    /// `--payload` and `--friction`, as applied to the model (for the summary).
+    pub payload_kg: Option<f64>,
+    pub friction: Option<f64>,
 }
 
 /// The `run` summary (its field names are a contract; see README).
@@ -121,6 +130,57 @@ pub struct Summary {
     pub gait_ok: bool,
     /// Why not, one clause each (empty when `gait_ok`).
     pub gait_warnings: Vec<String>,
+    /// Measured over the window in the robot's heading frame, stride by stride (LF touchdown to
+    /// LF touchdown): forward and sideways speed (m/s), yaw rate (rad/s).
+    pub forward_speed_heading_mps: f64,
+    pub lateral_speed_mps: f64,
+    pub yaw_rate_radps: f64,
+    /// Planar speed over |yaw rate| when the robot turns (|yaw rate| > 0.02 rad/s), m.
+    pub turn_radius_m: Option<f64>,
+    /// The velocity command (`--cmd`, `--cmd-schedule`), and how well it was tracked.
+    pub cmd: Option<CmdReport>,
+    /// The terrain (`--terrain`), and the distance and speed along the ground over the window.
+    pub terrain: crate::terrain::Terrain,
+    pub ground_distance_m: f64,
+    pub ground_speed_mps: f64,
+    /// Pushes applied (`--push`), in order; `fall_after_push` names the last push before a fall.
+    pub pushes: Vec<crate::disturb::Push>,
+    pub pushes_applied: usize,
+    pub fall_after_push: Option<FallAfterPush>,
+    /// `--payload` kg and `--friction` (null when not given).
+    pub payload_kg: Option<f64>,
+    pub friction: Option<f64>,
+}
+
+/// The command of a run and its tracking (see [`Summary::cmd`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct CmdReport {
+    /// `--cmd` or the schedule's path.
+    pub source: String,
+    pub ramped: bool,
+    /// Rows `[t, vx, vy, yaw_rate]` (s, m/s, m/s, rad/s).
+    pub rows: Vec<[f64; 4]>,
+    /// RMS over the window's strides of each stride's measured mean minus its commanded mean.
+    pub tracking_rms: CmdTracking,
+    /// The window's mean command.
+    pub mean: crate::command::Command,
+}
+
+/// Tracking errors per commanded component.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct CmdTracking {
+    pub vx_mps: f64,
+    pub vy_mps: f64,
+    pub yaw_rate_radps: f64,
+}
+
+/// The push before a fall (see [`Summary::fall_after_push`]).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct FallAfterPush {
+    /// Index into `pushes`.
+    pub push: usize,
+    pub push_t_s: f64,
+    pub fell_at_s: f64,
 }
 
 /// One gait's part of a run (see [`Summary::segments`]).
@@ -145,6 +205,14 @@ pub struct Segment {
     pub cpg_frequency_hz: f64,
     /// Along the initial heading, m/s.
     pub mean_forward_speed_mps: f64,
+}
+
+/// Stride-by-stride motion over the window (see [`Sim::motion`]).
+struct Motion {
+    forward: f64,
+    lateral: f64,
+    yaw_rate: f64,
+    tracking: CmdTracking,
 }
 
 /// A point of the run where a segment starts or ends: sim time and base position.
@@ -193,6 +261,13 @@ pub struct Sim<'m> {
     hip_mean: [f64; 3],
     /// The robot's weight, N.
     weight: f64,
+    /// The ground's height function.
+    ground: crate::terrain::Ground,
+    /// The next push to start, and the one acting (index), if any.
+    next_push: usize,
+    /// LF's reported touchdowns: (t, base position, unwrapped yaw) at the tick each was reported
+    /// (the stride-by-stride velocities of the summary).
+    strides: Vec<(f64, [f64; 3], f64)>,
 }
 
 /// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
@@ -218,7 +293,7 @@ impl<'m> Sim<'m> {
         // Start from the mapping's own stance pose so that the first tick does not jerk.
         data.forward();
         let yaw0 = rpy(observe::base_pose(&data, &robot).1)[2];
-        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos };
+        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset };
         let mut controller = Controller::new(&plan, geometry, yaw0);
         let gain = std::array::from_fn(|i| {
             let a = robot.actuator[i];
@@ -234,6 +309,8 @@ impl<'m> Sim<'m> {
         data.forward();
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
         let weight = robot.mass * crate::analysis::G;
+        let ground = plan.terrain.ground();
+        let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
         Ok(Sim {
             model,
             data,
@@ -253,6 +330,9 @@ impl<'m> Sim<'m> {
             locks: Vec::with_capacity(64),
             hip_mean,
             weight,
+            ground,
+            next_push: 0,
+            strides,
         })
     }
 
@@ -314,6 +394,10 @@ impl<'m> Sim<'m> {
         if trs.len() > self.switches.len() || newly_locked {
             mark_boundaries(trs, self.analyzer.last_sample(), &mut self.switches, &mut self.locks);
         }
+        // Pushes: a horizontal force on the base while one acts.
+        if !self.plan.pushes.is_empty() {
+            self.apply_push();
+        }
         // 3. Physics.
         for _ in 0..self.plan.substeps {
             if let Some(h) = hook.as_mut() {
@@ -328,14 +412,50 @@ impl<'m> Sim<'m> {
         Ok(())
     }
 
+    /// Set the base's applied force for the push acting now (zero between pushes).
+    fn apply_push(&mut self) {
+        let t = self.data.time();
+        let pushes = &self.plan.pushes;
+        while self.next_push < pushes.len() && pushes[self.next_push].t_s + pushes[self.next_push].duration_s <= t {
+            self.next_push += 1;
+        }
+        let f = match pushes.get(self.next_push) {
+            Some(p) if p.t_s <= t + 1e-9 => {
+                let a = p.direction_deg.to_radians();
+                let f = self.robot.mass * p.dv_mps / p.duration_s;
+                [f * a.cos(), f * a.sin()]
+            }
+            _ => [0.0; 2],
+        };
+        let x = &mut self.data.xfrc_applied_mut()[self.robot.base_body];
+        x[0] = f[0];
+        x[1] = f[1];
+    }
+
+    /// The push acting now, if any.
+    pub fn push_now(&self) -> Option<&crate::disturb::Push> {
+        let t = self.data.time();
+        self.plan.pushes.get(self.next_push).filter(|p| p.t_s <= t + 1e-9 && t < p.t_s + p.duration_s)
+    }
+
+    /// The ground's height function.
+    pub fn ground(&self) -> &crate::terrain::Ground {
+        &self.ground
+    }
+
     /// Foot forces, body contact, posture and power, fed to the analyzer.
     fn observe(&mut self) {
         let (normal, body_contact) = observe::foot_contacts(self.model, &self.data, &self.robot, &mut self.feet);
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
         let power = observe::joint_power(&self.data, &self.robot, &self.tau);
-        let hip_height = observe::height_of(base_pos, quat, self.hip_mean);
+        let ground_z = self.ground.height(base_pos[0], base_pos[1]);
+        let hip_height = observe::height_of(base_pos, quat, self.hip_mean) - ground_z;
         let cpg_phase = self.controller.phases();
-        self.events = self.analyzer.push(Sample { t: self.data.time(), foot_normal: normal, base_pos, rpy: rpy(quat), power, body_contact, cpg_phase, hip_height });
+        let t = self.data.time();
+        self.events = self.analyzer.push(Sample { t, foot_normal: normal, base_pos, rpy: rpy(quat), power, body_contact, cpg_phase, hip_height, ground_z });
+        if self.events[0].is_some_and(|e| e.touchdown) && self.strides.len() < self.strides.capacity() {
+            self.strides.push((t, base_pos, self.analyzer.yaw()));
+        }
     }
 
     /// Build the current frame (body poses made consistent with qpos first) and hand it over.
@@ -355,6 +475,13 @@ impl<'m> Sim<'m> {
             }
         }
         let forward_speed = observe::forward_speed(&self.data, &self.robot, self.analyzer.yaw());
+        let (_, lateral_speed) = observe::planar_velocity(&self.data, &self.robot, self.analyzer.yaw());
+        let yaw_rate = observe::yaw_rate(&self.data, &self.robot);
+        let cmd = if self.plan.command.is_some() { self.controller.command().as_array() } else { [f64::NAN; 3] };
+        let push_force = {
+            let x = self.data.xfrc_applied()[self.robot.base_body];
+            [x[0], x[1], x[2]]
+        };
         let net = self.controller.network();
         let frame = Frame {
             t: self.data.time(),
@@ -378,6 +505,10 @@ impl<'m> Sim<'m> {
                 Some(&td) => ((self.data.time() - td) * self.controller.rhythm() / std::f64::consts::TAU).rem_euclid(1.0),
                 None => f64::NAN,
             }),
+            lateral_speed,
+            yaw_rate,
+            cmd,
+            push_force,
         };
         rec.record(&frame)
     }
@@ -463,7 +594,45 @@ impl<'m> Sim<'m> {
             })),
             _ => gait_warnings.push("no analysis window (the run was too short)".into()),
         }
+        let motion = self.motion(&metrics);
+        let fall_after_push = metrics.fell_at_s.and_then(|tf| {
+            let k = self.plan.pushes.iter().rposition(|p| p.t_s <= tf)?;
+            Some(FallAfterPush { push: k, push_t_s: self.plan.pushes[k].t_s, fell_at_s: tf })
+        });
+        let pushes: Vec<_> = self.plan.pushes.iter().copied().filter(|p| p.t_s < t).collect();
+        let (ground_distance_m, ground_speed_mps) = {
+            let (w, e) = (self.analyzer.window_sample(), self.analyzer.last_sample());
+            match (w, e) {
+                (Some(w), Some(e)) => {
+                    let rise = e.ground_z - w.ground_z;
+                    let d = metrics.distance_m;
+                    let g = d.signum() * d.hypot(rise);
+                    let span = metrics.analysis_window_s[1] - metrics.analysis_window_s[0];
+                    (g, if span > 0.0 { g / span } else { f64::NAN })
+                }
+                _ => (f64::NAN, f64::NAN),
+            }
+        };
         Summary {
+            forward_speed_heading_mps: motion.forward,
+            lateral_speed_mps: motion.lateral,
+            yaw_rate_radps: motion.yaw_rate,
+            turn_radius_m: (motion.yaw_rate.abs() > 0.02).then(|| motion.forward.hypot(motion.lateral) / motion.yaw_rate.abs()),
+            cmd: self.plan.command.as_ref().map(|tl| CmdReport {
+                source: tl.source.clone(),
+                ramped: tl.ramped,
+                rows: tl.rows.iter().map(|(t, c)| [*t, c.vx_mps, c.vy_mps, c.yaw_rate_radps]).collect(),
+                tracking_rms: motion.tracking,
+                mean: tl.mean(metrics.analysis_window_s[0], metrics.analysis_window_s[1]),
+            }),
+            terrain: self.plan.terrain,
+            ground_distance_m,
+            ground_speed_mps,
+            pushes_applied: pushes.len(),
+            pushes,
+            fall_after_push,
+            payload_kg: self.plan.payload_kg,
+            friction: self.plan.friction,
             gait_ok: gait_warnings.is_empty(),
             gait_warnings,
             gait: self.plan.gait.clone(),
@@ -487,6 +656,36 @@ impl<'m> Sim<'m> {
             transitions: self.controller.transitions().to_vec(),
             speed_command_mps: self.plan.speed.map(|c| c.target_mps),
         }
+    }
+
+    /// Stride-by-stride motion in the heading frame over the window (see
+    /// [`Summary::forward_speed_heading_mps`]): each stride's displacement turned into the
+    /// heading at its middle (a circle's chord is parallel to its tangent there) over its time.
+    fn motion(&self, metrics: &GaitMetrics) -> Motion {
+        let [w0, w1] = metrics.analysis_window_s;
+        let s: Vec<_> = self.strides.iter().filter(|s| s.0 >= w0 && s.0 <= w1).collect();
+        let (mut span, mut fwd, mut lat, mut turn) = (0.0, 0.0, 0.0, 0.0);
+        let mut err = [0.0; 3];
+        for p in s.windows(2) {
+            let ((ta, pa, ya), (tb, pb, yb)) = (*p[0], *p[1]);
+            let dt = tb - ta;
+            let (sn, cs) = (0.5 * (ya + yb)).sin_cos();
+            let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
+            let m = [(dx * cs + dy * sn) / dt, (-dx * sn + dy * cs) / dt, (yb - ya) / dt];
+            span += dt;
+            fwd += m[0] * dt;
+            lat += m[1] * dt;
+            turn += m[2] * dt;
+            if let Some(tl) = &self.plan.command {
+                let c = tl.mean(ta, tb).as_array();
+                for k in 0..3 {
+                    err[k] += (m[k] - c[k]).powi(2) * dt;
+                }
+            }
+        }
+        let mean = |x: f64| if span > 0.0 { x / span } else { f64::NAN };
+        let rms = |x: f64| mean(x).sqrt();
+        Motion { forward: mean(fwd), lateral: mean(lat), yaw_rate: mean(turn), tracking: CmdTracking { vx_mps: rms(err[0]), vy_mps: rms(err[1]), yaw_rate_radps: rms(err[2]) } }
     }
 
     /// Each gait's part of the analysis window (see [`Summary::segments`]).
@@ -571,6 +770,38 @@ pub fn load_model(path: Option<&std::path::Path>) -> Result<MjModel> {
     }
 }
 
+/// What to change in a model at load: a floor, a terrain, a payload on the base.
+pub struct ModelEdits<'a> {
+    pub floor: bool,
+    pub ground: &'a crate::terrain::Ground,
+    /// (base body, its centre of mass in its frame, kg).
+    pub payload: Option<(&'a str, [f64; 3], f64)>,
+}
+
+/// Load the MJCF at `path` (the built-in model when `None`) through MuJoCo's model editing,
+/// with `edits` applied.
+pub fn load_model_edited(path: Option<&std::path::Path>, edits: &ModelEdits<'_>) -> Result<MjModel> {
+    let what = path.map_or_else(|| "built-in model".to_string(), |p| p.display().to_string());
+    let fail = |e: String| Error::input(format!("MJCF does not load ({}): {what}", e.replace('\n', " ").trim()));
+    let mut spec = match path {
+        Some(p) => MjSpec::from_xml(p),
+        None => MjSpec::from_xml_string(BUILTIN_MODEL),
+    }
+    .map_err(|e| fail(e.to_string()))?;
+    if edits.floor {
+        add_floor(&mut spec);
+    }
+    let floor_off = edits.ground.terrain.build(&mut spec, edits.ground)?;
+    if let Some((base, ipos, kg)) = edits.payload {
+        crate::disturb::add_payload(&mut spec, base, ipos, kg)?;
+    }
+    let mut model = spec.compile().map_err(|e| fail(e.to_string()))?;
+    if floor_off {
+        crate::terrain::switch_off_floor(&mut model);
+    }
+    Ok(model)
+}
+
 /// Name of the ground plane quadcpg adds to a model without one.
 pub const ADDED_FLOOR: &str = "quadcpg_floor";
 
@@ -581,6 +812,12 @@ pub const ADDED_FLOOR: &str = "quadcpg_floor";
 pub fn load_model_with_floor(path: &std::path::Path) -> Result<MjModel> {
     let fail = |e: String| Error::input(format!("MJCF does not load ({}): {}", e.replace('\n', " ").trim(), path.display()));
     let mut spec = MjSpec::from_xml(path).map_err(|e| fail(e.to_string()))?;
+    add_floor(&mut spec);
+    spec.compile().map_err(|e| fail(e.to_string()))
+}
+
+/// Add quadcpg's ground plane ([`ADDED_FLOOR`]) to `spec`.
+fn add_floor(spec: &mut MjSpec) {
     spec.world_body_mut()
         .add_geom()
         .with_type(MjtGeomBase::mjGEOM_PLANE)
@@ -589,7 +826,6 @@ pub fn load_model_with_floor(path: &std::path::Path) -> Result<MjModel> {
         .with_contype(i32::MAX)
         .with_conaffinity(i32::MAX)
         .with_name(ADDED_FLOOR);
-    spec.compile().map_err(|e| fail(e.to_string()))
 }
 
 /// Set the physics timestep (s, `None` keeps the model's) and make divergence an error instead

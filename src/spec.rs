@@ -56,6 +56,20 @@ pub struct RunSpec {
     pub speed: Option<f64>,
     /// Keep a model without ground as it is (else a plane is added at z = 0).
     pub no_floor: bool,
+    /// A constant velocity command (vx, vy, yaw rate).
+    pub cmd: Option<crate::command::Command>,
+    /// A timeline of velocity commands (CSV `t,vx,vy,yaw_rate`).
+    pub cmd_schedule: Option<PathBuf>,
+    /// Ramp linearly between the schedule's rows (else each holds until the next).
+    pub cmd_ramp: bool,
+    /// The ground (default flat).
+    pub terrain: crate::terrain::Terrain,
+    /// Periodic pushes on the base.
+    pub push: Option<crate::disturb::PushSpec>,
+    /// A mass fixed on the trunk, kg.
+    pub payload: Option<f64>,
+    /// Every contact's sliding friction.
+    pub friction: Option<f64>,
 }
 
 impl Default for RunSpec {
@@ -76,6 +90,13 @@ impl Default for RunSpec {
             transition_tau: DEFAULT_TRANSITION_TAU_S,
             speed: None,
             no_floor: false,
+            cmd: None,
+            cmd_schedule: None,
+            cmd_ramp: false,
+            terrain: crate::terrain::Terrain::Flat,
+            push: None,
+            payload: None,
+            friction: None,
         }
     }
 }

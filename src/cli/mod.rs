@@ -43,6 +43,7 @@ pub mod cpg;
 pub mod design;
 pub mod mcap_tools;
 pub mod robot;
+pub mod robustness;
 pub mod run;
 pub mod sweep;
 pub mod tune;
@@ -65,6 +66,48 @@ impl ModelFlags {
     /// `spec` with these flags' model, mapping and floor choice.
     pub fn apply(&self, spec: crate::spec::RunSpec) -> crate::spec::RunSpec {
         crate::spec::RunSpec { model: self.model.clone(), robot: self.robot.clone(), no_floor: self.no_floor, ..spec }
+    }
+}
+
+/// The world flags of `run` and `sweep` (issue 14): commands, terrain, disturbances.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct WorldFlags {
+    /// Velocity command VX[,VY[,YAW_RATE]] (m/s forward, m/s left, rad/s counter-clockwise).
+    #[arg(long, value_name = "VX[,VY[,YAW_RATE]]", allow_hyphen_values = true, value_parser = clap::value_parser!(crate::command::Command))]
+    pub cmd: Option<crate::command::Command>,
+    /// A timeline of velocity commands: CSV rows t,vx,vy,yaw_rate (a header line is optional).
+    #[arg(long, value_name = "PATH")]
+    pub cmd_schedule: Option<std::path::PathBuf>,
+    /// Ramp linearly between the schedule's rows [default: each row holds until the next].
+    #[arg(long)]
+    pub cmd_ramp: bool,
+    /// Ground: flat, slope:DEG, rough:AMPLITUDE_M[:SEED] or stairs:RISE_M:TREAD_M.
+    #[arg(long, value_name = "KIND", default_value = "flat", allow_hyphen_values = true, value_parser = clap::value_parser!(crate::terrain::Terrain))]
+    pub terrain: crate::terrain::Terrain,
+    /// Push the base every PERIOD_S by DV_MPS (over DURATION_S, default 0.1) in a seeded random direction.
+    #[arg(long, value_name = "PERIOD_S:DV_MPS[:DURATION_S]", allow_hyphen_values = true, value_parser = clap::value_parser!(crate::disturb::PushSpec))]
+    pub push: Option<crate::disturb::PushSpec>,
+    /// A payload fixed on the trunk, kg.
+    #[arg(long, value_name = "KG", allow_negative_numbers = true)]
+    pub payload: Option<f64>,
+    /// Sliding friction of every contact.
+    #[arg(long, value_name = "MU", allow_negative_numbers = true)]
+    pub friction: Option<f64>,
+}
+
+impl WorldFlags {
+    /// `spec` with these flags.
+    pub fn apply(&self, spec: crate::spec::RunSpec) -> crate::spec::RunSpec {
+        crate::spec::RunSpec {
+            cmd: self.cmd,
+            cmd_schedule: self.cmd_schedule.clone(),
+            cmd_ramp: self.cmd_ramp,
+            terrain: self.terrain,
+            push: self.push,
+            payload: self.payload,
+            friction: self.friction,
+            ..spec
+        }
     }
 }
 

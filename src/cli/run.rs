@@ -26,6 +26,8 @@ pub struct RunArgs {
     pub duration: Option<f64>,
     #[command(flatten)]
     pub models: super::ModelFlags,
+    #[command(flatten)]
+    pub world: super::WorldFlags,
     /// TOML run configuration (see README for its sections and fields).
     #[arg(long, value_name = "PATH")]
     pub config: Option<PathBuf>,
@@ -71,7 +73,7 @@ pub struct RunArgs {
 impl RunArgs {
     /// The library's specification of this run.
     pub fn spec(&self) -> RunSpec {
-        self.models.apply(RunSpec {
+        self.world.apply(self.models.apply(RunSpec {
             gait: self.gait.clone(),
             omega1: self.omega1,
             duration: self.duration,
@@ -85,7 +87,7 @@ impl RunArgs {
             transition_tau: self.transition_tau,
             speed: self.speed,
             ..RunSpec::default()
-        })
+        }))
     }
 }
 
@@ -277,6 +279,39 @@ pub fn print_summary(s: &Summary) {
     let mut rows = rows;
     if s.torque_limited_ticks > 0 && !m.fell {
         rows.push(("torque limits", format!("a joint at its limit on {:.1} % of control ticks", 100.0 * s.torque_limited_fraction)));
+    }
+    if let Some(c) = &s.cmd {
+        let e = &c.tracking_rms;
+        rows.push((
+            "command",
+            format!(
+                "vx {:+.3} vy {:+.3} yaw rate {:+.3} (window mean; {} {}row{})",
+                c.mean.vx_mps,
+                c.mean.vy_mps,
+                c.mean.yaw_rate_radps,
+                c.source,
+                if c.ramped { "ramped, " } else { "" },
+                if c.rows.len() == 1 { String::new() } else { format!("s: {}", c.rows.len()) }
+            ),
+        ));
+        rows.push(("tracking error", format!("vx {:.3} m/s, vy {:.3} m/s, yaw rate {:.3} rad/s (RMS over strides)", e.vx_mps, e.vy_mps, e.yaw_rate_radps)));
+    }
+    if s.cmd.is_some() || s.yaw_rate_radps.abs() > 0.02 || s.lateral_speed_mps.abs() > 0.02 {
+        let radius = s.turn_radius_m.map_or(String::new(), |r| format!(", turn radius {r:.2} m"));
+        rows.push(("measured", format!("vx {:+.3} vy {:+.3} m/s, yaw rate {:+.3} rad/s (heading frame, per stride){radius}", s.forward_speed_heading_mps, s.lateral_speed_mps, s.yaw_rate_radps)));
+    }
+    if !s.terrain.is_flat() {
+        rows.push(("terrain", format!("{}: {:.2} m along the ground, {:.3} m/s", s.terrain, s.ground_distance_m, s.ground_speed_mps)));
+    }
+    if !s.pushes.is_empty() {
+        let last = s.fall_after_push.map_or(String::new(), |f| format!("; fell {:.2} s after push {} (t = {:.2} s)", f.fell_at_s - f.push_t_s, f.push + 1, f.push_t_s));
+        rows.push(("pushes", format!("{} of {:.2} m/s over {:.2} s{last}", s.pushes_applied, s.pushes[0].dv_mps, s.pushes[0].duration_s)));
+    }
+    if let Some(kg) = s.payload_kg {
+        rows.push(("payload", format!("{kg:.2} kg on the trunk")));
+    }
+    if let Some(mu) = s.friction {
+        rows.push(("friction", format!("{mu:.3}")));
     }
     if let Some(v) = s.speed_command_mps {
         rows.push(("speed command", format!("{v:.3} m/s; omega1 {:.3} -> {:.3} rad/s", s.omega1_initial, s.omega1)));

@@ -45,6 +45,8 @@ pub struct SweepArgs {
     pub quiet: bool,
     #[command(flatten)]
     pub models: super::ModelFlags,
+    #[command(flatten)]
+    pub world: super::WorldFlags,
     /// TOML run configuration (as for `run`; its gait.omega1 is ignored: the grid sets ω₁).
     #[arg(long, value_name = "PATH")]
     pub config: Option<PathBuf>,
@@ -55,7 +57,7 @@ impl SweepArgs {
     pub fn spec(&self) -> Result<SweepSpec> {
         let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
         let omega1 = self.omega1.ok_or_else(|| Error::input("--omega1 START:STOP:STEP (rad/s) is required"))?;
-        let run = self.models.apply(RunSpec { duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
+        let run = self.world.apply(self.models.apply(RunSpec { duration: self.duration, config: self.config.clone(), ..RunSpec::default() }));
         Ok(SweepSpec { gaits, omega1, run, jobs: self.jobs, allow_many: self.yes })
     }
 }

@@ -153,6 +153,18 @@ pub struct FeetMsg<'a> {
 pub struct BaseMsg {
     /// base velocity along its heading, m/s
     pub forward_speed: f64,
+    /// base velocity across its heading (left positive), m/s
+    #[serde(default)]
+    pub lateral_speed: f64,
+    /// base yaw rate (counter-clockwise), rad/s
+    #[serde(default)]
+    pub yaw_rate: f64,
+    /// the velocity command in force: vx, vy (m/s), yaw rate (rad/s); null without one
+    #[serde(default)]
+    pub cmd: Option<[f64; 3]>,
+    /// force of the push acting on the base, world frame, N (zero between pushes)
+    #[serde(default)]
+    pub push_force: [f64; 3],
     /// world position, m
     pub position: [f64; 3],
     /// world orientation, quaternion (w, x, y, z)
@@ -434,6 +446,10 @@ impl Open {
         let b = self.base_body;
         let base = BaseMsg {
             forward_speed: f.forward_speed,
+            lateral_speed: f.lateral_speed,
+            yaw_rate: f.yaw_rate,
+            cmd: f.cmd[0].is_finite().then_some(f.cmd),
+            push_force: f.push_force,
             position: f.body_pos.get(b).copied().unwrap_or_default(),
             orientation: f.body_quat.get(b).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]),
         };

@@ -62,6 +62,13 @@ pub struct Frame<'a> {
     /// touchdown at the CPG's frequency (NaN before the first). It equals the commanded φ/2π
     /// when the feet land as the CPG says.
     pub measured_phase: [f64; 4],
+    /// Base velocity across its heading (left positive), m/s, and its yaw rate, rad/s.
+    pub lateral_speed: f64,
+    pub yaw_rate: f64,
+    /// The velocity command in force (vx, vy m/s, yaw rate rad/s); NaN without one.
+    pub cmd: [f64; 3],
+    /// Force of the push acting on the base, world frame, N (zero between pushes).
+    pub push_force: [f64; 3],
 }
 
 /// An owned copy of a [`Frame`]: the one shape in which frames are kept (the threaded sinks
@@ -85,6 +92,10 @@ pub struct OwnedFrame {
     pub gait: String,
     pub feedback: [f64; 4],
     pub measured_phase: [f64; 4],
+    pub lateral_speed: f64,
+    pub yaw_rate: f64,
+    pub cmd: [f64; 3],
+    pub push_force: [f64; 3],
 }
 
 impl From<&Frame<'_>> for OwnedFrame {
@@ -107,6 +118,10 @@ impl From<&Frame<'_>> for OwnedFrame {
             gait: f.gait.to_string(),
             feedback: f.feedback,
             measured_phase: f.measured_phase,
+            lateral_speed: f.lateral_speed,
+            yaw_rate: f.yaw_rate,
+            cmd: f.cmd,
+            push_force: f.push_force,
         }
     }
 }
@@ -132,6 +147,10 @@ impl OwnedFrame {
             gait: &self.gait,
             feedback: self.feedback,
             measured_phase: self.measured_phase,
+            lateral_speed: self.lateral_speed,
+            yaw_rate: self.yaw_rate,
+            cmd: self.cmd,
+            push_force: self.push_force,
         }
     }
 }

@@ -95,7 +95,11 @@ impl Scene {
                 MjtGeomBase::mjGEOM_BOX => Shape::Box { half: s },
                 MjtGeomBase::mjGEOM_ELLIPSOID => Shape::Ellipsoid { radii: s },
                 MjtGeomBase::mjGEOM_MESH if model.geom_dataid()[g] >= 0 => Shape::Mesh { mesh: model.geom_dataid()[g] as usize },
-                _ => continue, // heightfields, SDFs: not drawn
+                MjtGeomBase::mjGEOM_HFIELD if model.geom_dataid()[g] >= 0 => {
+                    meshes.push(hfield_mesh(model, model.geom_dataid()[g] as usize));
+                    Shape::Mesh { mesh: meshes.len() - 1 }
+                }
+                _ => continue, // SDFs: not drawn
             };
             geoms.push(GeomInfo {
                 name: model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).map_or_else(|| format!("geom{g}"), str::to_string),
@@ -108,4 +112,37 @@ impl Scene {
         }
         Scene { bodies, geoms, meshes, feet: robot.foot_geom, base_body: robot.base_body, joint_names: robot.joint_names.to_vec() }
     }
+}
+
+/// Largest number of samples per side of a height field drawn as a mesh (larger ones are drawn
+/// at every k-th sample).
+pub const HFIELD_DRAW_SAMPLES: usize = 600;
+
+/// A height field as a triangle mesh in its geom's frame (MuJoCo's layout: x across the columns
+/// from −size_x to size_x, y across the rows, z = elevation × size_z).
+fn hfield_mesh(model: &MjModel, h: usize) -> MeshData {
+    let (nrow, ncol) = (model.hfield_nrow()[h] as usize, model.hfield_ncol()[h] as usize);
+    let size = model.hfield_size()[h];
+    let adr = model.hfield_adr()[h] as usize;
+    let data = &model.hfield_data()[adr..adr + nrow * ncol];
+    let k = nrow.max(ncol).div_ceil(HFIELD_DRAW_SAMPLES).max(1);
+    let rows: Vec<usize> = (0..nrow).step_by(k).chain(std::iter::once(nrow - 1)).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let cols: Vec<usize> = (0..ncol).step_by(k).chain(std::iter::once(ncol - 1)).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let at = |n: usize, i: usize| if n > 1 { -1.0 + 2.0 * i as f64 / (n - 1) as f64 } else { 0.0 };
+    let mut vertices = Vec::with_capacity(rows.len() * cols.len());
+    for &r in &rows {
+        for &c in &cols {
+            vertices.push([(size[0] * at(ncol, c)) as f32, (size[1] * at(nrow, r)) as f32, (data[r * ncol + c] as f64 * size[2]) as f32]);
+        }
+    }
+    let nc = cols.len() as u32;
+    let mut faces = Vec::with_capacity(2 * rows.len() * cols.len());
+    for r in 0..rows.len().saturating_sub(1) as u32 {
+        for c in 0..nc.saturating_sub(1) {
+            let (a, b, d, e) = (r * nc + c, r * nc + c + 1, (r + 1) * nc + c, (r + 1) * nc + c + 1);
+            faces.push([a, b, e]);
+            faces.push([a, e, d]);
+        }
+    }
+    MeshData { vertices, faces }
 }

@@ -118,6 +118,9 @@ pub struct Robot {
     pub leg: [TwoLink; 4],
     /// Hip (thigh joint) position in the base frame, m.
     pub hip_pos: [[f64; 3]; 4],
+    /// Per leg, in the base frame's y–z plane, the straight leg's line relative to the abduction
+    /// axis: (the foot's lateral offset, the hip joint's height) from the abduction joint, m.
+    pub abd_offset: [[f64; 2]; 4],
     /// Total mass, kg.
     pub mass: f64,
     /// Root body id of the robot's kinematic tree (geoms of other roots are ground).
@@ -339,8 +342,11 @@ impl Robot {
         let mut leg = [TwoLink { thigh: 0.0, calf: 0.0 }; 4];
         let mut sign = [1.0; 12];
         let mut hip_pos = [[0.0; 3]; 4];
+        let mut abd_offset = [[0.0; 2]; 4];
         for l in 0..4 {
             let hip = data.xanchor()[joint_id[3 * l + 1]];
+            let abd = data.xanchor()[joint_id[3 * l]];
+            abd_offset[l] = [data.geom_xpos()[foot_geom[l]][1] - abd[1], hip[2] - abd[2]];
             let knee = data.xanchor()[joint_id[3 * l + 2]];
             let foot = data.geom_xpos()[foot_geom[l]];
             let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
@@ -395,6 +401,7 @@ impl Robot {
             foot_radius,
             leg,
             hip_pos,
+            abd_offset,
             mass,
             root_body,
             home_key,

@@ -21,6 +21,7 @@ fn feed(n: usize, window_start: f64, cpg_hz: f64, force: impl Fn(usize, usize) -
             base_pos: [0.5 * t, 0.0, 0.25],
             cpg_phase: [phase; 4],
             hip_height: 0.25,
+            ground_z: 0.0,
             ..Default::default()
         });
     }

@@ -339,6 +339,10 @@ pub fn read_recording(path: &Path, mode: Mode) -> Result<Recording> {
             gait: cpg.gait.into_owned(),
             feedback: cpg.feedback,
             measured_phase: cpg.measured_phase.map(|p| p.unwrap_or(f64::NAN)),
+            lateral_speed: base.lateral_speed,
+            yaw_rate: base.yaw_rate,
+            cmd: base.cmd.unwrap_or([f64::NAN; 3]),
+            push_force: base.push_force,
         });
     }
     Ok(Recording { scene, meta, summary, frames, incomplete_frames: incomplete, complete: ::mcap::read::footer(&buf).is_ok() })

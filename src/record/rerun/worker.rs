@@ -14,7 +14,8 @@
 //!   `cpg/diff` and `cpg/target` (d12, d23, d34),
 //!   `cpg/omega1`, `cpg/osc` (the four oscillator states in the complex plane).
 //! - `joints/<leg>/q_des`, `joints/<leg>/q`, `joints/<leg>/tau` (abduction, hip, knee);
-//!   `base/forward_speed`.
+//!   `base/forward_speed`, `base/motion` (sideways speed, yaw rate) and `base/cmd` (the velocity
+//!   command: vx, vy, yaw rate); `world/push` an arrow at the trunk while a push acts.
 //!
 //! Series of one kind share an entity (one scalar per instance, named in its `SeriesLines`):
 //! every entity costs a chunk per batch, and chunks, not values, dominate the cost of a file.
@@ -102,6 +103,9 @@ struct Paths {
     footfall: [EntityPath; 4],
     omega1: EntityPath,
     speed: EntityPath,
+    motion: EntityPath,
+    cmd: EntityPath,
+    push: EntityPath,
     osc: EntityPath,
     contact_points: EntityPath,
     contact_forces: EntityPath,
@@ -278,6 +282,9 @@ impl Worker {
             footfall: std::array::from_fn(|l| path("gait/footfall", &format!("{}_{}", l + 1, LEGS[l]))),
             omega1: EntityPath::from("cpg/omega1"),
             speed: EntityPath::from("base/forward_speed"),
+            motion: EntityPath::from("base/motion"),
+            cmd: EntityPath::from("base/cmd"),
+            push: EntityPath::from("world/push"),
             osc: EntityPath::from("cpg/osc"),
             contact_points: EntityPath::from("world/contacts/points"),
             contact_forces: EntityPath::from("world/contacts/forces"),
@@ -317,7 +324,15 @@ impl Worker {
             )?;
         }
         series(&paths.omega1, vec!["ω₁".into()], vec![Color::from_rgb(90, 90, 90)], 1.5)?;
-        series(&paths.speed, vec!["forward speed".into()], vec![Color::from_rgb(20, 20, 20)], 2.0)?;
+        series(&paths.speed, vec!["forward speed, m/s".into()], vec![Color::from_rgb(20, 20, 20)], 2.0)?;
+        series(&paths.motion, vec!["sideways speed, m/s".into(), "yaw rate, rad/s".into()], vec![Color::from_rgb(30, 110, 200), Color::from_rgb(200, 60, 40)], 2.0)?;
+        series(
+            &paths.cmd,
+            vec!["commanded vx, m/s".into(), "commanded vy, m/s".into(), "commanded yaw rate, rad/s".into()],
+            vec![Color::from_rgb(150, 150, 150), Color::from_rgb(130, 175, 230), Color::from_rgb(235, 150, 130)],
+            1.0,
+        )?;
+        rec.log_static(paths.push.clone(), &Arrows3D::update_fields().with_radii([0.015]).with_colors([Color::from_rgb(230, 40, 40)]))?;
 
         // Oscillators in the complex plane, drawn with the imaginary axis up (the 2D view's y
         // axis points down, so Im is logged negated), with the limit cycle of radius √μ.
@@ -428,6 +443,27 @@ impl Worker {
         }
         scalars(&paths.omega1, 1, &|r, v| v.push(r.omega1))?;
         scalars(&paths.speed, 1, &|r, v| v.push(r.forward_speed))?;
+        scalars(&paths.motion, 2, &|r, v| v.extend([r.lateral_speed, r.yaw_rate]))?;
+        if b.frames.iter().any(|r| r.cmd[0].is_finite()) {
+            scalars(&paths.cmd, 3, &|r, v| v.extend(r.cmd))?;
+        }
+        // Pushes: an arrow into the trunk's centre, 1 m per 200 N (none between pushes: an
+        // empty row clears the last one, so the column is sent with every batch).
+        {
+            let base = self.base_body;
+            let (mut lens, mut origins, mut vecs) = (Vec::with_capacity(n), Vec::new(), Vec::new());
+            for r in &b.frames {
+                let on = r.push_force != [0.0; 3] && base < r.body_pos.len();
+                if on {
+                    let v = r.push_force.map(|c| c / 200.0);
+                    let p = r.body_pos[base];
+                    origins.push(v3([p[0] - v[0], p[1] - v[1], p[2] - v[2]]));
+                    vecs.push(v3(v));
+                }
+                lens.push(on as usize);
+            }
+            rec.send_columns(paths.push.clone(), times.clone(), Arrows3D::from_vectors(vecs).with_origins(origins).columns(lens)?)?;
+        }
 
         // Oscillator states (Im negated, see `begin`).
         let z = b.frames.iter().flat_map(|r| r.osc.map(|[re, im]| [re as f32, -im as f32]));
@@ -560,7 +596,7 @@ fn blueprint(p: &Paths) -> Blueprint {
         );
     }
     leg_tabs.push(TimeSeriesView::new("Joint torques").with_origin("joints").with_contents(p.joints.iter().map(|j| abs(&j[2]))).into());
-    leg_tabs.push(TimeSeriesView::new("Forward speed").with_origin("base").into());
+    leg_tabs.push(TimeSeriesView::new("Velocity: commanded vs measured").with_origin("base").into());
     leg_tabs.push(TimeSeriesView::new("Load feedback (phase velocity)").with_origin("cpg/feedback").into());
     leg_tabs.push(TextDocumentView::new("Run").with_origin("run").into());
 

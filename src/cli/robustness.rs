@@ -1,0 +1,120 @@
+//! `quadcpg robustness`: flags → [`RobustnessSpec`] → [`experiment::robustness`] → a table per
+//! gait × condition (and `--csv` rows per trial, `--json` everything). SIGINT stops it: the
+//! trials finished so far are reported, exit code 1.
+
+use clap::Args;
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+use crate::experiment::robustness::{robustness, to_csv, Condition, RobustnessSpec};
+use crate::output;
+use crate::spec::{parse_gaits, RunSpec};
+
+/// The conditions run when none is given: issue 14's list.
+pub const DEFAULT_CONDITIONS: [&str; 7] = ["flat", "slope:10", "slope:-10", "rough:0.03", "stairs:0.05:0.3", "push:2:0.5", "payload:50%"];
+
+/// `quadcpg robustness` arguments.
+#[derive(Args, Debug, Clone)]
+pub struct RobustnessArgs {
+    /// Gait preset(s), comma-separated.
+    #[arg(long, value_name = "NAME[,NAME…]", default_value = "trot,walk")]
+    pub gait: String,
+    /// A condition (repeatable): flat, slope:DEG, rough:A[:SEED], stairs:RISE:TREAD,
+    /// push:PERIOD:DV[:DURATION], payload:KG or payload:P%, friction:MU, cmd:VX[,VY[,YAW_RATE]];
+    /// join several with + [default: flat, slope:10, slope:-10, rough:0.03, stairs:0.05:0.3,
+    /// push:2:0.5, payload:50%].
+    #[arg(long, value_name = "COND", allow_hyphen_values = true, value_parser = clap::value_parser!(Condition))]
+    pub condition: Vec<Condition>,
+    /// Seeds: A-B or a comma-separated list.
+    #[arg(long, value_name = "A-B|S,S…", default_value = "1-5")]
+    pub seeds: String,
+    /// Simulated time per trial, s.
+    #[arg(long, value_name = "S", default_value_t = 60.0, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Parallel trials [default: the number of available cores].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Write one CSV row per trial.
+    #[arg(long, value_name = "PATH")]
+    pub csv: Option<PathBuf>,
+    /// Print the report as JSON (rows and cells) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub models: super::ModelFlags,
+    /// TOML run configuration (as for `run`).
+    #[arg(long, value_name = "PATH")]
+    pub config: Option<PathBuf>,
+}
+
+/// `A-B` or `S,S,…`.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let bad = || Error::input(format!("--seeds expects A-B or a comma-separated list of non-negative integers, got '{text}'"));
+    let seeds: Vec<u64> = match text.split_once('-') {
+        Some((a, b)) => {
+            let (a, b): (u64, u64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+            if b < a || b - a >= 10_000 {
+                return Err(bad());
+            }
+            (a..=b).collect()
+        }
+        None => text.split(',').map(|s| s.trim().parse::<u64>().map_err(|_| bad())).collect::<Result<_>>()?,
+    };
+    if seeds.is_empty() {
+        return Err(bad());
+    }
+    Ok(seeds)
+}
+
+impl RobustnessArgs {
+    pub fn spec(&self) -> Result<RobustnessSpec> {
+        let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
+        crate::error::positive("--duration", self.duration)?;
+        let conditions = if self.condition.is_empty() {
+            DEFAULT_CONDITIONS.iter().map(|c| c.parse()).collect::<Result<Vec<Condition>>>()?
+        } else {
+            self.condition.clone()
+        };
+        let run = self.models.apply(RunSpec { duration: Some(self.duration), config: self.config.clone(), ..RunSpec::default() });
+        Ok(RobustnessSpec { gaits, conditions, seeds: parse_seeds(&self.seeds)?, run, jobs: self.jobs })
+    }
+}
+
+/// Run `quadcpg robustness`.
+pub fn execute(args: &RobustnessArgs) -> Result<()> {
+    let spec = args.spec()?;
+    if let Some(p) = &args.csv {
+        output::check_writable("--csv", p, args.force)?;
+    }
+    let stop = super::stop_flag();
+    let bar = super::Bar::new("trials");
+    let r = robustness(&spec, &stop, &bar);
+    bar.finish();
+    let r = r?;
+    if let Some(p) = &args.csv {
+        output::write_atomic("--csv", p, to_csv(&r.rows).as_bytes())?;
+    }
+    if args.json {
+        out!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
+    } else {
+        out!("| gait | condition | survived | earliest fall | speed along the ground | footfall error max | gait verdict ok |");
+        out!("|---|---|---|---|---|---|---|");
+        for c in &r.cells {
+            let fall = c.earliest_fall_s.map_or("–".to_string(), |t| format!("{t:.2} s"));
+            let speed = c.mean_ground_speed_mps.map_or("–".to_string(), |v| format!("{v:.3} m/s"));
+            let ff = c.footfall_error_max_cycles.map_or("–".to_string(), |e| format!("{e:.3}"));
+            out!("| {} | {} | {}/{} | {fall} | {speed} | {ff} | {}/{} |", c.gait, c.condition, c.survived, c.seeds, c.gait_ok, c.seeds);
+        }
+        for row in r.rows.iter().filter(|x| x.error.is_some()) {
+            out!("{} {} seed {}: {}", row.gait, row.condition, row.seed, row.error.as_deref().unwrap_or(""));
+        }
+        out!("{} trials in {:.1} s", r.rows.len(), r.wall_s);
+    }
+    if r.interrupted {
+        return Err(Error::runtime("interrupted: the table holds the trials finished so far"));
+    }
+    Ok(())
+}

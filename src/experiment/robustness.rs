@@ -1,0 +1,278 @@
+//! The robustness table (issue 14): every gait × condition × seed run without recording, in
+//! parallel, reduced to a row; then per gait × condition: how many seeds survived, the earliest
+//! fall (and the push before it), the speed along the ground, the worst footfall error and the
+//! gait verdicts.
+//!
+//! A condition is one of: `flat`, a terrain (`slope:DEG`, `rough:A[:SEED]`,
+//! `stairs:RISE:TREAD`), `push:PERIOD:DV[:DURATION]`, `payload:KG` (or `payload:P%` of the
+//! robot's mass), `friction:MU`, or `cmd:VX[,VY[,YAW_RATE]]`; several joined with `+` act together
+//! (`rough:0.03+push:2:0.5`).
+
+use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::Progress;
+use crate::error::{Error, Result};
+use crate::spec::RunSpec;
+
+/// One condition: what it changes in a run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Condition {
+    /// As written.
+    pub name: String,
+    #[serde(skip)]
+    parts: Vec<Part>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum Part {
+    Terrain(crate::terrain::Terrain),
+    Push(crate::disturb::PushSpec),
+    PayloadKg(f64),
+    PayloadFraction(f64),
+    Friction(f64),
+    Cmd(crate::command::Command),
+}
+
+impl std::str::FromStr for Condition {
+    type Err = Error;
+    fn from_str(text: &str) -> Result<Self> {
+        let mut parts = Vec::new();
+        for p in text.split('+').map(str::trim) {
+            let (kind, rest) = p.split_once(':').unwrap_or((p, ""));
+            let bad = |e: Error| Error::input(format!("condition '{p}': {e}"));
+            parts.push(match kind {
+                "flat" | "slope" | "rough" | "stairs" => Part::Terrain(p.parse().map_err(bad)?),
+                "push" => Part::Push(rest.parse().map_err(bad)?),
+                "payload" => match rest.strip_suffix('%') {
+                    Some(pc) => {
+                        let f: f64 = pc.parse().map_err(|_| Error::input(format!("condition '{p}': expected payload:KG or payload:P%")))?;
+                        crate::disturb::check_payload(f).map_err(bad)?;
+                        Part::PayloadFraction(f / 100.0)
+                    }
+                    None => Part::PayloadKg(crate::disturb::check_payload(rest.parse().map_err(|_| Error::input(format!("condition '{p}': expected payload:KG or payload:P%")))?).map_err(bad)?),
+                },
+                "friction" => Part::Friction(crate::disturb::check_friction(rest.parse().map_err(|_| Error::input(format!("condition '{p}': expected friction:MU")))?).map_err(bad)?),
+                "cmd" => Part::Cmd(rest.parse().map_err(bad)?),
+                other => {
+                    return Err(Error::input(format!(
+                        "unknown condition '{other}' in '{text}': expected flat, slope:, rough:, stairs:, push:, payload:, friction: or cmd:"
+                    )))
+                }
+            });
+        }
+        Ok(Condition { name: text.to_string(), parts })
+    }
+}
+
+impl Condition {
+    /// `spec` under this condition; `mass` is the robot's (for `payload:P%`), kg.
+    pub fn apply(&self, mut spec: RunSpec, mass: f64) -> RunSpec {
+        for p in &self.parts {
+            match p {
+                Part::Terrain(t) => spec.terrain = *t,
+                Part::Push(s) => spec.push = Some(*s),
+                Part::PayloadKg(kg) => spec.payload = Some(*kg),
+                Part::PayloadFraction(f) => spec.payload = Some(f * mass),
+                Part::Friction(mu) => spec.friction = Some(*mu),
+                Part::Cmd(c) => spec.cmd = Some(*c),
+            }
+        }
+        spec
+    }
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct RobustnessSpec {
+    pub gaits: Vec<String>,
+    pub conditions: Vec<Condition>,
+    pub seeds: Vec<u64>,
+    /// The base run (model, duration, config); gait, seed and the conditions' fields are set
+    /// per trial.
+    pub run: RunSpec,
+    pub jobs: Option<usize>,
+}
+
+/// One trial.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustnessRow {
+    pub gait: String,
+    pub condition: String,
+    pub seed: u64,
+    pub survived: bool,
+    pub fell_at_s: Option<f64>,
+    /// Time from the last push to the fall, s.
+    pub fall_after_push_s: Option<f64>,
+    pub ground_speed_mps: Option<f64>,
+    pub footfall_error_max_cycles: Option<f64>,
+    pub gait_ok: bool,
+    pub pushes_applied: usize,
+    /// Why the trial failed to run (bad input or divergence).
+    pub error: Option<String>,
+}
+
+/// Per gait × condition.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustnessCell {
+    pub gait: String,
+    pub condition: String,
+    pub seeds: usize,
+    pub survived: usize,
+    pub earliest_fall_s: Option<f64>,
+    pub mean_ground_speed_mps: Option<f64>,
+    pub footfall_error_max_cycles: Option<f64>,
+    pub gait_ok: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustnessReport {
+    pub rows: Vec<RobustnessRow>,
+    pub cells: Vec<RobustnessCell>,
+    pub interrupted: bool,
+    pub wall_s: f64,
+}
+
+/// Run the table (rows in gait, condition, seed order whatever the number of jobs).
+pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result<RobustnessReport> {
+    use rayon::prelude::*;
+    if spec.gaits.is_empty() || spec.conditions.is_empty() || spec.seeds.is_empty() {
+        return Err(Error::input("robustness needs at least one gait, one condition and one seed"));
+    }
+    // Check every gait and condition once, before the work (bad input fails fast), and learn
+    // the robot's mass for `payload:P%`.
+    let mut mass = 0.0;
+    for g in &spec.gaits {
+        let p = crate::plan::prepare(&RunSpec { gait: g.clone(), ..spec.run.clone() })?;
+        mass = p.robot.mass;
+    }
+    let jobs = super::resolve_jobs(spec.jobs)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .thread_name(|i| format!("robust-{i}"))
+        .build()
+        .map_err(|e| Error::runtime(format!("cannot start {jobs} worker threads: {e}")))?;
+    let mut tasks = Vec::new();
+    for g in &spec.gaits {
+        for c in &spec.conditions {
+            for &s in &spec.seeds {
+                tasks.push((g.clone(), c.clone(), s));
+            }
+        }
+    }
+    progress.start(tasks.len() as u64);
+    let wall = std::time::Instant::now();
+    let rows: Vec<Option<RobustnessRow>> = pool.install(|| {
+        tasks
+            .par_iter()
+            .map(|(g, c, s)| {
+                if stop.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let run = c.apply(RunSpec { gait: g.clone(), seed: Some(*s), ..spec.run.clone() }, mass);
+                let row = trial(g, c, *s, &run, stop);
+                if row.is_some() {
+                    progress.advance(1);
+                }
+                row
+            })
+            .collect()
+    });
+    let rows: Vec<RobustnessRow> = rows.into_iter().flatten().collect();
+    let interrupted = rows.len() < tasks.len();
+    let mut cells = Vec::new();
+    for g in &spec.gaits {
+        for c in &spec.conditions {
+            let rs: Vec<&RobustnessRow> = rows.iter().filter(|r| &r.gait == g && r.condition == c.name).collect();
+            if rs.is_empty() {
+                continue;
+            }
+            let speeds: Vec<f64> = rs.iter().filter_map(|r| r.ground_speed_mps).filter(|v| v.is_finite()).collect();
+            cells.push(RobustnessCell {
+                gait: g.clone(),
+                condition: c.name.clone(),
+                seeds: rs.len(),
+                survived: rs.iter().filter(|r| r.survived).count(),
+                earliest_fall_s: rs.iter().filter_map(|r| r.fell_at_s).reduce(f64::min),
+                mean_ground_speed_mps: (!speeds.is_empty()).then(|| speeds.iter().sum::<f64>() / speeds.len() as f64),
+                footfall_error_max_cycles: rs.iter().filter_map(|r| r.footfall_error_max_cycles).reduce(f64::max),
+                gait_ok: rs.iter().filter(|r| r.gait_ok).count(),
+            });
+        }
+    }
+    Ok(RobustnessReport { rows, cells, interrupted, wall_s: wall.elapsed().as_secs_f64() })
+}
+
+fn trial(gait: &str, c: &Condition, seed: u64, run: &RunSpec, stop: &AtomicBool) -> Option<RobustnessRow> {
+    let mut row = RobustnessRow {
+        gait: gait.into(),
+        condition: c.name.clone(),
+        seed,
+        survived: false,
+        fell_at_s: None,
+        fall_after_push_s: None,
+        ground_speed_mps: None,
+        footfall_error_max_cycles: None,
+        gait_ok: false,
+        pushes_applied: 0,
+        error: None,
+    };
+    let result = crate::plan::prepare(run).and_then(|p| p.simulate(&mut (), stop));
+    match result {
+        Ok((_, crate::sim::Ending::Interrupted)) => return None,
+        Ok((s, _)) => {
+            row.survived = !s.metrics.fell;
+            row.fell_at_s = s.metrics.fell_at_s;
+            row.fall_after_push_s = s.fall_after_push.map(|f| f.fell_at_s - f.push_t_s);
+            row.ground_speed_mps = Some(s.ground_speed_mps).filter(|v| v.is_finite());
+            row.footfall_error_max_cycles = s.footfall_error_cycles.iter().try_fold(0.0f64, |m, e| e.is_finite().then(|| m.max(e.abs())));
+            row.gait_ok = s.gait_ok;
+            row.pushes_applied = s.pushes_applied;
+        }
+        Err(e) => row.error = Some(e.to_string()),
+    }
+    Some(row)
+}
+
+/// The rows as CSV (header first).
+pub fn to_csv(rows: &[RobustnessRow]) -> String {
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
+    let mut s = String::from("gait,condition,seed,survived,fell_at_s,fall_after_push_s,ground_speed_mps,footfall_error_max_cycles,gait_ok,pushes_applied,error\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
+            r.gait,
+            r.condition,
+            r.seed,
+            r.survived,
+            o(r.fell_at_s),
+            o(r.fall_after_push_s),
+            o(r.ground_speed_mps),
+            o(r.footfall_error_max_cycles),
+            r.gait_ok,
+            r.pushes_applied,
+            r.error.as_deref().unwrap_or("").replace('"', "'")
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conditions_parse_combine_and_apply() {
+        let c: Condition = "rough:0.03:2+push:2:0.5+payload:50%".parse().unwrap();
+        let s = c.apply(RunSpec::default(), 12.0);
+        assert_eq!(s.terrain, crate::terrain::Terrain::Rough { amplitude_m: 0.03, seed: 2 });
+        assert_eq!(s.push.unwrap().dv_mps, 0.5);
+        assert_eq!(s.payload, Some(6.0));
+        let c: Condition = "friction:0.4+cmd:0.3,0,0.5".parse().unwrap();
+        let s = c.apply(RunSpec::default(), 12.0);
+        assert_eq!((s.friction, s.cmd.unwrap().yaw_rate_radps), (Some(0.4), 0.5));
+        for bad in ["ice", "push:0:1", "payload:-3", "payload:x%", "friction:0", "slope:99", "cmd:9"] {
+            assert!(bad.parse::<Condition>().is_err(), "{bad}");
+        }
+    }
+}
