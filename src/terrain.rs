@@ -217,6 +217,9 @@ pub fn switch_off_floor(model: &mut MjModel) {
             model.geom_contype_mut()[g] = 0;
             model.geom_conaffinity_mut()[g] = 0;
             model.geom_rgba_mut()[g][3] = 0.0;
+            // A material's colour would show it again (and MuJoCo's ray casts read it).
+            // SAFETY: −1 is MuJoCo's "no material", always a valid value of geom_matid.
+            unsafe { model.geom_matid_mut()[g] = -1 };
         }
     }
 }
@@ -321,21 +324,22 @@ pub struct Ground {
 impl Ground {
     /// Height of the ground under (x, y), m (0 on flat ground).
     pub fn height(&self, x: f64, y: f64) -> f64 {
-        match self.terrain {
+        let h = match self.terrain {
             Terrain::Flat => 0.0,
+            // Faded in from x = START_X − 0.6 m.
+            Terrain::Rough { .. } => self.grid.as_ref().map_or(0.0, |g| g.height(x, y)),
             _ if x < START_X => 0.0,
             Terrain::Slope { deg } => (x - START_X).min(LENGTH) * deg.to_radians().tan(),
             Terrain::Stairs { rise_m, tread_m } => {
                 let k = ((x - START_X) / tread_m).floor() as usize;
-                if k >= Terrain::steps(tread_m) {
-                    if rise_m > 0.0 { 0.0 } else { f64::NEG_INFINITY }
-                } else {
-                    (k as f64 + 1.0) * rise_m
+                match (k < Terrain::steps(tread_m), rise_m > 0.0) {
+                    (true, _) => (k as f64 + 1.0) * rise_m,
+                    (false, true) => 0.0,
+                    (false, false) => f64::NEG_INFINITY,
                 }
             }
-            Terrain::Rough { .. } => self.grid.as_ref().map_or(0.0, |g| g.height(x, y)),
-        }
-        .max(if self.terrain.goes_down() { f64::NEG_INFINITY } else { 0.0 })
+        };
+        if self.terrain.goes_down() { h } else { h.max(0.0) }
     }
 }
 

@@ -83,6 +83,10 @@ impl Scene {
         }
         let mut geoms = Vec::new();
         for g in 0..model.ngeom() as usize {
+            // The world's geoms switched off (a floor under a terrain that goes down): not drawn.
+            if model.geom_bodyid()[g] == 0 && model.geom_rgba()[g][3] == 0.0 {
+                continue;
+            }
             let s = model.geom_size()[g];
             let shape = match model.geom_type()[g] {
                 MjtGeomBase::mjGEOM_PLANE => {

@@ -7,3 +7,4 @@ mod cpg;
 mod alloc;
 mod sweep;
 mod reliability;
+mod world;

@@ -1,0 +1,277 @@
+//! Issue 14: velocity commands, terrain, pushes, payloads and friction, each checked against a
+//! measurement taken another way than the summary's (the recorded base path, MuJoCo's own ray
+//! casts against the compiled geometry, the model's masses and contact parameters).
+
+use mujoco_rs::prelude::*;
+use quadcpg::command::Command;
+use quadcpg::record::MemoryRecorder;
+use quadcpg::terrain::Terrain;
+use quadcpg::{prepare, RunSpec};
+use std::f64::consts::TAU;
+use std::process::Command as Process;
+use std::sync::atomic::AtomicBool;
+
+const BIN: &str = env!("CARGO_BIN_EXE_quadcpg");
+
+fn cmd(vx: f64, vy: f64, r: f64) -> Option<Command> {
+    Some(Command { vx_mps: vx, vy_mps: vy, yaw_rate_radps: r })
+}
+
+/// Run `spec`, recording every frame at `rate` Hz; the summary and the recorded frames.
+fn recorded(mut spec: RunSpec, rate: f64) -> (quadcpg::sim::Summary, MemoryRecorder) {
+    spec.overrides.record.rate_hz = Some(rate);
+    let p = prepare(&spec).unwrap();
+    let mut rec = MemoryRecorder::default();
+    let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
+    (s, rec)
+}
+
+/// The base's world position and yaw per recorded frame (yaw from the recorded quaternion,
+/// unwrapped here).
+fn base_path(rec: &MemoryRecorder, base: usize) -> Vec<(f64, [f64; 3], f64)> {
+    let mut out: Vec<(f64, [f64; 3], f64)> = Vec::new();
+    for f in &rec.frames {
+        let [w, x, y, z] = f.body_quat[base];
+        let mut yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        if let Some(&(_, _, prev)) = out.last() {
+            yaw += TAU * ((prev - yaw) / TAU).round();
+        }
+        out.push((f.t, f.body_pos[base], yaw));
+    }
+    out
+}
+
+fn base_body(spec: &RunSpec) -> usize {
+    prepare(spec).unwrap().robot.base_body
+}
+
+/// Turning at ±0.5 rad/s for 30 s: the yaw rate read from the recorded orientation is within
+/// 10 % of the command, and the base walks a circle whose radius (mean distance of the recorded
+/// path from its centre over whole laps) is v/ω.
+#[test]
+fn turning_commands_are_tracked_and_walk_a_circle() {
+    for (gait, r) in [("trot", 0.5), ("trot", -0.5), ("walk", 0.5)] {
+        let spec = RunSpec { cmd: cmd(0.5, 0.0, r), ..RunSpec::for_gait(gait, 30.0) };
+        let base = base_body(&spec);
+        let (s, rec) = recorded(spec, 50.0);
+        assert!(!s.metrics.fell && s.gait_ok, "{gait} {r}: {:?}", s.gait_warnings);
+        let path = base_path(&rec, base);
+        let window: Vec<_> = path.iter().filter(|p| p.0 >= 5.0).collect();
+        let (a, b) = (window[0], window[window.len() - 1]);
+        let rate = (b.2 - a.2) / (b.0 - a.0);
+        assert!((rate - r).abs() < 0.1 * r.abs(), "{gait}: yaw rate {rate} for {r}");
+        assert!((s.yaw_rate_radps - rate).abs() < 0.02, "{gait}: summary {} vs recorded {rate}", s.yaw_rate_radps);
+        // Whole laps (period 2π/|r|) from t = 5 s: the centre is the mean position.
+        let lap = TAU / r.abs();
+        let laps = ((b.0 - a.0) / lap).floor();
+        let pts: Vec<_> = window.iter().filter(|p| p.0 < a.0 + laps * lap).collect();
+        let n = pts.len() as f64;
+        let c = [pts.iter().map(|p| p.1[0]).sum::<f64>() / n, pts.iter().map(|p| p.1[1]).sum::<f64>() / n];
+        let radius = pts.iter().map(|p| (p.1[0] - c[0]).hypot(p.1[1] - c[1])).sum::<f64>() / n;
+        let want = 0.5 / r.abs();
+        assert!((radius - want).abs() < 0.1 * want, "{gait}: radius {radius} for {want}");
+        let sr = s.turn_radius_m.unwrap();
+        assert!((sr - radius).abs() < 0.05 * radius, "{gait}: summary radius {sr} vs path {radius}");
+    }
+}
+
+/// Sideways at 0.2 m/s (no forward command): the recorded path moves left by 0.2 m/s within
+/// 20 % and hardly forward; the trot keeps its footfalls.
+#[test]
+fn a_sideways_command_moves_the_robot_sideways() {
+    let spec = RunSpec { cmd: cmd(0.0, 0.2, 0.0), ..RunSpec::for_gait("trot", 20.0) };
+    let base = base_body(&spec);
+    let (s, rec) = recorded(spec, 50.0);
+    assert!(!s.metrics.fell && s.gait_ok, "{:?}", s.gait_warnings);
+    let path = base_path(&rec, base);
+    let w: Vec<_> = path.iter().filter(|p| p.0 >= 5.0).collect();
+    let (a, b) = (w[0], w[w.len() - 1]);
+    let (vx, vy) = ((b.1[0] - a.1[0]) / (b.0 - a.0), (b.1[1] - a.1[1]) / (b.0 - a.0));
+    assert!((vy - 0.2).abs() < 0.04, "sideways {vy}");
+    assert!(vx.abs() < 0.05, "forward {vx}");
+    assert!((s.lateral_speed_mps - 0.2).abs() < 0.04, "{}", s.lateral_speed_mps);
+    let c = s.cmd.unwrap();
+    assert!(c.tracking_rms.vy_mps < 0.04, "{:?}", c.tracking_rms);
+}
+
+/// The example timeline (forward, turn, sideways, stop) on the trot: no fall, the verdict holds,
+/// and after the stop row (t = 30 s) the recorded base stays within a few centimetres.
+#[test]
+fn a_command_timeline_runs_forward_turn_sideways_stop() {
+    let schedule = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/commands/tour.csv");
+    let spec = RunSpec { cmd_schedule: Some(schedule), ..RunSpec::for_gait("trot", 40.0) };
+    let base = base_body(&spec);
+    let (s, rec) = recorded(spec, 50.0);
+    assert!(!s.metrics.fell && s.gait_ok, "{:?}", s.gait_warnings);
+    assert_eq!(s.cmd.as_ref().unwrap().rows.len(), 4);
+    let path = base_path(&rec, base);
+    let at = |t: f64| path.iter().find(|p| p.0 >= t).unwrap();
+    let (p33, p40) = (at(33.0), path.last().unwrap());
+    let moved = (p40.1[0] - p33.1[0]).hypot(p40.1[1] - p33.1[1]);
+    assert!(moved < 0.1, "moved {moved} m after the stop");
+    // The turn: 10 s at 0.5 rad/s is 5 rad of heading.
+    let turned = at(20.0).2 - at(10.0).2;
+    assert!((turned - 5.0).abs() < 0.5, "turned {turned} rad");
+}
+
+/// The terrain's height function against MuJoCo's own ray casts on the compiled model (the
+/// generated geoms, the height field's triangles, the floor switched off for a slope down).
+#[test]
+fn terrain_heights_match_the_compiled_geometry() {
+    for t in ["slope:10", "slope:-10", "stairs:0.05:0.3", "rough:0.03:3"] {
+        let terrain: Terrain = t.parse().unwrap();
+        let p = prepare(&RunSpec { terrain, ..RunSpec::for_gait("trot", 1.0) }).unwrap();
+        let ground = p.plan.terrain.ground();
+        let mut data = MjData::new(&p.model);
+        data.forward();
+        let mut rng = 12345u64;
+        let mut next = || {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut checked = 0;
+        for _ in 0..400 {
+            let (x, y) = (-0.5 + 30.0 * next(), -2.0 + 4.0 * next());
+            let (geom, dist) = data.ray(&[x, y, 10.0], &[0.0, 0.0, -1.0], None, true, Some(p.robot.root_body), None);
+            let Some(g) = geom else { continue };
+            // Stair edges: a ray within 1 mm of a riser may hit either step.
+            if t.starts_with("stairs") && ((x - 1.0) / 0.3 - ((x - 1.0) / 0.3).round()).abs() < 0.004 {
+                continue;
+            }
+            let h = 10.0 - dist;
+            let tol = if t.starts_with("rough") { 1.5e-3 } else { 1e-6 };
+            assert!((h - ground.height(x, y)).abs() < tol, "{t} at ({x:.3}, {y:.3}): MuJoCo {h} (geom {g}) vs {}", ground.height(x, y));
+            checked += 1;
+        }
+        assert!(checked > 300, "{t}: {checked}");
+    }
+}
+
+/// Slopes of 10° up and down, and 3 cm rough ground: 30 s without a fall, and the base ends
+/// on the ground at the hip height the gait holds (its height over the ground under it, read
+/// from the recording, within 0.1 m of the preset's).
+#[test]
+fn slopes_and_rough_ground_are_walked() {
+    for (gait, t) in [("trot", "slope:-10"), ("walk", "slope:10"), ("walk", "rough:0.03:2"), ("walk", "slope:-10")] {
+        let terrain: Terrain = t.parse().unwrap();
+        let spec = RunSpec { terrain, ..RunSpec::for_gait(gait, 30.0) };
+        let base = base_body(&spec);
+        let (s, rec) = recorded(spec, 10.0);
+        assert!(!s.metrics.fell, "{gait} on {t}: fell at {:?}", s.metrics.fell_at_s);
+        let end = base_path(&rec, base).last().unwrap().1;
+        assert!(end[0] > 5.0, "{gait} on {t}: only reached x = {}", end[0]);
+        let over = end[2] - terrain.ground().height(end[0], end[1]);
+        assert!((0.15..0.4).contains(&over), "{gait} on {t}: base {over} m over the ground");
+        assert!(s.ground_distance_m >= s.metrics.distance_m, "{} {}", s.ground_distance_m, s.metrics.distance_m);
+    }
+}
+
+/// Pushes: the recorded base velocity changes in the push's direction by about DV (the feet's
+/// friction takes some of the impulse), and the summary lists every push.
+#[test]
+fn pushes_kick_the_base_in_their_direction() {
+    let spec = RunSpec { push: Some("2:0.5:0.1".parse().unwrap()), ..RunSpec::for_gait("trot", 7.0) };
+    let base = base_body(&spec);
+    let (s, rec) = recorded(spec, 500.0);
+    assert_eq!(s.pushes_applied, 3);
+    assert!(!s.metrics.fell);
+    let path = base_path(&rec, base);
+    // Velocity averaged over a stride (0.4 s) before the push and just after it.
+    let vel = |t0: f64, t1: f64| {
+        let a = path.iter().find(|p| p.0 >= t0).unwrap();
+        let b = path.iter().find(|p| p.0 >= t1).unwrap();
+        [(b.1[0] - a.1[0]) / (b.0 - a.0), (b.1[1] - a.1[1]) / (b.0 - a.0)]
+    };
+    for p in &s.pushes {
+        let before = vel(p.t_s - 0.4, p.t_s);
+        // Over the push itself plus 20 ms.
+        let t = p.t_s + p.duration_s;
+        let (a, b) = (path.iter().find(|q| q.0 >= t - 0.02).unwrap(), path.iter().find(|q| q.0 >= t + 0.02).unwrap());
+        let after = [(b.1[0] - a.1[0]) / (b.0 - a.0), (b.1[1] - a.1[1]) / (b.0 - a.0)];
+        let dv = [after[0] - before[0], after[1] - before[1]];
+        let dir = p.direction_deg.to_radians();
+        let along = dv[0] * dir.cos() + dv[1] * dir.sin();
+        assert!((0.3 * p.dv_mps..1.3 * p.dv_mps).contains(&along), "push at {}: {along} m/s along, dv {dv:?}", p.t_s);
+    }
+}
+
+/// A payload is a mass on the trunk: the model's total mass grows by it exactly, it collides
+/// with nothing, and with +50 % of the robot's mass trot and walk go 30 s without a fall.
+#[test]
+fn a_payload_adds_its_mass_and_is_carried() {
+    let plain = prepare(&RunSpec::for_gait("trot", 1.0)).unwrap();
+    let total = |m: &MjModel| m.body_mass().iter().sum::<f64>();
+    let kg = 0.5 * plain.robot.mass;
+    for gait in ["trot", "walk"] {
+        let spec = RunSpec { payload: Some(kg), ..RunSpec::for_gait(gait, 30.0) };
+        let p = prepare(&spec).unwrap();
+        assert!((total(&p.model) - total(&plain.model) - kg).abs() < 1e-9);
+        let g = p.model.name_to_id(MjtObjBase::mjOBJ_GEOM, quadcpg::disturb::PAYLOAD).unwrap();
+        assert_eq!((p.model.geom_contype()[g], p.model.geom_conaffinity()[g]), (0, 0));
+        let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
+        assert!(!s.metrics.fell && s.gait_ok, "{gait} with {kg} kg: {:?}", s.gait_warnings);
+        assert!((s.robot.mass_kg - plain.robot.mass - kg).abs() < 1e-9);
+    }
+}
+
+/// `--friction MU`: every contact MuJoCo makes during a trot has sliding friction MU.
+#[test]
+fn friction_sets_every_contact() {
+    let p = prepare(&RunSpec { friction: Some(0.3), ..RunSpec::for_gait("trot", 1.0) }).unwrap();
+    let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
+    let mut seen = 0;
+    for _ in 0..500 {
+        sim.tick().unwrap();
+        for c in sim.data.contact() {
+            assert_eq!(c.friction[0], 0.3);
+            seen += 1;
+        }
+    }
+    assert!(seen > 500, "{seen}");
+}
+
+/// Bad input: one line naming the flag or the file and line, exit code 2.
+#[test]
+fn bad_world_input_is_one_line_and_exit_2() {
+    let dir = std::env::temp_dir().join(format!("quadcpg-world-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t,vx,vy,yaw_rate\n0,0.5,0,0\n5,0.5,zero,0\n").unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["--terrain".into(), "ice".into()], "unknown terrain 'ice'"),
+        (vec!["--terrain".into(), "rough:-0.03".into()], "amplitude"),
+        (vec!["--push".into(), "-2:0.5".into()], "period"),
+        (vec!["--cmd".into(), "0.5,x".into()], "VX[,VY[,YAW_RATE]]"),
+        (vec!["--cmd-schedule".into(), bad.display().to_string()], "bad.csv:3:"),
+        (vec!["--payload".into(), "-1".into()], "--payload"),
+        (vec!["--friction".into(), "0".into()], "--friction"),
+    ];
+    for (args, want) in cases {
+        let out = Process::new(BIN).args(["run", "--no-record", "--duration", "1"]).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}
+
+/// The robustness table: one row per gait × condition × seed, and each cell's counts are those
+/// of its rows.
+#[test]
+fn robustness_cells_summarise_their_rows() {
+    let out = Process::new(BIN)
+        .args(["robustness", "--gait", "trot", "--condition", "flat", "--condition", "push:1:0.3", "--seeds", "1-2", "--duration", "3", "--json", "--jobs", "2"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for c in v["cells"].as_array().unwrap() {
+        let mine: Vec<_> = rows.iter().filter(|r| r["condition"] == c["condition"]).collect();
+        assert_eq!(c["seeds"].as_u64().unwrap() as usize, mine.len());
+        assert_eq!(c["survived"].as_u64().unwrap() as usize, mine.iter().filter(|r| r["survived"] == true).count());
+    }
+    let pushed: Vec<_> = rows.iter().filter(|r| r["condition"] == "push:1:0.3").collect();
+    assert!(pushed.iter().all(|r| r["pushes_applied"] == 2), "{pushed:?}");
+}
