@@ -162,7 +162,18 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     preset.apply(&cfg.gait);
     preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
-    let preset_schedule = preset_schedule(&desc, &gait_name, &cfg)?;
+    let mut preset_schedule = preset_schedule(&desc, &gait_name, &cfg)?;
+    // Terrain with steps or relief (stairs, rough ground): the swing clears twice its height
+    // unless the config sets the step height.
+    let relief = terrain.relief_m();
+    if relief > 0.0 && cfg.gait.step_height.is_none() {
+        preset.step_height = preset.step_height.max(2.0 * relief);
+        if let Some(s) = &mut preset_schedule {
+            for (_, p) in &mut s.anchors {
+                p.step_height = p.step_height.max(2.0 * relief);
+            }
+        }
+    }
     let mut dspec = cpg::DesignSpec::for_gait(gait);
     // Under --speed, a gait whose leg mapping follows ω₁ starts where its nominal speed (stance
     // stroke / stance time) is the one asked for; speed control then trims ω₁. Starting at the
@@ -256,6 +267,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         pushes,
         payload_kg: payload,
         friction,
+        terrain_following: cfg.gait.terrain_following.unwrap_or(false),
     };
     let model_path = spec.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {

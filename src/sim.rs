@@ -88,6 +88,8 @@ pub struct RunPlan {
     /// `--payload` and `--friction`, as applied to the model (for the summary).
     pub payload_kg: Option<f64>,
     pub friction: Option<f64>,
+    /// Off flat ground, the foot paths follow the terrain's height (`gait.terrain_following`).
+    pub terrain_following: bool,
 }
 
 /// The `run` summary (its field names are a contract; see README).
@@ -230,6 +232,9 @@ pub enum Ending {
     Interrupted,
 }
 
+/// Terrain following looks this far ahead of each foot, m.
+pub const LOOK_AHEAD_M: f64 = 0.05;
+
 /// A hook called before every physics step with the ctrl vector about to be applied (the
 /// bench keeps them to replay through bare `mj_step`).
 pub type StepHook<'a, 'h> = &'a mut (dyn FnMut(&[f64]) + 'h);
@@ -361,7 +366,8 @@ impl<'m> Sim<'m> {
             Some(s) => ([s.rpy[0], s.rpy[1]], s.foot_normal.map(|f| f / self.weight)),
             None => ([0.0; 2], [0.0; 4]),
         };
-        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
+        let ground_dz = (!self.plan.terrain.is_flat() && self.plan.terrain_following).then(|| self.ground_dz(yaw));
+        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load, ground_dz };
         let cmd = self.controller.tick(&obs, dt_ctrl);
         // 2. PD, clamped to the actuator limits.
         {
@@ -410,6 +416,21 @@ impl<'m> Sim<'m> {
         observe::check_divergence(&self.data, &self.robot, &self.warnings0, self.plan.robot.max_joint_speed)?;
         self.observe();
         Ok(())
+    }
+
+    /// Terrain following: per leg, the ground's height [`LOOK_AHEAD_M`] ahead of the foot (along
+    /// the heading) minus the mean of the four. The foot paths are raised by it, so that each
+    /// foot reaches the ground it is over and the body keeps its height over the mean foothold.
+    /// This is perception (the controller reads the terrain's height map, as MuJoCo
+    /// Playground's height-map observations do); `gait.terrain_following = false` walks blind.
+    fn ground_dz(&self, yaw: f64) -> [f64; 4] {
+        let (s, c) = yaw.sin_cos();
+        let g: [f64; 4] = std::array::from_fn(|l| {
+            let p = self.data.geom_xpos()[self.robot.foot_geom[l]];
+            self.ground.height(p[0] + LOOK_AHEAD_M * c, p[1] + LOOK_AHEAD_M * s)
+        });
+        let mean = g.iter().sum::<f64>() / 4.0;
+        g.map(|h| if h.is_finite() && mean.is_finite() { h - mean } else { 0.0 })
     }
 
     /// Set the base's applied force for the push acting now (zero between pushes).

@@ -7,10 +7,10 @@
 //! - `slope:DEG`: a plane rising at DEG degrees along +x from x = START_X (negative: falling; the
 //!   model's floor is then taken out and a flat platform put under the start).
 //! - `rough:A[:SEED]`: the ground's height varies within [0, A] m (relief A) as smooth value
-//!   noise on a 0.2 m lattice (bicubic), sampled every 5 cm over x ∈ [−1, 59] m, y ∈ [−4, 4] m,
+//!   noise on a 0.2 m lattice (bicubic), sampled every 5 cm over x ∈ [−1, 121] m, y ∈ [−4, 4] m,
 //!   faded in over x ∈ [0.4, 1.4] m; the seed defaults to 1 and is independent of the run's.
 //! - `stairs:RISE:TREAD`: steps of RISE m (negative: down) every TREAD m along +x, 8 m wide,
-//!   up to 60 m ahead.
+//!   up to 121 m ahead (a slope too: 2 m/s for a minute).
 //!
 //! [`Ground::height`] is the ground's height under a point, exactly the generated geometry's
 //! (the analyzer measures the hip height and the fall rule above it).
@@ -24,7 +24,7 @@ use crate::error::{Error, Result};
 /// Where the terrain starts ahead of the origin, m.
 pub const START_X: f64 = 1.0;
 /// How far the terrain reaches ahead, m.
-pub const LENGTH: f64 = 58.0;
+pub const LENGTH: f64 = 120.0;
 /// Half width of the rough patch, m (slopes and stairs: [`WIDE`]).
 pub const ROUGH_HALF_WIDTH: f64 = 4.0;
 /// Half width of slopes, stairs and the start platform, m.
@@ -116,6 +116,16 @@ impl std::fmt::Display for Terrain {
 impl Terrain {
     pub fn is_flat(&self) -> bool {
         *self == Terrain::Flat
+    }
+
+    /// The height of the terrain's steps or relief, m (0 for flat ground and slopes): the swing
+    /// clears twice this unless the config sets the step height.
+    pub fn relief_m(&self) -> f64 {
+        match *self {
+            Terrain::Rough { amplitude_m, .. } => amplitude_m,
+            Terrain::Stairs { rise_m, .. } => rise_m.abs(),
+            _ => 0.0,
+        }
     }
 
     /// Whether the terrain goes below z = 0 (the model's floor must go, a platform is added).

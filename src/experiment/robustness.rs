@@ -4,7 +4,8 @@
 //! gait verdicts.
 //!
 //! A condition is one of: `flat`, a terrain (`slope:DEG`, `rough:A[:SEED]`,
-//! `stairs:RISE:TREAD`), `push:PERIOD:DV[:DURATION]`, `payload:KG` (or `payload:P%` of the
+//! `stairs:RISE:TREAD`; `rough:A` without a seed draws each trial's ground from the trial's
+//! seed), `push:PERIOD:DV[:DURATION]`, `payload:KG` (or `payload:P%` of the
 //! robot's mass), `friction:MU`, or `cmd:VX[,VY[,YAW_RATE]]`; several joined with `+` act together
 //! (`rough:0.03+push:2:0.5`).
 
@@ -27,6 +28,8 @@ pub struct Condition {
 #[derive(Clone, Debug, PartialEq)]
 enum Part {
     Terrain(crate::terrain::Terrain),
+    /// `rough:A` without a seed: the trial's seed draws the ground.
+    RoughPerSeed(f64),
     Push(crate::disturb::PushSpec),
     PayloadKg(f64),
     PayloadFraction(f64),
@@ -42,6 +45,10 @@ impl std::str::FromStr for Condition {
             let (kind, rest) = p.split_once(':').unwrap_or((p, ""));
             let bad = |e: Error| Error::input(format!("condition '{p}': {e}"));
             parts.push(match kind {
+                "rough" if !rest.contains(':') => match p.parse().map_err(bad)? {
+                    crate::terrain::Terrain::Rough { amplitude_m, .. } => Part::RoughPerSeed(amplitude_m),
+                    t => Part::Terrain(t),
+                },
                 "flat" | "slope" | "rough" | "stairs" => Part::Terrain(p.parse().map_err(bad)?),
                 "push" => Part::Push(rest.parse().map_err(bad)?),
                 "payload" => match rest.strip_suffix('%') {
@@ -71,6 +78,7 @@ impl Condition {
         for p in &self.parts {
             match p {
                 Part::Terrain(t) => spec.terrain = *t,
+                Part::RoughPerSeed(a) => spec.terrain = crate::terrain::Terrain::Rough { amplitude_m: *a, seed: spec.seed.unwrap_or(1) },
                 Part::Push(s) => spec.push = Some(*s),
                 Part::PayloadKg(kg) => spec.payload = Some(*kg),
                 Part::PayloadFraction(f) => spec.payload = Some(f * mass),
