@@ -258,6 +258,7 @@ impl Worker {
                             ent,
                             &Mesh3D::new(m.vertices.iter().copied())
                                 .with_triangle_indices(m.faces.iter().map(|f| ::rerun::datatypes::UVec3D::from(*f)))
+                                .with_vertex_normals(vertex_normals(m))
                                 .with_albedo_factor(color.0),
                         )?;
                     }
@@ -696,4 +697,28 @@ fn send_blueprint(rec: &RecordingStream, bp: &Blueprint, track: Option<&EntityPa
     }
     rec.send_blueprint(msgs, cmd);
     Ok(())
+}
+
+/// Area-weighted vertex normals of a triangle mesh (shading shows a height field's relief).
+fn vertex_normals(m: &crate::record::scene::MeshData) -> Vec<[f32; 3]> {
+    let mut n = vec![[0.0f32; 3]; m.vertices.len()];
+    for f in &m.faces {
+        let [a, b, c] = f.map(|i| m.vertices.get(i as usize).copied().unwrap_or_default());
+        let (u, v) = ([b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - a[0], c[1] - a[1], c[2] - a[2]]);
+        let x = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+        for &i in f {
+            if let Some(ni) = n.get_mut(i as usize) {
+                for k in 0..3 {
+                    ni[k] += x[k];
+                }
+            }
+        }
+    }
+    for ni in &mut n {
+        let l = (ni[0] * ni[0] + ni[1] * ni[1] + ni[2] * ni[2]).sqrt();
+        if l > 0.0 {
+            *ni = ni.map(|c| c / l);
+        }
+    }
+    n
 }
