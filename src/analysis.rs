@@ -69,6 +69,8 @@ pub struct Sample {
     pub rpy: [f64; 3],
     /// Mechanical power Σ|τ_i q̇_i| of the leg joints, W.
     pub power: f64,
+    /// Positive mechanical power Σ max(τ_i q̇_i, 0) of the leg joints, W.
+    pub power_positive: f64,
     /// A part of the robot other than the feet touches the ground.
     pub body_contact: bool,
     /// Each leg's oscillator phase, rad (wrapped or not; the analyzer unwraps it into cycles).
@@ -120,6 +122,7 @@ pub struct Analyzer {
     cycles: [f64; 4],
     window_time: f64,
     energy: f64,
+    energy_positive: f64,
     last_t: Option<f64>,
     first: Option<Sample>,
     at_window: Option<Sample>,
@@ -166,6 +169,8 @@ pub struct GaitMetrics {
     /// The oscillators' mean frequency over the window (LF's, first to last touchdown), Hz.
     pub cpg_frequency_hz: f64,
     pub cost_of_transport: Option<f64>,
+    /// Σ max(τ·q̇, 0) over the window / (m g distance): positive work only.
+    pub cost_of_transport_positive: Option<f64>,
     /// v² / (g h) with h the mean measured hip height over the window.
     pub froude: f64,
     pub mean_body_height_m: f64,
@@ -193,6 +198,7 @@ impl Analyzer {
             cycles: [0.0; 4],
             window_time: 0.0,
             energy: 0.0,
+            energy_positive: 0.0,
             last_t: None,
             first: None,
             at_window: None,
@@ -268,6 +274,7 @@ impl Analyzer {
             }
             self.window_time += dt;
             self.energy += s.power * dt;
+            self.energy_positive += s.power_positive * dt;
             self.height_sum += (s.base_pos[2] - s.ground_z) * dt;
             self.hip_height_sum += s.hip_height * dt;
             self.roll_sq += s.rpy[0] * s.rpy[0] * dt;
@@ -339,6 +346,7 @@ impl Analyzer {
         let mean = |sum: f64, now: f64| if self.window_time > 0.0 { sum / self.window_time } else { now };
         let mean_hip_height_m = mean(self.hip_height_sum, end.hip_height);
         let cost_of_transport = if dist > 1e-3 && self.energy > 0.0 { Some(self.energy / (self.mass * G * dist)) } else { None };
+        let cost_of_transport_positive = if dist > 1e-3 && self.energy_positive > 0.0 { Some(self.energy_positive / (self.mass * G * dist)) } else { None };
         GaitMetrics {
             fell: self.fell_at.is_some(),
             fell_at_s: self.fell_at,
@@ -354,6 +362,7 @@ impl Analyzer {
             touchdown_phase_cycles: self.touchdown_phase(w0, w1),
             cpg_frequency_hz,
             cost_of_transport,
+            cost_of_transport_positive,
             froude: if mean_hip_height_m > 0.0 { speed * speed / (G * mean_hip_height_m) } else { f64::NAN },
             mean_body_height_m: mean(self.height_sum, end.base_pos[2] - end.ground_z),
             mean_hip_height_m,

@@ -34,6 +34,8 @@ enum Command {
     Tune(commands::tune::TuneArgs),
     /// Run gaits under conditions (terrain, pushes, payload, friction, commands) over seeds; tabulate survival.
     Robustness(commands::robustness::RobustnessArgs),
+    /// Each gait's cost of transport against speed, the cheapest gait per speed, and where they cross.
+    Map(commands::map::MapArgs),
 }
 
 /// clap's suggestion for a misspelled flag, subcommand or value, quoted: `` `--duration` ``.
@@ -87,6 +89,7 @@ fn main() {
         Command::Robot(args) => commands::robot::execute(args),
         Command::Tune(args) => commands::tune::execute(args),
         Command::Robustness(args) => commands::robustness::execute(args),
+        Command::Map(args) => commands::map::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
         Command::Recover(args) => commands::mcap_tools::execute_recover(args),

@@ -127,14 +127,17 @@ pub fn yaw_rate(data: &MjData<&MjModel>, robot: &Robot) -> f64 {
     r[6] * w[0] + r[7] * w[1] + r[8] * w[2]
 }
 
-/// Mechanical power Σ|τ_i q̇_i| of the leg joints, W.
-pub fn joint_power(data: &MjData<&MjModel>, robot: &Robot, tau: &[f64; 12]) -> f64 {
+/// Mechanical power of the leg joints, W: Σ|τ_i q̇_i| (absolute: negative work costs too) and
+/// Σ max(τ_i q̇_i, 0) (positive work only: negative work is not paid for, nor recovered).
+pub fn joint_power(data: &MjData<&MjModel>, robot: &Robot, tau: &[f64; 12]) -> (f64, f64) {
     let qvel = data.qvel();
-    let mut power = 0.0;
+    let (mut power, mut positive) = (0.0, 0.0);
     for i in 0..12 {
-        power += (tau[i] * qvel[robot.dof_adr[i]]).abs();
+        let p = tau[i] * qvel[robot.dof_adr[i]];
+        power += p.abs();
+        positive += p.max(0.0);
     }
-    power
+    (power, positive)
 }
 
 /// World height (m) of a point at `p` in the base frame, the base at `base_pos` with orientation

@@ -264,3 +264,122 @@ where
     Ok(())
 }
 
+
+/// The energy map in the style of Hoyt & Taylor (1981): cost of transport against speed, one
+/// colour per gait (reached rows joined; ○ not reached), the crossings of the cheapest gait
+/// marked, and the Froude number v²/(g h) on the top axis (h: the rows' mean hip height).
+pub fn map_plot(path: &Path, report: &crate::experiment::map::MapReport) -> Result<()> {
+    let is_svg = plot_is_svg(path)?;
+    let size = (1000, 620);
+    write_plot(path, |tmp| {
+        if is_svg {
+            draw_map(plotters::backend::SVGBackend::new(tmp, size), report)
+        } else {
+            draw_map(plotters::backend::BitMapBackend::new(tmp, size), report)
+        }
+    })
+}
+
+fn draw_map<DB: plotters::prelude::DrawingBackend>(backend: DB, m: &crate::experiment::map::MapReport) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    let text = ensure_font();
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let palette = [
+        RGBColor(0x1f, 0x77, 0xb4),
+        RGBColor(0xff, 0x7f, 0x0e),
+        RGBColor(0x2c, 0xa0, 0x2c),
+        RGBColor(0x94, 0x67, 0xbd),
+        RGBColor(0x8c, 0x56, 0x4b),
+        RGBColor(0xe3, 0x77, 0xc2),
+        RGBColor(0x7f, 0x7f, 0x7f),
+        RGBColor(0x17, 0xbe, 0xcf),
+    ];
+    let mut gaits: Vec<&str> = Vec::new();
+    for r in &m.rows {
+        if !gaits.contains(&r.gait.as_str()) {
+            gaits.push(&r.gait);
+        }
+    }
+    let (vmin, vmax) = m.rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.speed_mps), b.max(r.speed_mps)));
+    let (xlo, xhi) = padded(vmin, vmax);
+    let costs: Vec<f64> = m.rows.iter().filter(|r| r.reached).filter_map(|r| r.cost_of_transport).collect();
+    let cmax = costs.iter().fold(0.0f64, |a, &c| a.max(c));
+    let (_, yhi) = padded(0.0, if cmax > 0.0 { cmax } else { 1.0 });
+    let hs: Vec<f64> = m.rows.iter().filter(|r| r.reached).filter_map(|r| r.mean_hip_height_m).collect();
+    let h = if hs.is_empty() { f64::NAN } else { hs.iter().sum::<f64>() / hs.len() as f64 };
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(16);
+    if text {
+        builder.x_label_area_size(44).y_label_area_size(64).top_x_label_area_size(44);
+        builder.caption("quadcpg map: cost of transport against speed (● reached, ○ not reached; | cheapest gait changes)", ("sans-serif", 18));
+    }
+    let mut chart = builder.build_cartesian_2d(xlo..xhi, 0.0..yhi).map_err(|e| e.to_string())?.set_secondary_coord(xlo..xhi, 0.0..yhi);
+    if text {
+        chart.configure_mesh().x_desc("speed (m/s)").y_desc("cost of transport Σ|τ·q̇| / (m g d)").label_style(("sans-serif", 15)).draw().map_err(|e| e.to_string())?;
+        let fr = move |v: &f64| format!("{:.2}", v * v / (crate::analysis::G * h));
+        chart
+            .configure_secondary_axes()
+            .x_desc(format!("Froude number v² / (g h), h = {h:.3} m"))
+            .x_label_formatter(&fr)
+            .y_labels(0)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    } else {
+        chart.configure_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
+    }
+    for (gi, g) in gaits.iter().enumerate() {
+        let c = palette[gi % palette.len()];
+        let mine: Vec<_> = m.rows.iter().filter(|r| r.gait == *g).collect();
+        let mut stretches: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for r in &mine {
+            match r.cost_of_transport.filter(|_| r.reached) {
+                Some(cst) => stretches.last_mut().unwrap().push((r.achieved_speed_mps.unwrap_or(r.speed_mps), cst.min(yhi))),
+                None => stretches.push(Vec::new()),
+            }
+        }
+        for (k, st) in stretches.iter().filter(|s| !s.is_empty()).enumerate() {
+            let drawn = chart.draw_series(LineSeries::new(st.iter().copied(), c.stroke_width(2))).map_err(|e| e.to_string())?;
+            if text && k == 0 {
+                drawn.label(*g).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            }
+        }
+        let dots: Vec<((f64, f64), bool)> = mine
+            .iter()
+            .filter_map(|r| Some(((r.achieved_speed_mps.unwrap_or(r.speed_mps), r.cost_of_transport?.min(yhi)), r.reached)))
+            .collect();
+        chart.draw_series(dots.iter().map(|&(p, ok)| Circle::new(p, 4, if ok { c.filled() } else { c.stroke_width(1) }))).map_err(|e| e.to_string())?;
+    }
+    for (k, x) in m.crossings.iter().enumerate() {
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![(x.speed_mps, 0.0), (x.speed_mps, yhi)], BLACK.mix(0.5).stroke_width(1))))
+            .map_err(|e| e.to_string())?;
+        if text {
+            // Staggered down the plot so that neighbouring labels do not overlap.
+            let y = yhi * (0.06 + 0.055 * (k % 5) as f64);
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!(" {}→{} {:.2} m/s, Fr {:.2}{}", x.from, x.to, x.speed_mps, x.froude, if x.kind == "crossing" { "" } else { " (range)" }),
+                    (x.speed_mps, y),
+                    ("sans-serif", 13).into_font().color(&BLACK),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}

@@ -468,12 +468,12 @@ impl<'m> Sim<'m> {
     fn observe(&mut self) {
         let (normal, body_contact) = observe::foot_contacts(self.model, &self.data, &self.robot, &mut self.feet);
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
-        let power = observe::joint_power(&self.data, &self.robot, &self.tau);
+        let (power, power_positive) = observe::joint_power(&self.data, &self.robot, &self.tau);
         let ground_z = self.ground.height(base_pos[0], base_pos[1]);
         let hip_height = observe::height_of(base_pos, quat, self.hip_mean) - ground_z;
         let cpg_phase = self.controller.phases();
         let t = self.data.time();
-        self.events = self.analyzer.push(Sample { t, foot_normal: normal, base_pos, rpy: rpy(quat), power, body_contact, cpg_phase, hip_height, ground_z });
+        self.events = self.analyzer.push(Sample { t, foot_normal: normal, base_pos, rpy: rpy(quat), power, power_positive, body_contact, cpg_phase, hip_height, ground_z });
         if self.events[0].is_some_and(|e| e.touchdown) && self.strides.len() < self.strides.capacity() {
             self.strides.push((t, base_pos, self.analyzer.yaw()));
         }

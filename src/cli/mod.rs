@@ -41,6 +41,7 @@ macro_rules! out {
 pub mod bench;
 pub mod cpg;
 pub mod design;
+pub mod map;
 pub mod mcap_tools;
 pub mod robot;
 pub mod robustness;

@@ -272,7 +272,10 @@ pub fn print_summary(s: &Summary) {
             )
         },
         ("body height", format!("{:.3} m, roll {:.1} deg rms, pitch {:.1} deg rms", m.mean_body_height_m, m.roll_rms_deg, m.pitch_rms_deg)),
-        ("cost of transport", m.cost_of_transport.map_or("n/a (no forward progress)".into(), |c| format!("{c:.3}"))),
+        (
+            "cost of transport",
+            m.cost_of_transport.map_or("n/a (no forward progress)".into(), |c| format!("{c:.3} (Σ|τ·q̇|); positive work only {:.3}", m.cost_of_transport_positive.unwrap_or(f64::NAN))),
+        ),
         ("Froude number", format!("{:.4}", m.froude)),
         ("sim steps", format!("{}", s.sim_steps)),
     ];

@@ -4,6 +4,7 @@
 //! the [`Progress`] trait (`&()` for none), and SIGINT is the caller's `stop` flag.
 
 pub mod bench;
+pub mod map;
 pub mod robustness;
 pub mod sweep;
 pub mod trial;

@@ -266,12 +266,14 @@ struct CsvRow<'a> {
     touchdowns_per_cycle_min: Option<Num>,
     touchdowns_per_cycle_max: Option<Num>,
     gait_warnings: &'a str,
+    cost_of_transport_positive: Option<Num>,
+    mean_hip_height_m: Option<Num>,
 }
 
 /// The CSV header (a contract other tools read; see README).
 pub const CSV_HEADER: &str = "gait,omega1,locked_frequency_hz,mean_forward_speed_mps,cost_of_transport,fell,fell_at_s,\
 stride_frequency_hz,duty_factor_mean,froude,distance_m,lateral_drift_m,yaw_change_deg,strides,duration_s,diverged,steady,error,\
-gait_ok,footfall_error_max_cycles,touchdowns_per_cycle_min,touchdowns_per_cycle_max,gait_warnings";
+gait_ok,footfall_error_max_cycles,touchdowns_per_cycle_min,touchdowns_per_cycle_max,gait_warnings,cost_of_transport_positive,mean_hip_height_m";
 
 /// The rows as CSV text (the `csv` crate: quoting where needed), numbers in Rust's shortest
 /// round-trip form, empty cells for missing values.
@@ -303,6 +305,8 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             touchdowns_per_cycle_min: n(r.touchdowns_per_cycle_min),
             touchdowns_per_cycle_max: n(r.touchdowns_per_cycle_max),
             gait_warnings: &r.gait_warnings,
+            cost_of_transport_positive: n(r.cost_of_transport_positive),
+            mean_hip_height_m: n(r.mean_hip_height_m),
         };
         // Writing to memory cannot fail.
         let _ = w.serialize(row);

@@ -54,6 +54,10 @@ pub struct SweepRow {
     pub touchdowns_per_cycle_max: Option<f64>,
     /// Why the feet did not walk the gait, clauses joined by "; " (empty when `gait_ok`).
     pub gait_warnings: String,
+    /// Positive work only: Σ max(τ·q̇, 0) / (m g distance).
+    pub cost_of_transport_positive: Option<f64>,
+    /// Mean hip height over the window, m (the Froude number's h).
+    pub mean_hip_height_m: Option<f64>,
 }
 
 impl SweepRow {
@@ -127,6 +131,8 @@ pub fn run_trial(p: &Prepared, omega1: f64, stop: &AtomicBool) -> Option<SweepRo
         touchdowns_per_cycle_min: None,
         touchdowns_per_cycle_max: None,
         gait_warnings: String::new(),
+        cost_of_transport_positive: None,
+        mean_hip_height_m: None,
     };
     if stop.load(Ordering::Relaxed) {
         return None;
@@ -168,6 +174,8 @@ pub fn run_trial(p: &Prepared, omega1: f64, stop: &AtomicBool) -> Option<SweepRo
                 touchdowns_per_cycle_min: finite(m.touchdowns_per_cycle.iter().copied().fold(f64::INFINITY, f64::min)),
                 touchdowns_per_cycle_max: finite(m.touchdowns_per_cycle.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
                 gait_warnings: s.gait_warnings.join("; "),
+                cost_of_transport_positive: m.cost_of_transport_positive.filter(|v| v.is_finite()),
+                mean_hip_height_m: finite(m.mean_hip_height_m),
             })
         }
         Err(Error::Physics { t, reason }) => Some(failed(locked_hz, t, true, format!("physics diverged at t = {t:.3} s: {reason}"))),

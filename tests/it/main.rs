@@ -8,3 +8,4 @@ mod alloc;
 mod sweep;
 mod reliability;
 mod world;
+mod energy;

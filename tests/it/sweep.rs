@@ -306,6 +306,8 @@ fn sweep_plot_leaves_out_missing_values_and_marks_clipped_ones() {
         touchdowns_per_cycle_min: Some(1.0),
         touchdowns_per_cycle_max: Some(1.0),
         gait_warnings: String::new(),
+        cost_of_transport_positive: None,
+        mean_hip_height_m: None,
     };
     let rows = vec![
         row(10.0, 0.5, Some(1.0), false),

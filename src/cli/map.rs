@@ -1,0 +1,117 @@
+//! `quadcpg map`: flags → [`MapSpec`] → [`experiment::map`] → table (or `--json`), CSV and a
+//! Hoyt & Taylor plot. Progress on stderr.
+
+use clap::Args;
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+use crate::experiment::map::{map, to_csv, MapSpec, DEFAULT_SCAN_POINTS};
+use crate::output;
+use crate::spec::{Grid, RunSpec};
+
+/// `quadcpg map` arguments.
+#[derive(Args, Debug, Clone)]
+pub struct MapArgs {
+    /// Gaits, comma-separated, in the order of the report.
+    #[arg(long, value_name = "NAME[,NAME…]", default_value = "walk,trot,pace,bound,gallop-rotary")]
+    pub gaits: String,
+    /// Wanted speeds, m/s: START:STOP:STEP (required).
+    #[arg(long, value_name = "START:STOP:STEP", allow_hyphen_values = true, value_parser = clap::value_parser!(Grid))]
+    pub speeds: Option<Grid>,
+    /// Simulated time per trial, s.
+    #[arg(long, value_name = "S", default_value_t = 20.0, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// ω₁ points in each gait's scan (its locked rhythm 0.5–2 × the gait's own).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_SCAN_POINTS)]
+    pub scan_points: usize,
+    /// Parallel trials [default: the number of available cores].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Write the rows as CSV.
+    #[arg(long, value_name = "PATH")]
+    pub csv: Option<PathBuf>,
+    /// Plot cost of transport against speed; PNG or SVG by extension.
+    #[arg(long, value_name = "PATH")]
+    pub plot: Option<PathBuf>,
+    /// Print the report as JSON (rows, cheapest, crossings, scan) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub models: super::ModelFlags,
+    /// TOML run configuration (as for `run`; its gait.omega1 is ignored).
+    #[arg(long, value_name = "PATH")]
+    pub config: Option<PathBuf>,
+}
+
+impl MapArgs {
+    pub fn spec(&self) -> Result<MapSpec> {
+        let speeds = self.speeds.ok_or_else(|| Error::input("--speeds START:STOP:STEP (m/s) is required"))?;
+        let mut gaits = Vec::new();
+        for g in self.gaits.split(',').map(str::trim) {
+            let name = g.parse::<crate::cpg::Gait>().map_err(|e| Error::input(format!("--gaits: {e}")))?.name().to_string();
+            if !gaits.contains(&name) {
+                gaits.push(name);
+            }
+        }
+        crate::error::positive("--duration", self.duration)?;
+        let mut overrides = match &self.config {
+            Some(p) => crate::config::ConfigFile::from_file(p)?,
+            None => Default::default(),
+        };
+        overrides.gait.omega1 = None;
+        let run = self.models.apply(RunSpec { duration: Some(self.duration), overrides, ..RunSpec::default() });
+        Ok(MapSpec { gaits, speeds, run, jobs: self.jobs, scan_points: self.scan_points })
+    }
+}
+
+/// Run `quadcpg map`.
+pub fn execute(args: &MapArgs) -> Result<()> {
+    let spec = args.spec()?;
+    for p in [&args.csv, &args.plot].into_iter().flatten() {
+        output::check_writable("output", p, args.force)?;
+    }
+    if let Some(p) = &args.plot {
+        crate::plot::plot_is_svg(p)?;
+    }
+    let stop = super::stop_flag();
+    let bar = super::Bar::new("trials");
+    let r = map(&spec, &stop, &bar);
+    bar.finish();
+    let r = r?;
+    if let Some(p) = &args.csv {
+        output::write_atomic("--csv", p, to_csv(&r.rows).as_bytes())?;
+    }
+    if let Some(p) = &args.plot {
+        crate::plot::map_plot(p, &r)?;
+    }
+    if args.json {
+        out!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
+        return Ok(());
+    }
+    let o = |v: Option<f64>, d: usize| v.map_or("–".to_string(), |x| format!("{x:.d$}"));
+    out!("{:>8}  {}", "speed", spec.gaits.iter().map(|g| format!("{g:>18}")).collect::<String>() + "  cheapest");
+    for c in &r.cheapest {
+        let cells: String = spec
+            .gaits
+            .iter()
+            .map(|g| {
+                let row = r.rows.iter().find(|x| &x.gait == g && x.speed_mps == c.speed_mps);
+                match row {
+                    Some(x) if x.reached => format!("{:>18}", o(x.cost_of_transport, 3)),
+                    Some(x) if x.cost_of_transport.is_some() => format!("{:>18}", format!("({})", o(x.cost_of_transport, 3))),
+                    _ => format!("{:>18}", "–"),
+                }
+            })
+            .collect();
+        out!("{:>6.2} m/s{cells}  {}", c.speed_mps, c.gait.as_deref().unwrap_or("none"));
+    }
+    for x in &r.crossings {
+        let why = if x.kind == "crossing" { "the cost curves cross" } else { "a speed range ends" };
+        out!("cheapest gait changes: {} -> {} at {:.3} m/s (Froude {:.3}): {why}", x.from, x.to, x.speed_mps, x.froude);
+    }
+    out!("cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs", r.trials, r.wall_s, r.jobs);
+    Ok(())
+}
