@@ -257,8 +257,12 @@ impl Controller {
         }
         let t = obs.t;
         if let Some(sch) = &self.schedule {
-            self.omega1 = sch.omega1(t);
-            let stage = sch.stage_at(self.omega1);
+            let (w, stage) = sch.target(t, self.stage);
+            match sch.drive {
+                // The speed drive's ω₁ jumps with the gait: it relaxes like the other parameters.
+                Some(_) => self.omega1 += (w - self.omega1) * (dt / sch.tau_s).min(1.0),
+                None => self.omega1 = w,
+            }
             if stage != self.stage && self.transitions.len() < self.transitions.capacity() {
                 self.diff_avg = None;
                 self.transitions.push(Transition {
@@ -268,12 +272,23 @@ impl Controller {
                     t_start: t,
                     t_locked: None,
                     strides: None,
+                    speed_mps: sch.drive.as_ref().map(|d| d.speed(t)),
+                    froude: None,
                 });
                 self.stage = stage;
                 self.gait = sch.stages[stage].gait;
                 self.lock_since = None;
             }
-            self.blend.relax(&sch.stages[stage].blend, dt / sch.tau_s);
+            match &sch.stages[stage].anchors {
+                // The trot's leg mapping at the ω₁ in force (as the map measured it).
+                Some(a) if sch.drive.is_some() => {
+                    let mut to = sch.stages[stage].blend;
+                    to.preset = a.at(self.omega1);
+                    to.preset.rhythm = sch.stages[stage].blend.preset.rhythm;
+                    self.blend.relax(&to, dt / sch.tau_s);
+                }
+                _ => self.blend.relax(&sch.stages[stage].blend, dt / sch.tau_s),
+            }
         }
         if let Some(ctl) = &mut self.speed_ctl {
             self.omega1 = ctl.update(self.omega1, obs.forward_speed, dt);

@@ -50,6 +50,9 @@ impl Prepared {
 
 /// Merge the spec, its config and the presets; load and bind the model. No simulation yet.
 pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
+    if spec.auto_gait {
+        return prepare_auto_gait(spec);
+    }
     let cfg = match &spec.config {
         Some(p) => ConfigFile::from_file(p)?,
         None => ConfigFile::default(),
@@ -180,7 +183,12 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     // preset's ω₁ instead, the integrator sweeps ω₁ through the anchors in a few seconds, and
     // the feet can be left in another pattern (a trot at 1.4-1.5 m/s on two seeds of three).
     let preset_rhythm = preset.rhythm;
-    let speed_start = match (omega1_user, spec.speed, &preset_schedule) {
+    // `--speed-ramp A:B` (one gait) is `--speed` whose target ramps from A to B.
+    if spec.speed.is_some() && spec.speed_ramp.is_some() {
+        return Err(Error::input("--speed and --speed-ramp cannot be combined: give one"));
+    }
+    let speed_cmd = spec.speed.or(spec.speed_ramp.map(|r| r.start));
+    let speed_start = match (omega1_user, speed_cmd, &preset_schedule) {
         (None, Some(v), Some(s)) if v.is_finite() && v > 0.0 => Some(s.omega1_for_nominal_speed(v, 0.3 * preset_rhythm, 2.5 * preset_rhythm)),
         _ => None,
     };
@@ -215,12 +223,16 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     // From here on the preset's rhythm is the designed one.
     preset.rhythm = design.locked_frequency;
     let schedule = schedule(spec, duration, &gait_name, &design, &preset, &cfg, &dspec, &desc)?;
-    let speed = match spec.speed {
+    let speed = match speed_cmd {
         None => None,
         Some(v) => {
-            positive("--speed", v)?;
+            let flag = if spec.speed.is_some() { "--speed" } else { "--speed-ramp" };
+            positive(flag, v)?;
+            if let Some(r) = spec.speed_ramp {
+                positive("--speed-ramp", r.end)?;
+            }
             if schedule.is_some() {
-                return Err(Error::input("--speed cannot be combined with --omega1-ramp or --transition"));
+                return Err(Error::input(format!("{flag} cannot be combined with --omega1-ramp or --transition")));
             }
             let w = design.omega1;
             let mut ctl = SpeedControl::new(v, 0.3 * w, 2.5 * w);
@@ -230,6 +242,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
                 ctl = SpeedControl::new(v, 0.3 * preset_rhythm, 2.5 * preset_rhythm);
                 ctl.hold_s = 2.0;
             }
+            ctl.ramp = spec.speed_ramp.map(|r| (r.start, r.end, duration));
             Some(ctl)
         }
     };
@@ -337,7 +350,7 @@ fn schedule(
         design.with_omega1(w).map_err(|e| Error::input(format!("--omega1-ramp: {e}")))?;
     }
     let initial: cpg::Gait = gait.parse()?;
-    let mut stages = vec![Stage { gait: initial.name(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset) }];
+    let mut stages = vec![Stage { gait: initial.name(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset), anchors: None }];
     for t in &spec.transitions {
         crate::error::finite("--transition", t.omega1)?;
         let g: cpg::Gait = t.gait.trim().parse()?;
@@ -360,10 +373,10 @@ fn schedule(
         sp.omega1 = t.omega1;
         let d = cpg::design(&sp)?;
         p.rhythm = d.locked_frequency;
-        stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend: Blend::new(&d, &p) });
+        stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend: Blend::new(&d, &p), anchors: None });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
-    Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s: spec.transition_tau, stages }))
+    Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s: spec.transition_tau, stages, drive: None }))
 }
 
 /// The description of the bound robot: the built-in model's own, or another model's scaled
@@ -399,4 +412,126 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
 pub fn simulate(p: &Prepared, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
     let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
     sim.run(rec, &p.meta, stop)
+}
+
+/// An energy map's reached rows per gait: (speed m/s, ω₁ rad/s, cost of transport), by speed,
+/// gaits in the map's order. Read from `quadcpg map --json` output; errors name the file.
+pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(String, Vec<(f64, f64, f64)>)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read the gait map {}: {e}", path.display())))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| Error::input(format!("the gait map is not JSON (line {}): {}", e.line(), path.display())))?;
+    let rows = v.get("rows").and_then(|r| r.as_array()).ok_or_else(|| Error::input(format!("the gait map has no `rows` (expected `quadcpg map --json` output): {}", path.display())))?;
+    let mut out: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        let bad = |what: &str| Error::input(format!("the gait map's row {i} has no {what}: {}", path.display()));
+        if r.get("reached").and_then(serde_json::Value::as_bool) != Some(true) {
+            continue;
+        }
+        let gait = r.get("gait").and_then(|g| g.as_str()).ok_or_else(|| bad("gait"))?;
+        let gait = gait.parse::<cpg::Gait>().map_err(|e| Error::input(format!("the gait map's row {i}: {e}: {}", path.display())))?.name().to_string();
+        let num = |k: &str| r.get(k).and_then(serde_json::Value::as_f64).filter(|x| x.is_finite()).ok_or_else(|| bad(k));
+        let point = (num("speed_mps")?, num("omega1")?, num("cost_of_transport")?);
+        match out.iter_mut().find(|(g, _)| *g == gait) {
+            Some((_, c)) => c.push(point),
+            None => out.push((gait, vec![point])),
+        }
+    }
+    for (_, c) in &mut out {
+        c.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    if out.is_empty() {
+        return Err(Error::input(format!("the gait map has no reached rows: {}", path.display())));
+    }
+    Ok(out)
+}
+
+/// `--speed-ramp A:B --auto-gait --map PATH`: the run starts in the gait cheapest at A, at the
+/// map's ω₁ for it, and a speed drive ([`crate::schedule::SpeedDrive`]) changes gait (through the
+/// transitions' parameter relaxation) and ω₁ as the commanded speed ramps to B.
+fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
+    let ramp = spec.speed_ramp.ok_or_else(|| Error::input("--auto-gait needs --speed-ramp A:B (m/s)"))?;
+    if spec.speed.is_some() || spec.omega1.is_some() || spec.omega1_ramp.is_some() || !spec.transitions.is_empty() || spec.cmd.is_some() || spec.cmd_schedule.is_some() {
+        return Err(Error::input("--auto-gait chooses the gait and its omega1 itself: it cannot be combined with --speed, --omega1, --omega1-ramp, --transition or --cmd"));
+    }
+    positive("--speed-ramp", ramp.start)?;
+    positive("--speed-ramp", ramp.end)?;
+    let h = spec.gait_hysteresis;
+    if !(h.is_finite() && (0.0..=1.0).contains(&h)) {
+        return Err(Error::input(format!("--gait-hysteresis must be in [0, 1], got {h}")));
+    }
+    let path = spec.gait_map.as_ref().ok_or_else(|| Error::input("--auto-gait needs --map PATH (the output of quadcpg map --json)"))?;
+    let gaits = read_gait_map(path)?;
+    let curves: Vec<Vec<(f64, f64, f64)>> = gaits.iter().map(|g| g.1.clone()).collect();
+    let probe = crate::schedule::SpeedDrive { v_start: ramp.start, v_end: ramp.end, ramp_s: 1.0, curves: curves.clone(), hysteresis: h };
+    // The first gait: the cheapest at A, else the one whose speeds come nearest to A.
+    let v0 = ramp.start;
+    let first = (0..curves.len())
+        .filter_map(|s| probe.cost(s, v0).map(|c| (s, c)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|x| x.0)
+        .unwrap_or_else(|| {
+            let gap = |c: &[(f64, f64, f64)]| if v0 < c[0].0 { c[0].0 - v0 } else { v0 - c[c.len() - 1].0 };
+            (0..curves.len()).min_by(|&a, &b| gap(&curves[a]).total_cmp(&gap(&curves[b]))).unwrap_or(0)
+        });
+    // Stage 0 is the first gait (the controller starts in stage 0).
+    let mut order: Vec<usize> = vec![first];
+    order.extend((0..gaits.len()).filter(|&i| i != first));
+    let w0 = probe.omega1(first, v0).ok_or_else(|| Error::input(format!("the gait map has no ω₁ for {}: {}", gaits[first].0, path.display())))?;
+    let mut base = prepare(&RunSpec { gait: gaits[first].0.clone(), omega1: Some(w0), auto_gait: false, speed_ramp: None, gait_map: None, ..spec.clone() })?;
+    let cfg = match &spec.config {
+        Some(p) => ConfigFile::from_file(p)?,
+        None => ConfigFile::default(),
+    }
+    .merged(&spec.overrides);
+    let desc = base.plan.robot.clone();
+    let mut stages = Vec::with_capacity(order.len());
+    for &i in &order {
+        let g: cpg::Gait = gaits[i].0.parse()?;
+        let anchors = preset_schedule(&desc, g.name(), &cfg)?;
+        let blend = if i == first {
+            Blend::new(&base.plan.design, &base.plan.preset)
+        } else {
+            let w = curves[i][0].1;
+            let mut p = match &anchors {
+                Some(a) => a.at(w),
+                None => {
+                    let mut p = desc.preset(g.name());
+                    p.apply(&cfg.gait);
+                    p.apply_feedback(&cfg.feedback);
+                    p
+                }
+            };
+            p.validate()?;
+            let mut sp = cpg::DesignSpec::for_gait(g);
+            if let Some(mu) = cfg.cpg.mu {
+                sp.mu = mu;
+            }
+            if let Some(k) = cfg.cpg.kmax {
+                sp.kmax = k;
+            }
+            if let Some(m) = &cfg.cpg.method {
+                sp.method = m.parse()?;
+            }
+            sp.rhythm = None;
+            sp.omega1 = w;
+            let d = cpg::design(&sp)?;
+            p.rhythm = d.locked_frequency;
+            Blend::new(&d, &p)
+        };
+        stages.push(Stage { gait: g.name(), from_omega1: f64::NEG_INFINITY, blend, anchors });
+    }
+    let duration = base.plan.duration;
+    let drive = crate::schedule::SpeedDrive { v_start: ramp.start, v_end: ramp.end, ramp_s: duration, curves: order.iter().map(|&i| curves[i].clone()).collect(), hysteresis: h };
+    base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: spec.transition_tau, stages, drive: Some(drive) });
+    base.meta.config = serde_json::to_value(&base.plan).unwrap_or_default();
+    base.notes.push(format!(
+        "auto gait: {} gaits from the map {} ({}), starting in the {} at {:.3} m/s, omega1 {:.3} rad/s",
+        gaits.len(),
+        path.display(),
+        gaits.iter().map(|g| g.0.as_str()).collect::<Vec<_>>().join(", "),
+        gaits[first].0,
+        v0,
+        w0
+    ));
+    Ok(base)
 }

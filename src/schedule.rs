@@ -89,7 +89,8 @@ impl Blend {
     }
 }
 
-/// One gait of a schedule, in force from ω₁ = `from_omega1` upwards.
+/// One gait of a schedule, in force from ω₁ = `from_omega1` upwards (an ω₁ ramp), or when the
+/// speed drive chooses it.
 #[derive(Clone, Debug, Serialize)]
 pub struct Stage {
     pub gait: &'static str,
@@ -97,6 +98,64 @@ pub struct Stage {
     pub from_omega1: f64,
     #[serde(skip)]
     pub blend: Blend,
+    /// The leg mapping as a function of ω₁ (the trot's speed anchors), followed under a speed
+    /// drive; `None`: `blend.preset` at every ω₁.
+    #[serde(skip)]
+    pub anchors: Option<PresetSchedule>,
+}
+
+/// `--speed-ramp A:B --auto-gait`: the commanded speed ramps from A to B over the run and the
+/// gait in force is the cheapest at the commanded speed, from an energy map (`quadcpg map`):
+/// per stage, the (speed, ω₁, cost of transport) of the map's reached rows. ω₁ is the map's for
+/// the gait in force at the commanded speed (feedforward: the map measured the speed there).
+/// Hysteresis: the gait in force stays while it can go the speed and costs at most
+/// `hysteresis` more than the cheapest, so that a change does not chatter at a crossing.
+#[derive(Clone, Debug, Serialize)]
+pub struct SpeedDrive {
+    pub v_start: f64,
+    pub v_end: f64,
+    pub ramp_s: f64,
+    /// Per stage (index as in [`Schedule::stages`]): (speed m/s, ω₁ rad/s, cost), by speed.
+    pub curves: Vec<Vec<(f64, f64, f64)>>,
+    pub hysteresis: f64,
+}
+
+/// Linear interpolation of column `k` of `curve` at speed `v`; `None` outside its speeds.
+fn along(curve: &[(f64, f64, f64)], v: f64, k: usize) -> Option<f64> {
+    let col = |p: &(f64, f64, f64)| if k == 1 { p.1 } else { p.2 };
+    curve.windows(2).find(|w| w[0].0 <= v && v <= w[1].0).map(|w| {
+        let u = if w[1].0 > w[0].0 { (v - w[0].0) / (w[1].0 - w[0].0) } else { 0.0 };
+        col(&w[0]) + u * (col(&w[1]) - col(&w[0]))
+    }).or_else(|| curve.iter().find(|p| p.0 == v).map(col))
+}
+
+impl SpeedDrive {
+    /// The commanded speed at sim time t, m/s.
+    pub fn speed(&self, t: f64) -> f64 {
+        let u = if self.ramp_s > 0.0 { (t / self.ramp_s).clamp(0.0, 1.0) } else { 1.0 };
+        self.v_start + (self.v_end - self.v_start) * u
+    }
+
+    /// The cost of stage `s` at speed `v` (`None` outside its reached speeds).
+    pub fn cost(&self, s: usize, v: f64) -> Option<f64> {
+        self.curves.get(s).and_then(|c| along(c, v, 2))
+    }
+
+    /// ω₁ of stage `s` at speed `v` (the nearest end of its curve outside it).
+    pub fn omega1(&self, s: usize, v: f64) -> Option<f64> {
+        let c = self.curves.get(s).filter(|c| !c.is_empty())?;
+        along(c, v, 1).or_else(|| Some(if v < c[0].0 { c[0].1 } else { c[c.len() - 1].1 }))
+    }
+
+    /// The stage for speed `v` with `current` in force (see the type's docs).
+    pub fn choose(&self, v: f64, current: usize) -> usize {
+        let best = (0..self.curves.len()).filter_map(|s| self.cost(s, v).map(|c| (s, c))).min_by(|a, b| a.1.total_cmp(&b.1));
+        match (best, self.cost(current, v)) {
+            (Some((_, cb)), Some(cc)) if cc <= (1.0 + self.hysteresis) * cb => current,
+            (Some((s, _)), _) => s,
+            (None, _) => current,
+        }
+    }
 }
 
 /// An ω₁ ramp with gait changes.
@@ -111,6 +170,8 @@ pub struct Schedule {
     pub tau_s: f64,
     /// Sorted by `from_omega1`; the first stage is the initial gait (from −∞).
     pub stages: Vec<Stage>,
+    /// The speed drive (`--speed-ramp --auto-gait`) instead of the ω₁ ramp.
+    pub drive: Option<SpeedDrive>,
 }
 
 impl Schedule {
@@ -118,6 +179,22 @@ impl Schedule {
     pub fn omega1(&self, t: f64) -> f64 {
         let u = if self.ramp_s > 0.0 { (t / self.ramp_s).clamp(0.0, 1.0) } else { 1.0 };
         self.omega1_start + (self.omega1_end - self.omega1_start) * u
+    }
+
+    /// The ω₁ and the stage wanted at sim time t with stage `current` in force: the ω₁ ramp's
+    /// and its threshold's, or the speed drive's choice and its ω₁.
+    pub fn target(&self, t: f64, current: usize) -> (f64, usize) {
+        match &self.drive {
+            None => {
+                let w = self.omega1(t);
+                (w, self.stage_at(w))
+            }
+            Some(d) => {
+                let v = d.speed(t);
+                let s = d.choose(v, current);
+                (d.omega1(s, v).unwrap_or(self.omega1_start), s)
+            }
+        }
     }
 
     /// Index of the stage in force at `omega1`: the last whose threshold it has reached. The
@@ -147,6 +224,10 @@ pub struct Transition {
     pub t_locked: Option<f64>,
     /// LF strides (touchdowns) between the switch and the lock.
     pub strides: Option<usize>,
+    /// The commanded speed at the switch (a speed drive), m/s.
+    pub speed_mps: Option<f64>,
+    /// Its Froude number v² / (g h), h the run's mean hip height (set in the summary).
+    pub froude: Option<f64>,
 }
 
 /// Phase-difference tolerance that ends a transition, rad.
@@ -172,16 +253,24 @@ pub struct SpeedControl {
     pub hold_s: f64,
     /// Time since the start, s.
     pub elapsed_s: f64,
+    /// `--speed-ramp A:B`: the target ramps from A to B over the given time (v0, v1, s).
+    pub ramp: Option<(f64, f64, f64)>,
 }
 
 impl SpeedControl {
     pub fn new(target_mps: f64, omega1_min: f64, omega1_max: f64) -> Self {
-        SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0, hold_s: 0.0, elapsed_s: 0.0 }
+        SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0, hold_s: 0.0, elapsed_s: 0.0, ramp: None }
     }
 
     /// Update with the measured speed `v` over `dt`; returns the new ω₁ from the current one.
     pub fn update(&mut self, omega1: f64, v: f64, dt: f64) -> f64 {
         self.speed_filtered += (v - self.speed_filtered) * (dt / self.filter_s).min(1.0);
+        if let Some((v0, v1, span)) = self.ramp {
+            if self.hold_s <= 0.0 {
+                self.elapsed_s += dt;
+            }
+            self.target_mps = v0 + (v1 - v0) * (self.elapsed_s / span).clamp(0.0, 1.0);
+        }
         if self.hold_s > 0.0 {
             self.elapsed_s += dt;
             if self.elapsed_s < self.hold_s {
@@ -229,14 +318,40 @@ mod tests {
             ramp_s: 10.0,
             tau_s: 0.5,
             stages: vec![
-                Stage { gait: "walk", from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk) },
-                Stage { gait: "trot", from_omega1: 14.0, blend: blend(Gait::Trot) },
+                Stage { gait: "walk", from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk), anchors: None },
+                Stage { gait: "trot", from_omega1: 14.0, blend: blend(Gait::Trot), anchors: None },
             ],
+            drive: None,
         };
         assert_eq!(s.omega1(5.0), 15.0);
         assert_eq!(s.omega1(50.0), 20.0);
         assert_eq!(s.stage_at(13.9), 0);
         assert_eq!(s.stage_at(14.0), 1);
+        assert_eq!(s.target(5.0, 0), (15.0, 1));
+    }
+
+    /// The speed drive: the cheapest stage at the speed, kept within the hysteresis, left when
+    /// it cannot go the speed; ω₁ interpolated along the stage's curve, its end outside it.
+    #[test]
+    fn the_speed_drive_picks_the_cheapest_gait_with_hysteresis() {
+        let d = SpeedDrive {
+            v_start: 0.2,
+            v_end: 1.0,
+            ramp_s: 8.0,
+            curves: vec![vec![(0.2, 10.0, 1.0), (0.6, 14.0, 2.0)], vec![(0.3, 15.0, 1.5), (1.0, 22.0, 1.2)]],
+            hysteresis: 0.1,
+        };
+        assert!((d.speed(4.0) - 0.6).abs() < 1e-12);
+        // At 0.4 m/s the walk costs 1.5 and the trot 1.414: within 10 %, the walk stays.
+        assert_eq!(d.choose(0.4, 0), 0);
+        // At 0.5 m/s: 1.75 against 1.371, the trot takes over; from the trot, it stays.
+        assert_eq!(d.choose(0.5, 0), 1);
+        assert_eq!(d.choose(0.5, 1), 1);
+        // Beyond the walk's range: the trot whatever was in force.
+        assert_eq!(d.choose(0.8, 0), 1);
+        assert!((d.omega1(0, 0.4).unwrap() - 12.0).abs() < 1e-12);
+        assert_eq!(d.omega1(0, 0.9), Some(14.0));
+        assert_eq!(d.cost(0, 0.9), None);
     }
 
     #[test]

@@ -616,6 +616,7 @@ impl<'m> Sim<'m> {
             _ => gait_warnings.push("no analysis window (the run was too short)".into()),
         }
         let motion = self.motion(&metrics);
+        let mean_hip = metrics.mean_hip_height_m;
         let fall_after_push = metrics.fell_at_s.and_then(|tf| {
             let k = self.plan.pushes.iter().rposition(|p| p.t_s <= tf)?;
             Some(FallAfterPush { push: k, push_t_s: self.plan.pushes[k].t_s, fell_at_s: tf })
@@ -674,7 +675,14 @@ impl<'m> Sim<'m> {
             torque_limited_ticks: self.torque_limited,
             torque_limited_fraction: self.torque_limited as f64 / (self.steps / self.plan.substeps as u64).max(1) as f64,
             omega1_initial: self.plan.design.omega1,
-            transitions: self.controller.transitions().to_vec(),
+            transitions: {
+                let h = mean_hip;
+                let mut trs = self.controller.transitions().to_vec();
+                for tr in &mut trs {
+                    tr.froude = tr.speed_mps.map(|v| v * v / (crate::analysis::G * h));
+                }
+                trs
+            },
             speed_command_mps: self.plan.speed.map(|c| c.target_mps),
         }
     }

@@ -18,6 +18,8 @@ use crate::error::{finite, Error, Result};
 pub const DEFAULT_DURATION_S: f64 = 20.0;
 /// Default relaxation time of a gait transition, s.
 pub const DEFAULT_TRANSITION_TAU_S: f64 = 0.5;
+/// Default hysteresis of `--auto-gait`.
+pub const DEFAULT_GAIT_HYSTERESIS: f64 = 0.1;
 /// Default seed of the CPG's initial state.
 pub const DEFAULT_SEED: u64 = 1;
 
@@ -70,6 +72,16 @@ pub struct RunSpec {
     pub payload: Option<f64>,
     /// Every contact's sliding friction.
     pub friction: Option<f64>,
+    /// Ramp the commanded speed from A to B (m/s) over the run.
+    pub speed_ramp: Option<OmegaPair>,
+    /// Under a speed ramp, the gait in force is the cheapest at the commanded speed (needs
+    /// `gait_map`).
+    pub auto_gait: bool,
+    /// The energy map (`quadcpg map --json`) that `auto_gait` chooses from.
+    pub gait_map: Option<PathBuf>,
+    /// `auto_gait`'s hysteresis: the gait in force stays while it costs at most this fraction
+    /// more than the cheapest.
+    pub gait_hysteresis: f64,
 }
 
 impl Default for RunSpec {
@@ -97,6 +109,10 @@ impl Default for RunSpec {
             push: None,
             payload: None,
             friction: None,
+            speed_ramp: None,
+            auto_gait: false,
+            gait_map: None,
+            gait_hysteresis: DEFAULT_GAIT_HYSTERESIS,
         }
     }
 }

@@ -61,6 +61,19 @@ pub struct RunArgs {
     /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub speed: Option<f64>,
+    /// Ramp the commanded speed from A to B (m/s) over the run (one gait: ω₁ in closed loop, as --speed).
+    #[arg(long, value_name = "A:B", allow_hyphen_values = true, value_parser = clap::value_parser!(OmegaPair))]
+    pub speed_ramp: Option<OmegaPair>,
+    /// With --speed-ramp: change to the gait that is cheapest at the commanded speed (from --map,
+    /// else a map computed for this robot once and cached).
+    #[arg(long)]
+    pub auto_gait: bool,
+    /// The energy map --auto-gait chooses from (`quadcpg map --json` output).
+    #[arg(long = "map", value_name = "PATH")]
+    pub gait_map: Option<PathBuf>,
+    /// --auto-gait keeps the gait in force while it costs at most this fraction more than the cheapest.
+    #[arg(long, value_name = "F", default_value_t = crate::spec::DEFAULT_GAIT_HYSTERESIS, allow_negative_numbers = true)]
+    pub gait_hysteresis: f64,
     /// Do not save the default recording under runs/ when no sink is given.
     #[arg(long)]
     pub no_record: bool,
@@ -86,6 +99,10 @@ impl RunArgs {
             transitions: self.transition.clone(),
             transition_tau: self.transition_tau,
             speed: self.speed,
+            speed_ramp: self.speed_ramp,
+            auto_gait: self.auto_gait,
+            gait_map: self.gait_map.clone(),
+            gait_hysteresis: self.gait_hysteresis,
             ..RunSpec::default()
         }))
     }
@@ -161,7 +178,11 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     let (rerun, mcap) = (args.rerun.sinks(), args.mcap.sink());
     rerun.validate(args.force)?;
     mcap.validate(args.force)?;
-    let prepared = plan::prepare(&args.spec())?;
+    let mut spec = args.spec();
+    if spec.auto_gait && spec.gait_map.is_none() {
+        spec.gait_map = Some(cached_map(&spec, args.quiet)?);
+    }
+    let prepared = plan::prepare(&spec)?;
     for n in &prepared.notes {
         eprintln!("quadcpg: note: {n}");
     }
@@ -347,4 +368,83 @@ pub fn print_summary(s: &Summary) {
     for (k, v) in rows {
         out!("{k:>18}  {v}");
     }
+}
+
+/// Gaits of the energy map `--auto-gait` computes when no `--map` is given.
+pub const AUTO_GAITS: [&str; 6] = ["walk", "trot", "pace", "bound", "gallop-rotary", "gallop-transverse"];
+
+/// The energy map for `spec`'s robot over its speed ramp (0.1 m/s steps): read from the cache
+/// (`$XDG_CACHE_HOME/quadcpg/maps`, else `~/.cache/quadcpg/maps`) if this robot, config and
+/// range were mapped by this version before, else computed (with a progress bar) and cached.
+fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
+    use crate::experiment::map::{map, MapSpec, DEFAULT_SCAN_POINTS};
+    let Some(r) = spec.speed_ramp else { return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s)")) };
+    let (lo, hi) = (r.start.min(r.end), r.start.max(r.end));
+    let (lo, hi) = (((lo * 10.0).floor() / 10.0).max(0.1), (hi * 10.0).ceil() / 10.0);
+    // What the map depends on: the robot and its files, the config, the range, this version.
+    let stamp = |p: &Option<PathBuf>| -> String {
+        p.as_ref().map_or(String::new(), |p| match std::fs::read(p) {
+            Ok(bytes) => format!("{}:{:016x}", p.display(), fnv(&bytes)),
+            Err(_) => p.display().to_string(),
+        })
+    };
+    let key = format!(
+        "{}|{}|{}|{}|{}|{}|{lo}|{hi}|{}",
+        env!("CARGO_PKG_VERSION"),
+        stamp(&spec.model),
+        stamp(&spec.robot),
+        stamp(&spec.config),
+        serde_json::to_string(&spec.overrides).unwrap_or_default(),
+        spec.no_floor,
+        AUTO_GAITS.join(",")
+    );
+    let dir = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir)
+        .join("quadcpg")
+        .join("maps");
+    let path = dir.join(format!("map-{:016x}.json", fnv(key.as_bytes())));
+    if path.is_file() {
+        if !quiet {
+            eprintln!("quadcpg: note: auto gait: the energy map of this robot from the cache: {}", path.display());
+        }
+        return Ok(path);
+    }
+    if !quiet {
+        eprintln!("quadcpg: note: auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})", AUTO_GAITS.join(", "), path.display());
+    }
+    let mspec = MapSpec {
+        gaits: AUTO_GAITS.iter().map(|g| g.to_string()).collect(),
+        speeds: crate::spec::Grid { start: lo, stop: hi, step: 0.1 },
+        run: RunSpec {
+            model: spec.model.clone(),
+            robot: spec.robot.clone(),
+            config: spec.config.clone(),
+            overrides: spec.overrides.clone(),
+            no_floor: spec.no_floor,
+            duration: Some(20.0),
+            ..RunSpec::default()
+        },
+        jobs: None,
+        scan_points: DEFAULT_SCAN_POINTS,
+    };
+    let bar = super::Bar::new("map trials");
+    let report = map(&mspec, &super::stop_flag(), &bar);
+    bar.finish();
+    let report = report?;
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io("cannot create the map cache folder", &dir, e))?;
+    let text = serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?;
+    output::write_atomic("gait map cache", &path, text.as_bytes())?;
+    Ok(path)
+}
+
+/// FNV-1a, 64 bits (a cache key, not a checksum against tampering).
+fn fnv(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }

@@ -77,3 +77,49 @@ fn the_map_is_plain_runs_and_its_cheapest_is_recomputable() {
     assert_eq!(serde_json::to_string(&one.rows).unwrap(), serde_json::to_string(&r.rows).unwrap());
     assert_eq!(serde_json::to_string(&one.crossings).unwrap(), serde_json::to_string(&r.crossings).unwrap());
 }
+
+/// `--speed-ramp 0.2:0.6 --auto-gait` over a hand-made map whose walk and trot costs are lines
+/// between its speeds: the walk → trot change comes where the walk costs 10 % (the hysteresis)
+/// more than the trot, in closed form 0.4606 m/s, i.e. t = 13.03 s on a 20 s ramp; it locks,
+/// nothing falls, and its Froude number is v² / (g h) with the run's mean hip height.
+#[test]
+fn auto_gait_changes_where_the_map_says() {
+    let dir = std::env::temp_dir().join(format!("quadcpg-energy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("map.json");
+    let row = |g: &str, v: f64, w: f64, c: f64| serde_json::json!({"gait": g, "speed_mps": v, "omega1": w, "cost_of_transport": c, "reached": true});
+    let rows = vec![
+        row("walk", 0.2, 6.297, 1.637),
+        row("walk", 0.3, 8.019, 1.448),
+        row("walk", 0.4, 9.472, 1.638),
+        row("walk", 0.5, 10.885, 1.911),
+        row("walk", 0.6, 12.659, 2.284),
+        row("trot", 0.3, 10.616, 1.8),
+        row("trot", 0.4, 12.408, 1.7),
+        row("trot", 0.5, 13.315, 1.6),
+        row("trot", 0.6, 14.704, 1.5),
+    ];
+    std::fs::write(&path, serde_json::json!({ "rows": rows }).to_string()).unwrap();
+    let spec = RunSpec {
+        speed_ramp: Some("0.2:0.6".parse().unwrap()),
+        auto_gait: true,
+        gait_map: Some(path),
+        transition_tau: 0.2,
+        ..RunSpec::for_gait("trot", 20.0)
+    };
+    let p = prepare(&spec).unwrap();
+    assert_eq!(p.plan.gait, "walk");
+    let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell);
+    assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
+    let tr = &s.transitions[0];
+    assert_eq!((tr.from, tr.to), ("walk", "trot"));
+    // walk(v) = 1.638 + 2.73 (v − 0.4), trot(v) = 1.7 − (v − 0.4): walk = 1.1 trot at u = 0.232 / 3.83.
+    let v = 0.4 + 0.232 / 3.83;
+    assert!((tr.speed_mps.unwrap() - v).abs() < 1e-3, "{tr:?} against {v}");
+    assert!((tr.t_start - (v - 0.2) / 0.02).abs() < 0.01, "{tr:?}");
+    assert!(tr.t_locked.is_some(), "{tr:?}");
+    let h = s.metrics.mean_hip_height_m;
+    assert!((tr.froude.unwrap() - v * v / (9.81 * h)).abs() < 1e-3 * tr.froude.unwrap() + 1e-6, "{tr:?}");
+    assert_eq!(s.final_gait, "trot");
+}
