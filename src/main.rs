@@ -36,6 +36,10 @@ enum Command {
     Robustness(commands::robustness::RobustnessArgs),
     /// Each gait's cost of transport against speed, the cheapest gait per speed, and where they cross.
     Map(commands::map::MapArgs),
+    /// Join the JSONL parts of a sharded sweep into the CSV of the whole sweep.
+    Merge(commands::merge::MergeArgs),
+    /// One run from a JSON specification (file or -), one JSON line of its summary out.
+    Eval(commands::eval::EvalArgs),
 }
 
 /// clap's suggestion for a misspelled flag, subcommand or value, quoted: `` `--duration` ``.
@@ -90,6 +94,8 @@ fn main() {
         Command::Tune(args) => commands::tune::execute(args),
         Command::Robustness(args) => commands::robustness::execute(args),
         Command::Map(args) => commands::map::execute(args),
+        Command::Merge(args) => commands::merge::execute(args),
+        Command::Eval(args) => commands::eval::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
         Command::Recover(args) => commands::mcap_tools::execute_recover(args),

@@ -41,8 +41,10 @@ macro_rules! out {
 pub mod bench;
 pub mod cpg;
 pub mod design;
+pub mod eval;
 pub mod map;
 pub mod mcap_tools;
+pub mod merge;
 pub mod robot;
 pub mod robustness;
 pub mod run;

@@ -37,6 +37,16 @@ pub struct SweepArgs {
     /// Allow more than 10,000 trials.
     #[arg(long)]
     pub yes: bool,
+    /// Run part I of N interleaved parts of the grid [default: from SLURM_ARRAY_TASK_ID and
+    /// SLURM_ARRAY_TASK_COUNT (minus SLURM_ARRAY_TASK_MIN) when set, else the whole grid].
+    #[arg(long, value_name = "I/N", value_parser = clap::value_parser!(crate::experiment::shard::Shard))]
+    pub shard: Option<crate::experiment::shard::Shard>,
+    /// Append one JSON line per finished trial (key, seed, shard and the row) to PATH.
+    #[arg(long, value_name = "PATH")]
+    pub jsonl: Option<PathBuf>,
+    /// With --jsonl: skip the trials whose keys are already in the file (continue a killed sweep).
+    #[arg(long)]
+    pub resume: bool,
     /// Overwrite existing output files.
     #[arg(long)]
     pub force: bool,
@@ -150,9 +160,27 @@ pub fn print_table(report: &SweepReport) {
 pub fn execute(args: &SweepArgs) -> Result<()> {
     let plan = xsweep::plan(&args.spec()?)?;
     check_outputs(args)?;
+    if args.resume && args.jsonl.is_none() {
+        return Err(Error::input("--resume needs --jsonl PATH (the file to continue)"));
+    }
+    let shard = match args.shard {
+        Some(s) => Some(s),
+        None => crate::experiment::shard::Shard::from_env(|k| std::env::var(k).ok())?,
+    };
+    let (sink, done) = match &args.jsonl {
+        Some(p) => {
+            let (s, d) = crate::experiment::shard::JsonlSink::open(p, args.resume, args.force)?;
+            (Some(s), d)
+        }
+        None => (None, Vec::new()),
+    };
+    if let (Some(s), false) = (shard, args.quiet) {
+        eprintln!("quadcpg: note: shard {s}: every {}th trial of the grid from trial {}", s.count, s.index);
+    }
     let stop = super::stop_flag();
     let bar = super::Bar::new("trials");
-    let report = xsweep::run(&plan, &stop, &bar);
+    let opts = xsweep::RunOptions { shard, jsonl: sink.as_ref(), done };
+    let report = xsweep::run_with(&plan, &stop, &bar, &opts);
     bar.finish();
     let report = report?;
     if !args.quiet {

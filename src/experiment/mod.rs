@@ -6,6 +6,7 @@
 pub mod bench;
 pub mod map;
 pub mod robustness;
+pub mod shard;
 pub mod sweep;
 pub mod trial;
 pub mod tune;

@@ -12,6 +12,7 @@
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use super::shard::{trial_key, JsonlRow, JsonlSink, Shard};
 use super::trial::{run_trial, SweepRow};
 use super::{resolve_jobs, Progress};
 use crate::error::{positive, Error, Result};
@@ -58,6 +59,8 @@ impl SweepSpec {
 /// One gait of a sweep, prepared once: its model is shared by all of its trials.
 pub struct GaitJob {
     pub prepared: Prepared,
+    /// Its run specification (a trial's is this at the trial's ω₁: the trial's key).
+    pub spec: RunSpec,
 }
 
 /// A planned sweep: prepared gaits (sorted by name) and the ω₁ grid.
@@ -123,7 +126,7 @@ pub fn plan(spec: &SweepSpec) -> Result<SweepPlan> {
         for &w in [grid[0], grid[grid.len() - 1]].iter() {
             prepared.plan_with_omega1(w).map_err(|e| Error::input(format!("--omega1 {w} for {g}: {e}")))?;
         }
-        jobs_out.push(GaitJob { prepared });
+        jobs_out.push(GaitJob { prepared, spec: spec.run_spec(g) });
     }
     Ok(SweepPlan { gaits: jobs_out, grid, jobs })
 }
@@ -131,6 +134,23 @@ pub fn plan(spec: &SweepSpec) -> Result<SweepPlan> {
 /// Run every trial of `plan` on a pool of `plan.jobs` threads. `progress` advances once per
 /// finished trial. Rows are sorted by (gait, ω₁) and do not depend on the number of jobs.
 pub fn run(plan: &SweepPlan, stop: &AtomicBool, progress: &dyn Progress) -> Result<SweepReport> {
+    run_with(plan, stop, progress, &RunOptions::default())
+}
+
+/// How a sweep is split and kept (issue 16; see [`super::shard`]).
+#[derive(Default)]
+pub struct RunOptions<'a> {
+    /// Run only this part of the grid.
+    pub shard: Option<Shard>,
+    /// Append each finished trial here.
+    pub jsonl: Option<&'a JsonlSink>,
+    /// Trials already done (a resumed `--jsonl` file's rows): not run again, reported.
+    pub done: Vec<JsonlRow>,
+}
+
+/// [`run`] with a shard, a JSONL sink and trials already done. The report's rows are this
+/// shard's, done ones included, sorted by (gait, ω₁).
+pub fn run_with(plan: &SweepPlan, stop: &AtomicBool, progress: &dyn Progress, opts: &RunOptions<'_>) -> Result<SweepReport> {
     use rayon::prelude::*;
     let wall = std::time::Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -138,13 +158,31 @@ pub fn run(plan: &SweepPlan, stop: &AtomicBool, progress: &dyn Progress) -> Resu
         .thread_name(|i| format!("sweep-{i}"))
         .build()
         .map_err(|e| Error::runtime(format!("cannot start {} worker threads: {e}", plan.jobs)))?;
-    let tasks: Vec<(usize, f64)> = (0..plan.gaits.len()).flat_map(|g| plan.grid.iter().map(move |&w| (g, w))).collect();
-    progress.start(tasks.len() as u64);
+    let all: Vec<(usize, f64)> = (0..plan.gaits.len()).flat_map(|g| plan.grid.iter().map(move |&w| (g, w))).collect();
+    // This shard's trials, each with its key.
+    let mine: Vec<(usize, f64, String)> = all
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| opts.shard.is_none_or(|s| s.owns(*k)))
+        .map(|(_, &(g, w))| (g, w, trial_key(&plan.gaits[g].spec.clone().with_omega1(w))))
+        .collect();
+    let done: std::collections::HashMap<&str, &JsonlRow> = opts.done.iter().map(|r| (r.key.as_str(), r)).collect();
+    let todo: Vec<&(usize, f64, String)> = mine.iter().filter(|t| !done.contains_key(t.2.as_str())).collect();
+    progress.start(mine.len() as u64);
+    progress.advance((mine.len() - todo.len()) as u64);
+    let failure: std::sync::Mutex<Option<Error>> = std::sync::Mutex::new(None);
     let results: Vec<Option<SweepRow>> = pool.install(|| {
-        tasks
-            .par_iter()
-            .map(|&(g, w)| {
-                let row = run_trial(&plan.gaits[g].prepared, w, stop);
+        todo.par_iter()
+            .map(|&(g, w, key)| {
+                let row = run_trial(&plan.gaits[*g].prepared, *w, stop);
+                if let (Some(r), Some(sink)) = (&row, opts.jsonl) {
+                    let line = JsonlRow { key: key.clone(), seed: plan.gaits[*g].prepared.plan.seed, shard: opts.shard, row: r.clone() };
+                    if let Err(e) = sink.append(&line) {
+                        if let Ok(mut f) = failure.lock() {
+                            f.get_or_insert(e);
+                        }
+                    }
+                }
                 if row.is_some() {
                     progress.advance(1);
                 }
@@ -152,10 +190,14 @@ pub fn run(plan: &SweepPlan, stop: &AtomicBool, progress: &dyn Progress) -> Resu
             })
             .collect()
     });
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        return Err(e);
+    }
     let mut rows: Vec<SweepRow> = results.into_iter().flatten().collect();
+    rows.extend(mine.iter().filter_map(|t| done.get(t.2.as_str()).map(|r| r.row.clone())));
     rows.sort_by(|a, b| a.gait.cmp(&b.gait).then(a.omega1.total_cmp(&b.omega1)));
-    let interrupted = stop.load(Ordering::Relaxed) && rows.len() < tasks.len();
-    Ok(SweepReport { rows, planned: tasks.len(), interrupted, jobs: plan.jobs, wall_s: wall.elapsed().as_secs_f64() })
+    let interrupted = stop.load(Ordering::Relaxed) && rows.len() < mine.len();
+    Ok(SweepReport { rows, planned: mine.len(), interrupted, jobs: plan.jobs, wall_s: wall.elapsed().as_secs_f64() })
 }
 
 /// Plan and run a sweep.

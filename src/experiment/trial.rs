@@ -2,7 +2,7 @@
 //! A trial that falls or diverges is a row (`fell`, `diverged`, `error`), not an error; the
 //! steadiness rules ([`SweepRow::unsteady`]) say whether its feet kept the CPG's rhythm.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::error::Error;
@@ -18,7 +18,7 @@ pub const MAX_YAW_DEG: f64 = 90.0;
 
 /// One trial's outcome: a row of the sweep table and CSV. Metrics are `None` when the trial
 /// diverged (or failed otherwise) before producing them.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SweepRow {
     pub gait: String,
     /// CPG base frequency ω₁, rad/s.

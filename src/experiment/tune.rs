@@ -175,7 +175,7 @@ pub fn tune(args: &TuneSpec, stop: &AtomicBool, progress: &dyn Progress) -> Resu
     let n = args.points;
     let step = (range[1] - range[0]) / (n - 1) as f64;
     let grid: Vec<f64> = (0..n).map(|i| if i == n - 1 { range[1] } else { range[0] + i as f64 * step }).collect();
-    let plan = sweep::SweepPlan { gaits: vec![sweep::GaitJob { prepared: p }], grid, jobs };
+    let plan = sweep::SweepPlan { gaits: vec![sweep::GaitJob { prepared: p, spec: base.clone() }], grid, jobs };
     let report = sweep::run(&plan, stop, progress)?;
     if report.interrupted {
         return Err(interrupted());

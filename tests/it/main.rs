@@ -9,3 +9,4 @@ mod sweep;
 mod reliability;
 mod world;
 mod energy;
+mod scale;

@@ -1,0 +1,32 @@
+//! `quadcpg merge A.jsonl B.jsonl … --csv OUT`: the parts of a sharded sweep (`sweep --shard
+//! I/N --jsonl PATH`) joined into the CSV that one `sweep --csv` over the whole grid writes.
+
+use clap::Args;
+use std::path::PathBuf;
+
+use crate::error::{Error, Result};
+use crate::experiment::shard::merge;
+use crate::experiment::sweep::to_csv;
+use crate::output;
+
+#[derive(Args, Debug, Clone)]
+pub struct MergeArgs {
+    /// JSONL files written by `sweep --jsonl`.
+    #[arg(value_name = "JSONL", required = true)]
+    pub parts: Vec<PathBuf>,
+    /// Write the merged rows as the sweep CSV (required).
+    #[arg(long, value_name = "PATH")]
+    pub csv: Option<PathBuf>,
+    /// Overwrite an existing CSV.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn execute(args: &MergeArgs) -> Result<()> {
+    let csv = args.csv.as_ref().ok_or_else(|| Error::input("--csv PATH is required"))?;
+    output::check_writable("--csv", csv, args.force)?;
+    let rows = merge(&args.parts)?;
+    output::write_atomic("CSV", csv, to_csv(&rows).as_bytes())?;
+    out!("merged {} trials from {} files: {}", rows.len(), args.parts.len(), csv.display());
+    Ok(())
+}

@@ -1,0 +1,88 @@
+//! Issue 16's scale-out: sharded sweeps merged, a killed sweep resumed, Slurm's array variables,
+//! and `eval`'s one JSON line, all through the command line.
+
+use std::process::{Command, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_quadcpg");
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("quadcpg-scale-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn sweep(dir: &std::path::Path, extra: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = Command::new(BIN);
+    c.args(["sweep", "--gait", "trot,walk", "--omega1", "14:17:1", "--duration", "2", "--jobs", "2", "-q"]).args(extra).current_dir(dir);
+    for k in ["SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT", "SLURM_ARRAY_TASK_MIN"] {
+        c.env_remove(k);
+    }
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let out = c.output().unwrap();
+    assert!(out.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+/// Two shards merged are the unsharded sweep's CSV byte for byte; so is a sweep killed after
+/// half its trials (and a line cut off) and resumed; Slurm's variables pick the shard.
+#[test]
+fn shards_merge_and_a_resumed_sweep_give_the_whole_sweeps_csv() {
+    let d = scratch("merge");
+    sweep(&d, &["--csv", "full.csv"], &[]);
+    let full = std::fs::read(d.join("full.csv")).unwrap();
+    assert_eq!(String::from_utf8_lossy(&full).lines().count(), 1 + 8);
+    sweep(&d, &["--shard", "0/2", "--jsonl", "a.jsonl"], &[]);
+    // Part 1 from a Slurm array of tasks 5 and 6: task 6 is part 1.
+    sweep(&d, &["--jsonl", "b.jsonl"], &[("SLURM_ARRAY_TASK_ID", "6"), ("SLURM_ARRAY_TASK_COUNT", "2"), ("SLURM_ARRAY_TASK_MIN", "5")]);
+    let lines = |p: &str| std::fs::read_to_string(d.join(p)).unwrap().lines().count();
+    assert_eq!((lines("a.jsonl"), lines("b.jsonl")), (4, 4));
+    let m = Command::new(BIN).args(["merge", "a.jsonl", "b.jsonl", "--csv", "merged.csv"]).current_dir(&d).output().unwrap();
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    assert!(std::fs::read(d.join("merged.csv")).unwrap() == full, "merged.csv differs from full.csv");
+    // Killed halfway: half the trials done, then a line cut off by the kill.
+    std::fs::copy(d.join("a.jsonl"), d.join("c.jsonl")).unwrap();
+    let mut f = std::fs::OpenOptions::new().append(true).open(d.join("c.jsonl")).unwrap();
+    std::io::Write::write_all(&mut f, b"{\"key\":\"0123").unwrap();
+    drop(f);
+    sweep(&d, &["--jsonl", "c.jsonl", "--resume", "--csv", "resumed.csv"], &[]);
+    assert!(std::fs::read(d.join("resumed.csv")).unwrap() == full, "resumed.csv differs from full.csv");
+    assert_eq!(lines("c.jsonl"), 8, "each trial once, the cut-off line gone");
+    // Without --resume or --force an existing file is not touched.
+    let again = Command::new(BIN).args(["sweep", "--gait", "trot", "--omega1", "14:15:1", "--duration", "1", "--jsonl", "c.jsonl"]).current_dir(&d).output().unwrap();
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+}
+
+/// `eval`: one JSON line whose speed is the CLI run's bit for bit; bad input a JSON error line
+/// and exit code 2.
+#[test]
+fn eval_prints_one_json_line_per_spec() {
+    let d = scratch("eval");
+    let mut child = Command::new(BIN).args(["eval", "--spec", "-"]).stdin(Stdio::piped()).stdout(Stdio::piped()).spawn().unwrap();
+    std::io::Write::write_all(child.stdin.as_mut().unwrap(), br#"{"gait": "trot", "duration": 3, "seed": 2, "overrides": {"gait": {"kp": 180}}}"#).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 1);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    std::fs::write(d.join("kp.toml"), "[gait]\nkp = 180\n").unwrap();
+    let run = Command::new(BIN)
+        .args(["run", "--duration", "3", "--seed", "2", "--config", "kp.toml", "--no-record", "-q", "--summary-json", "s.json"])
+        .current_dir(&d)
+        .output()
+        .unwrap();
+    assert!(run.status.success());
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("s.json")).unwrap()).unwrap();
+    assert_eq!(v["mean_forward_speed_mps"], s["mean_forward_speed_mps"]);
+    assert_eq!(v["cost_of_transport"], s["cost_of_transport"]);
+    let mut child = Command::new(BIN).args(["eval", "--spec", "-"]).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    std::io::Write::write_all(child.stdin.as_mut().unwrap(), br#"{"gait": "trot", "duraton": 3}"#).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(e["error"].as_str().unwrap().contains("duraton"), "{e}");
+    assert_eq!(e["exit_code"], 2);
+}
