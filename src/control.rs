@@ -414,14 +414,7 @@ impl Controller {
             let leg: TwoLink = self.geometry.leg[l];
             let (q, rates, clamped) = leg.inverse_with_rates(x, z, f.dx * omega, f.dz * omega);
             self.ik_clamped += clamped as u64;
-            let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
-            let out = &mut self.out;
-            out.q_des[i] = abd;
-            out.qd_des[i] = 0.0;
-            out.q_des[j] = q[0];
-            out.q_des[k] = q[1];
-            out.qd_des[j] = rates[0];
-            out.qd_des[k] = rates[1];
+            set_leg(&mut self.out, l, [abd, q[0], q[1]], [0.0, rates[0], rates[1]]);
         }
         self.out.kp = preset.kp;
         self.out.kd = preset.kd;
@@ -527,14 +520,7 @@ impl Controller {
             let leg: TwoLink = self.geometry.leg[l];
             let (q, rates, clamped) = leg.inverse_with_rates(x, z_leg, dx * omega, dz_leg * omega);
             self.ik_clamped += clamped as u64;
-            let (i, j, k) = (3 * l, 3 * l + 1, 3 * l + 2);
-            let out = &mut self.out;
-            out.q_des[i] = abd;
-            out.qd_des[i] = dabd * omega;
-            out.q_des[j] = q[0];
-            out.q_des[k] = q[1];
-            out.qd_des[j] = rates[0];
-            out.qd_des[k] = rates[1];
+            set_leg(&mut self.out, l, [abd, q[0], q[1]], [dabd * omega, rates[0], rates[1]]);
         }
         self.out.kp = preset.kp;
         self.out.kd = preset.kd;
@@ -632,6 +618,12 @@ impl Controller {
     pub fn feedback(&self) -> [f64; 4] {
         self.feedback
     }
+}
+
+/// Leg `l`'s targets (abduction, hip, knee): angles, rad, and rates, rad/s.
+fn set_leg(out: &mut JointTargets, l: usize, q: [f64; 3], qd: [f64; 3]) {
+    out.q_des[3 * l..3 * l + 3].copy_from_slice(&q);
+    out.qd_des[3 * l..3 * l + 3].copy_from_slice(&qd);
 }
 
 /// The posture and placement corrections of one tick (see [`Controller::map_legs`]).

@@ -355,28 +355,36 @@ fn schedule(
         crate::error::finite("--transition", t.omega1)?;
         let g: cpg::Gait = t.gait.trim().parse()?;
         // A gait whose leg mapping follows ω₁ takes the mapping of the ω₁ it switches at.
-        let mut p = match preset_schedule(desc, g.name(), cfg)? {
-            Some(s) => s.at(t.omega1),
-            None => {
-                let mut p = desc.preset(g.name());
-                p.apply(&cfg.gait);
-                p.apply_feedback(&cfg.feedback);
-                p
-            }
-        };
-        p.validate()?;
-        let mut sp = cpg::DesignSpec::for_gait(g);
-        sp.mu = dspec.mu;
-        sp.kmax = dspec.kmax;
-        sp.method = dspec.method;
-        sp.rhythm = None;
-        sp.omega1 = t.omega1;
-        let d = cpg::design(&sp)?;
-        p.rhythm = d.locked_frequency;
-        stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend: Blend::new(&d, &p), anchors: None });
+        let blend = stage_blend(desc, g, t.omega1, cfg, dspec)?;
+        stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend, anchors: None });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
     Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s: spec.transition_tau, stages, drive: None }))
+}
+
+/// The parameters of gait `g` at ω₁ = `omega1` as a stage of a schedule: its leg mapping (the
+/// speed anchors' at ω₁ for a gait that has them, else the robot's preset; the config applied)
+/// and its design (with `base`'s μ, kmax and method), at the design's own locked rhythm.
+fn stage_blend(desc: &RobotDesc, g: cpg::Gait, omega1: f64, cfg: &ConfigFile, base: &cpg::DesignSpec) -> Result<Blend> {
+    let mut p = match preset_schedule(desc, g.name(), cfg)? {
+        Some(s) => s.at(omega1),
+        None => {
+            let mut p = desc.preset(g.name());
+            p.apply(&cfg.gait);
+            p.apply_feedback(&cfg.feedback);
+            p
+        }
+    };
+    p.validate()?;
+    let mut sp = cpg::DesignSpec::for_gait(g);
+    sp.mu = base.mu;
+    sp.kmax = base.kmax;
+    sp.method = base.method;
+    sp.rhythm = None;
+    sp.omega1 = omega1;
+    let d = cpg::design(&sp)?;
+    p.rhythm = d.locked_frequency;
+    Ok(Blend::new(&d, &p))
 }
 
 /// The description of the bound robot: the built-in model's own, or another model's scaled
@@ -484,40 +492,26 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     }
     .merged(&spec.overrides);
     let desc = base.plan.robot.clone();
+    // μ, kmax and the method of each stage's design: the gait's own defaults, the config's
+    // where it sets them.
+    let design_base = |g: cpg::Gait| -> Result<cpg::DesignSpec> {
+        let mut d = cpg::DesignSpec::for_gait(g);
+        if let Some(mu) = cfg.cpg.mu {
+            d.mu = mu;
+        }
+        if let Some(k) = cfg.cpg.kmax {
+            d.kmax = k;
+        }
+        if let Some(m) = &cfg.cpg.method {
+            d.method = m.parse()?;
+        }
+        Ok(d)
+    };
     let mut stages = Vec::with_capacity(order.len());
     for &i in &order {
         let g: cpg::Gait = gaits[i].0.parse()?;
         let anchors = preset_schedule(&desc, g.name(), &cfg)?;
-        let blend = if i == first {
-            Blend::new(&base.plan.design, &base.plan.preset)
-        } else {
-            let w = curves[i][0].1;
-            let mut p = match &anchors {
-                Some(a) => a.at(w),
-                None => {
-                    let mut p = desc.preset(g.name());
-                    p.apply(&cfg.gait);
-                    p.apply_feedback(&cfg.feedback);
-                    p
-                }
-            };
-            p.validate()?;
-            let mut sp = cpg::DesignSpec::for_gait(g);
-            if let Some(mu) = cfg.cpg.mu {
-                sp.mu = mu;
-            }
-            if let Some(k) = cfg.cpg.kmax {
-                sp.kmax = k;
-            }
-            if let Some(m) = &cfg.cpg.method {
-                sp.method = m.parse()?;
-            }
-            sp.rhythm = None;
-            sp.omega1 = w;
-            let d = cpg::design(&sp)?;
-            p.rhythm = d.locked_frequency;
-            Blend::new(&d, &p)
-        };
+        let blend = if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, &cfg, &design_base(g)?)? };
         stages.push(Stage { gait: g.name(), from_omega1: f64::NEG_INFINITY, blend, anchors });
     }
     let duration = base.plan.duration;

@@ -129,6 +129,18 @@ pub fn sweep_plot(path: &Path, rows: &[SweepRow]) -> Result<()> {
     })
 }
 
+/// One colour per gait, in order (matplotlib's tab10).
+const PALETTE: [plotters::style::RGBColor; 8] = [
+    plotters::style::RGBColor(0x1f, 0x77, 0xb4),
+    plotters::style::RGBColor(0xff, 0x7f, 0x0e),
+    plotters::style::RGBColor(0x2c, 0xa0, 0x2c),
+    plotters::style::RGBColor(0x94, 0x67, 0xbd),
+    plotters::style::RGBColor(0x8c, 0x56, 0x4b),
+    plotters::style::RGBColor(0xe3, 0x77, 0xc2),
+    plotters::style::RGBColor(0x7f, 0x7f, 0x7f),
+    plotters::style::RGBColor(0x17, 0xbe, 0xcf),
+];
+
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) {
         return (0.0, 1.0);
@@ -146,16 +158,7 @@ where
     let root = backend.into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (top, bottom) = root.split_vertically(380);
-    let palette = [
-        RGBColor(0x1f, 0x77, 0xb4),
-        RGBColor(0xff, 0x7f, 0x0e),
-        RGBColor(0x2c, 0xa0, 0x2c),
-        RGBColor(0x94, 0x67, 0xbd),
-        RGBColor(0x8c, 0x56, 0x4b),
-        RGBColor(0xe3, 0x77, 0xc2),
-        RGBColor(0x7f, 0x7f, 0x7f),
-        RGBColor(0x17, 0xbe, 0xcf),
-    ];
+    let palette = PALETTE;
     let mut gaits: Vec<&str> = rows.iter().map(|r| r.gait.as_str()).collect();
     gaits.dedup();
     let (wmin, wmax) = rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.omega1), b.max(r.omega1)));
@@ -288,16 +291,7 @@ where
     let text = ensure_font();
     let root = backend.into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let palette = [
-        RGBColor(0x1f, 0x77, 0xb4),
-        RGBColor(0xff, 0x7f, 0x0e),
-        RGBColor(0x2c, 0xa0, 0x2c),
-        RGBColor(0x94, 0x67, 0xbd),
-        RGBColor(0x8c, 0x56, 0x4b),
-        RGBColor(0xe3, 0x77, 0xc2),
-        RGBColor(0x7f, 0x7f, 0x7f),
-        RGBColor(0x17, 0xbe, 0xcf),
-    ];
+    let palette = PALETTE;
     let mut gaits: Vec<&str> = Vec::new();
     for r in &m.rows {
         if !gaits.contains(&r.gait.as_str()) {
