@@ -262,16 +262,30 @@ pub fn execute(args: &DesignArgs) -> Result<()> {
     if args.starts > 100_000 {
         return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
     }
+    if args.json {
+        let text = serde_json::to_string_pretty(&design_json(args)?).map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
+        out!("{text}");
+    } else {
+        let (d, others) = designed(args)?;
+        out!("{}", report(&d, &others).trim_end_matches('\n'));
+    }
+    Ok(())
+}
+
+fn designed(args: &DesignArgs) -> Result<(Design, Vec<cpg::OtherLock>)> {
     let mut spec = args.spec.spec()?;
     spec.certify_starts = args.starts;
     let d = cpg::design(&spec)?;
     let others = cpg::other_locks(&d);
-    if args.json {
-        let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
-            .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
-        out!("{text}");
-    } else {
-        out!("{}", report(&d, &others).trim_end_matches('\n'));
+    Ok((d, others))
+}
+
+/// The `design --json` object of `args` (also what the Python package's `design` returns).
+pub fn design_json(args: &DesignArgs) -> Result<serde_json::Value> {
+    if args.starts > 100_000 {
+        return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
     }
-    Ok(())
+    let (d, others) = designed(args)?;
+    serde_json::to_value(JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
+        .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))
 }

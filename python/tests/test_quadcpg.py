@@ -1,0 +1,79 @@
+"""The Python package against the command line: the same fields, the same numbers bit for bit,
+the CLI's errors as exceptions, determinism."""
+
+import json
+import math
+import os
+import pathlib
+import subprocess
+import tempfile
+
+import pytest
+
+import quadcpg
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def cli():
+    """The quadcpg binary of this checkout's release build."""
+    target = os.environ.get("CARGO_TARGET_DIR", str(ROOT / "target"))
+    exe = pathlib.Path(target) / "release" / "quadcpg"
+    if not exe.exists():
+        pytest.skip(f"no CLI build at {exe}")
+    return str(exe)
+
+
+def test_run_returns_the_summary_fields():
+    s = quadcpg.run(gait="trot", duration=3)
+    for key in ["gait", "omega1", "mean_forward_speed_mps", "cost_of_transport", "footfall_phase", "gait_ok", "segments", "robot"]:
+        assert key in s, key
+    assert s["gait"] == "trot" and not s["fell"]
+    assert len(s["footfall_phase"]) == 4
+
+
+def test_run_equals_the_cli_bit_for_bit():
+    with tempfile.TemporaryDirectory() as d:
+        path = pathlib.Path(d) / "s.json"
+        subprocess.run([cli(), "run", "--gait", "trot", "--duration", "5", "--no-record", "-q", "--summary-json", str(path)], check=True)
+        c = json.loads(path.read_text())
+    p = quadcpg.run(gait="trot", duration=5)
+    assert p["mean_forward_speed_mps"] == c["mean_forward_speed_mps"]
+    assert p["cost_of_transport"] == c["cost_of_transport"]
+    assert p["footfall_phase"] == c["footfall_phase"]
+
+
+def test_config_fields_and_flags_reach_the_run():
+    a = quadcpg.run(gait="walk", duration=3, seed=2)
+    b = quadcpg.run(gait="walk", duration=3, seed=2, config={"gait": {"kp": 150.0}})
+    assert a["mean_forward_speed_mps"] != b["mean_forward_speed_mps"]
+
+
+def test_same_seed_same_run():
+    a = quadcpg.run(gait="pace", duration=3, seed=4)
+    b = quadcpg.run(gait="pace", duration=3, seed=4)
+    for k in ["mean_forward_speed_mps", "distance_m", "footfall_phase", "duty_factor", "sim_steps"]:
+        assert a[k] == b[k], k
+
+
+def test_bad_input_raises_the_clis_message():
+    with pytest.raises(ValueError, match="--duration"):
+        quadcpg.run(gait="trot", duration=-1)
+    with pytest.raises(ValueError, match="unknown gait"):
+        quadcpg.run(gait="gallopp")
+    with pytest.raises(ValueError):
+        quadcpg.run(gait="trot", durration=3)
+    with pytest.raises(ValueError, match="config"):
+        quadcpg.run(gait="trot", duration=1, config={"gait": {"kpp": 1}})
+
+
+def test_sweep_tune_design():
+    rows = quadcpg.sweep(gait="trot", omega1="14:16:1", duration=3, jobs=2)
+    assert [r["omega1"] for r in rows] == [14.0, 15.0, 16.0]
+    assert all("cost_of_transport" in r and "gait_ok" in r for r in rows)
+    d = quadcpg.design(gait="walk")
+    assert len(d["k"]) == 3 and all(math.isfinite(k) for k in d["k"])
+    d = quadcpg.design(target="pi,pi/2,pi")
+    assert "other_locks" in d
+    t = quadcpg.tune(gait="trot", speed=0.8, duration=8, points=7)
+    assert abs(t["achieved_speed_mps"] - 0.8) <= 0.05 * 0.8
