@@ -155,11 +155,6 @@ impl CommandTimeline {
         let s = s.map(|x| x / n as f64);
         Command { vx_mps: s[0], vy_mps: s[1], yaw_rate_radps: s[2] }
     }
-
-    /// Whether any row commands a sideways speed or a turn.
-    pub fn steers(&self) -> bool {
-        self.rows.iter().any(|(_, c)| c.vy_mps != 0.0 || c.yaw_rate_radps != 0.0)
-    }
 }
 
 #[cfg(test)]
@@ -187,7 +182,6 @@ mod tests {
         assert!((ramped.at(15.0).vx_mps - 0.25).abs() < 1e-12);
         // The mean of a ramp is its midpoint value.
         assert!((ramped.mean(10.0, 20.0).vy_mps - 0.1).abs() < 1e-12);
-        assert!(held.steers());
     }
 
     #[test]

@@ -66,7 +66,7 @@ impl ConfigFile {
             ($sec:ident: $($f:ident),*) => { $( if over.$sec.$f.is_some() { self.$sec.$f.clone_from(&over.$sec.$f); } )* };
         }
         take!(sim: timestep, substeps, duration, seed);
-        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, speed_anchors, terrain_following);
+        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, speed_anchors);
         take!(feedback: load_gain);
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
@@ -123,9 +123,6 @@ pub struct GaitSection {
     /// Whether a gait whose leg mapping follows ω₁ (the trot's speed anchors) does so
     /// (default true; false: the preset's one mapping at every ω₁, as before issue 12).
     pub speed_anchors: Option<bool>,
-    /// Off flat ground, whether each foot path follows the terrain's height under the foot
-    /// (default false: the robot walks blind; measured worse on slopes and stairs, see README).
-    pub terrain_following: Option<bool>,
 }
 
 /// `[cpg]`: oscillator parameters (see `quadcpg design`).

@@ -40,8 +40,6 @@ pub const CMD_TRIM_HOLD_S: f64 = 2.0;
 pub const CMD_YAW_CORRECTION_MAX: f64 = 1.0;
 /// Velocity commands: the fastest change of ω₁ when a gait's leg mapping follows it, rad/s².
 pub const CMD_OMEGA_RATE: f64 = 3.0;
-/// Terrain following: the fastest change of a foot's height offset, m/s.
-pub const GROUND_DZ_RATE: f64 = 1.0;
 
 /// What the controller sees at the start of a tick: measured after the previous physics steps.
 #[derive(Clone, Copy, Debug)]
@@ -62,15 +60,12 @@ pub struct Observation<'a> {
     pub lateral_speed: f64,
     /// Each foot's ground normal force over the robot's weight (read by load feedback).
     pub load: [f64; 4],
-    /// Terrain following (`None` on flat ground): per leg, the height of the ground a little
-    /// ahead of the foot minus the mean of the four, m.
-    pub ground_dz: Option<[f64; 4]>,
 }
 
 impl<'a> Observation<'a> {
     /// An observation with only time and yaw (the rest zero, no events).
     pub fn at(t: f64, yaw: f64, events: &'a [Option<Event>; 4], lf_touchdowns: &'a [f64]) -> Self {
-        Observation { t, yaw, forward_speed: 0.0, events, lf_touchdowns, attitude: [0.0; 2], lateral_speed: 0.0, load: [0.0; 4], ground_dz: None }
+        Observation { t, yaw, forward_speed: 0.0, events, lf_touchdowns, attitude: [0.0; 2], lateral_speed: 0.0, load: [0.0; 4] }
     }
 }
 
@@ -157,8 +152,6 @@ pub struct Controller {
     /// ω₁ of the design (the commanded path's floor) and the nominal speed there, m/s.
     cmd_omega_base: f64,
     cmd_v_base: f64,
-    /// Terrain following: each foot path's height offset in force, m (`None` on flat ground).
-    ground_dz: Option<[f64; 4]>,
 }
 
 impl Controller {
@@ -205,7 +198,6 @@ impl Controller {
             trim: [0.0; 2],
             cmd_omega_base: plan.design.omega1,
             cmd_v_base: plan.preset.step_length * plan.design.locked_frequency / (TAU * plan.preset.duty_factor),
-            ground_dz: None,
         }
     }
 
@@ -225,13 +217,6 @@ impl Controller {
         self.adapt(obs, dt);
         if self.cmd.is_some() {
             self.follow_command(obs, dt);
-        }
-        if let Some(want) = obs.ground_dz {
-            let now = self.ground_dz.get_or_insert([0.0; 4]);
-            let step = GROUND_DZ_RATE * dt;
-            for l in 0..4 {
-                now[l] += (want[l] - now[l]).clamp(-step, step);
-            }
         }
         let lg = self.blend.preset.load_gain;
         if lg > 0.0 {
@@ -393,21 +378,17 @@ impl Controller {
             };
             let shift = if l >= 2 { self.hind_shift } else { 0.0 };
             let f = traj.foot(phases[l] - TAU * shift, a * side);
-            let fz = match self.ground_dz {
-                Some(dz) => f.z + dz[l],
-                None => f.z,
-            };
             let (x, z, abd) = match &balance {
-                None => (f.x, fz, abduction),
+                None => (f.x, f.z, abduction),
                 Some(b) => {
                     // Placement moves the swing's end (growing through the swing, held through
                     // the stance); posture moves the foot down under a low hip.
                     let w = if f.stance { 1.0 } else { swing_progress(phases[l] - TAU * shift, preset.duty_factor) };
                     let hip = self.geometry.hip[l];
                     let dz = preset.posture_gain * (hip[0] * b.sin_pitch - hip[1] * b.sin_roll);
-                    let (x, z) = (f.x + w * a * b.place_x, fz - dz);
+                    let (x, z) = (f.x + w * a * b.place_x, f.z - dz);
                     // The sway's angle as a lateral offset, plus the lateral placement.
-                    let y = -fz * tan_abd + w * a * b.place_y;
+                    let y = -f.z * tan_abd + w * a * b.place_y;
                     (x, -y.hypot(z), y.atan2(-z))
                 }
             };
@@ -493,8 +474,7 @@ impl Controller {
             let (sx, sy) = ((vx - r * hip[1]) * t_stance, (vy + r * hip[0]) * t_stance);
             // The sway stays an abduction angle added after the IK (as in `map_legs`: the walk's
             // sway was tuned as that angle, with the roll it brings).
-            let fz = f.z + self.ground_dz.map_or(0.0, |d| d[l]);
-            let (mut x, mut y, mut z) = (preset.foot_x_offset + sx * f.x, sy * f.x, fz);
+            let (mut x, mut y, mut z) = (preset.foot_x_offset + sx * f.x, sy * f.x, f.z);
             let (dx, dy, dz) = (sx * f.dx, sy * f.dx, f.dz);
             if let Some(b) = &balance {
                 let w = if f.stance { 1.0 } else { swing_progress(phi, preset.duty_factor) };
@@ -569,10 +549,6 @@ impl Controller {
     /// The velocity command in force (zero without one).
     pub fn command(&self) -> Command {
         self.cmd_now
-    }
-    /// The heading the yaw-rate command has integrated to, rad.
-    pub fn yaw_reference(&self) -> f64 {
-        self.yaw_ref
     }
     /// The oscillator network.
     pub fn network(&self) -> &Network {
@@ -710,11 +686,10 @@ mod tests {
             speed: None,
             preset_schedule: None,
             command: None,
-            terrain: crate::terrain::Terrain::Flat,
+            ground: Default::default(),
             pushes: Vec::new(),
             payload_kg: None,
             friction: None,
-            terrain_following: true,
         }
     }
 

@@ -104,12 +104,6 @@ pub fn base_pose(data: &MjData<&MjModel>, robot: &Robot) -> ([f64; 3], [f64; 4])
     ([q[b], q[b + 1], q[b + 2]], [q[b + 3], q[b + 4], q[b + 5], q[b + 6]])
 }
 
-/// Base velocity along the heading `yaw` (rad), m/s.
-pub fn forward_speed(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> f64 {
-    let d = robot.base_dof;
-    data.qvel()[d] * yaw.cos() + data.qvel()[d + 1] * yaw.sin()
-}
-
 /// Base velocity along and across (left positive) the heading `yaw` (rad), m/s.
 pub fn planar_velocity(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> (f64, f64) {
     let d = robot.base_dof;

@@ -142,14 +142,11 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     let payload = spec.payload.map(crate::disturb::check_payload).transpose()?;
     let friction = spec.friction.map(crate::disturb::check_friction).transpose()?;
     let terrain = spec.terrain;
-    let ground_fn = terrain.ground();
+    let ground = std::sync::Arc::new(terrain.ground());
     if add_floor || !terrain.is_flat() || payload.is_some() {
         let ipos = model.body_ipos()[robot.base_body];
-        let edits = sim::ModelEdits { floor: add_floor, ground: &ground_fn, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
-        model = match (add_floor, terrain.is_flat(), payload, &spec.model) {
-            (true, true, None, Some(path)) => sim::load_model_with_floor(path)?,
-            _ => sim::load_model_edited(spec.model.as_deref(), &edits)?,
-        };
+        let edits = sim::ModelEdits { floor: add_floor, ground: &ground, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
+        model = sim::load_model_edited(spec.model.as_deref(), &edits)?;
         sim::prepare_model(&mut model, Some(timestep))?;
         if spec.model.is_some() {
             crate::robot::bind::to_torque_motors(&mut model, &map);
@@ -276,11 +273,10 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         speed,
         preset_schedule,
         command,
-        terrain,
+        ground,
         pushes,
         payload_kg: payload,
         friction,
-        terrain_following: cfg.gait.terrain_following.unwrap_or(false),
     };
     let model_path = spec.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {
@@ -457,6 +453,8 @@ pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(String, Vec<(f64, f6
 /// map's ω₁ for it, and a speed drive ([`crate::schedule::SpeedDrive`]) changes gait (through the
 /// transitions' parameter relaxation) and ω₁ as the commanded speed ramps to B.
 fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
+    // Read once: the first gait's run and the other stages both need it.
+    let spec = &spec.clone().with_config_read()?;
     let ramp = spec.speed_ramp.ok_or_else(|| Error::input("--auto-gait needs --speed-ramp A:B (m/s)"))?;
     if spec.speed.is_some() || spec.omega1.is_some() || spec.omega1_ramp.is_some() || !spec.transitions.is_empty() || spec.cmd.is_some() || spec.cmd_schedule.is_some() {
         return Err(Error::input("--auto-gait chooses the gait and its omega1 itself: it cannot be combined with --speed, --omega1, --omega1-ramp, --transition or --cmd"));
@@ -486,11 +484,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     order.extend((0..gaits.len()).filter(|&i| i != first));
     let w0 = probe.omega1(first, v0).ok_or_else(|| Error::input(format!("the gait map has no ω₁ for {}: {}", gaits[first].0, path.display())))?;
     let mut base = prepare(&RunSpec { gait: gaits[first].0.clone(), omega1: Some(w0), auto_gait: false, speed_ramp: None, gait_map: None, ..spec.clone() })?;
-    let cfg = match &spec.config {
-        Some(p) => ConfigFile::from_file(p)?,
-        None => ConfigFile::default(),
-    }
-    .merged(&spec.overrides);
+    let cfg = ConfigFile::default().merged(&spec.overrides);
     let desc = base.plan.robot.clone();
     // μ, kmax and the method of each stage's design: the gait's own defaults, the config's
     // where it sets them.

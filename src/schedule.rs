@@ -251,7 +251,7 @@ pub struct SpeedControl {
     /// starts at the ω₁ of the commanded speed, so that the soft start's slow first strides do
     /// not wind the integrator up. 0 for the others.
     pub hold_s: f64,
-    /// Time since the start, s.
+    /// Time since the start, s (the hold and the ramp read it).
     pub elapsed_s: f64,
     /// `--speed-ramp A:B`: the target ramps from A to B over the given time (v0, v1, s).
     pub ramp: Option<(f64, f64, f64)>,
@@ -265,17 +265,12 @@ impl SpeedControl {
     /// Update with the measured speed `v` over `dt`; returns the new ω₁ from the current one.
     pub fn update(&mut self, omega1: f64, v: f64, dt: f64) -> f64 {
         self.speed_filtered += (v - self.speed_filtered) * (dt / self.filter_s).min(1.0);
+        self.elapsed_s += dt;
         if let Some((v0, v1, span)) = self.ramp {
-            if self.hold_s <= 0.0 {
-                self.elapsed_s += dt;
-            }
             self.target_mps = v0 + (v1 - v0) * (self.elapsed_s / span).clamp(0.0, 1.0);
         }
-        if self.hold_s > 0.0 {
-            self.elapsed_s += dt;
-            if self.elapsed_s < self.hold_s {
-                return omega1;
-            }
+        if self.elapsed_s < self.hold_s {
+            return omega1;
         }
         let w = omega1 + self.ki * (self.target_mps - self.speed_filtered) * dt;
         w.clamp(self.omega1_min, self.omega1_max)

@@ -81,15 +81,19 @@ pub struct RunPlan {
     pub preset_schedule: Option<crate::schedule::PresetSchedule>,
     /// Velocity commands (`--cmd`, `--cmd-schedule`); `None`: straight ahead, heading held.
     pub command: Option<crate::command::CommandTimeline>,
-    /// The ground (`--terrain`): its height function feeds the hip height and the fall rule.
-    pub terrain: crate::terrain::Terrain,
+    /// The ground (`--terrain`), built once with the model: its height function feeds the hip
+    /// height and the fall rule (serialized as its terrain).
+    #[serde(rename = "terrain", serialize_with = "terrain_of")]
+    pub ground: std::sync::Arc<crate::terrain::Ground>,
     /// Pushes on the base (`--push`), in time order.
     pub pushes: Vec<crate::disturb::Push>,
     /// `--payload` and `--friction`, as applied to the model (for the summary).
     pub payload_kg: Option<f64>,
     pub friction: Option<f64>,
-    /// Off flat ground, the foot paths follow the terrain's height (`gait.terrain_following`).
-    pub terrain_following: bool,
+}
+
+fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
+    g.terrain.serialize(s)
 }
 
 /// The `run` summary (its field names are a contract; see README).
@@ -232,9 +236,6 @@ pub enum Ending {
     Interrupted,
 }
 
-/// Terrain following looks this far ahead of each foot, m.
-pub const LOOK_AHEAD_M: f64 = 0.05;
-
 /// A hook called before every physics step with the ctrl vector about to be applied (the
 /// bench keeps them to replay through bare `mj_step`).
 pub type StepHook<'a, 'h> = &'a mut (dyn FnMut(&[f64]) + 'h);
@@ -266,8 +267,6 @@ pub struct Sim<'m> {
     hip_mean: [f64; 3],
     /// The robot's weight, N.
     weight: f64,
-    /// The ground's height function.
-    ground: crate::terrain::Ground,
     /// The next push to start, and the one acting (index), if any.
     next_push: usize,
     /// LF's reported touchdowns: (t, base position, unwrapped yaw) at the tick each was reported
@@ -314,7 +313,6 @@ impl<'m> Sim<'m> {
         data.forward();
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
         let weight = robot.mass * crate::analysis::G;
-        let ground = plan.terrain.ground();
         let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
         Ok(Sim {
             model,
@@ -335,7 +333,6 @@ impl<'m> Sim<'m> {
             locks: Vec::with_capacity(64),
             hip_mean,
             weight,
-            ground,
             next_push: 0,
             strides,
         })
@@ -366,8 +363,7 @@ impl<'m> Sim<'m> {
             Some(s) => ([s.rpy[0], s.rpy[1]], s.foot_normal.map(|f| f / self.weight)),
             None => ([0.0; 2], [0.0; 4]),
         };
-        let ground_dz = (!self.plan.terrain.is_flat() && self.plan.terrain_following).then(|| self.ground_dz(yaw));
-        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load, ground_dz };
+        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
         let cmd = self.controller.tick(&obs, dt_ctrl);
         // 2. PD, clamped to the actuator limits.
         {
@@ -418,21 +414,6 @@ impl<'m> Sim<'m> {
         Ok(())
     }
 
-    /// Terrain following: per leg, the ground's height [`LOOK_AHEAD_M`] ahead of the foot (along
-    /// the heading) minus the mean of the four. The foot paths are raised by it, so that each
-    /// foot reaches the ground it is over and the body keeps its height over the mean foothold.
-    /// This is perception (the controller reads the terrain's height map, as MuJoCo
-    /// Playground's height-map observations do); `gait.terrain_following = false` walks blind.
-    fn ground_dz(&self, yaw: f64) -> [f64; 4] {
-        let (s, c) = yaw.sin_cos();
-        let g: [f64; 4] = std::array::from_fn(|l| {
-            let p = self.data.geom_xpos()[self.robot.foot_geom[l]];
-            self.ground.height(p[0] + LOOK_AHEAD_M * c, p[1] + LOOK_AHEAD_M * s)
-        });
-        let mean = g.iter().sum::<f64>() / 4.0;
-        g.map(|h| if h.is_finite() && mean.is_finite() { h - mean } else { 0.0 })
-    }
-
     /// Set the base's applied force for the push acting now (zero between pushes).
     fn apply_push(&mut self) {
         let t = self.data.time();
@@ -453,23 +434,12 @@ impl<'m> Sim<'m> {
         x[1] = f[1];
     }
 
-    /// The push acting now, if any.
-    pub fn push_now(&self) -> Option<&crate::disturb::Push> {
-        let t = self.data.time();
-        self.plan.pushes.get(self.next_push).filter(|p| p.t_s <= t + 1e-9 && t < p.t_s + p.duration_s)
-    }
-
-    /// The ground's height function.
-    pub fn ground(&self) -> &crate::terrain::Ground {
-        &self.ground
-    }
-
     /// Foot forces, body contact, posture and power, fed to the analyzer.
     fn observe(&mut self) {
         let (normal, body_contact) = observe::foot_contacts(self.model, &self.data, &self.robot, &mut self.feet);
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
         let (power, power_positive) = observe::joint_power(&self.data, &self.robot, &self.tau);
-        let ground_z = self.ground.height(base_pos[0], base_pos[1]);
+        let ground_z = self.plan.ground.height(base_pos[0], base_pos[1]);
         let hip_height = observe::height_of(base_pos, quat, self.hip_mean) - ground_z;
         let cpg_phase = self.controller.phases();
         let t = self.data.time();
@@ -495,8 +465,7 @@ impl<'m> Sim<'m> {
                 f.pos = self.data.geom_xpos()[self.robot.foot_geom[l]];
             }
         }
-        let forward_speed = observe::forward_speed(&self.data, &self.robot, self.analyzer.yaw());
-        let (_, lateral_speed) = observe::planar_velocity(&self.data, &self.robot, self.analyzer.yaw());
+        let (forward_speed, lateral_speed) = observe::planar_velocity(&self.data, &self.robot, self.analyzer.yaw());
         let yaw_rate = observe::yaw_rate(&self.data, &self.robot);
         let cmd = if self.plan.command.is_some() { self.controller.command().as_array() } else { [f64::NAN; 3] };
         let push_force = {
@@ -647,7 +616,7 @@ impl<'m> Sim<'m> {
                 tracking_rms: motion.tracking,
                 mean: tl.mean(metrics.analysis_window_s[0], metrics.analysis_window_s[1]),
             }),
-            terrain: self.plan.terrain,
+            terrain: self.plan.ground.terrain,
             ground_distance_m,
             ground_speed_mps,
             pushes_applied: pushes.len(),
@@ -820,7 +789,7 @@ pub fn load_model_edited(path: Option<&std::path::Path>, edits: &ModelEdits<'_>)
     if edits.floor {
         add_floor(&mut spec);
     }
-    let floor_off = edits.ground.terrain.build(&mut spec, edits.ground)?;
+    let floor_off = edits.ground.build(&mut spec)?;
     if let Some((base, ipos, kg)) = edits.payload {
         crate::disturb::add_payload(&mut spec, base, ipos, kg)?;
     }
@@ -834,18 +803,10 @@ pub fn load_model_edited(path: Option<&std::path::Path>, edits: &ModelEdits<'_>)
 /// Name of the ground plane quadcpg adds to a model without one.
 pub const ADDED_FLOOR: &str = "quadcpg_floor";
 
-/// Load the MJCF at `path` with a ground plane added at z = 0 (an infinite plane on the world
-/// body): for models that come without a floor. It collides with every geom that collides with
-/// anything (all contype and conaffinity bits set: a model's default class may well give new
-/// geoms conaffinity 0); friction and the rest come from the model's default class.
-pub fn load_model_with_floor(path: &std::path::Path) -> Result<MjModel> {
-    let fail = |e: String| Error::input(format!("MJCF does not load ({}): {}", e.replace('\n', " ").trim(), path.display()));
-    let mut spec = MjSpec::from_xml(path).map_err(|e| fail(e.to_string()))?;
-    add_floor(&mut spec);
-    spec.compile().map_err(|e| fail(e.to_string()))
-}
-
-/// Add quadcpg's ground plane ([`ADDED_FLOOR`]) to `spec`.
+/// Add quadcpg's ground plane ([`ADDED_FLOOR`]) to `spec`: an infinite plane at z = 0 on the
+/// world body, for models that come without a floor. It collides with every geom that collides
+/// with anything (all contype and conaffinity bits set: a model's default class may well give
+/// new geoms conaffinity 0); friction and the rest come from the model's default class.
 fn add_floor(spec: &mut MjSpec) {
     spec.world_body_mut()
         .add_geom()

@@ -123,6 +123,17 @@ impl RunSpec {
         RunSpec { gait: gait.into(), duration: Some(duration), ..RunSpec::default() }
     }
 
+    /// This spec with its config file read into `overrides` (the file's fields under the ones
+    /// given in place, as [`crate::plan::prepare`] merges them) and `config` cleared. For
+    /// experiments that prepare many runs of one spec: the file is read once, so a pipe
+    /// (`--config <(…)`), which can be read only once, serves every trial.
+    pub fn with_config_read(mut self) -> Result<Self> {
+        if let Some(p) = self.config.take() {
+            self.overrides = ConfigFile::from_file(&p)?.merged(&self.overrides);
+        }
+        Ok(self)
+    }
+
     /// The same run at ω₁ = `omega1` rad/s.
     pub fn with_omega1(mut self, omega1: f64) -> Self {
         self.omega1 = Some(omega1);

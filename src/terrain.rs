@@ -146,76 +146,6 @@ impl Terrain {
         };
         Ground { terrain: *self, grid }
     }
-
-    /// Add the terrain's geoms (and height field) to `spec`. Returns whether the model's own
-    /// ground planes must be switched off after compiling ([`switch_off_floor`]).
-    pub fn build(&self, spec: &mut MjSpec, ground: &Ground) -> Result<bool> {
-        let rgba = [0.55, 0.6, 0.55, 1.0];
-        let mut n = 0;
-        let mut add_box = |spec: &mut MjSpec, centre: [f64; 3], half: [f64; 3], quat: [f64; 4], rgba: [f32; 4]| {
-            spec.world_body_mut()
-                .add_geom()
-                .with_type(MjtGeomBase::mjGEOM_BOX)
-                .with_size(half)
-                .with_pos(centre)
-                .with_quat(quat)
-                .with_rgba(rgba)
-                .with_contype(i32::MAX)
-                .with_conaffinity(i32::MAX)
-                .with_name(&format!("{PREFIX}_{n}"));
-            n += 1;
-        };
-        let down = self.goes_down();
-        if down {
-            // The flat start, in place of the floor: x ∈ [−WIDE, START_X], top at z = 0.
-            let half = [0.5 * (START_X + WIDE), WIDE, 0.5];
-            add_box(spec, [START_X - half[0], 0.0, -0.5], half, [1.0, 0.0, 0.0, 0.0], [0.8, 0.8, 0.8, 1.0]);
-        }
-        match *self {
-            Terrain::Flat => {}
-            Terrain::Slope { deg } => {
-                let th = deg.to_radians();
-                let (len, thick) = (LENGTH / th.cos(), 0.5);
-                // The top face's lower edge on the line x = START_X, z = 0.
-                let (s, c) = th.sin_cos();
-                let centre = [START_X + 0.5 * len * c + 0.5 * thick * s, 0.0, 0.5 * len * s - 0.5 * thick * c];
-                // Rotation about y by −θ turns +x towards +z.
-                let quat = [(0.5 * th).cos(), 0.0, -(0.5 * th).sin(), 0.0];
-                add_box(spec, centre, [0.5 * len, WIDE, 0.5 * thick], quat, rgba);
-            }
-            Terrain::Stairs { rise_m, tread_m } => {
-                for k in 0..Self::steps(tread_m) {
-                    let top = (k as f64 + 1.0) * rise_m;
-                    let bottom = if rise_m > 0.0 { -0.1 } else { top - 0.3 };
-                    let x0 = START_X + k as f64 * tread_m;
-                    let shade = if k % 2 == 0 { [0.55, 0.6, 0.55, 1.0] } else { [0.5, 0.55, 0.5, 1.0] };
-                    add_box(spec, [x0 + 0.5 * tread_m, 0.0, 0.5 * (top + bottom)], [0.5 * tread_m, WIDE, 0.5 * (top - bottom)], [1.0, 0.0, 0.0, 0.0], shade);
-                }
-            }
-            Terrain::Rough { .. } => {
-                let g = ground.grid.as_ref().ok_or_else(|| Error::runtime("internal: rough terrain without its grid"))?;
-                let name = format!("{PREFIX}_hfield");
-                let max = g.max_height();
-                let top = if max > 0.0 { max } else { 1e-6 };
-                spec.add_hfield()
-                    .with_name(&name)
-                    .with_nrow(g.ny as i32)
-                    .with_ncol(g.nx as i32)
-                    .with_size([0.5 * g.span_x(), 0.5 * g.span_y(), top, 0.1])
-                    .set_userdata(g.z.iter().map(|&z| (z / top) as f32).collect::<Vec<f32>>());
-                spec.world_body_mut()
-                    .add_geom()
-                    .with_type(MjtGeomBase::mjGEOM_HFIELD)
-                    .with_hfieldname(&name)
-                    .with_pos([g.x0 + 0.5 * g.span_x(), 0.0, 0.0])
-                    .with_rgba(rgba)
-                    .with_contype(i32::MAX)
-                    .with_conaffinity(i32::MAX)
-                    .with_name(&format!("{PREFIX}_rough"));
-            }
-        }
-        Ok(down)
-    }
 }
 
 /// Switch off the model's own ground planes (planes on the world body that the terrain did not
@@ -332,6 +262,76 @@ pub struct Ground {
 }
 
 impl Ground {
+    /// Add the terrain's geoms (and height field) to `spec`. Returns whether the model's own
+    /// ground planes must be switched off after compiling ([`switch_off_floor`]).
+    pub fn build(&self, spec: &mut MjSpec) -> Result<bool> {
+        let rgba = [0.55, 0.6, 0.55, 1.0];
+        let mut n = 0;
+        let mut add_box = |spec: &mut MjSpec, centre: [f64; 3], half: [f64; 3], quat: [f64; 4], rgba: [f32; 4]| {
+            spec.world_body_mut()
+                .add_geom()
+                .with_type(MjtGeomBase::mjGEOM_BOX)
+                .with_size(half)
+                .with_pos(centre)
+                .with_quat(quat)
+                .with_rgba(rgba)
+                .with_contype(i32::MAX)
+                .with_conaffinity(i32::MAX)
+                .with_name(&format!("{PREFIX}_{n}"));
+            n += 1;
+        };
+        let down = self.terrain.goes_down();
+        if down {
+            // The flat start, in place of the floor: x ∈ [−WIDE, START_X], top at z = 0.
+            let half = [0.5 * (START_X + WIDE), WIDE, 0.5];
+            add_box(spec, [START_X - half[0], 0.0, -0.5], half, [1.0, 0.0, 0.0, 0.0], [0.8, 0.8, 0.8, 1.0]);
+        }
+        match self.terrain {
+            Terrain::Flat => {}
+            Terrain::Slope { deg } => {
+                let th = deg.to_radians();
+                let (len, thick) = (LENGTH / th.cos(), 0.5);
+                // The top face's lower edge on the line x = START_X, z = 0.
+                let (s, c) = th.sin_cos();
+                let centre = [START_X + 0.5 * len * c + 0.5 * thick * s, 0.0, 0.5 * len * s - 0.5 * thick * c];
+                // Rotation about y by −θ turns +x towards +z.
+                let quat = [(0.5 * th).cos(), 0.0, -(0.5 * th).sin(), 0.0];
+                add_box(spec, centre, [0.5 * len, WIDE, 0.5 * thick], quat, rgba);
+            }
+            Terrain::Stairs { rise_m, tread_m } => {
+                for k in 0..Terrain::steps(tread_m) {
+                    let top = (k as f64 + 1.0) * rise_m;
+                    let bottom = if rise_m > 0.0 { -0.1 } else { top - 0.3 };
+                    let x0 = START_X + k as f64 * tread_m;
+                    let shade = if k % 2 == 0 { [0.55, 0.6, 0.55, 1.0] } else { [0.5, 0.55, 0.5, 1.0] };
+                    add_box(spec, [x0 + 0.5 * tread_m, 0.0, 0.5 * (top + bottom)], [0.5 * tread_m, WIDE, 0.5 * (top - bottom)], [1.0, 0.0, 0.0, 0.0], shade);
+                }
+            }
+            Terrain::Rough { .. } => {
+                let g = self.grid.as_ref().ok_or_else(|| Error::runtime("internal: rough terrain without its grid"))?;
+                let name = format!("{PREFIX}_hfield");
+                let max = g.max_height();
+                let top = if max > 0.0 { max } else { 1e-6 };
+                spec.add_hfield()
+                    .with_name(&name)
+                    .with_nrow(g.ny as i32)
+                    .with_ncol(g.nx as i32)
+                    .with_size([0.5 * g.span_x(), 0.5 * g.span_y(), top, 0.1])
+                    .set_userdata(g.z.iter().map(|&z| (z / top) as f32).collect::<Vec<f32>>());
+                spec.world_body_mut()
+                    .add_geom()
+                    .with_type(MjtGeomBase::mjGEOM_HFIELD)
+                    .with_hfieldname(&name)
+                    .with_pos([g.x0 + 0.5 * g.span_x(), 0.0, 0.0])
+                    .with_rgba(rgba)
+                    .with_contype(i32::MAX)
+                    .with_conaffinity(i32::MAX)
+                    .with_name(&format!("{PREFIX}_rough"));
+            }
+        }
+        Ok(down)
+    }
+
     /// Height of the ground under (x, y), m (0 on flat ground).
     pub fn height(&self, x: f64, y: f64) -> f64 {
         let h = match self.terrain {

@@ -259,20 +259,22 @@ pub fn report(d: &Design, others: &[cpg::OtherLock]) -> String {
 
 /// Run `quadcpg design`.
 pub fn execute(args: &DesignArgs) -> Result<()> {
-    if args.starts > 100_000 {
-        return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
-    }
+    let (d, others) = designed(args)?;
     if args.json {
-        let text = serde_json::to_string_pretty(&design_json(args)?).map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
+        // Straight from the struct: the fields in its order (a `Value` would sort them).
+        let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
+            .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
         out!("{text}");
     } else {
-        let (d, others) = designed(args)?;
         out!("{}", report(&d, &others).trim_end_matches('\n'));
     }
     Ok(())
 }
 
 fn designed(args: &DesignArgs) -> Result<(Design, Vec<cpg::OtherLock>)> {
+    if args.starts > 100_000 {
+        return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
+    }
     let mut spec = args.spec.spec()?;
     spec.certify_starts = args.starts;
     let d = cpg::design(&spec)?;
@@ -280,11 +282,8 @@ fn designed(args: &DesignArgs) -> Result<(Design, Vec<cpg::OtherLock>)> {
     Ok((d, others))
 }
 
-/// The `design --json` object of `args` (also what the Python package's `design` returns).
+/// The `design --json` object of `args` (what the Python package's `design` returns).
 pub fn design_json(args: &DesignArgs) -> Result<serde_json::Value> {
-    if args.starts > 100_000 {
-        return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
-    }
     let (d, others) = designed(args)?;
     serde_json::to_value(JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
         .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))

@@ -57,12 +57,7 @@ impl MapArgs {
             }
         }
         crate::error::positive("--duration", self.duration)?;
-        let mut overrides = match &self.config {
-            Some(p) => crate::config::ConfigFile::from_file(p)?,
-            None => Default::default(),
-        };
-        overrides.gait.omega1 = None;
-        let run = self.models.apply(RunSpec { duration: Some(self.duration), overrides, ..RunSpec::default() });
+        let run = self.models.apply(RunSpec { duration: Some(self.duration), config: self.config.clone(), ..RunSpec::default() });
         Ok(MapSpec { gaits, speeds, run, jobs: self.jobs, scan_points: self.scan_points })
     }
 }

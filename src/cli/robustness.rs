@@ -78,13 +78,7 @@ impl RobustnessArgs {
         } else {
             self.condition.clone()
         };
-        // The config is read once here: a trial per seed reading it again would find a pipe
-        // (`--config <(…)`) empty and run silently without it.
-        let overrides = match &self.config {
-            Some(p) => crate::config::ConfigFile::from_file(p)?,
-            None => Default::default(),
-        };
-        let run = self.models.apply(RunSpec { duration: Some(self.duration), overrides, ..RunSpec::default() });
+        let run = self.models.apply(RunSpec { duration: Some(self.duration), config: self.config.clone(), ..RunSpec::default() });
         Ok(RobustnessSpec { gaits, conditions, seeds: parse_seeds(&self.seeds)?, run, jobs: self.jobs })
     }
 }

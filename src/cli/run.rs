@@ -381,30 +381,24 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
     let Some(r) = spec.speed_ramp else { return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s)")) };
     let (lo, hi) = (r.start.min(r.end), r.start.max(r.end));
     let (lo, hi) = (((lo * 10.0).floor() / 10.0).max(0.1), (hi * 10.0).ceil() / 10.0);
-    // What the map depends on: the robot and its files, the config, the range, this version.
-    let stamp = |p: &Option<PathBuf>| -> String {
-        p.as_ref().map_or(String::new(), |p| match std::fs::read(p) {
-            Ok(bytes) => format!("{}:{:016x}", p.display(), fnv(&bytes)),
-            Err(_) => p.display().to_string(),
-        })
+    // What the map depends on: the robot and its files, the config, the range, this version
+    // (the robot part keyed as a sweep trial is).
+    let robot = RunSpec {
+        model: spec.model.clone(),
+        robot: spec.robot.clone(),
+        config: spec.config.clone(),
+        overrides: spec.overrides.clone(),
+        no_floor: spec.no_floor,
+        ..RunSpec::default()
     };
-    let key = format!(
-        "{}|{}|{}|{}|{}|{}|{lo}|{hi}|{}",
-        env!("CARGO_PKG_VERSION"),
-        stamp(&spec.model),
-        stamp(&spec.robot),
-        stamp(&spec.config),
-        serde_json::to_string(&spec.overrides).unwrap_or_default(),
-        spec.no_floor,
-        AUTO_GAITS.join(",")
-    );
+    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), crate::experiment::shard::trial_key(&robot), AUTO_GAITS.join(","));
     let dir = std::env::var_os("XDG_CACHE_HOME")
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
         .unwrap_or_else(std::env::temp_dir)
         .join("quadcpg")
         .join("maps");
-    let path = dir.join(format!("map-{:016x}.json", fnv(key.as_bytes())));
+    let path = dir.join(format!("map-{:016x}.json", crate::experiment::shard::fnv(key.as_bytes())));
     if path.is_file() {
         if !quiet {
             eprintln!("quadcpg: note: auto gait: the energy map of this robot from the cache: {}", path.display());
@@ -417,15 +411,7 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
     let mspec = MapSpec {
         gaits: AUTO_GAITS.iter().map(|g| g.to_string()).collect(),
         speeds: crate::spec::Grid { start: lo, stop: hi, step: 0.1 },
-        run: RunSpec {
-            model: spec.model.clone(),
-            robot: spec.robot.clone(),
-            config: spec.config.clone(),
-            overrides: spec.overrides.clone(),
-            no_floor: spec.no_floor,
-            duration: Some(20.0),
-            ..RunSpec::default()
-        },
+        run: RunSpec { duration: Some(20.0), ..robot },
         jobs: None,
         scan_points: DEFAULT_SCAN_POINTS,
     };
@@ -437,14 +423,4 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
     let text = serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?;
     output::write_atomic("gait map cache", &path, text.as_bytes())?;
     Ok(path)
-}
-
-/// FNV-1a, 64 bits (a cache key, not a checksum against tampering).
-fn fnv(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
 }

@@ -67,13 +67,7 @@ impl SweepArgs {
     pub fn spec(&self) -> Result<SweepSpec> {
         let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
         let omega1 = self.omega1.ok_or_else(|| Error::input("--omega1 START:STOP:STEP (rad/s) is required"))?;
-        // Read once (each gait is prepared apart: a pipe, `--config <(…)`, would be empty the
-        // second time).
-        let overrides = match &self.config {
-            Some(p) => crate::config::ConfigFile::from_file(p)?,
-            None => Default::default(),
-        };
-        let run = self.world.apply(self.models.apply(RunSpec { duration: self.duration, overrides, ..RunSpec::default() }));
+        let run = self.world.apply(self.models.apply(RunSpec { duration: self.duration, config: self.config.clone(), ..RunSpec::default() }));
         Ok(SweepSpec { gaits, omega1, run, jobs: self.jobs, allow_many: self.yes })
     }
 }

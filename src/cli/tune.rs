@@ -46,12 +46,7 @@ impl TuneArgs {
     /// The library's specification of this tuning problem.
     pub fn spec(&self) -> Result<TuneSpec> {
         let speed = self.speed.ok_or_else(|| Error::input("--speed V (m/s) is required"))?;
-        // Read once (the scan prepares many trials: a pipe would be empty after the first).
-        let overrides = match &self.config {
-            Some(p) => crate::config::ConfigFile::from_file(p)?,
-            None => Default::default(),
-        };
-        let run = self.models.apply(RunSpec { gait: self.gait.clone(), duration: self.duration, overrides, ..RunSpec::default() });
+        let run = self.models.apply(RunSpec { gait: self.gait.clone(), duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
         Ok(TuneSpec { speed, run, omega1_range: self.omega1_range, points: self.points, tolerance: self.tolerance, jobs: self.jobs })
     }
 }

@@ -120,6 +120,10 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
         .thread_name(|i| format!("map-{i}"))
         .build()
         .map_err(|e| Error::runtime(format!("cannot start {jobs} worker threads: {e}")))?;
+    // The config read once for every trial; its gait.omega1 is not the map's (the scan sets ω₁).
+    let mut run = spec.run.clone().with_config_read()?;
+    run.overrides.gait.omega1 = None;
+    let spec = &MapSpec { run, ..spec.clone() };
     let prepared: Vec<crate::plan::Prepared> =
         spec.gaits.iter().map(|g| crate::plan::prepare(&RunSpec { gait: g.clone(), omega1: None, ..spec.run.clone() })).collect::<Result<_>>()?;
     // 1. The scans.

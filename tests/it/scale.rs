@@ -86,3 +86,23 @@ fn eval_prints_one_json_line_per_spec() {
     assert!(e["error"].as_str().unwrap().contains("duraton"), "{e}");
     assert_eq!(e["exit_code"], 2);
 }
+
+/// A config given as a pipe (`--config <(…)`, readable once) reaches every trial of a sweep of
+/// two gaits: the CSV equals the one made with the same config as a file (and differs from
+/// none at all).
+#[test]
+fn a_config_pipe_serves_every_trial() {
+    let d = scratch("pipe");
+    std::fs::write(d.join("kp.toml"), "[gait]\nkp = 150\n").unwrap();
+    let sweep = |config: &str, csv: &str| {
+        let cmd = format!("'{BIN}' sweep --gait trot,walk --omega1 15:15:1 --duration 3 -q --jobs 2 --csv {csv} {config}");
+        let out = Command::new("bash").arg("-c").arg(cmd).current_dir(&d).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        std::fs::read(d.join(csv)).unwrap()
+    };
+    let piped = sweep(r#"--config <(printf '[gait]\nkp = 150\n')"#, "piped.csv");
+    let file = sweep("--config kp.toml", "file.csv");
+    let none = sweep("", "none.csv");
+    assert!(piped == file, "the piped config did not reach every trial");
+    assert!(file != none);
+}

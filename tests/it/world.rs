@@ -121,7 +121,7 @@ fn terrain_heights_match_the_compiled_geometry() {
     for t in ["slope:10", "slope:-10", "stairs:0.05:0.3", "rough:0.03:3"] {
         let terrain: Terrain = t.parse().unwrap();
         let p = prepare(&RunSpec { terrain, ..RunSpec::for_gait("trot", 1.0) }).unwrap();
-        let ground = p.plan.terrain.ground();
+        let ground = &p.plan.ground;
         let mut data = MjData::new(&p.model);
         data.forward();
         let mut rng = 12345u64;
