@@ -152,6 +152,29 @@ pub struct Controller {
     /// ω₁ of the design (the commanded path's floor) and the nominal speed there, m/s.
     cmd_omega_base: f64,
     cmd_v_base: f64,
+    /// Per-leg modulation of the oscillators (the learning environment's action); `None`: the
+    /// designed network alone, today's code path.
+    modulation: Option<Modulation>,
+}
+
+/// Per-leg modulation of the oscillators around the designed network (CPG-RL's action space):
+/// oscillator i's amplitude is driven towards s_i = `amplitude[i]` × its designed (locked) value
+/// r₀ᵢ, and its natural frequency moves by `d_omega[i]` rad/s. The amplitude acts through the
+/// growth rate: μ_i = μ + r₀ᵢ² (s_i² − 1). With one s for every leg (and b = 0) the designed
+/// locked state scaled by s is then exactly a locked state again: the coupling term
+/// Σ k (z_j − z_i) / z_i does not change when every z is scaled alike, so each amplitude
+/// equation μ_i − r_i² + Re(coupling) = 0 holds at r_i = s r₀ᵢ, and the phase equations are
+/// untouched. The leg's stroke follows its oscillator's amplitude, up to `amplitude[i]` × the
+/// designed stroke (above 1 only when asked for).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Modulation {
+    pub amplitude: [f64; 4],
+    pub d_omega: [f64; 4],
+}
+
+impl Modulation {
+    /// No change: the designed network.
+    pub const NONE: Modulation = Modulation { amplitude: [1.0; 4], d_omega: [0.0; 4] };
 }
 
 impl Controller {
@@ -198,6 +221,7 @@ impl Controller {
             trim: [0.0; 2],
             cmd_omega_base: plan.design.omega1,
             cmd_v_base: plan.preset.step_length * plan.design.locked_frequency / (TAU * plan.preset.duty_factor),
+            modulation: None,
         }
     }
 
@@ -219,7 +243,16 @@ impl Controller {
             self.follow_command(obs, dt);
         }
         let lg = self.blend.preset.load_gain;
-        if lg > 0.0 {
+        if let Some(m) = self.modulation {
+            let omega = self.omega1 + self.blend.rhythm_offset;
+            let sigma = if lg > 0.0 { obs.load.map(|n| lg * omega * n) } else { [0.0; 4] };
+            let phi_c = std::f64::consts::PI * self.blend.preset.duty_factor;
+            let phases = self.net.phases();
+            self.feedback = std::array::from_fn(|l| -sigma[l] * (phases[l] - phi_c).sin());
+            let r0 = self.blend.amplitudes;
+            let d_mu: [f64; 4] = std::array::from_fn(|l| r0[l] * r0[l] * (m.amplitude[l] * m.amplitude[l] - 1.0));
+            self.net.step_modulated(dt, d_mu, m.d_omega, sigma, phi_c);
+        } else if lg > 0.0 {
             let omega = self.omega1 + self.blend.rhythm_offset;
             let sigma = obs.load.map(|n| lg * omega * n);
             let phi_c = std::f64::consts::PI * self.blend.preset.duty_factor;
@@ -365,7 +398,7 @@ impl Controller {
         let abduction = sway_abduction(&preset, phases, amps, locked_amp);
         let tan_abd = if balance.is_some() { abduction.tan() } else { 0.0 };
         for l in 0..4 {
-            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
+            let a = (amps[l] / locked_amp[l]).clamp(0.0, self.stroke_cap(l));
             let left = l % 2 == 0;
             let side = if left { 1.0 + turn } else { 1.0 - turn };
             let traj = Trajectory {
@@ -457,7 +490,7 @@ impl Controller {
         let (vx, vy) = (c.vx_mps + self.trim[0], c.vy_mps + self.trim[1]);
         let abduction = sway_abduction(&preset, phases, amps, locked_amp);
         for l in 0..4 {
-            let a = (amps[l] / locked_amp[l]).clamp(0.0, 1.0);
+            let a = (amps[l] / locked_amp[l]).clamp(0.0, self.stroke_cap(l));
             // A unit stroke: the foot path's fore-aft coordinate u runs +a/2 → −a/2 in stance.
             let traj = Trajectory {
                 step_length: 1.0,
@@ -540,6 +573,26 @@ impl Controller {
             }
             self.hind_shift = (self.hind_shift - gain * err).clamp(-MAX_HIND_SHIFT, MAX_HIND_SHIFT);
         }
+    }
+
+    /// The largest stroke of leg `l` as a fraction of the designed one: 1, or more when a
+    /// modulation asks for a larger amplitude.
+    #[inline]
+    fn stroke_cap(&self, l: usize) -> f64 {
+        match &self.modulation {
+            Some(m) => m.amplitude[l].max(1.0),
+            None => 1.0,
+        }
+    }
+
+    /// Set (or clear, with `None`) the per-leg modulation of the oscillators, from the next tick.
+    pub fn set_modulation(&mut self, m: Option<Modulation>) {
+        self.modulation = m;
+    }
+
+    /// The modulation in force.
+    pub fn modulation(&self) -> Option<Modulation> {
+        self.modulation
     }
 
     /// Whether [`Observation::forward_speed`] is used (speed control or foot placement is on).

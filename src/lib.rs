@@ -19,6 +19,7 @@ pub mod config;
 pub mod control;
 pub mod cpg;
 pub mod disturb;
+pub mod env;
 pub mod error;
 pub mod experiment;
 pub mod leg;

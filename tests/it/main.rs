@@ -10,3 +10,4 @@ mod reliability;
 mod world;
 mod energy;
 mod scale;
+mod env;

@@ -1,0 +1,420 @@
+//! A learning environment around one run: an agent modulates the designed CPG, leg by leg, every
+//! control period, as in CPG-RL (Bellegarda & Ijspeert, "CPG-RL: Learning Central Pattern
+//! Generators for Quadruped Locomotion", RA-L 2022). The Gymnasium classes of the Python package
+//! (`quadcpg.CpgEnv`, `quadcpg.CpgVecEnv`) are thin shells over [`Env`] and [`VecEnv`].
+//!
+//! **Action** (`ACTION_DIM` = 8 numbers in [−1, 1], clipped): for each leg (LF, RF, LH, RH),
+//! first the four amplitudes, then the four frequencies:
+//! - `a_i` drives oscillator i's amplitude to s_i = `1 + amplitude_range · a_i` times its designed
+//!   value r₀ᵢ (its growth rate becomes μ + r₀ᵢ²(s_i² − 1): for one s on every leg the locked
+//!   state scaled by s exactly, see [`Modulation`]); the leg's stroke follows the oscillator's
+//!   amplitude, up to s_i × the gait's step length;
+//! - `f_i` moves oscillator i's natural frequency by `frequency_range · f_i` × the gait's locked
+//!   rhythm Ω (rad/s).
+//!
+//! The coupling is the designed one, so the phase locking of the gait acts all along; the zero
+//! action is the designed network exactly (the trajectory of a plain run, bit for bit).
+//!
+//! **Observation** (`OBS_DIM` numbers, names in [`OBS_NAMES`]): gravity in the base frame (3),
+//! the base's velocity in its heading frame (forward, left, up; 3) and angular velocity in the
+//! base frame (3), the twelve joint angles and rates in the controller's convention (24), the
+//! four feet's contact (0/1, the gait analyzer's touchdown/liftoff state with hysteresis), each
+//! oscillator's amplitude over its designed value (4) and phase as cos, sin (8), and the
+//! commanded forward speed (1).
+//!
+//! **Reward** per step: `exp(−((v − v_cmd)/speed_tolerance)²) − energy_weight · P̄ / (m g
+//! max(v_cmd, 0.1 m/s))`, with v the mean forward speed over the step (heading frame), P̄ the
+//! mean mechanical power Σ|τ·q̇| over the step and m g the robot's weight: speed tracking in
+//! (0, 1] minus the energy weight × the step's cost of transport at the commanded speed.
+//!
+//! **Termination** on a fall (the analyzer's fall rule: body contact, or the base below its
+//! fraction of the standing height) or diverged physics (said in [`StepInfo::physics_error`]);
+//! **truncation** when the episode's duration (the run's `duration`) is reached.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use crate::control::Modulation;
+use crate::error::{Error, Result};
+use crate::observe;
+use crate::plan::Prepared;
+use crate::sim::Sim;
+use crate::spec::RunSpec;
+
+/// Numbers in an action.
+pub const ACTION_DIM: usize = 8;
+/// Numbers in an observation.
+pub const OBS_DIM: usize = 50;
+
+/// The observation's entries, in order.
+pub const OBS_NAMES: [&str; OBS_DIM] = [
+    "gravity_x", "gravity_y", "gravity_z",
+    "vel_forward", "vel_left", "vel_up",
+    "ang_vel_x", "ang_vel_y", "ang_vel_z",
+    "q_LF_abd", "q_LF_hip", "q_LF_knee", "q_RF_abd", "q_RF_hip", "q_RF_knee",
+    "q_LH_abd", "q_LH_hip", "q_LH_knee", "q_RH_abd", "q_RH_hip", "q_RH_knee",
+    "qd_LF_abd", "qd_LF_hip", "qd_LF_knee", "qd_RF_abd", "qd_RF_hip", "qd_RF_knee",
+    "qd_LH_abd", "qd_LH_hip", "qd_LH_knee", "qd_RH_abd", "qd_RH_hip", "qd_RH_knee",
+    "contact_LF", "contact_RF", "contact_LH", "contact_RH",
+    "amp_LF", "amp_RF", "amp_LH", "amp_RH",
+    "cos_phase_LF", "sin_phase_LF", "cos_phase_RF", "sin_phase_RF",
+    "cos_phase_LH", "sin_phase_LH", "cos_phase_RH", "sin_phase_RH",
+    "cmd_forward_speed",
+];
+
+/// The environment's own settings (the run's are in its [`RunSpec`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvConfig {
+    /// Control period: one action holds this long, s (rounded to whole control ticks).
+    pub control_dt: f64,
+    /// Commanded forward speed, m/s.
+    pub target_speed_mps: f64,
+    /// Width of the speed-tracking term, m/s.
+    pub speed_tolerance_mps: f64,
+    /// Weight of the cost-of-transport term.
+    pub energy_weight: f64,
+    /// Largest relative change of an oscillator's amplitude (action ±1).
+    pub amplitude_range: f64,
+    /// Largest change of an oscillator's frequency, as a fraction of the locked rhythm.
+    pub frequency_range: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig { control_dt: 0.02, target_speed_mps: 0.5, speed_tolerance_mps: 0.25, energy_weight: 0.1, amplitude_range: 0.5, frequency_range: 0.3 }
+    }
+}
+
+impl EnvConfig {
+    fn validate(&self) -> Result<()> {
+        let pos = |name: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(Error::input(format!("{name} must be a positive number, got {v}"))) };
+        pos("control_dt", self.control_dt)?;
+        pos("speed_tolerance", self.speed_tolerance_mps)?;
+        if !self.target_speed_mps.is_finite() {
+            return Err(Error::input(format!("target_speed must be a finite number, got {}", self.target_speed_mps)));
+        }
+        if !(self.energy_weight.is_finite() && self.energy_weight >= 0.0) {
+            return Err(Error::input(format!("energy_weight must be ≥ 0, got {}", self.energy_weight)));
+        }
+        if !(self.amplitude_range.is_finite() && (0.0..1.0).contains(&self.amplitude_range)) {
+            return Err(Error::input(format!("amplitude_range must be in [0, 1), got {}", self.amplitude_range)));
+        }
+        if !(self.frequency_range.is_finite() && (0.0..1.0).contains(&self.frequency_range)) {
+            return Err(Error::input(format!("frequency_range must be in [0, 1), got {}", self.frequency_range)));
+        }
+        Ok(())
+    }
+}
+
+/// What a step measured besides the observation.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepInfo {
+    /// Sim time at the step's end, s.
+    pub t: f64,
+    /// Mean forward speed over the step (heading frame), m/s.
+    pub forward_speed_mps: f64,
+    /// Mean mechanical power Σ|τ·q̇| over the step, W.
+    pub power_w: f64,
+    /// The step's cost of transport at the commanded speed (the energy term before its weight).
+    pub cost_of_transport: f64,
+    /// The analyzer's fall rule fired.
+    pub fell: bool,
+    /// Physics diverged (MuJoCo warning, NaN, runaway joint speed): the message. The episode is
+    /// terminated and the observation is the last finite one.
+    pub physics_error: Option<String>,
+}
+
+/// The result of one step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Step {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+/// One environment: a prepared run, simulated one control period at a time.
+pub struct Env {
+    // Declared before `prepared`, so dropped before it: the Sim borrows the model inside it.
+    sim: Option<Sim<'static>>,
+    prepared: Arc<Prepared>,
+    cfg: EnvConfig,
+    ticks_per_step: u32,
+    /// Steps per episode (the run's duration over the control period).
+    max_steps: u64,
+    step_count: u64,
+    /// Seeds for resets without one (seeded by the first explicit seed, or the run's).
+    seeds: crate::cpg::SplitMix64,
+    done: bool,
+    last_obs: [f64; OBS_DIM],
+}
+
+impl Env {
+    /// An environment for the run `spec` (gait, robot, terrain, config, duration = episode
+    /// length; its seed seeds the resets without one). Call [`Env::reset`] before stepping.
+    pub fn new(spec: &RunSpec, cfg: EnvConfig) -> Result<Env> {
+        cfg.validate()?;
+        if spec.auto_gait || spec.omega1_ramp.is_some() || !spec.transitions.is_empty() || spec.speed.is_some() || spec.speed_ramp.is_some() {
+            return Err(Error::input("the environment runs one gait at its designed ω₁: schedules, --speed, --speed-ramp and --auto-gait do not apply"));
+        }
+        let prepared = Arc::new(crate::prepare(spec)?);
+        Self::with_prepared(prepared, cfg)
+    }
+
+    /// An environment over an already prepared run (shared by the copies of a [`VecEnv`]).
+    pub fn with_prepared(prepared: Arc<Prepared>, cfg: EnvConfig) -> Result<Env> {
+        cfg.validate()?;
+        let plan = &prepared.plan;
+        let dt_ctrl = plan.timestep * plan.substeps as f64;
+        let ticks_per_step = (cfg.control_dt / dt_ctrl).round().max(1.0) as u32;
+        let max_steps = ((plan.duration / (dt_ctrl * ticks_per_step as f64)).round() as u64).max(1);
+        let seeds = crate::cpg::SplitMix64::new(plan.seed);
+        Ok(Env { sim: None, prepared, cfg, ticks_per_step, max_steps, step_count: 0, seeds, done: true, last_obs: [0.0; OBS_DIM] })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+
+    /// The prepared run (robot, plan).
+    pub fn prepared(&self) -> &Arc<Prepared> {
+        &self.prepared
+    }
+
+    /// Control ticks per step, and the control period they make, s.
+    pub fn control_period(&self) -> (u32, f64) {
+        let p = &self.prepared.plan;
+        (self.ticks_per_step, self.ticks_per_step as f64 * p.timestep * p.substeps as f64)
+    }
+
+    /// Steps per episode.
+    pub fn max_steps(&self) -> u64 {
+        self.max_steps
+    }
+
+    /// The simulation of the episode in progress (`None` before the first reset).
+    pub fn sim(&self) -> Option<&Sim<'_>> {
+        self.sim.as_ref().map(|s| {
+            // SAFETY: shortening the borrow's lifetime to `self`'s, which owns the model.
+            unsafe { &*(s as *const Sim<'static> as *const Sim<'_>) }
+        })
+    }
+
+    /// Start an episode: the run from its standing pose, its CPG perturbed by `seed` (by the next
+    /// seed of the environment's own sequence when `None`). Returns the first observation.
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<[f64; OBS_DIM]> {
+        let seed = match seed {
+            Some(s) => {
+                self.seeds = crate::cpg::SplitMix64::new(s);
+                s
+            }
+            None => self.seeds.next_u64(),
+        };
+        self.sim = None;
+        let mut plan = self.prepared.plan.clone();
+        plan.seed = seed;
+        // SAFETY: the model lives in the `Arc<Prepared>` this environment holds for as long as the
+        // Sim exists (the Sim is dropped first: field order, and `self.sim = None` above before
+        // any replacement); an `Arc`'s contents never move. The 'static never leaves this type
+        // (`Env::sim` hands it out with `self`'s lifetime).
+        let model: &'static mujoco_rs::prelude::MjModel = unsafe { &*(&self.prepared.model as *const _) };
+        let mut sim = Sim::new(model, self.prepared.robot.clone(), plan)?;
+        sim.controller.set_modulation(Some(Modulation::NONE));
+        self.sim = Some(sim);
+        self.step_count = 0;
+        self.done = false;
+        self.last_obs = self.observe();
+        Ok(self.last_obs)
+    }
+
+    /// The modulation an action asks for (clipped to [−1, 1]; NaN counts as 0).
+    pub fn modulation_of(&self, action: &[f64; ACTION_DIM]) -> Modulation {
+        let a = action.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) });
+        let rhythm = self.prepared.plan.preset.rhythm;
+        Modulation {
+            amplitude: std::array::from_fn(|l| 1.0 + self.cfg.amplitude_range * a[l]),
+            d_omega: std::array::from_fn(|l| self.cfg.frequency_range * rhythm * a[4 + l]),
+        }
+    }
+
+    /// Hold `action` for one control period. Errors if the episode is over (or never started):
+    /// call [`Env::reset`].
+    pub fn step(&mut self, action: &[f64; ACTION_DIM]) -> Result<([f64; OBS_DIM], Step)> {
+        if self.done {
+            return Err(Error::input("step() on an environment whose episode is over (or never started): call reset() first"));
+        }
+        let m = self.modulation_of(action);
+        let ticks = self.ticks_per_step;
+        let sim = self.sim.as_mut().expect("a started episode has a Sim");
+        sim.controller.set_modulation(Some(m));
+        let (mut speed, mut power) = (0.0, 0.0);
+        let mut physics_error = None;
+        let mut n = 0;
+        for _ in 0..ticks {
+            if let Err(e) = sim.tick() {
+                physics_error = Some(e.to_string());
+                break;
+            }
+            n += 1;
+            let yaw = sim.analyzer.yaw();
+            speed += observe::planar_velocity(&sim.data, &sim.robot, yaw).0;
+            power += sim.analyzer.last_sample().map_or(0.0, |s| s.power);
+            if sim.analyzer.fell() {
+                break;
+            }
+        }
+        let fell = sim.analyzer.fell();
+        let t = sim.time();
+        let weight = sim.robot.mass * crate::analysis::G;
+        let k = n.max(1) as f64;
+        let (speed, power) = (speed / k, power / k);
+        let cot = power / (weight * self.cfg.target_speed_mps.max(0.1));
+        let e = (speed - self.cfg.target_speed_mps) / self.cfg.speed_tolerance_mps;
+        let reward = (-e * e).exp() - self.cfg.energy_weight * cot;
+        self.step_count += 1;
+        let terminated = fell || physics_error.is_some();
+        let truncated = !terminated && self.step_count >= self.max_steps;
+        self.done = terminated || truncated;
+        if physics_error.is_none() {
+            self.last_obs = self.observe();
+        }
+        let info = StepInfo { t, forward_speed_mps: speed, power_w: power, cost_of_transport: cot, fell, physics_error };
+        // A diverged step earns nothing (its measurements are not to be trusted).
+        let reward = if info.physics_error.is_some() { 0.0 } else { reward };
+        Ok((self.last_obs, Step { reward, terminated, truncated, info }))
+    }
+
+    /// The observation of the current state (see the module's documentation).
+    pub fn observe(&self) -> [f64; OBS_DIM] {
+        let mut o = [0.0; OBS_DIM];
+        let Some(sim) = self.sim.as_ref() else { return o };
+        let robot = &sim.robot;
+        let d = robot.base_dof;
+        let qvel = sim.data.qvel();
+        let qpos = sim.data.qpos();
+        let r = sim.data.xmat()[robot.base_body];
+        // Gravity's direction (0, 0, −1) in the base frame: −(third row of R).
+        o[0] = -r[6];
+        o[1] = -r[7];
+        o[2] = -r[8];
+        let (vf, vl) = observe::planar_velocity(&sim.data, robot, sim.analyzer.yaw());
+        o[3] = vf;
+        o[4] = vl;
+        o[5] = qvel[d + 2];
+        o[6..9].copy_from_slice(&qvel[d + 3..d + 6]);
+        for i in 0..12 {
+            let sg = robot.sign[i];
+            o[9 + i] = sg * (qpos[robot.qpos_adr[i]] - robot.offset[i]);
+            o[21 + i] = sg * qvel[robot.dof_adr[i]];
+        }
+        for l in 0..4 {
+            o[33 + l] = sim.analyzer.in_stance(l) as u8 as f64;
+        }
+        let net = sim.controller.network();
+        let amps = net.amplitudes();
+        let phases = net.phases();
+        let locked = sim.controller.blend().amplitudes;
+        for l in 0..4 {
+            o[37 + l] = amps[l] / locked[l];
+            let (s, c) = phases[l].sin_cos();
+            o[41 + 2 * l] = c;
+            o[42 + 2 * l] = s;
+        }
+        o[49] = self.cfg.target_speed_mps;
+        o
+    }
+
+    /// The episode is over (terminated or truncated), or never started.
+    pub fn done(&self) -> bool {
+        self.done
+    }
+}
+
+/// `n` copies of one environment (one model, prepared once), stepped in parallel. Episodes that
+/// end are reset on the next step (Gymnasium's "next step" autoreset): that step returns the new
+/// episode's first observation, reward 0, and neither terminated nor truncated.
+pub struct VecEnv {
+    envs: Vec<Env>,
+    needs_reset: Vec<bool>,
+}
+
+/// The results of one step of every copy.
+#[derive(Clone, Debug, Default)]
+pub struct VecStep {
+    /// `n × OBS_DIM`, row by row.
+    pub obs: Vec<f64>,
+    pub reward: Vec<f64>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    pub forward_speed_mps: Vec<f64>,
+}
+
+impl VecEnv {
+    pub fn new(spec: &RunSpec, cfg: EnvConfig, n: usize) -> Result<VecEnv> {
+        if n == 0 {
+            return Err(Error::input("num_envs must be at least 1"));
+        }
+        let first = Env::new(spec, cfg.clone())?;
+        let prepared = first.prepared.clone();
+        let mut envs = vec![first];
+        for _ in 1..n {
+            envs.push(Env::with_prepared(prepared.clone(), cfg.clone())?);
+        }
+        Ok(VecEnv { needs_reset: vec![true; n], envs })
+    }
+
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    pub fn envs(&self) -> &[Env] {
+        &self.envs
+    }
+
+    /// Reset every copy; copy i gets `seed + i` (its own sequence when `None`).
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f64>> {
+        let obs: Result<Vec<[f64; OBS_DIM]>> = self.envs.par_iter_mut().enumerate().map(|(i, e)| e.reset(seed.map(|s| s.wrapping_add(i as u64)))).collect();
+        self.needs_reset.iter_mut().for_each(|r| *r = false);
+        Ok(obs?.concat())
+    }
+
+    /// Step every copy with its row of `actions` (`n × ACTION_DIM`).
+    pub fn step(&mut self, actions: &[f64]) -> Result<VecStep> {
+        let n = self.envs.len();
+        if actions.len() != n * ACTION_DIM {
+            return Err(Error::input(format!("actions: expected {n} × {ACTION_DIM} = {} numbers, got {}", n * ACTION_DIM, actions.len())));
+        }
+        let results: Vec<Result<([f64; OBS_DIM], Step)>> = self
+            .envs
+            .par_iter_mut()
+            .zip(self.needs_reset.par_iter_mut())
+            .zip(actions.par_chunks(ACTION_DIM))
+            .map(|((env, reset), a)| {
+                if *reset {
+                    *reset = false;
+                    return env.reset(None).map(|o| (o, Step::default()));
+                }
+                let a: [f64; ACTION_DIM] = a.try_into().expect("chunks of ACTION_DIM");
+                let (o, s) = env.step(&a)?;
+                *reset = s.terminated || s.truncated;
+                Ok((o, s))
+            })
+            .collect();
+        let mut out = VecStep { obs: Vec::with_capacity(n * OBS_DIM), ..Default::default() };
+        for r in results {
+            let (o, s) = r?;
+            out.obs.extend_from_slice(&o);
+            out.reward.push(s.reward);
+            out.terminated.push(s.terminated);
+            out.truncated.push(s.truncated);
+            out.forward_speed_mps.push(s.info.forward_speed_mps);
+        }
+        Ok(out)
+    }
+}
