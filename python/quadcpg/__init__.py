@@ -13,8 +13,54 @@ for config-file fields, and returns what the CLI writes as JSON::
     quadcpg.design(target="pi,pi/2,pi")["k"]
 
 Bad input raises ValueError with the CLI's one-line message; a failed run RuntimeError.
+
+``quadcpg.CpgEnv`` and ``quadcpg.CpgVecEnv`` are Gymnasium environments in which an agent
+modulates the designed CPG leg by leg (see ``quadcpg.env``; they need ``gymnasium`` and
+``numpy``: ``pip install "./python[gym]"``)::
+
+    env = quadcpg.CpgEnv(gait="trot", target_speed=0.8)
+    obs, info = env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 """
 
-from ._core import __version__, design, run, sweep, tune
 
-__all__ = ["design", "run", "sweep", "tune", "__version__"]
+
+def _preload_mujoco():
+    # The extension links libmujoco.so.3.17.0. Load it first from MUJOCO_DYNAMIC_LINK_DIR, else
+    # from the `mujoco==3.17.0` wheel (a dependency; found without importing its bindings), so
+    # the installed package does not depend on the clone it was built from; the extension's own
+    # rpath (the clone's third_party/) is the last resort.
+    import ctypes
+    import importlib.util
+    import os
+
+    name = "libmujoco.so.3.17.0"
+    dirs = [os.environ.get("MUJOCO_DYNAMIC_LINK_DIR", "")]
+    spec = importlib.util.find_spec("mujoco")
+    if spec is not None and spec.submodule_search_locations:
+        dirs += list(spec.submodule_search_locations)
+    for d in dirs:
+        path = os.path.join(d, name)
+        if d and os.path.exists(path):
+            ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
+            return
+
+
+_preload_mujoco()
+
+from ._core import __version__, design, run, sweep, tune  # noqa: E402
+
+__all__ = ["design", "run", "sweep", "tune", "CpgEnv", "CpgVecEnv", "__version__"]
+
+
+def __getattr__(name):
+    # The environments are imported on first use, so that `import quadcpg` needs no gymnasium.
+    if name in ("CpgEnv", "CpgVecEnv", "env"):
+        import importlib
+
+        try:
+            env = importlib.import_module(".env", __name__)
+        except ImportError as e:
+            raise ImportError(f"quadcpg.{name} needs gymnasium and numpy: pip install 'gymnasium>=1.0' numpy ({e})") from e
+        return env if name == "env" else getattr(env, name)
+    raise AttributeError(f"module 'quadcpg' has no attribute {name!r}")

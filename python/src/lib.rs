@@ -9,7 +9,9 @@
 use clap::Parser;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyList, PyTuple};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyList, PyTuple};
+
+use quadcpg::env::{EnvConfig, ACTION_DIM, OBS_DIM, OBS_NAMES};
 use std::sync::atomic::AtomicBool;
 
 use quadcpg::cli::design::DesignArgs;
@@ -34,11 +36,16 @@ fn clap_err(e: clap::Error) -> PyErr {
 
 /// Keyword arguments as command-line flags (`config` is left out: the caller applies it).
 fn argv(cmd: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
+    argv_except(cmd, kwargs, &[])
+}
+
+/// [`argv`] leaving out the keys in `skip` too.
+fn argv_except(cmd: &str, kwargs: Option<&Bound<'_, PyDict>>, skip: &[&str]) -> PyResult<Vec<String>> {
     let mut out = vec![format!("quadcpg-{cmd}")];
     let Some(kw) = kwargs else { return Ok(out) };
     for (k, v) in kw.iter() {
         let key: String = k.extract()?;
-        if key == "config" {
+        if key == "config" || skip.contains(&key.as_str()) {
             continue;
         }
         let flag = format!("--{}", key.replace('_', "-"));
@@ -164,6 +171,172 @@ fn design(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObje
     to_py(py, &v.map_err(err)?)
 }
 
+/// The environment's own keyword arguments (the rest are `run`'s flags).
+const ENV_KEYS: [&str; 7] = ["control_dt", "target_speed", "speed_tolerance", "energy_weight", "amplitude_range", "frequency_range", "num_envs"];
+
+/// The run specification and environment settings of `Env(**kwargs)` / `VecEnv(**kwargs)`.
+fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(quadcpg::RunSpec, EnvConfig)> {
+    let cli = RunCli::try_parse_from(argv_except("env", kwargs, &ENV_KEYS)?).map_err(clap_err)?;
+    let mut spec = cli.args.spec();
+    if let Some(o) = overrides(kwargs)? {
+        spec.overrides = o;
+    }
+    let mut cfg = EnvConfig::default();
+    if let Some(kw) = kwargs {
+        let get = |key: &str, into: &mut f64| -> PyResult<()> {
+            if let Some(v) = kw.get_item(key)?.filter(|v| !v.is_none()) {
+                *into = v.extract::<f64>().map_err(|_| PyValueError::new_err(format!("{key} must be a number, got {v}")))?;
+            }
+            Ok(())
+        };
+        get("control_dt", &mut cfg.control_dt)?;
+        get("target_speed", &mut cfg.target_speed_mps)?;
+        get("speed_tolerance", &mut cfg.speed_tolerance_mps)?;
+        get("energy_weight", &mut cfg.energy_weight)?;
+        get("amplitude_range", &mut cfg.amplitude_range)?;
+        get("frequency_range", &mut cfg.frequency_range)?;
+    }
+    Ok((spec, cfg))
+}
+
+fn f32_bytes<'py>(py: Python<'py>, x: &[f64]) -> Bound<'py, PyBytes> {
+    let mut b = Vec::with_capacity(4 * x.len());
+    for v in x {
+        b.extend_from_slice(&(*v as f32).to_ne_bytes());
+    }
+    PyBytes::new(py, &b)
+}
+
+fn f64s(bytes: &[u8], what: &str) -> PyResult<Vec<f64>> {
+    if bytes.len() % 8 != 0 {
+        return Err(PyValueError::new_err(format!("{what}: expected float64 bytes, got {} bytes", bytes.len())));
+    }
+    Ok(bytes.chunks_exact(8).map(|c| f64::from_ne_bytes(c.try_into().unwrap())).collect())
+}
+
+/// The core of `quadcpg.CpgEnv`: `Env(gait="trot", duration=20, control_dt=0.02, target_speed=0.5,
+/// speed_tolerance=0.25, energy_weight=0.1, amplitude_range=0.5, frequency_range=0.3, **run_flags,
+/// config=None)`. Observations come back as float32 bytes, actions go in as float64 bytes (the
+/// Python class wraps both in NumPy).
+#[pyclass(module = "quadcpg._core")]
+struct Env {
+    inner: quadcpg::env::Env,
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (**kwargs))]
+    fn new(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let (spec, cfg) = env_spec(kwargs)?;
+        let inner = py.allow_threads(|| quadcpg::env::Env::new(&spec, cfg)).map_err(err)?;
+        Ok(Env { inner })
+    }
+
+    /// Start an episode; returns the first observation (float32 bytes).
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyBytes>> {
+        let inner = &mut self.inner;
+        let obs = py.allow_threads(|| inner.reset(seed)).map_err(err)?;
+        Ok(f32_bytes(py, &obs))
+    }
+
+    /// One control period: (obs bytes, reward, terminated, truncated, info).
+    fn step<'py>(&mut self, py: Python<'py>, action: &[u8]) -> PyResult<(Bound<'py, PyBytes>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let a = f64s(action, "action")?;
+        let a: [f64; ACTION_DIM] = a.try_into().map_err(|a: Vec<f64>| PyValueError::new_err(format!("action: expected {ACTION_DIM} numbers, got {}", a.len())))?;
+        let inner = &mut self.inner;
+        let (obs, st) = py.allow_threads(|| inner.step(&a)).map_err(err)?;
+        let info = PyDict::new(py);
+        info.set_item("t", st.info.t)?;
+        info.set_item("forward_speed_mps", st.info.forward_speed_mps)?;
+        info.set_item("power_w", st.info.power_w)?;
+        info.set_item("cost_of_transport", st.info.cost_of_transport)?;
+        info.set_item("fell", st.info.fell)?;
+        if let Some(e) = &st.info.physics_error {
+            info.set_item("physics_error", e)?;
+        }
+        Ok((f32_bytes(py, &obs), st.reward, st.terminated, st.truncated, info))
+    }
+
+    /// The control period, s.
+    #[getter]
+    fn control_dt(&self) -> f64 {
+        self.inner.control_period().1
+    }
+
+    /// Steps per episode.
+    #[getter]
+    fn max_steps(&self) -> u64 {
+        self.inner.max_steps()
+    }
+
+    /// The robot's mass, kg, and the gait's locked rhythm, rad/s.
+    #[getter]
+    fn mass_kg(&self) -> f64 {
+        self.inner.prepared().robot.mass
+    }
+
+    #[getter]
+    fn rhythm_radps(&self) -> f64 {
+        self.inner.prepared().plan.preset.rhythm
+    }
+}
+
+/// The core of `quadcpg.CpgVecEnv`: `VecEnv(num_envs, **Env's keyword arguments)`, every copy
+/// stepped in parallel (Rust threads, the GIL released), next-step autoreset.
+#[pyclass(module = "quadcpg._core")]
+struct VecEnv {
+    inner: quadcpg::env::VecEnv,
+}
+
+#[pymethods]
+impl VecEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, **kwargs))]
+    fn new(py: Python<'_>, num_envs: usize, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let (spec, cfg) = env_spec(kwargs)?;
+        let inner = py.allow_threads(|| quadcpg::env::VecEnv::new(&spec, cfg, num_envs)).map_err(err)?;
+        Ok(VecEnv { inner })
+    }
+
+    /// Reset every copy (copy i with `seed + i`); returns `num_envs × obs_dim` float32 bytes.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyBytes>> {
+        let inner = &mut self.inner;
+        let obs = py.allow_threads(|| inner.reset(seed)).map_err(err)?;
+        Ok(f32_bytes(py, &obs))
+    }
+
+    /// Step every copy with its row of `actions` (float64 bytes, `num_envs × action_dim`):
+    /// (obs f32 bytes, rewards f64 bytes, terminated bytes, truncated bytes, forward speeds f64
+    /// bytes).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(&mut self, py: Python<'py>, actions: &[u8]) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+        let a = f64s(actions, "actions")?;
+        let inner = &mut self.inner;
+        let out = py.allow_threads(|| inner.step(&a)).map_err(err)?;
+        let f64_bytes = |x: &[f64]| PyBytes::new(py, &x.iter().flat_map(|v| v.to_ne_bytes()).collect::<Vec<u8>>());
+        let bools = |x: &[bool]| PyBytes::new(py, &x.iter().map(|&b| b as u8).collect::<Vec<u8>>());
+        Ok((f32_bytes(py, &out.obs), f64_bytes(&out.reward), bools(&out.terminated), bools(&out.truncated), f64_bytes(&out.forward_speed_mps)))
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    #[getter]
+    fn control_dt(&self) -> f64 {
+        self.inner.envs()[0].control_period().1
+    }
+
+    #[getter]
+    fn max_steps(&self) -> u64 {
+        self.inner.envs()[0].max_steps()
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     quadcpg::sim::forward_mujoco_log();
@@ -171,6 +344,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(design, m)?)?;
+    m.add_class::<Env>()?;
+    m.add_class::<VecEnv>()?;
+    m.add("OBS_DIM", OBS_DIM)?;
+    m.add("ACTION_DIM", ACTION_DIM)?;
+    m.add("OBS_NAMES", OBS_NAMES.to_vec())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,124 @@
+"""The Gymnasium environments: Gymnasium's own checker, determinism, a random policy, the vector
+form against single copies, and errors."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+import quadcpg  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+
+def test_check_env_passes():
+    with warnings.catch_warnings():
+        # Velocities and joint angles have no bounds: Gymnasium warns about infinite limits.
+        warnings.simplefilter("ignore", UserWarning)
+        check_env(quadcpg.CpgEnv(gait="trot", duration=2), skip_render_check=True)
+        check_env(gym.make("quadcpg/Cpg-v0", gait="walk", duration=2).unwrapped, skip_render_check=True)
+
+
+def episode(seed, steps=100, action_seed=0, **kw):
+    env = quadcpg.CpgEnv(gait="trot", duration=5, **kw)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(action_seed)
+    out, rewards = [obs], []
+    for _ in range(steps):
+        obs, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 8))
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards)
+
+
+def test_the_same_seed_gives_the_same_trajectory():
+    a, ra = episode(3)
+    b, rb = episode(3)
+    assert np.array_equal(a, b) and np.array_equal(ra, rb)
+    c, _ = episode(4)
+    assert not np.array_equal(a, c)
+
+
+def test_a_random_policy_for_1000_steps():
+    env = quadcpg.CpgEnv(gait="walk", duration=8)
+    env.action_space.seed(0)
+    obs, _ = env.reset(seed=0)
+    episodes, falls = 1, 0
+    for _ in range(1000):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        assert obs.dtype == np.float32 and obs.shape == (quadcpg.env.OBS_DIM,)
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        assert env.observation_space.contains(obs)
+        assert r <= 1.0
+        for key in ["t", "forward_speed_mps", "power_w", "cost_of_transport", "fell"]:
+            assert key in info
+        if term or trunc:
+            falls += int(term)
+            episodes += 1
+            obs, _ = env.reset()
+    # 1000 steps of 20 ms are 20 s: at least two 8 s episodes ended.
+    assert episodes >= 3
+
+
+def test_the_zero_action_keeps_the_designed_gait():
+    # The designed trot (zero action) goes at its preset's speed; the speed over the last 2 s
+    # agrees with the plain run's mean over its analysis window within 5 %.
+    env = quadcpg.CpgEnv(gait="trot", duration=8)
+    env.reset(seed=1)
+    speeds = []
+    for _ in range(env.max_steps):
+        _, _, term, trunc, info = env.step(np.zeros(8))
+        assert not term
+        speeds.append(info["forward_speed_mps"])
+    v = float(np.mean(speeds[-100:]))
+    s = quadcpg.run(gait="trot", duration=8)
+    assert abs(v - s["mean_forward_speed_mps"]) < 0.05 * s["mean_forward_speed_mps"], (v, s["mean_forward_speed_mps"])
+
+
+def test_the_vector_env_is_single_envs_side_by_side():
+    n = 3
+    venv = quadcpg.CpgVecEnv(n, gait="trot", duration=0.4)
+    singles = [quadcpg.CpgEnv(gait="trot", duration=0.4) for _ in range(n)]
+    obs, _ = venv.reset(seed=10)
+    assert obs.shape == (n, quadcpg.env.OBS_DIM) and venv.observation_space.contains(obs)
+    for i, e in enumerate(singles):
+        o, _ = e.reset(seed=10 + i)
+        assert np.array_equal(obs[i], o)
+    rng = np.random.default_rng(1)
+    done = [False] * n
+    autoresets = 0
+    for _ in range(45):
+        acts = rng.uniform(-1, 1, (n, 8))
+        obs, rew, term, trunc, infos = venv.step(acts)
+        assert rew.shape == (n,) and term.dtype == bool and "forward_speed_mps" in infos
+        for i, e in enumerate(singles):
+            if done[i]:
+                o, r = e.reset()[0], 0.0
+                done[i] = False
+                autoresets += 1
+            else:
+                o, r, t1, t2, _ = e.step(acts[i])
+                assert (t1, t2) == (term[i], trunc[i])
+                done[i] = t1 or t2
+            assert np.array_equal(obs[i], o) and rew[i] == r
+    assert autoresets >= n
+
+
+def test_bad_input_raises():
+    with pytest.raises(ValueError, match="control_dt"):
+        quadcpg.CpgEnv(control_dt=-1)
+    with pytest.raises(ValueError, match="no-such"):
+        quadcpg.CpgEnv(no_such=1)
+    with pytest.raises(ValueError, match="gait"):
+        quadcpg.CpgEnv(gait="gallopp")
+    env = quadcpg.CpgEnv(gait="trot", duration=1)
+    with pytest.raises(ValueError, match="reset"):
+        env.step(np.zeros(8))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros(5))
+    with pytest.raises(ValueError, match="num_envs"):
+        quadcpg.CpgVecEnv(0)
