@@ -26,6 +26,12 @@ use crate::pd::JointCommand;
 use crate::schedule::{Blend, Schedule, SpeedControl, Transition, LOCK_TOL};
 use crate::sim::RunPlan;
 
+/// Capacity of the lock window (control ticks): a stride of up to 4 s at 500 Hz.
+const LOCK_WINDOW_TICKS: usize = 2048;
+/// A phase difference whose unit vectors over the last stride average to less than this length
+/// is still moving (a steady wobble of ±0.3 rad keeps 0.98): not locked.
+const LOCK_MIN_RESULTANT: f64 = 0.9;
+
 /// Footfall feedback starts after this many strides.
 pub const FOOTFALL_SETTLE_STRIDES: f64 = 8.0;
 /// Largest time shift of the hind pair's foot paths, cycles.
@@ -137,9 +143,12 @@ pub struct Controller {
     feedback: [f64; 4],
     /// The oscillator phases the last targets were made from, rad.
     phases: [f64; 4],
-    /// Phase differences minus their target, averaged over about a stride (the lock test of a
-    /// transition under load feedback), rad.
-    diff_avg: Option<[f64; 3]>,
+    /// Phase differences minus their target over the last stride, (t, error) per tick, and
+    /// their sum: the lock test of a transition under load feedback (a boxcar over exactly one
+    /// stride removes the feedback's within-stride wobble and forgets the transition after one
+    /// stride). Preallocated; cleared at each transition.
+    lock_window: std::collections::VecDeque<(f64, [[f64; 2]; 3])>,
+    lock_sum: [[f64; 2]; 3],
     /// Velocity commands (`--cmd`, `--cmd-schedule`); `None`: straight ahead with the heading
     /// hold, today's code path.
     cmd: Option<CommandTimeline>,
@@ -213,7 +222,8 @@ impl Controller {
             ik_clamped: 0,
             feedback: [0.0; 4],
             phases: [0.0; 4],
-            diff_avg: None,
+            lock_window: std::collections::VecDeque::with_capacity(LOCK_WINDOW_TICKS),
+            lock_sum: [[0.0; 2]; 3],
             out: JointTargets::default(),
             cmd_now: plan.command.as_ref().map_or_else(Command::default, |c| c.at(0.0)),
             cmd: plan.command.clone(),
@@ -282,7 +292,8 @@ impl Controller {
                 None => self.omega1 = w,
             }
             if stage != self.stage && self.transitions.len() < self.transitions.capacity() {
-                self.diff_avg = None;
+                self.lock_window.clear();
+                self.lock_sum = [[0.0; 2]; 3];
                 self.transitions.push(Transition {
                     from: sch.stages[self.stage].gait,
                     to: sch.stages[stage].gait,
@@ -325,14 +336,35 @@ impl Controller {
             let mut err = cpg::phase_error(self.net.phase_diffs(), self.blend.target);
             if self.blend.preset.load_gain > 0.0 {
                 // Load feedback makes the phase differences wobble within each stride: the lock
-                // is judged on their average over about a stride (signed, around the target).
+                // is judged on their circular mean over the last stride (around the target), once
+                // the window spans one; a pattern still drifting through the window has a short
+                // mean resultant and is not locked.
                 let d = self.net.phase_diffs();
-                let x: [f64; 3] = std::array::from_fn(|e| cpg::network::wrap(d[e] - self.blend.target[e]));
-                let avg = self.diff_avg.get_or_insert(x);
-                for e in 0..3 {
-                    avg[e] += (x[e] - avg[e]) * (dt / stride).min(1.0);
+                let x: [[f64; 2]; 3] = std::array::from_fn(|e| {
+                    let (s, c) = (d[e] - self.blend.target[e]).sin_cos();
+                    [s, c]
+                });
+                if self.lock_window.len() == self.lock_window.capacity() {
+                    pop_lock_sample(&mut self.lock_window, &mut self.lock_sum);
                 }
-                err = avg.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                self.lock_window.push_back((t, x));
+                for e in 0..3 {
+                    self.lock_sum[e][0] += x[e][0];
+                    self.lock_sum[e][1] += x[e][1];
+                }
+                while self.lock_window.front().is_some_and(|f| f.0 <= t - stride) {
+                    pop_lock_sample(&mut self.lock_window, &mut self.lock_sum);
+                }
+                let n = self.lock_window.len() as f64;
+                let spans = self.lock_window.front().is_some_and(|f| t - f.0 >= stride - 2.0 * dt);
+                err = f64::INFINITY;
+                if spans {
+                    err = 0.0;
+                    for [sn, cs] in self.lock_sum {
+                        let resultant = sn.hypot(cs) / n;
+                        err = err.max(if resultant < LOCK_MIN_RESULTANT { f64::INFINITY } else { sn.atan2(cs).abs() });
+                    }
+                }
             }
             if err < LOCK_TOL {
                 let since = *self.lock_since.get_or_insert(t);
@@ -646,6 +678,16 @@ impl Controller {
     /// Load feedback's term in each oscillator's phase velocity at the last tick, rad/s.
     pub fn feedback(&self) -> [f64; 4] {
         self.feedback
+    }
+}
+
+/// Drop the oldest sample of a transition's lock window, and take it off the sums.
+fn pop_lock_sample(window: &mut std::collections::VecDeque<(f64, [[f64; 2]; 3])>, sum: &mut [[f64; 2]; 3]) {
+    if let Some((_, x)) = window.pop_front() {
+        for e in 0..3 {
+            sum[e][0] -= x[e][0];
+            sum[e][1] -= x[e][1];
+        }
     }
 }
 

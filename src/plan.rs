@@ -314,8 +314,9 @@ fn schedule(
     desc: &RobotDesc,
 ) -> Result<Option<Schedule>> {
     // Checked even when unused: a bad value is a mistake on the command line either way.
-    if !(spec.transition_tau.is_finite() && spec.transition_tau > 0.0) {
-        return Err(Error::input(format!("--transition-tau must be a finite number > 0, got {}", spec.transition_tau)));
+    let tau_s = spec.transition_tau.unwrap_or(crate::spec::DEFAULT_TRANSITION_TAU_S);
+    if !(tau_s.is_finite() && tau_s > 0.0) {
+        return Err(Error::input(format!("--transition-tau must be a finite number > 0, got {tau_s}")));
     }
     if spec.omega1_ramp.is_none() && spec.transitions.is_empty() {
         return Ok(None);
@@ -355,7 +356,7 @@ fn schedule(
         stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend, anchors: None });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
-    Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s: spec.transition_tau, stages, drive: None }))
+    Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s, stages, drive: None }))
 }
 
 /// The parameters of gait `g` at ω₁ = `omega1` as a stage of a schedule: its leg mapping (the
@@ -510,7 +511,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     }
     let duration = base.plan.duration;
     let drive = crate::schedule::SpeedDrive { v_start: ramp.start, v_end: ramp.end, ramp_s: duration, curves: order.iter().map(|&i| curves[i].clone()).collect(), hysteresis: h };
-    base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: spec.transition_tau, stages, drive: Some(drive) });
+    base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: spec.transition_tau.unwrap_or(crate::spec::DEFAULT_AUTO_GAIT_TAU_S), stages, drive: Some(drive) });
     base.meta.config = serde_json::to_value(&base.plan).unwrap_or_default();
     base.notes.push(format!(
         "auto gait: {} gaits from the map {} ({}), starting in the {} at {:.3} m/s, omega1 {:.3} rad/s",

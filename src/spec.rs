@@ -16,8 +16,12 @@ use crate::error::{finite, Error, Result};
 
 /// Default simulated time of a run, s.
 pub const DEFAULT_DURATION_S: f64 = 20.0;
-/// Default relaxation time of a gait transition, s.
+/// Default relaxation time of a scheduled gait transition (`--transition`), s.
 pub const DEFAULT_TRANSITION_TAU_S: f64 = 0.5;
+/// Default relaxation time of the auto gait's changes (`--auto-gait`), s: the speed drive's
+/// changes go through faster gaits (the gallops' strides are 0.25-0.3 s), and lock in 2-6
+/// strides at 0.2 s against 5-11 at 0.5 (README, "Changing gait where it is cheapest").
+pub const DEFAULT_AUTO_GAIT_TAU_S: f64 = 0.2;
 /// Default hysteresis of `--auto-gait`.
 pub const DEFAULT_GAIT_HYSTERESIS: f64 = 0.1;
 /// Default seed of the CPG's initial state.
@@ -52,8 +56,9 @@ pub struct RunSpec {
     pub omega1_ramp: Option<OmegaPair>,
     /// Gait changes at given ω₁ (need an ω₁ ramp that reaches them).
     pub transitions: Vec<TransitionAt>,
-    /// Relaxation time of the parameters during a gait change, s.
-    pub transition_tau: f64,
+    /// Relaxation time of the parameters during a gait change, s (default:
+    /// [`DEFAULT_TRANSITION_TAU_S`], with `auto_gait` [`DEFAULT_AUTO_GAIT_TAU_S`]).
+    pub transition_tau: Option<f64>,
     /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
     pub speed: Option<f64>,
     /// Keep a model without ground as it is (else a plane is added at z = 0).
@@ -99,7 +104,7 @@ impl Default for RunSpec {
             substeps: None,
             omega1_ramp: None,
             transitions: Vec::new(),
-            transition_tau: DEFAULT_TRANSITION_TAU_S,
+            transition_tau: None,
             speed: None,
             no_floor: false,
             cmd: None,

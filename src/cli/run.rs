@@ -11,7 +11,7 @@ use crate::record::mcap::McapSink;
 use crate::record::rerun::{RerunSinks, DEFAULT_CONNECT_URL};
 use crate::record::Recorders;
 use crate::sim::{Ending, Summary};
-use crate::spec::{OmegaPair, RunSpec, TransitionAt, DEFAULT_TRANSITION_TAU_S};
+use crate::spec::{OmegaPair, RunSpec, TransitionAt};
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
@@ -55,9 +55,9 @@ pub struct RunArgs {
     /// Change to GAIT when ω₁ reaches W rad/s (repeatable), e.g. `--transition trot@13.5`.
     #[arg(long, value_name = "GAIT@W", value_parser = clap::value_parser!(TransitionAt))]
     pub transition: Vec<TransitionAt>,
-    /// Relaxation time of the parameters during a gait change, s.
-    #[arg(long, value_name = "S", default_value_t = DEFAULT_TRANSITION_TAU_S, allow_negative_numbers = true)]
-    pub transition_tau: f64,
+    /// Relaxation time of the parameters during a gait change, s [default: 0.5; with --auto-gait 0.2]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub transition_tau: Option<f64>,
     /// Hold this forward speed (m/s) by adjusting ω₁ in closed loop.
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub speed: Option<f64>,

@@ -172,7 +172,7 @@ fn run_help_lists_every_gait_and_the_defaults() {
     for g in quadcpg::cpg::Gait::names() {
         assert!(text.contains(g), "{g} missing from run --help");
     }
-    assert!(text.contains("[default: trot]") && text.contains("else 20]") && text.contains("[default: 0.5]"), "{text}");
+    assert!(text.contains("[default: trot]") && text.contains("else 20]") && text.contains("[default: 0.5; with --auto-gait 0.2]"), "{text}");
 }
 
 /// `quadcpg robot --json` reports what was bound: four legs in order with three joints each,

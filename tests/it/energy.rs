@@ -104,7 +104,7 @@ fn auto_gait_changes_where_the_map_says() {
         speed_ramp: Some("0.2:0.6".parse().unwrap()),
         auto_gait: true,
         gait_map: Some(path),
-        transition_tau: 0.2,
+        transition_tau: Some(0.2),
         ..RunSpec::for_gait("trot", 20.0)
     };
     let p = prepare(&spec).unwrap();
@@ -122,4 +122,53 @@ fn auto_gait_changes_where_the_map_says() {
     let h = s.metrics.mean_hip_height_m;
     assert!((tr.froude.unwrap() - v * v / (9.81 * h)).abs() < 1e-3 * tr.froude.unwrap() + 1e-6, "{tr:?}");
     assert_eq!(s.final_gait, "trot");
+}
+
+/// The README's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
+/// built-in model's map as a file, `tests/data/map-builtin.json`: the rows of `quadcpg map`
+/// over those speeds): it changes gait at least twice without a fall, every change locks, within
+/// 6 strides (the trot → transverse gallop takes 6, the others 2-4), and the lock holds: read
+/// from a 100 Hz recording, the phase differences' circular mean over every later stride of that
+/// gait stays within 0.15 rad of the new target; and each gait's footfalls are within 0.05 cycle
+/// of its own table.
+#[test]
+fn the_auto_gait_changes_lock_within_a_few_strides_and_stay_locked() {
+    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
+    let mut spec = RunSpec {
+        speed_ramp: Some("0.2:2.0".parse().unwrap()),
+        auto_gait: true,
+        gait_map: Some(map),
+        ..RunSpec::for_gait("trot", 90.0)
+    };
+    spec.overrides.record.rate_hz = Some(100.0);
+    let p = prepare(&spec).unwrap();
+    let mut rec = MemoryRecorder::default();
+    let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell, "fell at {:?}", s.metrics.fell_at_s);
+    assert!(s.transitions.len() >= 2, "{:?}", s.transitions);
+    for (k, tr) in s.transitions.iter().enumerate() {
+        let strides = tr.strides.unwrap_or_else(|| panic!("{} → {} never locked", tr.from, tr.to));
+        assert!(strides <= 6, "{} → {}: {strides} strides", tr.from, tr.to);
+        let t_locked = tr.t_locked.unwrap();
+        let t_end = s.transitions.get(k + 1).map_or(90.0, |n| n.t_start);
+        let seg = s.segments.iter().find(|g| g.gait == tr.to && g.t_start >= tr.t_start - 1e-9).unwrap();
+        let stride = 1.0 / seg.cpg_frequency_hz;
+        let mut t0 = t_locked;
+        while t0 + stride <= t_end {
+            let w: Vec<_> = rec.frames.iter().filter(|f| f.t >= t0 && f.t < t0 + stride).collect();
+            for e in 0..3 {
+                let (sn, cs) = w.iter().fold((0.0, 0.0), |(a, b), f| {
+                    let (x, y) = (f.phase_diffs[e] - f.target_diffs[e]).sin_cos();
+                    (a + x, b + y)
+                });
+                let err = f64::atan2(sn, cs).abs();
+                assert!(err < 0.15, "{} → {}: edge {e}, stride at {t0:.2} s: mean error {err:.3} rad", tr.from, tr.to);
+            }
+            t0 += stride;
+        }
+    }
+    for seg in &s.segments {
+        let worst = seg.footfall_error_cycles.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(worst < 0.05, "{} from {:.1} s: footfalls {worst:.3} cycle off", seg.gait, seg.t_start);
+    }
 }
