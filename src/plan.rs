@@ -48,6 +48,19 @@ impl Prepared {
     }
 }
 
+/// The velocity commands of `spec` (`--cmd`, `--cmd-schedule [--cmd-ramp]`), if any.
+pub fn command_timeline(spec: &RunSpec) -> Result<Option<crate::command::CommandTimeline>> {
+    if spec.cmd_ramp && spec.cmd_schedule.is_none() {
+        return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
+    }
+    Ok(match (&spec.cmd, &spec.cmd_schedule) {
+        (Some(_), Some(_)) => return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one")),
+        (Some(c), None) => Some(crate::command::CommandTimeline::constant(*c)),
+        (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, spec.cmd_ramp)?),
+        (None, None) => None,
+    })
+}
+
 /// Merge the spec, its config and the presets; load and bind the model. No simulation yet.
 pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     if spec.auto_gait {
@@ -243,15 +256,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
             Some(ctl)
         }
     };
-    let command = match (&spec.cmd, &spec.cmd_schedule) {
-        (Some(_), Some(_)) => return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one")),
-        (Some(c), None) => Some(crate::command::CommandTimeline::constant(*c)),
-        (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, spec.cmd_ramp)?),
-        (None, None) => None,
-    };
-    if spec.cmd_ramp && spec.cmd_schedule.is_none() {
-        return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
-    }
+    let command = command_timeline(spec)?;
     if command.is_some() && (speed.is_some() || schedule.is_some()) {
         return Err(Error::input("--cmd/--cmd-schedule cannot be combined with --speed, --omega1-ramp or --transition (the command sets the foot strokes at the gait's omega1)"));
     }
@@ -456,12 +461,21 @@ pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(String, Vec<(f64, f6
 fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     // Read once: the first gait's run and the other stages both need it.
     let spec = &spec.clone().with_config_read()?;
-    let ramp = spec.speed_ramp.ok_or_else(|| Error::input("--auto-gait needs --speed-ramp A:B (m/s)"))?;
-    if spec.speed.is_some() || spec.omega1.is_some() || spec.omega1_ramp.is_some() || !spec.transitions.is_empty() || spec.cmd.is_some() || spec.cmd_schedule.is_some() {
-        return Err(Error::input("--auto-gait chooses the gait and its omega1 itself: it cannot be combined with --speed, --omega1, --omega1-ramp, --transition or --cmd"));
+    if spec.speed.is_some() || spec.omega1.is_some() || spec.omega1_ramp.is_some() || !spec.transitions.is_empty() {
+        return Err(Error::input("--auto-gait chooses the gait and its omega1 itself: it cannot be combined with --speed, --omega1, --omega1-ramp or --transition"));
     }
-    positive("--speed-ramp", ramp.start)?;
-    positive("--speed-ramp", ramp.end)?;
+    // The speed to choose by: the ramp's, or the velocity command's planar speed.
+    let command = command_timeline(spec)?;
+    let (v_start, v_end) = match (spec.speed_ramp, &command) {
+        (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
+        (Some(r), None) => {
+            positive("--speed-ramp", r.start)?;
+            positive("--speed-ramp", r.end)?;
+            (r.start, r.end)
+        }
+        (None, Some(_)) => (0.0, 0.0),
+        (None, None) => return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s) or a velocity command (--cmd, --cmd-schedule)")),
+    };
     let h = spec.gait_hysteresis;
     if !(h.is_finite() && (0.0..=1.0).contains(&h)) {
         return Err(Error::input(format!("--gait-hysteresis must be in [0, 1], got {h}")));
@@ -469,9 +483,9 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     let path = spec.gait_map.as_ref().ok_or_else(|| Error::input("--auto-gait needs --map PATH (the output of quadcpg map --json)"))?;
     let gaits = read_gait_map(path)?;
     let curves: Vec<Vec<(f64, f64, f64)>> = gaits.iter().map(|g| g.1.clone()).collect();
-    let probe = crate::schedule::SpeedDrive { v_start: ramp.start, v_end: ramp.end, ramp_s: 1.0, curves: curves.clone(), hysteresis: h };
-    // The first gait: the cheapest at A, else the one whose speeds come nearest to A.
-    let v0 = ramp.start;
+    let probe = crate::schedule::SpeedDrive { v_start, v_end, ramp_s: 1.0, command: command.clone(), curves: curves.clone(), hysteresis: h };
+    // The first gait: the cheapest at the first speed, else the one whose speeds come nearest.
+    let v0 = probe.speed(0.0);
     let first = (0..curves.len())
         .filter_map(|s| probe.cost(s, v0).map(|c| (s, c)))
         .min_by(|a, b| a.1.total_cmp(&b.1))
@@ -485,6 +499,11 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     order.extend((0..gaits.len()).filter(|&i| i != first));
     let w0 = probe.omega1(first, v0).ok_or_else(|| Error::input(format!("the gait map has no ω₁ for {}: {}", gaits[first].0, path.display())))?;
     let mut base = prepare(&RunSpec { gait: gaits[first].0.clone(), omega1: Some(w0), auto_gait: false, speed_ramp: None, gait_map: None, ..spec.clone() })?;
+    if command.is_some() {
+        // The drive sets ω₁ (each stage's speed anchors included): the command's own ω₁ follow
+        // (the trot's, above its nominal speed) would fight it.
+        base.plan.preset_schedule = None;
+    }
     let cfg = ConfigFile::default().merged(&spec.overrides);
     let desc = base.plan.robot.clone();
     // μ, kmax and the method of each stage's design: the gait's own defaults, the config's
@@ -510,7 +529,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
         stages.push(Stage { gait: g.name(), from_omega1: f64::NEG_INFINITY, blend, anchors });
     }
     let duration = base.plan.duration;
-    let drive = crate::schedule::SpeedDrive { v_start: ramp.start, v_end: ramp.end, ramp_s: duration, curves: order.iter().map(|&i| curves[i].clone()).collect(), hysteresis: h };
+    let drive = crate::schedule::SpeedDrive { v_start, v_end, ramp_s: duration, command, curves: order.iter().map(|&i| curves[i].clone()).collect(), hysteresis: h };
     base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: spec.transition_tau.unwrap_or(crate::spec::DEFAULT_AUTO_GAIT_TAU_S), stages, drive: Some(drive) });
     base.meta.config = serde_json::to_value(&base.plan).unwrap_or_default();
     base.notes.push(format!(

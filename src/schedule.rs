@@ -115,6 +115,9 @@ pub struct SpeedDrive {
     pub v_start: f64,
     pub v_end: f64,
     pub ramp_s: f64,
+    /// The speed from a velocity command instead of the ramp (`--cmd`/`--cmd-schedule` with
+    /// `--auto-gait`): its planar speed √(vx² + vy²) at each instant.
+    pub command: Option<crate::command::CommandTimeline>,
     /// Per stage (index as in [`Schedule::stages`]): (speed m/s, ω₁ rad/s, cost), by speed.
     pub curves: Vec<Vec<(f64, f64, f64)>>,
     pub hysteresis: f64,
@@ -132,6 +135,10 @@ fn along(curve: &[(f64, f64, f64)], v: f64, k: usize) -> Option<f64> {
 impl SpeedDrive {
     /// The commanded speed at sim time t, m/s.
     pub fn speed(&self, t: f64) -> f64 {
+        if let Some(c) = &self.command {
+            let c = c.at(t);
+            return c.vx_mps.hypot(c.vy_mps);
+        }
         let u = if self.ramp_s > 0.0 { (t / self.ramp_s).clamp(0.0, 1.0) } else { 1.0 };
         self.v_start + (self.v_end - self.v_start) * u
     }
@@ -333,6 +340,7 @@ mod tests {
             v_start: 0.2,
             v_end: 1.0,
             ramp_s: 8.0,
+            command: None,
             curves: vec![vec![(0.2, 10.0, 1.0), (0.6, 14.0, 2.0)], vec![(0.3, 15.0, 1.5), (1.0, 22.0, 1.2)]],
             hysteresis: 0.1,
         };

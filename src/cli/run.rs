@@ -378,8 +378,14 @@ pub const AUTO_GAITS: [&str; 6] = ["walk", "trot", "pace", "bound", "gallop-rota
 /// range were mapped by this version before, else computed (with a progress bar) and cached.
 fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
     use crate::experiment::map::{map, MapSpec, DEFAULT_SCAN_POINTS};
-    let Some(r) = spec.speed_ramp else { return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s)")) };
-    let (lo, hi) = (r.start.min(r.end), r.start.max(r.end));
+    // The speeds to map: the ramp's, or those the velocity command passes through (its rows'
+    // planar speeds: a schedule is piecewise constant or linear between them).
+    let (lo, hi) = match (spec.speed_ramp, crate::plan::command_timeline(spec)?) {
+        (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
+        (Some(r), None) => (r.start.min(r.end), r.start.max(r.end)),
+        (None, Some(c)) => c.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v))),
+        (None, None) => return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s) or a velocity command (--cmd, --cmd-schedule)")),
+    };
     let (lo, hi) = (((lo * 10.0).floor() / 10.0).max(0.1), (hi * 10.0).ceil() / 10.0);
     // What the map depends on: the robot and its files, the config, the range, this version
     // (the robot part keyed as a sweep trial is).

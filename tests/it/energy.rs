@@ -172,3 +172,41 @@ fn the_auto_gait_changes_lock_within_a_few_strides_and_stay_locked() {
         assert!(worst < 0.05, "{} from {:.1} s: footfalls {worst:.3} cycle off", seg.gait, seg.t_start);
     }
 }
+
+/// The auto gait under a velocity command (`--auto-gait --cmd-schedule`): the gait in force is
+/// the cheapest at the command's speed. A walk at 0.2 m/s speeding up to 0.5 m/s while it starts
+/// to turn at 0.3 rad/s changes to the trot where the map's trot begins (0.3 m/s), locks within 5
+/// strides, does not fall, and then goes round at the commanded speed and yaw rate: read from the
+/// recorded base path (the arc length and the heading's change over the last 10 s), within 5 %.
+#[test]
+fn the_auto_gait_follows_a_velocity_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmd = dir.path().join("cmd.csv");
+    std::fs::write(&cmd, "t,vx,vy,yaw_rate\n0,0.2,0,0\n8,0.2,0,0\n16,0.5,0,0.3\n30,0.5,0,0.3\n").unwrap();
+    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
+    let mut spec = RunSpec { auto_gait: true, gait_map: Some(map), cmd_schedule: Some(cmd), cmd_ramp: true, ..RunSpec::for_gait("trot", 30.0) };
+    spec.overrides.record.rate_hz = Some(20.0);
+    let p = prepare(&spec).unwrap();
+    assert_eq!(p.plan.gait, "walk");
+    let base = p.robot.base_body;
+    let mut rec = MemoryRecorder::default();
+    let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell);
+    assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
+    let tr = &s.transitions[0];
+    assert_eq!((tr.from, tr.to), ("walk", "trot"));
+    assert!((tr.speed_mps.unwrap() - 0.3).abs() < 0.01, "{tr:?}");
+    assert!(tr.strides.is_some_and(|n| n <= 5), "{tr:?}");
+    let yaw = |q: [f64; 4]| (2.0 * (q[0] * q[3] + q[1] * q[2])).atan2(1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]));
+    let tail: Vec<_> = rec.frames.iter().filter(|f| f.t >= 20.0 - 1e-9).collect();
+    let (mut arc, mut turn) = (0.0, 0.0);
+    for w in tail.windows(2) {
+        let (a, b) = (w[0].body_pos[base], w[1].body_pos[base]);
+        arc += (b[0] - a[0]).hypot(b[1] - a[1]);
+        turn += (yaw(w[1].body_quat[base]) - yaw(w[0].body_quat[base]) + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    }
+    let dt = tail.last().unwrap().t - tail[0].t;
+    let (v, r) = (arc / dt, turn / dt);
+    assert!((v - 0.5).abs() < 0.025, "speed {v} m/s");
+    assert!((r - 0.3).abs() < 0.015, "yaw rate {r} rad/s");
+}

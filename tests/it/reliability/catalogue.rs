@@ -165,6 +165,9 @@ fn cases(dev_null: &str) -> Vec<Case> {
         case("inspect missing.mcap", 2, &["missing.mcap"]),
         case("inspect junk.mcap", 2, &["not an MCAP file", "junk.mcap"]).file("junk.mcap", EXISTING),
         case("recover junk.mcap -o fixed.mcap", 2, &["not an MCAP file", "junk.mcap"]).file("junk.mcap", EXISTING),
+        // --- The auto gait needs one source of speed.
+        case("run --no-record --auto-gait", 2, &["--speed-ramp", "--cmd"]),
+        case("run --no-record --auto-gait --speed-ramp 0.2:0.5 --cmd 0.3", 2, &["not both"]),
         // --- Unknown flags and subcommands.
         case("run --no-record --stride 3", 2, &["'--stride'"]),
         case("walk", 2, &["'walk'"]),
