@@ -187,8 +187,13 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         eprintln!("quadcpg: note: {n}");
     }
     let mut recorders = Recorders::new();
-    // With no sink at all, the main job saves a Rerun recording under runs/.
-    let default_rrd = (!rerun.any() && mcap.mcap.is_none() && !args.no_record).then(|| default_rrd_path(&prepared.plan.gait));
+    // With no sink at all, the main job saves a Rerun recording under runs/ (a build without the
+    // Rerun sink says that it records nothing).
+    let no_sink = !rerun.any() && mcap.mcap.is_none() && !args.no_record;
+    if no_sink && !cfg!(feature = "rerun") {
+        eprintln!("quadcpg: warning: nothing recorded: {}", crate::record::rerun::NOT_BUILT);
+    }
+    let default_rrd = (no_sink && cfg!(feature = "rerun")).then(|| default_rrd_path(&prepared.plan.gait));
     if let Some(p) = &default_rrd {
         std::fs::create_dir_all("runs").map_err(|e| Error::io("cannot create folder", Path::new("runs"), e))?;
         output::check_writable("recording", p, true)?;

@@ -7,6 +7,10 @@
 
 pub mod mcap;
 pub mod memory;
+#[cfg(feature = "rerun")]
+pub mod rerun;
+#[cfg(not(feature = "rerun"))]
+#[path = "rerun_off.rs"]
 pub mod rerun;
 pub mod scene;
 pub mod threaded;

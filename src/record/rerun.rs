@@ -31,6 +31,9 @@ use worker::Batch;
 pub const APP_ID: &str = "quadcpg";
 /// Default viewer address of `--connect` without a URL.
 pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
+/// What a Rerun flag gets in a build without the sink (`rerun_off.rs`); the CLI names it in
+/// code that both builds compile.
+pub const NOT_BUILT: &str = "this build of quadcpg has no Rerun sink (built without the `rerun` feature): use --mcap PATH, or the quadcpg binary of a default build";
 /// The message when `--spawn` cannot find the viewer.
 pub const VIEWER_MISSING: &str = "the Rerun viewer was not found on PATH; install it with `pip install rerun-sdk==0.36.3`";
 
