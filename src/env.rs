@@ -78,11 +78,16 @@ pub struct EnvConfig {
     pub amplitude_range: f64,
     /// Largest change of an oscillator's frequency, as a fraction of the locked rhythm.
     pub frequency_range: f64,
+    /// Record every episode as an MCAP file in this folder (`episode-NNNNN-seed-S.mcap`, at the
+    /// run's recording rate, 50 Hz by default; `quadcpg replay FILE --rrd` turns one into a
+    /// Rerun recording). Each file is finalized when its episode ends, at the next reset, or
+    /// when the environment is dropped.
+    pub record_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for EnvConfig {
     fn default() -> Self {
-        EnvConfig { control_dt: 0.02, target_speed_mps: 0.5, speed_tolerance_mps: 0.25, energy_weight: 0.1, amplitude_range: 0.5, frequency_range: 0.3 }
+        EnvConfig { control_dt: 0.02, target_speed_mps: 0.5, speed_tolerance_mps: 0.25, energy_weight: 0.1, amplitude_range: 0.5, frequency_range: 0.3, record_dir: None }
     }
 }
 
@@ -136,6 +141,16 @@ pub struct Step {
 
 /// One environment: a prepared run, simulated one control period at a time.
 pub struct Env {
+    /// The episode's recording (with `record_dir`): its path and the sink, and when the next
+    /// frame is due, s. (In a `Mutex` only so that the environment is `Sync`, as Python classes
+    /// must be; it is only ever reached through `&mut self`, with `get_mut`, which does not lock.)
+    rec: Option<(std::path::PathBuf, std::sync::Mutex<Box<dyn crate::record::Recorder + Send>>)>,
+    next_record: f64,
+    /// Episodes started.
+    episodes: u64,
+    /// Recordings finished, and the first error finishing one (reported at the next reset).
+    recorded: Vec<std::path::PathBuf>,
+    record_error: Option<Error>,
     // Declared before `prepared`, so dropped before it: the Sim borrows the model inside it.
     sim: Option<Sim<'static>>,
     prepared: Arc<Prepared>,
@@ -170,7 +185,25 @@ impl Env {
         let ticks_per_step = (cfg.control_dt / dt_ctrl).round().max(1.0) as u32;
         let max_steps = ((plan.duration / (dt_ctrl * ticks_per_step as f64)).round() as u64).max(1);
         let seeds = crate::cpg::SplitMix64::new(plan.seed);
-        Ok(Env { sim: None, prepared, cfg, ticks_per_step, max_steps, step_count: 0, seeds, done: true, last_obs: [0.0; OBS_DIM] })
+        if let Some(d) = &cfg.record_dir {
+            std::fs::create_dir_all(d).map_err(|e| Error::io("record_dir: cannot create the folder", d, e))?;
+        }
+        Ok(Env {
+            rec: None,
+            next_record: 0.0,
+            episodes: 0,
+            recorded: Vec::new(),
+            record_error: None,
+            sim: None,
+            prepared,
+            cfg,
+            ticks_per_step,
+            max_steps,
+            step_count: 0,
+            seeds,
+            done: true,
+            last_obs: [0.0; OBS_DIM],
+        })
     }
 
     /// The settings.
@@ -205,6 +238,10 @@ impl Env {
     /// Start an episode: the run from its standing pose, its CPG perturbed by `seed` (by the next
     /// seed of the environment's own sequence when `None`). Returns the first observation.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<[f64; OBS_DIM]> {
+        self.close_recording();
+        if let Some(e) = self.record_error.take() {
+            return Err(e);
+        }
         let seed = match seed {
             Some(s) => {
                 self.seeds = crate::cpg::SplitMix64::new(s);
@@ -225,8 +262,47 @@ impl Env {
         self.sim = Some(sim);
         self.step_count = 0;
         self.done = false;
+        self.episodes += 1;
+        if let Some(dir) = &self.cfg.record_dir {
+            let path = dir.join(format!("episode-{:05}-seed-{seed}.mcap", self.episodes));
+            let sink = crate::record::mcap::McapSink { mcap: Some(path.clone()) };
+            let mut rec = sink.recorder_send(true)?;
+            let sim = self.sim.as_mut().expect("just set");
+            rec.begin(&crate::record::Scene::from_model(sim.model, &sim.robot), &self.prepared.meta)?;
+            sim.record(rec.as_mut())?;
+            self.next_record = 1.0 / self.prepared.plan.record_rate_hz;
+            self.rec = Some((path, std::sync::Mutex::new(rec)));
+        }
         self.last_obs = self.observe();
         Ok(self.last_obs)
+    }
+
+    /// Finish the episode's recording, if any, with the summary of the episode so far.
+    fn close_recording(&mut self) {
+        let Some((path, rec)) = self.rec.take() else { return };
+        let mut rec = rec.into_inner().unwrap_or_else(|e| e.into_inner());
+        let json = self.sim.as_ref().map(|s| serde_json::to_value(s.summary(0.0, false)).unwrap_or_default()).unwrap_or_default();
+        match rec.finish(&json) {
+            Ok(()) => self.recorded.push(path),
+            Err(e) => {
+                self.record_error.get_or_insert(e);
+            }
+        }
+    }
+
+    /// Finish the recording of the episode in progress now (the episode can go on unrecorded).
+    pub fn close(&mut self) {
+        self.close_recording();
+    }
+
+    /// The recordings finished so far (with `record_dir`), in order.
+    pub fn recordings(&self) -> &[std::path::PathBuf] {
+        &self.recorded
+    }
+
+    /// The recording of the episode in progress, if any.
+    pub fn recording(&self) -> Option<&std::path::Path> {
+        self.rec.as_ref().map(|r| r.0.as_path())
     }
 
     /// The modulation an action asks for (clipped to [−1, 1]; NaN counts as 0).
@@ -258,6 +334,15 @@ impl Env {
                 break;
             }
             n += 1;
+            if let Some((_, rec)) = self.rec.as_mut() {
+                if sim.time() + 1e-9 >= self.next_record {
+                    let rec = rec.get_mut().unwrap_or_else(|e| e.into_inner());
+                    if let Err(e) = sim.record(rec.as_mut()) {
+                        self.record_error.get_or_insert(e);
+                    }
+                    self.next_record += 1.0 / self.prepared.plan.record_rate_hz;
+                }
+            }
             let yaw = sim.analyzer.yaw();
             speed += observe::planar_velocity(&sim.data, &sim.robot, yaw).0;
             power += sim.analyzer.last_sample().map_or(0.0, |s| s.power);
@@ -280,6 +365,9 @@ impl Env {
         if physics_error.is_none() {
             self.last_obs = self.observe();
         }
+        if self.done {
+            self.close_recording();
+        }
         let info = StepInfo { t, forward_speed_mps: speed, power_w: power, cost_of_transport: cot, fell, physics_error };
         // A diverged step earns nothing (its measurements are not to be trusted).
         let reward = if info.physics_error.is_some() { 0.0 } else { reward };
@@ -294,11 +382,14 @@ impl Env {
         let d = robot.base_dof;
         let qvel = sim.data.qvel();
         let qpos = sim.data.qpos();
-        let r = sim.data.xmat()[robot.base_body];
-        // Gravity's direction (0, 0, −1) in the base frame: −(third row of R).
-        o[0] = -r[6];
-        o[1] = -r[7];
-        o[2] = -r[8];
+        // Gravity's direction (0, 0, −1) in the base frame: −(third row of R), from the base's
+        // quaternion in qpos (the state after the step; MuJoCo's xmat is the step's start's
+        // until kinematics run again).
+        let q = &qpos[robot.base_qpos + 3..robot.base_qpos + 7];
+        let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+        o[0] = -2.0 * (x * z - w * y);
+        o[1] = -2.0 * (y * z + w * x);
+        o[2] = -(1.0 - 2.0 * (x * x + y * y));
         let (vf, vl) = observe::planar_velocity(&sim.data, robot, sim.analyzer.yaw());
         o[3] = vf;
         o[4] = vl;
@@ -332,6 +423,13 @@ impl Env {
     }
 }
 
+impl Drop for Env {
+    /// A recording in progress is finished (nothing recorded is lost).
+    fn drop(&mut self) {
+        self.close_recording();
+    }
+}
+
 /// `n` copies of one environment (one model, prepared once), stepped in parallel. Episodes that
 /// end are reset on the next step (Gymnasium's "next step" autoreset): that step returns the new
 /// episode's first observation, reward 0, and neither terminated nor truncated.
@@ -356,11 +454,13 @@ impl VecEnv {
         if n == 0 {
             return Err(Error::input("num_envs must be at least 1"));
         }
-        let first = Env::new(spec, cfg.clone())?;
+        // With `record_dir`, copy i records into its own folder `copy-II`.
+        let cfg_of = |i: usize| EnvConfig { record_dir: cfg.record_dir.as_ref().map(|d| d.join(format!("copy-{i:02}"))), ..cfg.clone() };
+        let first = Env::new(spec, cfg_of(0))?;
         let prepared = first.prepared.clone();
         let mut envs = vec![first];
-        for _ in 1..n {
-            envs.push(Env::with_prepared(prepared.clone(), cfg.clone())?);
+        for i in 1..n {
+            envs.push(Env::with_prepared(prepared.clone(), cfg_of(i))?);
         }
         Ok(VecEnv { needs_reset: vec![true; n], envs })
     }

@@ -13,6 +13,11 @@
     transport.
 ``amplitude_range`` (0.5), ``frequency_range`` (0.3)
     the action's reach (below).
+``record_dir`` (None)
+    record every episode as an MCAP file there (``episode-NNNNN-seed-S.mcap``, 50 Hz: the robot,
+    joints, contacts, CPG; open it in Foxglove, or ``quadcpg replay FILE --rrd out.rrd`` for
+    Rerun); ``CpgVecEnv`` gives copy i the folder ``copy-II``. A file is finished when its episode
+    ends, at the next reset, or at ``close()``; ``env.recordings`` lists them.
 
 The action is 8 numbers in [-1, 1] (CPG-RL's action space, Bellegarda & Ijspeert, RA-L 2022):
 four amplitudes ``a`` then four frequencies ``f`` for the legs LF, RF, LH, RH. Oscillator i's
@@ -94,6 +99,14 @@ class CpgEnv(gym.Env):
         super().reset(seed=seed)
         obs = self._env.reset(_seed_of(seed))
         return np.frombuffer(obs, np.float32).copy(), {}
+
+    @property
+    def recordings(self) -> list[str]:
+        """The MCAP files of the episodes finished so far (with ``record_dir``)."""
+        return self._env.recordings
+
+    def close(self):
+        self._env.close()
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(-1)

@@ -172,7 +172,7 @@ fn design(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObje
 }
 
 /// The environment's own keyword arguments (the rest are `run`'s flags).
-const ENV_KEYS: [&str; 7] = ["control_dt", "target_speed", "speed_tolerance", "energy_weight", "amplitude_range", "frequency_range", "num_envs"];
+const ENV_KEYS: [&str; 8] = ["control_dt", "target_speed", "speed_tolerance", "energy_weight", "amplitude_range", "frequency_range", "num_envs", "record_dir"];
 
 /// The run specification and environment settings of `Env(**kwargs)` / `VecEnv(**kwargs)`.
 fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(quadcpg::RunSpec, EnvConfig)> {
@@ -195,6 +195,9 @@ fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(quadcpg::RunSpec, E
         get("energy_weight", &mut cfg.energy_weight)?;
         get("amplitude_range", &mut cfg.amplitude_range)?;
         get("frequency_range", &mut cfg.frequency_range)?;
+        if let Some(v) = kw.get_item("record_dir")?.filter(|v| !v.is_none()) {
+            cfg.record_dir = Some(std::path::PathBuf::from(v.str()?.to_string()));
+        }
     }
     Ok((spec, cfg))
 }
@@ -269,6 +272,24 @@ impl Env {
     #[getter]
     fn max_steps(&self) -> u64 {
         self.inner.max_steps()
+    }
+
+    /// The MCAP file of the episode in progress (with `record_dir`), else None.
+    #[getter]
+    fn recording(&self) -> Option<String> {
+        self.inner.recording().map(|p| p.display().to_string())
+    }
+
+    /// The MCAP files of the episodes finished so far, in order.
+    #[getter]
+    fn recordings(&self) -> Vec<String> {
+        self.inner.recordings().iter().map(|p| p.display().to_string()).collect()
+    }
+
+    /// Finish the episode's recording now (it is also finished when the episode ends, at the
+    /// next reset, and when the environment is garbage-collected).
+    fn close(&mut self) {
+        self.inner.close();
     }
 
     /// The robot's mass, kg, and the gait's locked rhythm, rad/s.

@@ -122,3 +122,19 @@ def test_bad_input_raises():
         env.step(np.zeros(5))
     with pytest.raises(ValueError, match="num_envs"):
         quadcpg.CpgVecEnv(0)
+
+
+def test_episodes_are_recorded(tmp_path):
+    env = quadcpg.CpgEnv(gait="trot", duration=0.5, record_dir=str(tmp_path / "eps"))
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        while True:
+            _, _, term, trunc, _ = env.step(np.zeros(8))
+            if term or trunc:
+                break
+    files = env.recordings
+    assert len(files) == 2 and all(f.endswith(".mcap") for f in files)
+    for f in files:
+        data = open(f, "rb").read()
+        # A finished MCAP file starts and ends with the magic.
+        assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n", f

@@ -276,3 +276,84 @@ fn bad_settings_are_named() {
     s.speed = Some(1.0);
     assert!(Env::new(&s, EnvConfig::default()).err().unwrap().to_string().contains("--speed"));
 }
+
+/// With `record_dir`, every episode is an MCAP file, finished when the episode ends: two 1 s
+/// episodes give two complete files (the `mcap` reader finds the summary section), each with one
+/// `/cpg` message per 20 ms frame from t = 0 to 1 s (51), whose oscillator states are the
+/// environment's own at the matching steps; recording changes nothing in the episode; a recording in progress is finished when the
+/// environment is dropped, and the copies of a vector env record into folders of their own.
+#[test]
+fn episodes_are_recorded_as_mcap_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = EnvConfig { record_dir: Some(dir.path().join("eps")), ..EnvConfig::default() };
+    let mut env = Env::new(&spec("trot", 1.0), cfg.clone()).unwrap();
+    let mut amps_at_end = Vec::new();
+    for ep in 0..2u64 {
+        env.reset(Some(ep)).unwrap();
+        assert!(env.recording().is_some());
+        let mut last;
+        loop {
+            let (o, s) = env.step(&[0.2, -0.2, 0.1, 0.0, 0.0, 0.1, 0.0, -0.1]).unwrap();
+            last = o;
+            if s.truncated || s.terminated {
+                break;
+            }
+        }
+        assert!(env.recording().is_none(), "finished at the episode's end");
+        amps_at_end.push(last);
+    }
+    assert_eq!(env.recordings().len(), 2);
+    // Recording changes nothing: the same episodes unrecorded end in the same observations.
+    let mut plain = Env::new(&spec("trot", 1.0), EnvConfig::default()).unwrap();
+    for ep in 0..2u64 {
+        plain.reset(Some(ep)).unwrap();
+        let mut last;
+        loop {
+            let (o, s) = plain.step(&[0.2, -0.2, 0.1, 0.0, 0.0, 0.1, 0.0, -0.1]).unwrap();
+            last = o;
+            if s.truncated || s.terminated {
+                break;
+            }
+        }
+        assert_eq!(last, amps_at_end[ep as usize], "episode {ep}");
+    }
+    for (k, path) in env.recordings().iter().enumerate() {
+        assert!(path.file_name().unwrap().to_string_lossy().starts_with(&format!("episode-{:05}-seed-{k}", k + 1)), "{path:?}");
+        let buf = std::fs::read(path).unwrap();
+        assert!(mcap::Summary::read(&buf).unwrap().is_some(), "{path:?} has no summary: not finished");
+        let cpg: Vec<serde_json::Value> = mcap::MessageStream::new(&buf)
+            .unwrap()
+            .map(Result::unwrap)
+            .filter(|m| m.channel.topic == "/cpg")
+            .map(|m| serde_json::from_slice(&m.data).unwrap())
+            .collect();
+        assert_eq!(cpg.len(), 51, "{path:?}");
+        let t_last = cpg.last().unwrap()["t"].as_f64().unwrap();
+        assert!((t_last - 1.0).abs() < 1e-6, "{t_last}");
+        // The last frame's oscillator state is the one the last observation reports.
+        let osc = &cpg.last().unwrap()["osc"];
+        let r0 = env.prepared().plan.design.amplitudes;
+        for l in 0..4 {
+            let z = (osc[l][0].as_f64().unwrap(), osc[l][1].as_f64().unwrap());
+            let amp = z.0.hypot(z.1) / r0[l];
+            assert!((amp - amps_at_end[k][37 + l]).abs() < 1e-9, "episode {k}, leg {l}");
+        }
+    }
+    // Dropped mid-episode: the file is still finished.
+    env.reset(Some(9)).unwrap();
+    env.step(&[0.0; ACTION_DIM]).unwrap();
+    let open = env.recording().unwrap().to_path_buf();
+    drop(env);
+    assert!(mcap::Summary::read(&std::fs::read(&open).unwrap()).unwrap().is_some());
+    // Vector copies: one folder each.
+    let mut v = VecEnv::new(&spec("trot", 0.2), cfg, 2).unwrap();
+    v.reset(Some(1)).unwrap();
+    for _ in 0..12 {
+        v.step(&[0.0; 2 * ACTION_DIM]).unwrap();
+    }
+    drop(v);
+    for i in 0..2 {
+        let sub = dir.path().join("eps").join(format!("copy-{i:02}"));
+        assert!(std::fs::read_dir(&sub).unwrap().count() >= 1, "{sub:?}");
+    }
+}
