@@ -9,6 +9,7 @@ pub mod mcap;
 pub mod memory;
 #[cfg(feature = "rerun")]
 pub mod rerun;
+mod rerun_sinks;
 #[cfg(not(feature = "rerun"))]
 #[path = "rerun_off.rs"]
 pub mod rerun;

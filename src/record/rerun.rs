@@ -27,42 +27,13 @@ use crate::output;
 use viewer::{ViewerHandle, ViewerSink};
 use worker::Batch;
 
-/// Rerun application id of every recording.
-pub const APP_ID: &str = "quadcpg";
-/// Default viewer address of `--connect` without a URL.
-pub const DEFAULT_CONNECT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
-/// What a Rerun flag gets in a build without the sink (`rerun_off.rs`); the CLI names it in
-/// code that both builds compile.
-pub const NOT_BUILT: &str = "this build of quadcpg has no Rerun sink (built without the `rerun` feature): use --mcap PATH, or the quadcpg binary of a default build";
-/// The message when `--spawn` cannot find the viewer.
-pub const VIEWER_MISSING: &str = "the Rerun viewer was not found on PATH; install it with `pip install rerun-sdk==0.36.3`";
+pub use super::rerun_sinks::{find_on_path, RerunSinks, APP_ID, DEFAULT_CONNECT_URL, NOT_BUILT, VIEWER_MISSING};
 
 /// Frames per batch handed to the worker (5 s of sim time at the default 50 Hz). Each batch
 /// becomes one chunk per entity; fewer, larger chunks make smaller files and cost less.
 pub const BATCH_FRAMES: usize = 250;
 /// With a live viewer, a batch is also handed over once it is this old (wall time).
 pub const BATCH_WALL: Duration = Duration::from_millis(50);
-
-/// Where a run's Rerun stream goes (the `run`/`replay` flags `--spawn`, `--connect`, `--rrd`,
-/// `--recording-id`, `--log-wall-time`, as plain values).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct RerunSinks {
-    /// Open the Rerun viewer (the `rerun` binary on PATH) and stream the run to it.
-    pub spawn: bool,
-    /// Stream to a running Rerun viewer at this URL.
-    pub connect: Option<String>,
-    /// Save a Rerun recording (.rrd).
-    pub rrd: Option<PathBuf>,
-    /// Fixed recording id (reproducible files; the viewer merges recordings with the same id).
-    pub recording_id: Option<String>,
-    /// Also log a wall-clock `log_time` timeline.
-    pub log_wall_time: bool,
-    /// Where a spawned viewer's own output goes (`None`: this terminal).
-    pub viewer_log: Option<PathBuf>,
-    /// Leave the RRD footer out (memory stays flat for very long runs; Rerun's own tools then
-    /// need `--check-footers false`).
-    pub no_footer: bool,
-}
 
 /// How the stream is set up, independent of where it goes.
 #[derive(Clone, Debug)]
@@ -80,11 +51,6 @@ impl Default for RerunOptions {
 }
 
 impl RerunSinks {
-    /// Whether any Rerun sink was asked for.
-    pub fn any(&self) -> bool {
-        self.spawn || self.connect.is_some() || self.rrd.is_some()
-    }
-
     pub fn options(&self) -> RerunOptions {
         RerunOptions { recording_id: self.recording_id.clone(), log_wall_time: self.log_wall_time, ..RerunOptions::default() }
     }
@@ -188,14 +154,6 @@ fn reachable(uri: &ProxyUri) -> bool {
     addrs.into_iter().any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_millis(300)).is_ok())
 }
 
-/// The first executable called `name` on PATH.
-pub fn find_on_path(name: &str) -> Option<PathBuf> {
-    use std::os::unix::fs::PermissionsExt;
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path)
-        .map(|d| d.join(name))
-        .find(|p| p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false))
-}
 
 /// Start the viewer (or find one already listening on its default port) and return its
 /// address; `None` when it did not come up (e.g. no display): we stop waiting as soon as the
