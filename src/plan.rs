@@ -53,11 +53,14 @@ pub fn command_timeline(spec: &RunSpec) -> Result<Option<crate::command::Command
     if spec.cmd_ramp && spec.cmd_schedule.is_none() {
         return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
     }
+    let given = spec.cmd.is_some() as u8 + spec.cmd_schedule.is_some() as u8 + spec.cmd_timeline.is_some() as u8;
+    if given > 1 {
+        return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one"));
+    }
     Ok(match (&spec.cmd, &spec.cmd_schedule) {
-        (Some(_), Some(_)) => return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one")),
-        (Some(c), None) => Some(crate::command::CommandTimeline::constant(*c)),
+        (Some(c), _) => Some(crate::command::CommandTimeline::constant(*c)),
         (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, spec.cmd_ramp)?),
-        (None, None) => None,
+        (None, None) => spec.cmd_timeline.clone(),
     })
 }
 
@@ -460,7 +463,7 @@ pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(String, Vec<(f64, f6
 /// transitions' parameter relaxation) and ω₁ as the commanded speed ramps to B.
 fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     // Read once: the first gait's run and the other stages both need it.
-    let spec = &spec.clone().with_config_read()?;
+    let spec = &spec.clone().with_inputs_read()?;
     if spec.speed.is_some() || spec.omega1.is_some() || spec.omega1_ramp.is_some() || !spec.transitions.is_empty() {
         return Err(Error::input("--auto-gait chooses the gait and its omega1 itself: it cannot be combined with --speed, --omega1, --omega1-ramp or --transition"));
     }

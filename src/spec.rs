@@ -69,6 +69,9 @@ pub struct RunSpec {
     pub cmd_schedule: Option<PathBuf>,
     /// Ramp linearly between the schedule's rows (else each holds until the next).
     pub cmd_ramp: bool,
+    /// The velocity commands as read: [`RunSpec::with_inputs_read`] reads `cmd_schedule` into
+    /// it once (a library caller may also give one in place of `cmd`/`cmd_schedule`).
+    pub cmd_timeline: Option<crate::command::CommandTimeline>,
     /// The ground (default flat).
     pub terrain: crate::terrain::Terrain,
     /// Periodic pushes on the base.
@@ -110,6 +113,7 @@ impl Default for RunSpec {
             cmd: None,
             cmd_schedule: None,
             cmd_ramp: false,
+            cmd_timeline: None,
             terrain: crate::terrain::Terrain::Flat,
             push: None,
             payload: None,
@@ -128,13 +132,19 @@ impl RunSpec {
         RunSpec { gait: gait.into(), duration: Some(duration), ..RunSpec::default() }
     }
 
-    /// This spec with its config file read into `overrides` (the file's fields under the ones
-    /// given in place, as [`crate::plan::prepare`] merges them) and `config` cleared. For
-    /// experiments that prepare many runs of one spec: the file is read once, so a pipe
-    /// (`--config <(…)`), which can be read only once, serves every trial.
-    pub fn with_config_read(mut self) -> Result<Self> {
+    /// This spec with its input files read: the config file into `overrides` (the file's
+    /// fields under the ones given in place, as [`crate::plan::prepare`] merges them) and
+    /// `config` cleared, the command schedule into `cmd_timeline` and `cmd_schedule` cleared.
+    /// For whatever prepares many runs of one spec (experiments, the auto gait): each file is
+    /// read once, so a pipe (`--config <(…)`), which can be read only once, serves every run.
+    pub fn with_inputs_read(mut self) -> Result<Self> {
         if let Some(p) = self.config.take() {
             self.overrides = ConfigFile::from_file(&p)?.merged(&self.overrides);
+        }
+        if self.cmd_schedule.is_some() {
+            self.cmd_timeline = crate::plan::command_timeline(&self)?;
+            self.cmd_schedule = None;
+            self.cmd_ramp = false;
         }
         Ok(self)
     }

@@ -179,6 +179,11 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     rerun.validate(args.force)?;
     mcap.validate(args.force)?;
     let mut spec = args.spec();
+    if spec.auto_gait {
+        // The map's range, the drive and the first gait's run all need the command schedule
+        // and the config: read each once.
+        spec = spec.with_inputs_read()?;
+    }
     if spec.auto_gait && spec.gait_map.is_none() {
         spec.gait_map = Some(cached_map(&spec, args.quiet)?);
     }

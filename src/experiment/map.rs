@@ -120,8 +120,8 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
         .thread_name(|i| format!("map-{i}"))
         .build()
         .map_err(|e| Error::runtime(format!("cannot start {jobs} worker threads: {e}")))?;
-    // The config read once for every trial; its gait.omega1 is not the map's (the scan sets ω₁).
-    let mut run = spec.run.clone().with_config_read()?;
+    // The input files read once for every trial; its gait.omega1 is not the map's (the scan sets ω₁).
+    let mut run = spec.run.clone().with_inputs_read()?;
     run.overrides.gait.omega1 = None;
     let spec = &MapSpec { run, ..spec.clone() };
     let prepared: Vec<crate::plan::Prepared> =

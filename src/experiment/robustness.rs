@@ -147,8 +147,8 @@ pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progr
     if spec.gaits.is_empty() || spec.conditions.is_empty() || spec.seeds.is_empty() {
         return Err(Error::input("robustness needs at least one gait, one condition and one seed"));
     }
-    // The config read once for every trial (see `RunSpec::with_config_read`).
-    let spec = &RobustnessSpec { run: spec.run.clone().with_config_read()?, ..spec.clone() };
+    // The input files read once for every trial (see `RunSpec::with_inputs_read`).
+    let spec = &RobustnessSpec { run: spec.run.clone().with_inputs_read()?, ..spec.clone() };
     // Check every gait and condition once, before the work (bad input fails fast), and learn
     // the robot's mass for `payload:P%`.
     let mut mass = 0.0;

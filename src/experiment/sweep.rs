@@ -90,8 +90,8 @@ pub struct SweepReport {
 /// Validate the spec and prepare every gait (model loaded and bound, CPG designed, each grid
 /// point checked). No trial runs here.
 pub fn plan(spec: &SweepSpec) -> Result<SweepPlan> {
-    // The config read once for every gait (see `RunSpec::with_config_read`).
-    let spec = &SweepSpec { run: spec.run.clone().with_config_read()?, ..spec.clone() };
+    // The input files read once for every gait (see `RunSpec::with_inputs_read`).
+    let spec = &SweepSpec { run: spec.run.clone().with_inputs_read()?, ..spec.clone() };
     let mut gaits = Vec::with_capacity(spec.gaits.len());
     for g in &spec.gaits {
         let gait: crate::cpg::Gait = g.parse().map_err(|e: Error| Error::input(format!("--gait: {e}")))?;

@@ -158,7 +158,7 @@ pub fn tune(args: &TuneSpec, stop: &AtomicBool, progress: &dyn Progress) -> Resu
     if gait.len() != 1 {
         return Err(Error::input(format!("--gait: tune takes one gait, got '{}'", args.run.gait)));
     }
-    let base = RunSpec { gait: gait[0].clone(), omega1: None, ..args.run.clone().with_config_read()? };
+    let base = RunSpec { gait: gait[0].clone(), omega1: None, ..args.run.clone().with_inputs_read()? };
     let p = prepare(&base)?;
     let range = match args.omega1_range {
         Some(r) => check_range(r)?,

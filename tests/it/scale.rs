@@ -106,3 +106,31 @@ fn a_config_pipe_serves_every_trial() {
     assert!(piped == file, "the piped config did not reach every trial");
     assert!(file != none);
 }
+
+/// A command schedule given as a pipe (`--cmd-schedule <(…)`, readable once) serves the auto
+/// gait, which needs it for the drive and for its first gait's run (it used to read it twice:
+/// the second read found the pipe empty): the summary equals the one made with the same
+/// schedule as a file.
+#[test]
+fn a_command_schedule_pipe_serves_the_auto_gait() {
+    let d = scratch("cmdpipe");
+    let rows = "t,vx,vy,yaw_rate\\n0,0.2,0,0\\n4,0.4,0,0.2\\n";
+    std::fs::write(d.join("cmd.csv"), rows.replace("\\n", "\n")).unwrap();
+    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
+    let run = |schedule: &str, json: &str| {
+        let cmd = format!("'{BIN}' run --auto-gait --map '{}' --cmd-schedule {schedule} --cmd-ramp --duration 6 --no-record -q --summary-json {json}", map.display());
+        let out = Command::new("bash").arg("-c").arg(cmd).current_dir(&d).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join(json)).unwrap()).unwrap();
+        for k in ["wall_s", "realtime_factor"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        // The schedule's source names the path it came from.
+        v["cmd"].as_object_mut().unwrap().remove("source");
+        v
+    };
+    let piped = run(&format!("<(printf '{rows}')"), "piped.json");
+    let file = run("cmd.csv", "file.json");
+    assert_eq!(piped, file);
+    assert_eq!(file["cmd"]["rows"].as_array().unwrap().len(), 2);
+}
