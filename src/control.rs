@@ -253,22 +253,16 @@ impl Controller {
             self.follow_command(obs, dt);
         }
         let lg = self.blend.preset.load_gain;
-        if let Some(m) = self.modulation {
+        if lg > 0.0 || self.modulation.is_some() {
             let omega = self.omega1 + self.blend.rhythm_offset;
             let sigma = if lg > 0.0 { obs.load.map(|n| lg * omega * n) } else { [0.0; 4] };
             let phi_c = std::f64::consts::PI * self.blend.preset.duty_factor;
             let phases = self.net.phases();
             self.feedback = std::array::from_fn(|l| -sigma[l] * (phases[l] - phi_c).sin());
+            // The modulation's growth rates: μ + r₀ᵢ² (s_i² − 1) (see [`Modulation`]).
             let r0 = self.blend.amplitudes;
-            let d_mu: [f64; 4] = std::array::from_fn(|l| r0[l] * r0[l] * (m.amplitude[l] * m.amplitude[l] - 1.0));
-            self.net.step_modulated(dt, d_mu, m.d_omega, sigma, phi_c);
-        } else if lg > 0.0 {
-            let omega = self.omega1 + self.blend.rhythm_offset;
-            let sigma = obs.load.map(|n| lg * omega * n);
-            let phi_c = std::f64::consts::PI * self.blend.preset.duty_factor;
-            let phases = self.net.phases();
-            self.feedback = std::array::from_fn(|l| -sigma[l] * (phases[l] - phi_c).sin());
-            self.net.step_with_feedback(dt, sigma, phi_c);
+            let m = self.modulation.map(|m| (std::array::from_fn(|l| r0[l] * r0[l] * (m.amplitude[l] * m.amplitude[l] - 1.0)), m.d_omega));
+            self.net.step_modulated(dt, m, sigma, phi_c);
         } else {
             self.net.step(dt);
         }

@@ -307,43 +307,30 @@ impl Network {
     /// The term is i δω_i z_i in ż_i: it rotates z_i, so the amplitude dynamics are untouched.
     /// `sigma` (rad/s) is held over the step.
     pub fn step_with_feedback(&mut self, dt: f64, sigma: [f64; LEGS], phi_c: f64) {
+        self.step_modulated(dt, None, sigma, phi_c);
+    }
+
+    /// [`Network::step_with_feedback`] with, when `modulation` = (δμ, δω) is given, each
+    /// oscillator's own growth rate and natural frequency moved by δμ_i (1/s) and δω_i (rad/s):
+    /// ż_i gains (δμ_i + i δω_i) z_i, so an uncoupled oscillator's amplitude settles at
+    /// √(μ + δμ_i) and its phase turns δω_i faster (CPG-RL's per-leg amplitude and frequency,
+    /// Bellegarda & Ijspeert 2022). With `sigma` all zero there is no load feedback. The
+    /// coupling, and so the designed phase locking, is untouched.
+    pub fn step_modulated(&mut self, dt: f64, modulation: Option<([f64; LEGS], [f64; LEGS])>, sigma: [f64; LEGS], phi_c: f64) {
         let p = self.params;
         let c = self.coupling;
         let rot = C64::from_polar(1.0, -phi_c);
+        let m: Option<[C64; LEGS]> = modulation.map(|(d_mu, d_omega)| std::array::from_fn(|n| C64::new(d_mu[n], d_omega[n])));
         self.rk4(dt, |z| {
             let mut dz = p.field(&c, z);
             for n in 0..LEGS {
+                if let Some(m) = &m {
+                    dz[n] += m[n] * z[n];
+                }
                 if sigma[n] != 0.0 {
                     let r = z[n].norm();
                     if r > 0.0 {
                         // sin(φ − φ_c) for b = 0; with b, φ = θ − b ln r.
-                        let s = if p.b == 0.0 { (z[n] * rot).im / r } else { (phase_of(z[n], p.b) - phi_c).sin() };
-                        dz[n] += C64::new(0.0, -sigma[n] * s) * z[n];
-                    }
-                }
-            }
-            dz
-        });
-    }
-
-    /// [`Network::step_with_feedback`] with each oscillator's own growth rate and natural
-    /// frequency moved by `d_mu[i]` (1/s) and `d_omega[i]` (rad/s): ż_i gains (δμ_i + i δω_i) z_i,
-    /// so an uncoupled oscillator's amplitude settles at √(μ + δμ_i) and its phase turns
-    /// δω_i faster (CPG-RL's per-leg amplitude and frequency, Bellegarda & Ijspeert 2022). With
-    /// `sigma` all zero there is no load feedback. The coupling, and so the designed phase locking,
-    /// is untouched.
-    pub fn step_modulated(&mut self, dt: f64, d_mu: [f64; LEGS], d_omega: [f64; LEGS], sigma: [f64; LEGS], phi_c: f64) {
-        let p = self.params;
-        let c = self.coupling;
-        let rot = C64::from_polar(1.0, -phi_c);
-        let m: [C64; LEGS] = std::array::from_fn(|n| C64::new(d_mu[n], d_omega[n]));
-        self.rk4(dt, |z| {
-            let mut dz = p.field(&c, z);
-            for n in 0..LEGS {
-                dz[n] += m[n] * z[n];
-                if sigma[n] != 0.0 {
-                    let r = z[n].norm();
-                    if r > 0.0 {
                         let s = if p.b == 0.0 { (z[n] * rot).im / r } else { (phase_of(z[n], p.b) - phi_c).sin() };
                         dz[n] += C64::new(0.0, -sigma[n] * s) * z[n];
                     }

@@ -89,17 +89,17 @@ impl McapSink {
         output::check_writable("--mcap", path, force)
     }
 
-    /// [`McapSink::recorder`] for a path that is set, as a sink that can move between threads.
+    /// The sink for a path that is set, as one that can move between threads (the learning
+    /// environment's). Encoding and zstd compression run on a worker thread, off the step loop.
     pub fn recorder_send(&self, force: bool) -> Result<Box<dyn Recorder + Send>> {
         let p = self.mcap.as_ref().ok_or_else(|| crate::error::Error::runtime("internal: no MCAP path"))?;
         Ok(Box::new(super::threaded::Threaded::new("mcap", McapRecorder::new(p, force))?))
     }
 
     pub fn recorder(&self, force: bool) -> Result<Option<Box<dyn Recorder>>> {
-        // Encoding and zstd compression run on a worker thread, off the step loop.
         match &self.mcap {
             None => Ok(None),
-            Some(p) => Ok(Some(Box::new(super::threaded::Threaded::new("mcap", McapRecorder::new(p, force))?) as Box<dyn Recorder>)),
+            Some(_) => Ok(Some(self.recorder_send(force)?)),
         }
     }
 }
