@@ -52,6 +52,11 @@ impl Thresholds {
 pub const MIN_AIR_S: f64 = 0.05;
 /// Contacts (after merging bounces) shorter than this are scuffs, not steps, s.
 pub const MIN_CONTACT_S: f64 = 0.03;
+/// A landing whose normal force takes longer than this to rise from the off threshold to the on
+/// threshold is dated from where it passed the off threshold (a soft contact loads slowly: the
+/// Go1's feet rest on the ground at 3–5 N for up to 0.17 s before they pass 5 N); a faster rise
+/// is dated at the on threshold, as it always was (the two dates are then within this), s.
+pub const SLOW_RISE_S: f64 = 0.005;
 /// Slack on the two durations above for the sum of float timesteps, s.
 const TIME_EPS: f64 = 1e-9;
 /// Gravity, m/s².
@@ -97,6 +102,9 @@ struct Foot {
     confirmed: bool,
     /// End of its latest raw piece (start of the current air gap), s.
     gap_since: f64,
+    /// Out of raw contact, since when the force has been at or above the off threshold, and the
+    /// leg's CPG cycles then (a landing that loads slowly: see [`SLOW_RISE_S`]).
+    rising: Option<(f64, f64)>,
 }
 
 /// A touchdown or liftoff event.
@@ -239,8 +247,10 @@ impl Analyzer {
         s.rpy[2] = self.yaw_unwrapped;
         for leg in 0..4 {
             let foot = &mut self.feet[leg];
-            // An air phase that has lasted MIN_AIR_S ends the contact before it: a liftoff.
-            if foot.open && !foot.raw && s.t - foot.gap_since >= MIN_AIR_S - TIME_EPS {
+            // An air phase that has lasted MIN_AIR_S ends the contact before it: a liftoff (not
+            // while the foot is loading again: that landing, if it passes the on threshold, is
+            // dated from its first load and so followed a shorter air phase).
+            if foot.open && !foot.raw && foot.rising.is_none() && s.t - foot.gap_since >= MIN_AIR_S - TIME_EPS {
                 foot.open = false;
                 if foot.confirmed && self.liftoffs[leg].len() < self.liftoffs[leg].capacity() {
                     self.liftoffs[leg].push(foot.gap_since);
@@ -249,13 +259,24 @@ impl Analyzer {
             }
             let f = s.foot_normal[leg];
             let raw = if foot.raw { f >= self.thresholds.off_n } else { f > self.thresholds.on_n };
+            if !foot.raw {
+                foot.rising = if f >= self.thresholds.off_n { foot.rising.or(Some((s.t, self.cycles[leg]))) } else { None };
+            }
             if raw && !foot.raw && !foot.open {
-                // A first touch after a real air phase: a new contact (a step if it lasts).
-                *foot = Foot { raw, open: true, start: s.t, start_cycles: self.cycles[leg], confirmed: false, gap_since: s.t };
+                // A first touch after a real air phase: a new contact (a step if it lasts), from
+                // where its force passed the off threshold if it rose slowly.
+                let (start, start_cycles) = match foot.rising {
+                    Some((t0, c0)) if s.t - t0 > SLOW_RISE_S + TIME_EPS => (t0, c0),
+                    _ => (s.t, self.cycles[leg]),
+                };
+                *foot = Foot { raw, open: true, start, start_cycles, confirmed: false, gap_since: s.t, rising: None };
             } else if !raw && foot.raw {
                 foot.gap_since = s.t;
             }
             foot.raw = raw;
+            if raw {
+                foot.rising = None;
+            }
             if foot.open && !foot.confirmed {
                 let end = if raw { s.t } else { foot.gap_since };
                 if end - foot.start >= MIN_CONTACT_S - TIME_EPS {

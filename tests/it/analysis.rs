@@ -167,24 +167,65 @@ fn footfall_phases_and_skipped_cycles_in_closed_form() {
     assert!((m.froude - 0.25 / (9.81 * 0.25)).abs() < 1e-9);
 }
 
-/// The summary's footfall phases, stride count and duty factors against the README's rule
-/// applied here, offline, to the foot forces of a 500 Hz MCAP recording (every control tick) of
-/// a pace: the gait whose landings chatter most (hundreds of contact pieces for a hundred steps).
+/// A landing whose force rises slowly (a soft contact) is dated from where it passed the off
+/// threshold; one that passes between the thresholds within SLOW_RISE_S is dated at the on
+/// threshold, as a fast landing always was.
 #[test]
-fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
-    use quadcpg::{prepare, simulate, RunSpec};
+fn a_slowly_loading_landing_is_dated_from_the_off_threshold() {
+    use quadcpg::analysis::SLOW_RISE_S;
+    let th = Thresholds::BUILTIN;
+    // From tick 100 the force rises 0.1 N per tick (0.2 s from 0 to 10 N), then holds 30 N from
+    // tick 200 to 300: it passes the off threshold (1 N) at tick 110 and the on threshold (5 N)
+    // after tick 150.
+    let a = feed(500, 0.0, 2.0, |_, k| match k {
+        100..200 => 0.1 * (k - 100) as f64,
+        200..300 => 30.0,
+        _ => 0.0,
+    });
+    assert!(th.off_n == 1.0 && th.on_n == 5.0);
+    assert_times(a.touchdowns(0), &[110.0 * DT]);
+    assert_times(a.liftoffs(0), &[300.0 * DT]);
+    // Between the thresholds for one tick (2 ms, under SLOW_RISE_S): dated at the on threshold.
+    assert!(DT < SLOW_RISE_S);
+    let b = feed(500, 0.0, 2.0, |_, k| match k {
+        100 => 3.0,
+        101..200 => 30.0,
+        _ => 0.0,
+    });
+    assert_times(b.touchdowns(0), &[101.0 * DT]);
+    // The same for three ticks (6 ms, over it): from the first of them.
+    let c = feed(500, 0.0, 2.0, |_, k| match k {
+        100..103 => 3.0,
+        103..200 => 30.0,
+        _ => 0.0,
+    });
+    assert_times(c.touchdowns(0), &[100.0 * DT]);
+    // A force that dips below the off threshold starts the rise again.
+    let d = feed(500, 0.0, 2.0, |_, k| match k {
+        100..110 => 3.0,
+        110 => 0.5,
+        111..120 => 3.0,
+        120..200 => 30.0,
+        _ => 0.0,
+    });
+    assert_times(d.touchdowns(0), &[111.0 * DT]);
+}
+
+/// Record `spec` at 500 Hz (every control tick) to MCAP and return its summary, the run's
+/// contact thresholds (on, off) and the vertical ground force per foot per frame.
+fn run_500hz(name: &str, mut spec: quadcpg::RunSpec) -> (quadcpg::sim::Summary, (f64, f64), Vec<(f64, [f64; 4])>) {
+    use quadcpg::{prepare, simulate};
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("analysis-500hz");
-    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("pace.mcap");
-    let mut spec = RunSpec::for_gait("pace", 12.0);
+    let path = dir.join(format!("{name}.mcap"));
+    let _ = std::fs::remove_file(&path);
     spec.overrides.record.rate_hz = Some(500.0);
     let prepared = prepare(&spec).unwrap();
     assert_eq!(prepared.plan.timestep * prepared.plan.substeps as f64, DT, "one frame per control tick");
+    let th = (prepared.plan.robot.contact_on_n, prepared.plan.robot.contact_off_n);
     let mut sink = quadcpg::record::mcap::McapSink { mcap: Some(path.clone()) }.recorder(false).unwrap().unwrap();
     let (summary, _) = simulate(&prepared, &mut sink, &std::sync::atomic::AtomicBool::new(false)).unwrap();
     drop(sink);
-
     // Vertical ground force per foot per frame (the floor is flat: its normal is +z).
     let buf = std::fs::read(&path).unwrap();
     let mut frames: Vec<(f64, [f64; 4])> = Vec::new();
@@ -198,37 +239,61 @@ fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
         frames.push((m.log_time as f64 * 1e-9, [f[0], f[1], f[2], f[3]]));
     }
     assert!(frames.len() > 5000);
-    // The rule, offline: hysteresis 5 N / 1 N → pieces; gaps < 50 ms merged; < 30 ms dropped.
-    let mut steps: [Vec<(f64, f64)>; 4] = Default::default();
-    let mut pieces = 0;
-    for leg in 0..4 {
-        let mut raw: Vec<(f64, f64)> = Vec::new();
-        let mut on: Option<f64> = None;
-        for (t, f) in frames.iter().map(|&(t, f)| (t, f[leg])) {
-            match on {
-                None if f > 5.0 => on = Some(t),
-                Some(t0) if f < 1.0 => {
-                    raw.push((t0, t));
-                    on = None;
-                }
-                _ => {}
+    (summary, th, frames)
+}
+
+/// The README's rule, offline, on one foot's force string: hysteresis on/off → pieces, each from
+/// its on crossing or, when the force took over 5 ms from the off threshold to get there, from
+/// where it passed the off threshold; gaps < 50 ms merged; < 30 ms dropped. Returns the steps
+/// (touchdown, liftoff), the number of raw pieces and of slowly loaded touches (dated before
+/// their on crossing).
+fn offline_steps(frames: &[(f64, [f64; 4])], leg: usize, (on_n, off_n): (f64, f64)) -> (Vec<(f64, f64)>, usize, usize) {
+    let mut raw: Vec<(f64, f64)> = Vec::new();
+    let mut on: Option<f64> = None;
+    let mut above_off: Option<f64> = None;
+    let mut slow = 0;
+    for (t, f) in frames.iter().map(|&(t, f)| (t, f[leg])) {
+        match on {
+            None if f > on_n => {
+                let t0 = match above_off {
+                    Some(t0) if t - t0 > 0.005 + 1e-9 => t0,
+                    _ => t,
+                };
+                slow += (t0 < t) as usize;
+                on = Some(t0);
             }
-        }
-        pieces += raw.len();
-        let mut merged: Vec<(f64, f64)> = Vec::new();
-        for p in raw {
-            match merged.last_mut() {
-                Some(last) if p.0 - last.1 < 0.05 - 1e-6 => last.1 = p.1,
-                _ => merged.push(p),
+            Some(t0) if f < off_n => {
+                raw.push((t0, t));
+                on = None;
             }
+            _ => {}
         }
-        steps[leg] = merged.into_iter().filter(|s| s.1 - s.0 >= 0.03 - 1e-6).collect();
+        if on.is_none() {
+            above_off = if f >= off_n { above_off.or(Some(t)) } else { None };
+        }
     }
-    let total: usize = steps.iter().map(Vec::len).sum();
-    assert!(pieces > 2 * total, "the recording chatters ({pieces} pieces for {total} steps), or this test tests nothing");
+    // A contact still open at the end lasts to the last frame.
+    if let (Some(t0), Some(&(t, _))) = (on, frames.last()) {
+        raw.push((t0, t));
+    }
+    let pieces = raw.len();
+    let mut merged: Vec<(f64, f64)> = Vec::new();
+    for p in raw {
+        match merged.last_mut() {
+            Some(last) if p.0 - last.1 < 0.05 - 1e-6 => last.1 = p.1,
+            _ => merged.push(p),
+        }
+    }
+    (merged.into_iter().filter(|s| s.1 - s.0 >= 0.03 - 1e-6).collect(), pieces, slow)
+}
+
+/// The summary's stride count, footfall phases and duty factors against [`offline_steps`];
+/// returns the offline footfall phases.
+fn assert_summary_matches_offline(summary: &quadcpg::sim::Summary, steps: &[Vec<(f64, f64)>; 4]) -> [f64; 4] {
     let [w0, w1] = summary.metrics.analysis_window_s;
     let lf: Vec<f64> = steps[0].iter().map(|s| s.0).filter(|&t| t >= w0 && t <= w1).collect();
     assert_eq!(summary.metrics.strides, lf.len() - 1);
+    let mut phases = [0.0; 4];
     for leg in 1..4 {
         let (mut x, mut y) = (0.0, 0.0);
         for w in lf.windows(2) {
@@ -238,16 +303,64 @@ fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
                 y += (TAU * f).sin();
             }
         }
-        let phase = (y.atan2(x) / TAU).rem_euclid(1.0);
+        phases[leg] = (y.atan2(x) / TAU).rem_euclid(1.0);
         let got = summary.metrics.footfall_phase[leg];
-        let d = (phase - got + 0.5).rem_euclid(1.0) - 0.5;
-        assert!(d.abs() < 1e-6, "leg {leg}: summary {got}, offline {phase}");
-        // And the pace is a pace.
-        assert!(summary.footfall_error_cycles[leg].abs() < 0.03, "{:?}", summary.footfall_error_cycles);
+        let d = (phases[leg] - got + 0.5).rem_euclid(1.0) - 0.5;
+        assert!(d.abs() < 1e-6, "leg {leg}: summary {got}, offline {}", phases[leg]);
     }
     for leg in 0..4 {
         let stance: f64 = steps[leg].iter().map(|s| (s.1.min(w1) - s.0.max(w0)).max(0.0)).sum();
         let duty = stance / (w1 - w0);
         assert!((duty - summary.metrics.duty_factor[leg]).abs() < 0.01, "leg {leg}: duty {duty} vs {}", summary.metrics.duty_factor[leg]);
     }
+    phases
+}
+
+/// The summary's footfall phases, stride count and duty factors against the README's rule
+/// applied here, offline, to the foot forces of a 500 Hz MCAP recording (every control tick) of
+/// a pace: the gait whose landings chatter most (hundreds of contact pieces for a hundred steps).
+#[test]
+fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
+    let (summary, th, frames) = run_500hz("pace", quadcpg::RunSpec::for_gait("pace", 12.0));
+    let mut steps: [Vec<(f64, f64)>; 4] = Default::default();
+    let mut pieces = 0;
+    for (leg, s) in steps.iter_mut().enumerate() {
+        let (st, p, _) = offline_steps(&frames, leg, th);
+        *s = st;
+        pieces += p;
+    }
+    let total: usize = steps.iter().map(Vec::len).sum();
+    assert!(pieces > 2 * total, "the recording chatters ({pieces} pieces for {total} steps), or this test tests nothing");
+    assert_summary_matches_offline(&summary, &steps);
+    // And the pace is a pace.
+    assert!(summary.footfall_error_cycles.iter().all(|e| e.abs() < 0.03), "{:?}", summary.footfall_error_cycles);
+}
+
+/// Soft feet load slowly: the built-in model with the Go1's foot contacts (solimp 0.015 1 0.031,
+/// priority 1, condim 6) and a slower contact (solref 0.03 1: the Go1's own landings, a
+/// third-party model not kept here, load as slowly), walking. Its landings rest on the ground below the on threshold for
+/// tens of milliseconds; the summary's footfalls match the rule with that dating, applied
+/// offline to a 500 Hz recording, and the walk's footfalls are the table's.
+#[test]
+fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
+    let xml = quadcpg::sim::BUILTIN_MODEL.replace(r#"class="foot" type="sphere""#, r#"class="foot" solimp="0.015 1 0.031" solref="0.03 1" priority="1" condim="6" type="sphere""#);
+    assert_eq!(xml.matches("solimp").count(), 4, "the test's edit did not apply");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("analysis-500hz");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("soft.xml");
+    std::fs::write(&model, xml).unwrap();
+    let mut spec = quadcpg::RunSpec::for_gait("walk", 20.0);
+    spec.model = Some(model);
+    let (summary, th, frames) = run_500hz("soft-walk", spec);
+    let mut steps: [Vec<(f64, f64)>; 4] = Default::default();
+    let mut slow = 0;
+    for (leg, s) in steps.iter_mut().enumerate() {
+        let (st, _, n) = offline_steps(&frames, leg, th);
+        *s = st;
+        slow += n;
+    }
+    let total: usize = steps.iter().map(Vec::len).sum();
+    assert!(slow * 5 > total, "only {slow} of {total} landings load slowly: the test tests nothing");
+    assert_summary_matches_offline(&summary, &steps);
+    assert!(summary.gait_ok, "{:?}", summary.gait_warnings);
 }
