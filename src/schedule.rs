@@ -40,6 +40,15 @@ pub struct Blend {
     pub preset: GaitPreset,
 }
 
+/// In a transition the load feedback's gain relaxes with this many times the time constant of
+/// the other parameters (1 s against 0.2 s for the auto gait). The oscillators take the new
+/// pattern within a stride or two, the body's motion takes longer to change; feedback brought in
+/// at the network's pace feeds the old gait's loads into the new pattern: with one time constant
+/// for all, the trot → transverse gallop change (load gain 0.2 → 1.5) reached its pattern within
+/// 0.6 s and then drifted 0.18 rad off it for a second (6 strides to lock on seven of seeds 1–8;
+/// 5 on all eight with this factor, 3 to 5 working alike).
+pub const FEEDBACK_TAU_FACTOR: f64 = 5.0;
+
 impl Blend {
     pub fn new(design: &Design, preset: &GaitPreset) -> Self {
         Blend {
@@ -53,8 +62,10 @@ impl Blend {
         }
     }
 
-    /// One first-order relaxation step towards `to` with fraction `a` = dt/τ in (0, 1].
+    /// One first-order relaxation step towards `to` with fraction `a` = dt/τ in (0, 1]; the load
+    /// feedback's gain relaxes [`FEEDBACK_TAU_FACTOR`] times slower (see there).
     pub fn relax(&mut self, to: &Blend, a: f64) {
+        let a_feedback = (a / FEEDBACK_TAU_FACTOR).clamp(0.0, 1.0);
         let a = a.clamp(0.0, 1.0);
         let mix = |x: &mut f64, y: f64| *x += (y - *x) * a;
         for e in 0..3 {
@@ -80,7 +91,7 @@ impl Blend {
         mix(&mut p.footfall_gain, q.footfall_gain);
         mix(&mut p.posture_gain, q.posture_gain);
         mix(&mut p.placement_gain, q.placement_gain);
-        mix(&mut p.load_gain, q.load_gain);
+        p.load_gain += (q.load_gain - p.load_gain) * a_feedback;
     }
 
     /// Network parameters at base frequency `omega1` (rad/s).
@@ -305,6 +316,12 @@ mod tests {
         // After n steps the remaining gap is (1 − a)^n of the initial one.
         let expect = to.k[0] + (k0 - to.k[0]) * (1.0 - a).powi(100);
         assert!((b.k[0] - expect).abs() < 1e-9 * k0.abs().max(1.0));
+        // The load feedback's gain (walk 0 → trot 0.2) with FEEDBACK_TAU_FACTOR times the time
+        // constant: (1 − a/F)^n of its gap is left.
+        let (g0, g1) = (GaitPreset::for_gait("walk").load_gain, to.preset.load_gain);
+        assert!(g1 > g0);
+        let expect = g1 + (g0 - g1) * (1.0 - a / FEEDBACK_TAU_FACTOR).powi(100);
+        assert!((b.preset.load_gain - expect).abs() < 1e-12, "{} vs {expect}", b.preset.load_gain);
         for _ in 0..5000 {
             b.relax(&to, a);
         }

@@ -126,8 +126,9 @@ fn auto_gait_changes_where_the_map_says() {
 
 /// The README's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
 /// built-in model's map as a file, `tests/data/map-builtin.json`: the rows of `quadcpg map`
-/// over those speeds): it changes gait at least twice without a fall, every change locks, within
-/// 6 strides (the trot → transverse gallop takes 6, the others 2-4), and the lock holds: read
+/// over those speeds): it changes gait at least twice without a fall, every change locks within
+/// 5 strides (the bound; the trot → transverse gallop takes 5, the others 2-4), and the
+/// lock holds: read
 /// from a 100 Hz recording, the phase differences' circular mean over every later stride of that
 /// gait stays within 0.15 rad of the new target; and each gait's footfalls are within 0.05 cycle
 /// of its own table.
@@ -148,7 +149,7 @@ fn the_auto_gait_changes_lock_within_a_few_strides_and_stay_locked() {
     assert!(s.transitions.len() >= 2, "{:?}", s.transitions);
     for (k, tr) in s.transitions.iter().enumerate() {
         let strides = tr.strides.unwrap_or_else(|| panic!("{} → {} never locked", tr.from, tr.to));
-        assert!(strides <= 6, "{} → {}: {strides} strides", tr.from, tr.to);
+        assert!(strides <= 5, "{} → {}: {strides} strides", tr.from, tr.to);
         let t_locked = tr.t_locked.unwrap();
         let t_end = s.transitions.get(k + 1).map_or(90.0, |n| n.t_start);
         let seg = s.segments.iter().find(|g| g.gait == tr.to && g.t_start >= tr.t_start - 1e-9).unwrap();
