@@ -38,17 +38,39 @@ pub struct Thresholds {
     pub off_n: f64,
     /// A fall: the trunk below this fraction of the nominal height.
     pub fall_height_fraction: f64,
+    /// Air phases shorter than this are bounces, s ([`MIN_AIR_S`] on the built-in model).
+    pub min_air_s: f64,
+    /// Contacts shorter than this are scuffs, s ([`MIN_CONTACT_S`] on the built-in model).
+    pub min_contact_s: f64,
+    /// A slower rise is dated from the off threshold, s ([`SLOW_RISE_S`] on the built-in model).
+    pub slow_rise_s: f64,
 }
 
 impl Thresholds {
     /// The built-in model's.
-    pub const BUILTIN: Thresholds = Thresholds { on_n: ON_N, off_n: OFF_N, fall_height_fraction: crate::robot::desc::FALL_HEIGHT_FRACTION };
+    pub const BUILTIN: Thresholds = Thresholds {
+        on_n: ON_N,
+        off_n: OFF_N,
+        fall_height_fraction: crate::robot::desc::FALL_HEIGHT_FRACTION,
+        min_air_s: MIN_AIR_S,
+        min_contact_s: MIN_CONTACT_S,
+        slow_rise_s: SLOW_RISE_S,
+    };
 
     pub fn of(robot: &crate::robot::RobotDesc) -> Self {
-        Thresholds { on_n: robot.contact_on_n, off_n: robot.contact_off_n, fall_height_fraction: robot.fall_height_fraction }
+        Thresholds {
+            on_n: robot.contact_on_n,
+            off_n: robot.contact_off_n,
+            fall_height_fraction: robot.fall_height_fraction,
+            min_air_s: robot.min_air_s,
+            min_contact_s: robot.min_contact_s,
+            slow_rise_s: robot.slow_rise_s,
+        }
     }
 }
-/// Air phases shorter than this are bounces (the contacts on either side are one), s.
+/// Air phases shorter than this are bounces (the contacts on either side are one), s: the
+/// built-in model's; × s^½ on a robot s times its size (a dynamically similar bounce lasts that
+/// much longer), like the two durations below.
 pub const MIN_AIR_S: f64 = 0.05;
 /// Contacts (after merging bounces) shorter than this are scuffs, not steps, s.
 pub const MIN_CONTACT_S: f64 = 0.03;
@@ -250,7 +272,7 @@ impl Analyzer {
             // An air phase that has lasted MIN_AIR_S ends the contact before it: a liftoff (not
             // while the foot is loading again: that landing, if it passes the on threshold, is
             // dated from its first load and so followed a shorter air phase).
-            if foot.open && !foot.raw && foot.rising.is_none() && s.t - foot.gap_since >= MIN_AIR_S - TIME_EPS {
+            if foot.open && !foot.raw && foot.rising.is_none() && s.t - foot.gap_since >= self.thresholds.min_air_s - TIME_EPS {
                 foot.open = false;
                 if foot.confirmed && self.liftoffs[leg].len() < self.liftoffs[leg].capacity() {
                     self.liftoffs[leg].push(foot.gap_since);
@@ -266,7 +288,7 @@ impl Analyzer {
                 // A first touch after a real air phase: a new contact (a step if it lasts), from
                 // where its force passed the off threshold if it rose slowly.
                 let (start, start_cycles) = match foot.rising {
-                    Some((t0, c0)) if s.t - t0 > SLOW_RISE_S + TIME_EPS => (t0, c0),
+                    Some((t0, c0)) if s.t - t0 > self.thresholds.slow_rise_s + TIME_EPS => (t0, c0),
                     _ => (s.t, self.cycles[leg]),
                 };
                 *foot = Foot { raw, open: true, start, start_cycles, confirmed: false, gap_since: s.t, rising: None };
@@ -279,7 +301,7 @@ impl Analyzer {
             }
             if foot.open && !foot.confirmed {
                 let end = if raw { s.t } else { foot.gap_since };
-                if end - foot.start >= MIN_CONTACT_S - TIME_EPS {
+                if end - foot.start >= self.thresholds.min_contact_s - TIME_EPS {
                     foot.confirmed = true;
                     if self.touchdowns[leg].len() < self.touchdowns[leg].capacity() {
                         self.touchdowns[leg].push(foot.start);

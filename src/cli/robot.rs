@@ -100,9 +100,12 @@ pub fn execute(args: &RobotArgs) -> Result<()> {
         ),
     }
     out!(
-        "analysis  contact on > {:.2} N, off < {:.2} N; fall below {:.0} % of the stance height; divergence above {:.0} rad/s",
+        "analysis  contact on > {:.2} N, off < {:.2} N; bounces under {:.0} ms, scuffs under {:.0} ms, slow landings over {:.1} ms; fall below {:.0} % of the stance height; divergence above {:.0} rad/s",
         d.contact_on_n,
         d.contact_off_n,
+        1e3 * d.min_air_s,
+        1e3 * d.min_contact_s,
+        1e3 * d.slow_rise_s,
         100.0 * d.fall_height_fraction,
         d.max_joint_speed
     );

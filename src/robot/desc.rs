@@ -10,6 +10,9 @@
 //! - **Contact** on above [`RobotDesc::contact_on_n`], off below [`RobotDesc::contact_off_n`]:
 //!   5 N and 1 N on the built-in 12.7 kg model (4 % and 0.8 % of one leg's share of the
 //!   weight), × M elsewhere.
+//! - **Contact timing**: bounces under [`RobotDesc::min_air_s`] of air, scuffs under
+//!   [`RobotDesc::min_contact_s`], slow landings over [`RobotDesc::slow_rise_s`]: 50, 30 and 5 ms
+//!   on the built-in model, × s^½ elsewhere (durations of dynamically similar motions).
 //! - **Divergence**: a leg joint faster than [`RobotDesc::max_joint_speed`] (200 rad/s on the
 //!   built-in model, × s^−½ elsewhere).
 //! - **Falls**: the trunk below [`RobotDesc::fall_height_fraction`] of the stance height.
@@ -50,6 +53,10 @@ impl Similarity {
     pub fn frequency(&self, x: f64) -> f64 {
         x / self.length.sqrt()
     }
+    /// A duration, s: × s^½ (the inverse of a frequency).
+    pub fn time(&self, x: f64) -> f64 {
+        x * self.length.sqrt()
+    }
     /// A force, N: × M.
     pub fn force(&self, x: f64) -> f64 {
         x * self.mass
@@ -82,6 +89,13 @@ pub struct RobotDesc {
     pub contact_on_n: f64,
     /// Normal force below which a foot is off the ground, N.
     pub contact_off_n: f64,
+    /// Air phases shorter than this are bounces, s (the built-in model's 0.05 × s^½).
+    pub min_air_s: f64,
+    /// Contacts shorter than this are scuffs, s (0.03 × s^½).
+    pub min_contact_s: f64,
+    /// A landing whose force rises slower than this is dated from the off threshold, s
+    /// (0.005 × s^½).
+    pub slow_rise_s: f64,
     /// Leg joint speed beyond which the simulation is considered diverged, rad/s.
     pub max_joint_speed: f64,
     /// A fall: the trunk below this fraction of the stance height.
@@ -157,6 +171,9 @@ impl RobotDesc {
             similarity: None,
             contact_on_n: BUILTIN_CONTACT_ON_N,
             contact_off_n: BUILTIN_CONTACT_OFF_N,
+            min_air_s: crate::analysis::MIN_AIR_S,
+            min_contact_s: crate::analysis::MIN_CONTACT_S,
+            slow_rise_s: crate::analysis::SLOW_RISE_S,
             max_joint_speed: BUILTIN_MAX_JOINT_SPEED,
             fall_height_fraction: FALL_HEIGHT_FRACTION,
             foot_sink_m: 0.0,
@@ -175,6 +192,9 @@ impl RobotDesc {
             similarity: Some(sim),
             contact_on_n: sim.force(reference.contact_on_n),
             contact_off_n: sim.force(reference.contact_off_n),
+            min_air_s: sim.time(reference.min_air_s),
+            min_contact_s: sim.time(reference.min_contact_s),
+            slow_rise_s: sim.time(reference.slow_rise_s),
             max_joint_speed: sim.frequency(reference.max_joint_speed),
             fall_height_fraction: reference.fall_height_fraction,
             foot_sink_m: 0.0,

@@ -125,6 +125,29 @@ fn contact_has_hysteresis_on_the_normal_force() {
     assert!(b.touchdowns(0).is_empty());
 }
 
+/// The durations scale with the robot: a robot s times the built-in one's size gets bounces,
+/// scuffs and slow rises × s^½ (its description), and the analyzer uses its own.
+#[test]
+fn contact_durations_scale_with_the_robot() {
+    use quadcpg::robot::desc::Similarity;
+    let s = Similarity { length: 1.7, mass: 4.0 };
+    let th = Thresholds { min_air_s: s.time(MIN_AIR_S), min_contact_s: s.time(MIN_CONTACT_S), ..Thresholds::BUILTIN };
+    assert!((th.min_air_s - 0.05 * 1.7f64.sqrt()).abs() < 1e-12);
+    // Two contacts 60 ms apart: two steps on the built-in model, one bounce (a single step) on
+    // the larger robot, whose bounces last up to 65 ms.
+    let force = |_: usize, k: usize| if (50..100).contains(&k) || (130..200).contains(&k) { 30.0 } else { 0.0 };
+    let mut small = Analyzer::new(0.0, 0.25, 10.0, Thresholds::BUILTIN);
+    let mut big = Analyzer::new(0.0, 0.25, 10.0, th);
+    for k in 0..400 {
+        let sample = Sample { t: k as f64 * DT, foot_normal: std::array::from_fn(|l| force(l, k)), hip_height: 0.25, base_pos: [0.0, 0.0, 0.25], ..Default::default() };
+        small.push(sample);
+        big.push(sample);
+    }
+    assert_times(small.touchdowns(0), &[0.1, 0.26]);
+    assert_times(big.touchdowns(0), &[0.1]);
+    assert_times(big.liftoffs(0), &[0.4]);
+}
+
 #[test]
 fn an_air_phase_of_min_air_s_ends_a_step() {
     let gap = (MIN_AIR_S / DT).round() as usize;
