@@ -6,13 +6,15 @@
 //! **Contacts** (the README's rule, in this order):
 //! 1. *raw contact*: hysteresis on the normal force, on above [`Thresholds::on_n`] and off below
 //!    [`Thresholds::off_n`] ([`ON_N`] and [`OFF_N`] on the built-in model, scaled with the
-//!    robot's weight elsewhere);
+//!    robot's weight elsewhere), from the on crossing or, when the force took longer than
+//!    [`SLOW_RISE_S`] to get there from the off threshold, from the off crossing;
 //! 2. *bounces*: raw contacts separated by an air phase shorter than [`MIN_AIR_S`] are one
 //!    contact, from the first piece's start to the last piece's end (at 500 Hz a landing is often
 //!    a string of short pieces with one- or two-tick gaps at zero force);
 //! 3. *scuffs*: a contact (after merging) shorter than [`MIN_CONTACT_S`] is not a step.
 //!
-//! A step's touchdown is its first touch; its liftoff is the end of its last piece. Events are
+//! The three durations are the built-in model's, × s^½ on a robot s times its size
+//! ([`Thresholds`]). A step's touchdown is its first touch; its liftoff is the end of its last piece. Events are
 //! reported when they are certain: a touchdown once the contact has lasted [`MIN_CONTACT_S`]
 //! (stamped with its start), a liftoff once the air phase has lasted [`MIN_AIR_S`] (stamped with
 //! its start). The duty factor is the time from touchdown to liftoff over the window's time.
@@ -79,7 +81,7 @@ pub const MIN_CONTACT_S: f64 = 0.03;
 /// Go1's feet rest on the ground at 3–5 N for up to 0.17 s before they pass 5 N); a faster rise
 /// is dated at the on threshold, as it always was (the two dates are then within this), s.
 pub const SLOW_RISE_S: f64 = 0.005;
-/// Slack on the two durations above for the sum of float timesteps, s.
+/// Slack on the durations above for the sum of float timesteps, s.
 const TIME_EPS: f64 = 1e-9;
 /// Gravity, m/s².
 pub const G: f64 = 9.81;
@@ -269,7 +271,7 @@ impl Analyzer {
         s.rpy[2] = self.yaw_unwrapped;
         for leg in 0..4 {
             let foot = &mut self.feet[leg];
-            // An air phase that has lasted MIN_AIR_S ends the contact before it: a liftoff (not
+            // An air phase that has lasted `min_air_s` ends the contact before it: a liftoff (not
             // while the foot is loading again: that landing, if it passes the on threshold, is
             // dated from its first load and so followed a shorter air phase).
             if foot.open && !foot.raw && foot.rising.is_none() && s.t - foot.gap_since >= self.thresholds.min_air_s - TIME_EPS {

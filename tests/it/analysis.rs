@@ -234,9 +234,10 @@ fn a_slowly_loading_landing_is_dated_from_the_off_threshold() {
     assert_times(d.touchdowns(0), &[111.0 * DT]);
 }
 
-/// Record `spec` at 500 Hz (every control tick) to MCAP and return its summary, the run's
-/// contact thresholds (on, off) and the vertical ground force per foot per frame.
-fn run_500hz(name: &str, mut spec: quadcpg::RunSpec) -> (quadcpg::sim::Summary, (f64, f64), Vec<(f64, [f64; 4])>) {
+/// Record `spec` at 500 Hz (every control tick) to MCAP and return its summary, the robot's
+/// description (the run's contact thresholds and durations) and the vertical ground force per
+/// foot per frame.
+fn run_500hz(name: &str, mut spec: quadcpg::RunSpec) -> (quadcpg::sim::Summary, quadcpg::robot::RobotDesc, Vec<(f64, [f64; 4])>) {
     use quadcpg::{prepare, simulate};
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("analysis-500hz");
     std::fs::create_dir_all(&dir).unwrap();
@@ -245,7 +246,7 @@ fn run_500hz(name: &str, mut spec: quadcpg::RunSpec) -> (quadcpg::sim::Summary, 
     spec.overrides.record.rate_hz = Some(500.0);
     let prepared = prepare(&spec).unwrap();
     assert_eq!(prepared.plan.timestep * prepared.plan.substeps as f64, DT, "one frame per control tick");
-    let th = (prepared.plan.robot.contact_on_n, prepared.plan.robot.contact_off_n);
+    let robot = prepared.plan.robot.clone();
     let mut sink = quadcpg::record::mcap::McapSink { mcap: Some(path.clone()) }.recorder(false).unwrap().unwrap();
     let (summary, _) = simulate(&prepared, &mut sink, &std::sync::atomic::AtomicBool::new(false)).unwrap();
     drop(sink);
@@ -262,52 +263,56 @@ fn run_500hz(name: &str, mut spec: quadcpg::RunSpec) -> (quadcpg::sim::Summary, 
         frames.push((m.log_time as f64 * 1e-9, [f[0], f[1], f[2], f[3]]));
     }
     assert!(frames.len() > 5000);
-    (summary, th, frames)
+    (summary, robot, frames)
 }
 
-/// The README's rule, offline, on one foot's force string: hysteresis on/off → pieces, each from
-/// its on crossing or, when the force took over 5 ms from the off threshold to get there, from
-/// where it passed the off threshold; gaps < 50 ms merged; < 30 ms dropped. Returns the steps
-/// (touchdown, liftoff), the number of raw pieces and of slowly loaded touches (dated before
-/// their on crossing).
-fn offline_steps(frames: &[(f64, [f64; 4])], leg: usize, (on_n, off_n): (f64, f64)) -> (Vec<(f64, f64)>, usize, usize) {
-    let mut raw: Vec<(f64, f64)> = Vec::new();
-    let mut on: Option<f64> = None;
-    let mut above_off: Option<f64> = None;
-    let mut slow = 0;
-    for (t, f) in frames.iter().map(|&(t, f)| (t, f[leg])) {
-        match on {
-            None if f > on_n => {
-                let t0 = match above_off {
-                    Some(t0) if t - t0 > 0.005 + 1e-9 => t0,
-                    _ => t,
-                };
-                slow += (t0 < t) as usize;
-                on = Some(t0);
+/// The README's rule, offline, on each foot's force string, with the robot's thresholds:
+/// hysteresis on/off → pieces, each from its on crossing or, when the force took longer than the
+/// slow-rise time from the off threshold to get there, from where it passed the off threshold;
+/// gaps shorter than the bounce time merged; contacts shorter than the scuff time dropped.
+/// Returns the steps (touchdown, liftoff) per leg, the number of raw pieces and of slowly loaded
+/// touches (dated before their on crossing).
+fn offline_steps(frames: &[(f64, [f64; 4])], r: &quadcpg::robot::RobotDesc) -> ([Vec<(f64, f64)>; 4], usize, usize) {
+    let (mut pieces, mut slow) = (0, 0);
+    let steps = std::array::from_fn(|leg| {
+        let mut raw: Vec<(f64, f64)> = Vec::new();
+        let mut on: Option<f64> = None;
+        let mut above_off: Option<f64> = None;
+        for (t, f) in frames.iter().map(|&(t, f)| (t, f[leg])) {
+            match on {
+                None if f > r.contact_on_n => {
+                    let t0 = match above_off {
+                        Some(t0) if t - t0 > r.slow_rise_s + 1e-9 => t0,
+                        _ => t,
+                    };
+                    slow += (t0 < t) as usize;
+                    on = Some(t0);
+                }
+                Some(t0) if f < r.contact_off_n => {
+                    raw.push((t0, t));
+                    on = None;
+                }
+                _ => {}
             }
-            Some(t0) if f < off_n => {
-                raw.push((t0, t));
-                on = None;
+            if on.is_none() {
+                above_off = if f >= r.contact_off_n { above_off.or(Some(t)) } else { None };
             }
-            _ => {}
         }
-        if on.is_none() {
-            above_off = if f >= off_n { above_off.or(Some(t)) } else { None };
+        // A contact still open at the end lasts to the last frame.
+        if let (Some(t0), Some(&(t, _))) = (on, frames.last()) {
+            raw.push((t0, t));
         }
-    }
-    // A contact still open at the end lasts to the last frame.
-    if let (Some(t0), Some(&(t, _))) = (on, frames.last()) {
-        raw.push((t0, t));
-    }
-    let pieces = raw.len();
-    let mut merged: Vec<(f64, f64)> = Vec::new();
-    for p in raw {
-        match merged.last_mut() {
-            Some(last) if p.0 - last.1 < 0.05 - 1e-6 => last.1 = p.1,
-            _ => merged.push(p),
+        pieces += raw.len();
+        let mut merged: Vec<(f64, f64)> = Vec::new();
+        for p in raw {
+            match merged.last_mut() {
+                Some(last) if p.0 - last.1 < r.min_air_s - 1e-6 => last.1 = p.1,
+                _ => merged.push(p),
+            }
         }
-    }
-    (merged.into_iter().filter(|s| s.1 - s.0 >= 0.03 - 1e-6).collect(), pieces, slow)
+        merged.into_iter().filter(|s| s.1 - s.0 >= r.min_contact_s - 1e-6).collect()
+    });
+    (steps, pieces, slow)
 }
 
 /// The summary's stride count, footfall phases and duty factors against [`offline_steps`];
@@ -344,14 +349,8 @@ fn assert_summary_matches_offline(summary: &quadcpg::sim::Summary, steps: &[Vec<
 /// a pace: the gait whose landings chatter most (hundreds of contact pieces for a hundred steps).
 #[test]
 fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
-    let (summary, th, frames) = run_500hz("pace", quadcpg::RunSpec::for_gait("pace", 12.0));
-    let mut steps: [Vec<(f64, f64)>; 4] = Default::default();
-    let mut pieces = 0;
-    for (leg, s) in steps.iter_mut().enumerate() {
-        let (st, p, _) = offline_steps(&frames, leg, th);
-        *s = st;
-        pieces += p;
-    }
+    let (summary, robot, frames) = run_500hz("pace", quadcpg::RunSpec::for_gait("pace", 12.0));
+    let (steps, pieces, _) = offline_steps(&frames, &robot);
     let total: usize = steps.iter().map(Vec::len).sum();
     assert!(pieces > 2 * total, "the recording chatters ({pieces} pieces for {total} steps), or this test tests nothing");
     assert_summary_matches_offline(&summary, &steps);
@@ -361,8 +360,8 @@ fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
 
 /// Soft feet load slowly: the built-in model with the Go1's foot contacts (solimp 0.015 1 0.031,
 /// priority 1, condim 6) and a slower contact (solref 0.03 1: the Go1's own landings, a
-/// third-party model not kept here, load as slowly), walking. Its landings rest on the ground below the on threshold for
-/// tens of milliseconds; the summary's footfalls match the rule with that dating, applied
+/// third-party model not kept here, load as slowly), walking. Its landings rest on the ground
+/// below the on threshold for tens of milliseconds; the summary's footfalls match the rule with that dating, applied
 /// offline to a 500 Hz recording, and the walk's footfalls are the table's.
 #[test]
 fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
@@ -374,14 +373,8 @@ fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
     std::fs::write(&model, xml).unwrap();
     let mut spec = quadcpg::RunSpec::for_gait("walk", 20.0);
     spec.model = Some(model);
-    let (summary, th, frames) = run_500hz("soft-walk", spec);
-    let mut steps: [Vec<(f64, f64)>; 4] = Default::default();
-    let mut slow = 0;
-    for (leg, s) in steps.iter_mut().enumerate() {
-        let (st, _, n) = offline_steps(&frames, leg, th);
-        *s = st;
-        slow += n;
-    }
+    let (summary, robot, frames) = run_500hz("soft-walk", spec);
+    let (steps, _, slow) = offline_steps(&frames, &robot);
     let total: usize = steps.iter().map(Vec::len).sum();
     assert!(slow * 5 > total, "only {slow} of {total} landings load slowly: the test tests nothing");
     assert_summary_matches_offline(&summary, &steps);

@@ -616,6 +616,11 @@ fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() 
         let p = prepare(&a).unwrap();
         let sim = p.plan.robot.similarity.expect("scaled");
         assert!((sim.length - s).abs() < 1e-9 && (sim.mass - m).abs() < 1e-9, "{sim:?}");
+        // Contact durations of dynamically similar motions: × s^½.
+        let r = &p.plan.robot;
+        for (got, builtin) in [(r.min_air_s, 0.05), (r.min_contact_s, 0.03), (r.slow_rise_s, 0.005)] {
+            assert!((got - builtin * s.sqrt()).abs() < 1e-12, "{r:?}");
+        }
         let (big, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
         let (small, _) = simulate(&prepare(&run_args(gait, 20.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
         assert!(!big.metrics.fell, "{gait}: {big:?}");
