@@ -194,6 +194,10 @@ pub struct GaitPreset {
     /// Local load feedback into the oscillators (`[feedback] load_gain`; see
     /// [`FeedbackSection::load_gain`]). 0: off, the network is exactly the designed one.
     pub load_gain: f64,
+    /// Per joint class (abduction, hip, knee), a factor on `kp` (and its square root on `kd`,
+    /// the same damping ratio): 1 in every row; the walks' margin on another model
+    /// ([`crate::robot::RobotDesc::walk_stiffness`]). A config's `kp` or `kd` sets it back to 1.
+    pub stiffness_scale: [f64; 3],
 }
 
 impl GaitPreset {
@@ -216,6 +220,7 @@ impl GaitPreset {
             posture_gain: 0.0,
             placement_gain: 0.0,
             load_gain: 0.0,
+            stiffness_scale: [1.0; 3],
         };
         match name {
             // Load feedback holds the trot's heading (seeds 1-5, 60 s: within 4 degrees; without
@@ -298,6 +303,7 @@ impl GaitPreset {
             posture_gain: m(self.posture_gain, other.posture_gain),
             placement_gain: m(self.placement_gain, other.placement_gain),
             load_gain: m(self.load_gain, other.load_gain),
+            stiffness_scale: std::array::from_fn(|j| m(self.stiffness_scale[j], other.stiffness_scale[j])),
         }
     }
 
@@ -325,6 +331,10 @@ impl GaitPreset {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
         set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain);
+        // The config's gains are the gains, on every joint.
+        if s.kp.is_some() || s.kd.is_some() {
+            self.stiffness_scale = [1.0; 3];
+        }
     }
 
     /// Apply the `[feedback]` section of a config file.

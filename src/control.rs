@@ -101,12 +101,16 @@ pub struct JointTargets {
     pub kp: f64,
     /// N·m·s/rad
     pub kd: f64,
+    /// Per joint class (abduction, hip, knee), the factor on `kp` (its square root on `kd`):
+    /// [`GaitPreset::stiffness_scale`].
+    pub scale: [f64; 3],
 }
 
 impl JointTargets {
     /// The PD command of joint `i`.
     pub fn joint(&self, i: usize) -> JointCommand {
-        JointCommand { q_des: self.q_des[i], qd_des: self.qd_des[i], kp: self.kp, kd: self.kd, tau_ff: 0.0 }
+        let k = self.scale[i % 3];
+        JointCommand { q_des: self.q_des[i], qd_des: self.qd_des[i], kp: self.kp * k, kd: self.kd * k.sqrt(), tau_ff: 0.0 }
     }
 }
 
@@ -458,6 +462,7 @@ impl Controller {
         }
         self.out.kp = preset.kp;
         self.out.kd = preset.kd;
+        self.out.scale = preset.stiffness_scale;
     }
 
     /// The command in force at `obs.t`, the heading it integrates to, and the speed trims
@@ -563,6 +568,7 @@ impl Controller {
         }
         self.out.kp = preset.kp;
         self.out.kd = preset.kd;
+        self.out.scale = preset.stiffness_scale;
     }
 
     /// Footfall feedback (off unless `gait.footfall_gain` > 0): the CPG locks the *commanded*
@@ -761,6 +767,7 @@ mod tests {
             fall_height_fraction: 0.5,
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
+            walk_stiffness: [1.0; 3],
         };
         RunPlan {
             gait: gait.into(),

@@ -413,6 +413,11 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
     }
     let mut desc = RobotDesc::scaled(&name, robot, &reference);
     if let Some(s) = desc.similarity {
+        // Another model's walks get the stiffness margin; the built-in model with a payload
+        // keeps its own rows', tuned on it (none).
+        if spec.model.is_some() {
+            desc.walk_stiffness = crate::robot::desc::walk_stiffness(robot, &builtin_robot, &s);
+        }
         // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
         use crate::robot::desc::foot_sink;
         desc.foot_sink_m = foot_sink(model, robot, s.stiffness(200.0), s.damping(3.0));

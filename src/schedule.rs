@@ -91,6 +91,9 @@ impl Blend {
         mix(&mut p.footfall_gain, q.footfall_gain);
         mix(&mut p.posture_gain, q.posture_gain);
         mix(&mut p.placement_gain, q.placement_gain);
+        for j in 0..3 {
+            mix(&mut p.stiffness_scale[j], q.stiffness_scale[j]);
+        }
         p.load_gain += (q.load_gain - p.load_gain) * a_feedback;
     }
 

@@ -107,6 +107,40 @@ pub struct RobotDesc {
     /// The sink beyond the built-in model's (measured the same way, × the length scale): what
     /// the swing's step height is raised by, m (0 for the built-in model).
     pub step_height_extra_m: f64,
+    /// Per joint class (abduction, hip, knee), the factor on the walks' joint stiffness after
+    /// scaling (their damping × its square root, the same damping ratio): 1 for the built-in
+    /// model (also with a payload), whose rows were tuned on it; for another model
+    /// [`walk_stiffness`] (the margin, as far as the joints' torque allows).
+    pub walk_stiffness: [f64; 3],
+}
+
+/// The walks' stiffness margin on another model: their scaled `kp` × up to 3 (and `kd` × √3).
+///
+/// The built-in walk row's kp 60 N·m/rad is tuned on the built-in model, where the walk holds
+/// from 0.75 × that kp up (at 0.5 × its hind feet stop lifting). Scaled by similarity to ten
+/// third-party models, the same row sits at their edge: nine walk from 0.75 × to 1 × the scaled
+/// kp on, and the Mini Cheetah, with its calf's mass at the foot and its thigh's at the hip,
+/// from 2.25 × (README, "Third-party robots, measured": kp × 0.5-4 on each).
+pub const WALK_STIFFNESS_MARGIN: f64 = 3.0;
+
+/// The walks' stiffness factors for `robot` (scaled by `sim` from the built-in model
+/// `builtin`), per joint class: [`WALK_STIFFNESS_MARGIN`] × the joint's torque headroom relative
+/// to the built-in model's, within [1, the margin]. The headroom of a joint is its torque limit
+/// over M·g·s (the similarity unit of torque), the smallest over the four legs; a stiffer PD
+/// saturates a weaker joint (measured: with the knee at × 3, Spot's and HyQReal 1's walks have
+/// a torque at its limit on 70-80 % of the ticks, their cost of transport × 2-4; with the
+/// knee's factor from its headroom, 1.9 and 1.4, 7 % and 8 %, as at × 1).
+pub fn walk_stiffness(robot: &Robot, builtin: &Robot, sim: &Similarity) -> [f64; 3] {
+    let limit = |r: &Robot, i: usize| r.torque_range[i][0].abs().min(r.torque_range[i][1].abs());
+    std::array::from_fn(|j| {
+        let headroom = (0..4).map(|l| limit(robot, 3 * l + j) / (sim.mass * sim.length * limit(builtin, 3 * l + j))).fold(f64::INFINITY, f64::min);
+        (WALK_STIFFNESS_MARGIN * headroom).clamp(1.0, WALK_STIFFNESS_MARGIN)
+    })
+}
+
+/// Whether `gait` is one of the walks (the rows [`RobotDesc::walk_stiffness`] applies to).
+fn is_walk(gait: &str) -> bool {
+    matches!(gait, "walk" | "walk-diagonal")
 }
 
 /// How far the feet sink into the ground when the robot stands (m): the robot is started in its
@@ -178,6 +212,7 @@ impl RobotDesc {
             fall_height_fraction: FALL_HEIGHT_FRACTION,
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
+            walk_stiffness: [1.0; 3],
         }
     }
 
@@ -199,6 +234,7 @@ impl RobotDesc {
             fall_height_fraction: reference.fall_height_fraction,
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
+            walk_stiffness: [1.0; 3],
         }
     }
 
@@ -211,7 +247,7 @@ impl RobotDesc {
         }
         let anchors = match self.similarity {
             None => anchors,
-            Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), self.with_sink(p.scaled(&s)))).collect(),
+            Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), self.with_margin(gait, self.with_sink(p.scaled(&s))))).collect(),
         };
         Some(crate::schedule::PresetSchedule { anchors })
     }
@@ -221,8 +257,16 @@ impl RobotDesc {
         let row = GaitPreset::for_gait(gait);
         match self.similarity {
             None => row,
-            Some(s) => self.with_sink(row.scaled(&s)),
+            Some(s) => self.with_margin(gait, self.with_sink(row.scaled(&s))),
         }
+    }
+
+    /// `p`, a row of `gait`, with the walks' stiffness margin ([`RobotDesc::walk_stiffness`]).
+    fn with_margin(&self, gait: &str, mut p: GaitPreset) -> GaitPreset {
+        if is_walk(gait) {
+            p.stiffness_scale = self.walk_stiffness;
+        }
+        p
     }
 
     /// `p` with the step height raised by the feet's sink beyond the built-in model's (scaled).
@@ -252,6 +296,7 @@ impl GaitPreset {
             posture_gain: self.posture_gain,
             placement_gain: self.placement_gain,
             load_gain: self.load_gain,
+            stiffness_scale: self.stiffness_scale,
         }
     }
 }
@@ -259,6 +304,40 @@ impl GaitPreset {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The walks' margin: another model's walk rows carry its per-joint stiffness factors, its
+    /// other rows none, and nothing else differs from the scaled row; the built-in model's rows
+    /// are its own.
+    #[test]
+    fn the_walk_margin_applies_to_the_walks_of_other_models() {
+        let builtin = RobotDesc {
+            name: "built-in".into(),
+            leg_length_m: 0.426,
+            mass_kg: 12.74,
+            standing_height_m: BUILTIN_STANDING_HEIGHT_M,
+            similarity: None,
+            contact_on_n: BUILTIN_CONTACT_ON_N,
+            contact_off_n: BUILTIN_CONTACT_OFF_N,
+            min_air_s: 0.05,
+            min_contact_s: 0.03,
+            slow_rise_s: 0.005,
+            max_joint_speed: BUILTIN_MAX_JOINT_SPEED,
+            fall_height_fraction: FALL_HEIGHT_FRACTION,
+            foot_sink_m: 0.0,
+            step_height_extra_m: 0.0,
+            walk_stiffness: [1.0; 3],
+        };
+        let s = Similarity { length: 1.5, mass: 6.0 };
+        let k = [3.0, 2.0, 1.25];
+        let other = RobotDesc { similarity: Some(s), walk_stiffness: k, ..builtin.clone() };
+        for g in ["walk", "walk-diagonal", "trot", "pace", "bound"] {
+            let row = GaitPreset::for_gait(g);
+            assert_eq!(builtin.preset(g), row);
+            let (p, scaled) = (other.preset(g), row.scaled(&s));
+            assert_eq!(p.stiffness_scale, if is_walk(g) { k } else { [1.0; 3] }, "{g}");
+            assert_eq!(GaitPreset { stiffness_scale: [1.0; 3], ..p }, scaled, "{g}: only the factors differ");
+        }
+    }
 
     /// Scaling by the identity changes nothing, bit for bit; scaling by s then by 1/s returns
     /// the row (to rounding); the Froude number v²/(g h) of a stride is invariant: (L·f)² / h

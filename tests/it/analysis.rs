@@ -361,7 +361,7 @@ fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
 /// Soft feet load slowly: the built-in model with the Go1's foot contacts (solimp 0.015 1 0.031,
 /// priority 1, condim 6) and a slower contact (solref 0.03 1: the Go1's own landings, a
 /// third-party model not kept here, load as slowly), walking. Its landings rest on the ground
-/// below the on threshold for tens of milliseconds; the summary's footfalls match the rule with that dating, applied
+/// below the on threshold for tens of milliseconds (with the built-in walk row's gains); the summary's footfalls match the rule with that dating, applied
 /// offline to a 500 Hz recording, and the walk's footfalls are the table's.
 #[test]
 fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
@@ -373,6 +373,10 @@ fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
     std::fs::write(&model, xml).unwrap();
     let mut spec = quadcpg::RunSpec::for_gait("walk", 20.0);
     spec.model = Some(model);
+    // The built-in walk row's own gains (a config's, so without another model's stiffness
+    // margin: at × 3 the legs land faster and few landings load slowly).
+    let row = quadcpg::config::GaitPreset::for_gait("walk");
+    (spec.overrides.gait.kp, spec.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
     let (summary, robot, frames) = run_500hz("soft-walk", spec);
     let (steps, _, slow) = offline_steps(&frames, &robot);
     let total: usize = steps.iter().map(Vec::len).sum();

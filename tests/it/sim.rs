@@ -479,6 +479,10 @@ fn flipped_joint_axes_give_the_same_robot() {
     for gait in ["trot", "walk"] {
         let mut a = run_args(gait, 6.0);
         a.model = Some(path.clone());
+        // As another model its walk would have the stiffness margin; the built-in rows' gains
+        // make it the built-in robot's walk.
+        let row = quadcpg::config::GaitPreset::for_gait(gait);
+        (a.overrides.gait.kp, a.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
         let p = prepare(&a).unwrap();
         assert_eq!(p.robot.sign, [-1.0; 12]);
         let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
@@ -577,7 +581,9 @@ fn torque_limited_ticks_are_counted_from_the_applied_torques() {
 /// built-in model with every length × 1.7, mass × 4, torque limit × 4·1.7, armature × 4·1.7²,
 /// damping × 4·1.7^1.5): with no config, the scaled presets carry it, and the speed follows the
 /// Froude rule, v ∝ √L (the same Froude number v²/(g h)) — within 5 % of √1.7 times the
-/// built-in model's speed — with the footfall pattern kept.
+/// built-in model's speed — with the footfall pattern kept. Its walk has the margin of a model
+/// not tuned here (stiffness × 3, damping × √3 after scaling), so it is set against the built-in
+/// model walking with the same margin.
 #[test]
 fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() {
     let (s, m) = (1.7f64, 4.0f64);
@@ -621,14 +627,50 @@ fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() 
         for (got, builtin) in [(r.min_air_s, 0.05), (r.min_contact_s, 0.03), (r.slow_rise_s, 0.005)] {
             assert!((got - builtin * s.sqrt()).abs() < 1e-12, "{r:?}");
         }
+        let mut small_args = run_args(gait, 20.0);
+        let builtin_row = quadcpg::config::GaitPreset::for_gait(gait);
+        let margin = if gait == "walk" { quadcpg::robot::desc::WALK_STIFFNESS_MARGIN } else { 1.0 };
+        // Its torque limits are the built-in's × M·s: the same headroom, the whole margin.
+        assert!(r.walk_stiffness.iter().all(|k| (k - quadcpg::robot::desc::WALK_STIFFNESS_MARGIN).abs() < 1e-9), "{:?}", r.walk_stiffness);
+        assert!((p.plan.preset.kp / (builtin_row.kp * m * s) - 1.0).abs() < 1e-12, "{gait}: kp {}", p.plan.preset.kp);
+        assert!((p.plan.preset.kd / (builtin_row.kd * m * s * s.sqrt()) - 1.0).abs() < 1e-12, "{gait}: kd {}", p.plan.preset.kd);
+        assert!(p.plan.preset.stiffness_scale.iter().all(|k| (k - margin).abs() < 1e-9), "{gait}: {:?}", p.plan.preset.stiffness_scale);
+        small_args.overrides.gait.kp = Some(builtin_row.kp * margin);
+        small_args.overrides.gait.kd = Some(builtin_row.kd * margin.sqrt());
         let (big, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
-        let (small, _) = simulate(&prepare(&run_args(gait, 20.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+        let (small, _) = simulate(&prepare(&small_args).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
         assert!(!big.metrics.fell, "{gait}: {big:?}");
         let ratio = big.metrics.mean_forward_speed_mps / small.metrics.mean_forward_speed_mps;
         assert!((ratio / s.sqrt() - 1.0).abs() < 0.05, "{gait}: speed ratio {ratio}, Froude rule {}", s.sqrt());
         for l in 0..4 {
             assert!(big.footfall_error_cycles[l].abs() < 0.05, "{gait}: {:?}", big.footfall_error_cycles);
         }
+    }
+}
+
+/// The walks' stiffness margin on another model (× 3) is limited by each joint class's torque
+/// headroom against the built-in model's: the built-in model as a file, its right hind knee's
+/// torque limit halved, has the whole margin on abduction and hip and half of it on every knee
+/// (the class's tightest leg), and only in the walks; the built-in model itself has none.
+#[test]
+fn the_walk_margin_follows_the_torque_headroom() {
+    let i = quadcpg::sim::BUILTIN_MODEL.find(r#"<motor name="RH_knee_motor""#).unwrap();
+    let mut xml = quadcpg::sim::BUILTIN_MODEL.to_string();
+    xml.insert_str(i + r#"<motor "#.len(), r#"ctrlrange="-17.775 17.775" "#);
+    let path = model_file("headroom", "weak-knee.xml", &xml);
+    let m = quadcpg::robot::desc::WALK_STIFFNESS_MARGIN;
+    for (gait, want) in [("walk", [m, m, m / 2.0]), ("walk-diagonal", [m, m, m / 2.0]), ("trot", [1.0; 3])] {
+        let mut a = run_args(gait, 1.0);
+        a.model = Some(path.clone());
+        let p = prepare(&a).unwrap();
+        assert_eq!(p.robot.torque_range[11], [-17.775, 17.775], "the test's edit did not apply");
+        for j in 0..3 {
+            assert!((p.plan.preset.stiffness_scale[j] - want[j]).abs() < 1e-9, "{gait}: {:?}", p.plan.preset.stiffness_scale);
+        }
+        assert_eq!(prepare(&run_args(gait, 1.0)).unwrap().plan.preset.stiffness_scale, [1.0; 3]);
+        // A config's gains are used as given, on every joint.
+        a.overrides.gait.kp = Some(100.0);
+        assert_eq!(prepare(&a).unwrap().plan.preset.stiffness_scale, [1.0; 3]);
     }
 }
 
@@ -650,6 +692,10 @@ fn soft_feet_are_measured_and_the_swing_clears_them() {
                     let mut a = run_args(gait, 20.0);
                     a.model = Some(path);
                     a.overrides.gait.step_height = h;
+                    // The built-in rows' gains, without another model's walk margin (stiffer, the
+                    // walk lifts its hind feet clear without the raise too: measured).
+                    let row = quadcpg::config::GaitPreset::for_gait(gait);
+                    (a.overrides.gait.kp, a.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
                     let p = prepare(&a).unwrap();
                     let sink = p.plan.robot.foot_sink_m;
                     assert!((p.plan.robot.step_height_extra_m - (sink - 0.001)).abs() < 5e-4, "{:?}", p.plan.robot);

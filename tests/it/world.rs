@@ -206,6 +206,11 @@ fn a_payload_adds_its_mass_and_is_carried() {
         let spec = RunSpec { payload: Some(kg), ..RunSpec::for_gait(gait, 30.0) };
         let p = prepare(&spec).unwrap();
         assert!((total(&p.model) - total(&plain.model) - kg).abs() < 1e-9);
+        // The built-in model with a payload keeps its own rows' margin (none), scaled by mass.
+        assert_eq!(p.plan.robot.walk_stiffness, [1.0; 3]);
+        assert_eq!(p.plan.preset.stiffness_scale, [1.0; 3]);
+        let m = p.plan.robot.similarity.expect("a payload is scaled").mass;
+        assert!((p.plan.preset.kp / (quadcpg::config::GaitPreset::for_gait(gait).kp * m) - 1.0).abs() < 1e-12, "{gait}: kp {}", p.plan.preset.kp);
         let g = p.model.name_to_id(MjtObjBase::mjOBJ_GEOM, quadcpg::disturb::PAYLOAD).unwrap();
         assert_eq!((p.model.geom_contype()[g], p.model.geom_conaffinity()[g]), (0, 0));
         let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
