@@ -128,7 +128,7 @@ pub const WALK_STIFFNESS_MARGIN: f64 = 3.0;
 /// to the built-in model's, within [1, the margin]. The headroom of a joint is its torque limit
 /// over M·g·s (the similarity unit of torque), the smallest over the four legs; a stiffer PD
 /// saturates a weaker joint (measured: with the knee at × 3, Spot's and HyQReal 1's walks have
-/// a torque at its limit on 70-80 % of the ticks, their cost of transport × 2-4; with the
+/// a torque at its limit on 70-80 % of the ticks, their cost of transport × 4.5 and 2.4; with the
 /// knee's factor from its headroom, 1.9 and 1.4, 7 % and 8 %, as at × 1).
 pub fn walk_stiffness(robot: &Robot, builtin: &Robot, sim: &Similarity) -> [f64; 3] {
     let limit = |r: &Robot, i: usize| r.torque_range[i][0].abs().min(r.torque_range[i][1].abs());
