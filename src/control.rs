@@ -768,6 +768,7 @@ mod tests {
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
             walk_stiffness: [1.0; 3],
+            trot_stiffness: [1.0; 3],
         };
         RunPlan {
             gait: gait.into(),

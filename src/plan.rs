@@ -417,6 +417,7 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
         // keeps its own rows', tuned on it (none).
         if spec.model.is_some() {
             desc.walk_stiffness = crate::robot::desc::walk_stiffness(robot, &builtin_robot, &s);
+            desc.trot_stiffness = crate::robot::desc::trot_stiffness(robot, &builtin_robot, &s);
         }
         // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
         use crate::robot::desc::foot_sink;

@@ -92,12 +92,15 @@ pub fn execute(args: &RobotArgs) -> Result<()> {
     match d.similarity {
         None => out!("presets   the built-in model's own rows"),
         Some(s) => out!(
-            "presets   the built-in rows scaled by dynamic similarity: length × {:.3}, mass × {:.3}; the walks' stiffness × {:.2} / {:.2} / {:.2}; feet sink {:.1} mm standing (step height + {:.1} mm)",
+            "presets   the built-in rows scaled by dynamic similarity: length × {:.3}, mass × {:.3}; the walks' stiffness × {:.2} / {:.2} / {:.2}, the trot's × {:.2} / {:.2} / {:.2}; feet sink {:.1} mm standing (step height + {:.1} mm)",
             s.length,
             s.mass,
             d.walk_stiffness[0],
             d.walk_stiffness[1],
             d.walk_stiffness[2],
+            d.trot_stiffness[0],
+            d.trot_stiffness[1],
+            d.trot_stiffness[2],
             1e3 * d.foot_sink_m,
             1e3 * d.step_height_extra_m
         ),

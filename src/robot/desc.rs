@@ -112,6 +112,10 @@ pub struct RobotDesc {
     /// model (also with a payload), whose rows were tuned on it; for another model
     /// [`walk_stiffness`] (the margin, as far as the joints' torque allows).
     pub walk_stiffness: [f64; 3],
+    /// Per joint class, the factor on the trot rows' stiffness after scaling (damping × its
+    /// square root): 1 for the built-in model; for another model [`trot_stiffness`] (the joint's
+    /// torque headroom, at most 1).
+    pub trot_stiffness: [f64; 3],
 }
 
 /// The walks' stiffness margin on another model: their scaled `kp` × up to 3 (and `kd` × √3).
@@ -131,11 +135,25 @@ pub const WALK_STIFFNESS_MARGIN: f64 = 3.0;
 /// a torque at its limit on 70-80 % of the ticks, their cost of transport × 4.5 and 2.4; with the
 /// knee's factor from its headroom, 1.9 and 1.4, 7 % and 8 %, as at × 1).
 pub fn walk_stiffness(robot: &Robot, builtin: &Robot, sim: &Similarity) -> [f64; 3] {
+    let h = headroom(robot, builtin, sim);
+    std::array::from_fn(|j| (WALK_STIFFNESS_MARGIN * h[j]).clamp(1.0, WALK_STIFFNESS_MARGIN))
+}
+
+/// The trot's stiffness factors for `robot`, per joint class: the joint's torque headroom
+/// relative to the built-in model's (as in [`walk_stiffness`]), at most 1. The trot's rows
+/// (kp 200 on the built-in) have no margin to give, and a joint with less headroom saturates:
+/// HyQReal 1 (headroom 0.50 / 0.60 / 0.48) trotted with a torque at its limit on 32-43 % of the
+/// ticks and failed on seed 3; with its gains × 0.5-0.7, 24-31 %, and passed on seeds 1-5.
+pub fn trot_stiffness(robot: &Robot, builtin: &Robot, sim: &Similarity) -> [f64; 3] {
+    let h = headroom(robot, builtin, sim);
+    std::array::from_fn(|j| h[j].min(1.0))
+}
+
+/// Per joint class, the torque limit over M·g·s relative to the built-in model's, the smallest
+/// over the four legs.
+fn headroom(robot: &Robot, builtin: &Robot, sim: &Similarity) -> [f64; 3] {
     let limit = |r: &Robot, i: usize| r.torque_range[i][0].abs().min(r.torque_range[i][1].abs());
-    std::array::from_fn(|j| {
-        let headroom = (0..4).map(|l| limit(robot, 3 * l + j) / (sim.mass * sim.length * limit(builtin, 3 * l + j))).fold(f64::INFINITY, f64::min);
-        (WALK_STIFFNESS_MARGIN * headroom).clamp(1.0, WALK_STIFFNESS_MARGIN)
-    })
+    std::array::from_fn(|j| (0..4).map(|l| limit(robot, 3 * l + j) / (sim.mass * sim.length * limit(builtin, 3 * l + j))).fold(f64::INFINITY, f64::min))
 }
 
 /// Whether `gait` is one of the walks (the rows [`RobotDesc::walk_stiffness`] applies to).
@@ -213,6 +231,7 @@ impl RobotDesc {
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
             walk_stiffness: [1.0; 3],
+            trot_stiffness: [1.0; 3],
         }
     }
 
@@ -235,6 +254,7 @@ impl RobotDesc {
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
             walk_stiffness: [1.0; 3],
+            trot_stiffness: [1.0; 3],
         }
     }
 
@@ -265,6 +285,8 @@ impl RobotDesc {
     fn with_margin(&self, gait: &str, mut p: GaitPreset) -> GaitPreset {
         if is_walk(gait) {
             p.stiffness_scale = self.walk_stiffness;
+        } else if gait == "trot" {
+            p.stiffness_scale = self.trot_stiffness;
         }
         p
     }
@@ -306,7 +328,7 @@ mod tests {
     use super::*;
 
     /// The walks' margin: another model's walk rows carry its per-joint stiffness factors, its
-    /// other rows none, and nothing else differs from the scaled row; the built-in model's rows
+    /// trot rows the trot's, its other rows none, and nothing else differs from the scaled row; the built-in model's rows
     /// are its own.
     #[test]
     fn the_walk_margin_applies_to_the_walks_of_other_models() {
@@ -326,15 +348,16 @@ mod tests {
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
             walk_stiffness: [1.0; 3],
+            trot_stiffness: [1.0; 3],
         };
         let s = Similarity { length: 1.5, mass: 6.0 };
-        let k = [3.0, 2.0, 1.25];
-        let other = RobotDesc { similarity: Some(s), walk_stiffness: k, ..builtin.clone() };
+        let (k, t) = ([3.0, 2.0, 1.25], [1.0, 0.5, 0.75]);
+        let other = RobotDesc { similarity: Some(s), walk_stiffness: k, trot_stiffness: t, ..builtin.clone() };
         for g in ["walk", "walk-diagonal", "trot", "pace", "bound"] {
             let row = GaitPreset::for_gait(g);
             assert_eq!(builtin.preset(g), row);
             let (p, scaled) = (other.preset(g), row.scaled(&s));
-            assert_eq!(p.stiffness_scale, if is_walk(g) { k } else { [1.0; 3] }, "{g}");
+            assert_eq!(p.stiffness_scale, if is_walk(g) { k } else if g == "trot" { t } else { [1.0; 3] }, "{g}");
             assert_eq!(GaitPreset { stiffness_scale: [1.0; 3], ..p }, scaled, "{g}: only the factors differ");
         }
     }

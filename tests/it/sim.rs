@@ -649,9 +649,10 @@ fn a_robot_four_times_heavier_and_longer_legged_walks_and_trots_by_similarity() 
 }
 
 /// The walks' stiffness margin on another model (× 3) is limited by each joint class's torque
-/// headroom against the built-in model's: the built-in model as a file, its right hind knee's
-/// torque limit halved, has the whole margin on abduction and hip and half of it on every knee
-/// (the class's tightest leg), and only in the walks; the built-in model itself has none.
+/// headroom against the built-in model's, and the trot's stiffness is × the headroom where it is
+/// under 1: the built-in model as a file, its right hind knee's torque limit halved, has the whole
+/// walk margin on abduction and hip and half of it on every knee (the class's tightest leg), the
+/// trot's knees × 0.5, the other gaits nothing; the built-in model itself has none.
 #[test]
 fn the_walk_margin_follows_the_torque_headroom() {
     let i = quadcpg::sim::BUILTIN_MODEL.find(r#"<motor name="RH_knee_motor""#).unwrap();
@@ -659,7 +660,7 @@ fn the_walk_margin_follows_the_torque_headroom() {
     xml.insert_str(i + r#"<motor "#.len(), r#"ctrlrange="-17.775 17.775" "#);
     let path = model_file("headroom", "weak-knee.xml", &xml);
     let m = quadcpg::robot::desc::WALK_STIFFNESS_MARGIN;
-    for (gait, want) in [("walk", [m, m, m / 2.0]), ("walk-diagonal", [m, m, m / 2.0]), ("trot", [1.0; 3])] {
+    for (gait, want) in [("walk", [m, m, m / 2.0]), ("walk-diagonal", [m, m, m / 2.0]), ("trot", [1.0, 1.0, 0.5]), ("pace", [1.0; 3])] {
         let mut a = run_args(gait, 1.0);
         a.model = Some(path.clone());
         let p = prepare(&a).unwrap();
