@@ -195,8 +195,9 @@ pub struct GaitPreset {
     /// [`FeedbackSection::load_gain`]). 0: off, the network is exactly the designed one.
     pub load_gain: f64,
     /// Per joint class (abduction, hip, knee), a factor on `kp` (and its square root on `kd`,
-    /// the same damping ratio): 1 in every row; the walks' margin on another model
-    /// ([`crate::robot::RobotDesc::walk_stiffness`]). A config's `kp` or `kd` sets it back to 1.
+    /// the same damping ratio): 1 in every row; on another model the walks' margin and the
+    /// trot's headroom ([`crate::robot::RobotDesc::walk_stiffness`],
+    /// [`crate::robot::RobotDesc::trot_stiffness`]). A config's `kp` or `kd` sets it back to 1.
     pub stiffness_scale: [f64; 3],
 }
 

@@ -752,24 +752,7 @@ mod tests {
         let mut spec = cpg::DesignSpec::for_gait(g);
         spec.rhythm = Some(preset.rhythm);
         let design = cpg::design(&spec).unwrap();
-        let robot = RobotDesc {
-            name: "test".into(),
-            leg_length_m: 0.426,
-            mass_kg: 12.7,
-            standing_height_m: 0.26,
-            similarity: None,
-            contact_on_n: 5.0,
-            contact_off_n: 1.0,
-            min_air_s: crate::analysis::MIN_AIR_S,
-            min_contact_s: crate::analysis::MIN_CONTACT_S,
-            slow_rise_s: crate::analysis::SLOW_RISE_S,
-            max_joint_speed: 200.0,
-            fall_height_fraction: 0.5,
-            foot_sink_m: 0.0,
-            step_height_extra_m: 0.0,
-            walk_stiffness: [1.0; 3],
-            trot_stiffness: [1.0; 3],
-        };
+        let robot = RobotDesc::builtin_sized(0.426, 12.7);
         RunPlan {
             gait: gait.into(),
             robot,

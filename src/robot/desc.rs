@@ -215,10 +215,16 @@ pub fn leg_length(robot: &Robot) -> f64 {
 impl RobotDesc {
     /// The built-in model, bound as `robot`.
     pub fn builtin(robot: &Robot) -> Self {
+        Self::builtin_sized(leg_length(robot), robot.mass)
+    }
+
+    /// The built-in model's description for its leg length (m) and mass (kg), as measured from
+    /// the bound model ([`RobotDesc::builtin`]); without MuJoCo, for tests.
+    pub fn builtin_sized(leg_length_m: f64, mass_kg: f64) -> Self {
         RobotDesc {
             name: "built-in".into(),
-            leg_length_m: leg_length(robot),
-            mass_kg: robot.mass,
+            leg_length_m,
+            mass_kg,
             standing_height_m: BUILTIN_STANDING_HEIGHT_M,
             similarity: None,
             contact_on_n: BUILTIN_CONTACT_ON_N,
@@ -281,7 +287,8 @@ impl RobotDesc {
         }
     }
 
-    /// `p`, a row of `gait`, with the walks' stiffness margin ([`RobotDesc::walk_stiffness`]).
+    /// `p`, a row of `gait`, with its stiffness factors ([`RobotDesc::walk_stiffness`],
+    /// [`RobotDesc::trot_stiffness`]; none for the other gaits).
     fn with_margin(&self, gait: &str, mut p: GaitPreset) -> GaitPreset {
         if is_walk(gait) {
             p.stiffness_scale = self.walk_stiffness;
@@ -327,29 +334,12 @@ impl GaitPreset {
 mod tests {
     use super::*;
 
-    /// The walks' margin: another model's walk rows carry its per-joint stiffness factors, its
-    /// trot rows the trot's, its other rows none, and nothing else differs from the scaled row; the built-in model's rows
-    /// are its own.
+    /// The stiffness factors: another model's walk rows carry its walk factors, its trot rows
+    /// the trot's, its other rows none, and nothing else differs from the scaled row; the
+    /// built-in model's rows are its own.
     #[test]
     fn the_walk_margin_applies_to_the_walks_of_other_models() {
-        let builtin = RobotDesc {
-            name: "built-in".into(),
-            leg_length_m: 0.426,
-            mass_kg: 12.74,
-            standing_height_m: BUILTIN_STANDING_HEIGHT_M,
-            similarity: None,
-            contact_on_n: BUILTIN_CONTACT_ON_N,
-            contact_off_n: BUILTIN_CONTACT_OFF_N,
-            min_air_s: 0.05,
-            min_contact_s: 0.03,
-            slow_rise_s: 0.005,
-            max_joint_speed: BUILTIN_MAX_JOINT_SPEED,
-            fall_height_fraction: FALL_HEIGHT_FRACTION,
-            foot_sink_m: 0.0,
-            step_height_extra_m: 0.0,
-            walk_stiffness: [1.0; 3],
-            trot_stiffness: [1.0; 3],
-        };
+        let builtin = RobotDesc::builtin_sized(0.426, 12.74);
         let s = Similarity { length: 1.5, mass: 6.0 };
         let (k, t) = ([3.0, 2.0, 1.25], [1.0, 0.5, 0.75]);
         let other = RobotDesc { similarity: Some(s), walk_stiffness: k, trot_stiffness: t, ..builtin.clone() };
