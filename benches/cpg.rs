@@ -3,7 +3,8 @@
 //! reduced design).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use quadcpg::cpg::{design, DesignSpec, Gait, Method, Network};
+use quadcpg::Gait;
+use quadcpg::cpg::{design, DesignSpec, Method, Network};
 
 fn bench_step(c: &mut Criterion) {
     let d = design(&DesignSpec::for_gait(Gait::Walk)).expect("walk design");

@@ -1,6 +1,6 @@
 use quadcpg::env::*;
 fn main() {
-    let spec = quadcpg::RunSpec::for_gait("trot", 20.0);
+    let spec = quadcpg::RunSpec::for_gait(quadcpg::Gait::Trot, 20.0);
     let mut env = Env::new(&spec, EnvConfig::default()).unwrap();
     let mut rng = quadcpg::cpg::SplitMix64::new(1);
     let acts: Vec<[f64; 8]> = (0..6000).map(|_| std::array::from_fn(|_| 2.0 * rng.next_f64() - 1.0)).collect();

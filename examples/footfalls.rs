@@ -9,7 +9,7 @@ fn main() -> quadcpg::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let gait = args.get(1).map_or("trot", String::as_str);
     let duration: f64 = args.get(2).and_then(|d| d.parse().ok()).unwrap_or(10.0);
-    let mut run = RunSpec::for_gait(gait, duration);
+    let mut run = RunSpec::for_gait(gait.parse()?, duration);
     run.config = args.get(3).map(Into::into);
     let p = prepare(&run)?;
     let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;

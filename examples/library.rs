@@ -23,7 +23,7 @@ fn main() -> quadcpg::Result<()> {
     let Some(best) = best else {
         return Err(quadcpg::Error::runtime("no steady trial in the sweep"));
     };
-    let run = prepare(&RunSpec::for_gait("trot", 10.0).with_omega1(best.omega1))?;
+    let run = prepare(&RunSpec::for_gait(quadcpg::Gait::Trot, 10.0).with_omega1(best.omega1))?;
     let (summary, _) = run.simulate(&mut (), &stop)?;
     println!(
         "trot at ω₁ = {} rad/s for 10 s: {:.3} m/s, footfalls {:?}, fell: {}",

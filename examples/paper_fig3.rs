@@ -6,7 +6,7 @@
 //! `cargo run --release --example paper_fig3 [-- OUT.png|OUT.svg]` (default `paper_fig3.png`).
 
 use quadcpg::plot::phase_plot as plot;
-use quadcpg::cpg::{design, reduced, DesignSpec, Gait, Method, Network};
+use quadcpg::cpg::{design, reduced, DesignSpec, Method, Network};
 use std::f64::consts::PI;
 
 fn main() {
@@ -18,7 +18,7 @@ fn main() {
 
 fn run() -> quadcpg::Result<()> {
     let out = std::env::args().nth(1).unwrap_or_else(|| "paper_fig3.png".to_string());
-    let mut spec = DesignSpec::for_gait(Gait::Paper);
+    let mut spec = DesignSpec::paper_example();
     spec.method = Method::Paper;
     let d = design(&spec)?;
     println!("(52) k  = ({}, {}, {})", d.k[0], d.k[1], d.k[2]);

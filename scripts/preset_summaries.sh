@@ -33,5 +33,11 @@ printf '[gait]\nkp = 150.0\nstep_length = 0.12\n[cpg]\nmu = 8.0\n[sim]\nseed = 3
 jq -S "$strip" "$out/config.raw.json" >"$out/config.json"; rm "$out/config.raw.json" "$cfg"
 "$bin" sweep --gait trot,walk --omega1 9:19:2.5 --duration 5 --jobs 2 --quiet --csv "$out/sweep.csv" --force
 "$bin" tune --gait trot --speed 1.1 --duration 12 --points 9 --json >"$out/tune.json" 2>"$out/tune.err" || echo "exit $?" >>"$out/tune.err"
-"$bin" design --gait walk --json >"$out/design-walk.json"
+for g in walk walk-diagonal trot pace bound gallop-transverse gallop-rotary pronk paper; do
+  "$bin" design --gait "$g" --json >"$out/design-$g.json" 2>&1 || echo "exit $?" >>"$out/design-$g.json"
+done
+"$bin" design --target pi,pi/2,pi --json >"$out/design-custom.json"
+"$bin" map --gaits walk,trot --speeds 0.3:0.9:0.3 --duration 6 --scan-points 4 --jobs 2 --json 2>"$out/map.err" | jq -S "del(.wall_s)" >"$out/map.json" || echo "exit $?" >>"$out/map.err"
+"$bin" robustness --gait trot,walk --condition flat --condition slope:5 --condition cmd:0.3,0,0.5 --seeds 1-2 --duration 5 --jobs 2 --csv "$out/robustness.csv" --force 2>&1 | sed -E "s/ in [0-9.]+ s\$//" >"$out/robustness.txt" || echo "exit $?" >>"$out/robustness.txt"
+echo '{"gait":"bound","duration":5,"seed":2,"push":{"period_s":1,"dv_mps":0.3,"duration_s":0.1}}' | "$bin" eval --spec - | jq -S "$strip" >"$out/eval.json"
 echo "wrote $(ls "$out" | wc -l) files to $out"

@@ -26,10 +26,7 @@
 use serde::Serialize;
 use std::f64::consts::{PI, TAU};
 
-/// Normal force above which a foot of the built-in model is in contact, N.
-pub const ON_N: f64 = crate::robot::desc::BUILTIN_CONTACT_ON_N;
-/// Normal force below which a foot of the built-in model is off the ground, N.
-pub const OFF_N: f64 = crate::robot::desc::BUILTIN_CONTACT_OFF_N;
+use crate::robot::reference::{self, MIN_AIR_S, MIN_CONTACT_S, SLOW_RISE_S};
 
 /// The size- and weight-dependent thresholds of the analysis (from the robot description).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,9 +48,9 @@ pub struct Thresholds {
 impl Thresholds {
     /// The built-in model's.
     pub const BUILTIN: Thresholds = Thresholds {
-        on_n: ON_N,
-        off_n: OFF_N,
-        fall_height_fraction: crate::robot::desc::FALL_HEIGHT_FRACTION,
+        on_n: reference::CONTACT_ON_N,
+        off_n: reference::CONTACT_OFF_N,
+        fall_height_fraction: reference::FALL_HEIGHT_FRACTION,
         min_air_s: MIN_AIR_S,
         min_contact_s: MIN_CONTACT_S,
         slow_rise_s: SLOW_RISE_S,
@@ -70,21 +67,16 @@ impl Thresholds {
         }
     }
 }
-/// Air phases shorter than this are bounces (the contacts on either side are one), s: the
-/// built-in model's; × s^½ on a robot s times its size (a dynamically similar bounce lasts that
-/// much longer), like the two durations below.
-pub const MIN_AIR_S: f64 = 0.05;
-/// Contacts (after merging bounces) shorter than this are scuffs, not steps, s.
-pub const MIN_CONTACT_S: f64 = 0.03;
-/// A landing whose normal force takes longer than this to rise from the off threshold to the on
-/// threshold is dated from where it passed the off threshold (a soft contact loads slowly: the
-/// Go1's feet rest on the ground at 3–5 N for up to 0.17 s before they pass 5 N); a faster rise
-/// is dated at the on threshold, as it always was (the two dates are then within this), s.
-pub const SLOW_RISE_S: f64 = 0.005;
 /// Slack on the durations above for the sum of float timesteps, s.
 const TIME_EPS: f64 = 1e-9;
 /// Gravity, m/s².
 pub const G: f64 = 9.81;
+
+/// Where the analysis window starts, s: after a third of the run and at most 3 s (the soft start
+/// and the first strides), or half of it under speed control (the integrator's settling).
+pub fn settle_s(duration: f64, speed_control: bool) -> f64 {
+    if speed_control { duration / 2.0 } else { (duration / 3.0).min(3.0) }
+}
 
 /// One sample of the robot's state.
 #[derive(Clone, Copy, Debug, Default)]

@@ -19,12 +19,12 @@ use std::f64::consts::TAU;
 
 use crate::analysis::Event;
 use crate::command::{Command, CommandTimeline};
-use crate::config::GaitPreset;
+use crate::gait::{Gait, GaitPreset};
 use crate::cpg::{self, Network};
 use crate::leg::{Trajectory, TwoLink};
 use crate::pd::JointCommand;
 use crate::schedule::{Blend, Schedule, SpeedControl, Transition, LOCK_TOL};
-use crate::sim::RunPlan;
+use crate::plan::RunPlan;
 
 /// Capacity of the lock window (control ticks): a stride of up to 4 s at 500 Hz.
 const LOCK_WINDOW_TICKS: usize = 2048;
@@ -132,7 +132,7 @@ pub struct Controller {
     omega1: f64,
     /// Stage of the schedule in force, and the gait's name.
     stage: usize,
-    gait: &'static str,
+    gait: Gait,
     transitions: Vec<Transition>,
     lock_since: Option<f64>,
     /// Yaw at the start, rad (the heading to hold).
@@ -205,7 +205,6 @@ impl Controller {
             cpg::C64::new(r * th.cos(), r * th.sin())
         });
         net.set_state(state);
-        let gait = plan.gait.parse::<cpg::Gait>().map_or("custom", |g| g.name());
         Controller {
             net,
             geometry,
@@ -217,7 +216,7 @@ impl Controller {
             blend: Blend::new(&plan.design, &plan.preset),
             omega1: plan.design.omega1,
             stage: 0,
-            gait,
+            gait: plan.gait,
             transitions: Vec::with_capacity(64),
             lock_since: None,
             yaw0,
@@ -477,7 +476,12 @@ impl Controller {
         if let Some(sch) = &self.preset_schedule {
             let v = c.vx_mps.abs();
             let rhythm0 = self.cmd_omega_base + self.blend.rhythm_offset;
-            let want = if v > self.cmd_v_base { sch.omega1_for_nominal_speed(v, 0.3 * rhythm0, 2.5 * rhythm0) } else { self.cmd_omega_base };
+            let want = if v > self.cmd_v_base {
+                let (lo, hi) = crate::schedule::omega1_band(rhythm0);
+                sch.omega1_for_nominal_speed(v, lo, hi)
+            } else {
+                self.cmd_omega_base
+            };
             let step = CMD_OMEGA_RATE * dt;
             let w = self.omega1 + (want - self.omega1).clamp(-step, step);
             if w != self.omega1 {
@@ -598,7 +602,7 @@ impl Controller {
             if !grown || ev.t < FOOTFALL_SETTLE_STRIDES * stride {
                 continue;
             }
-            let target = cpg::gait::footfall_of(self.blend.target)[l];
+            let target = crate::gait::footfall_of(self.blend.target)[l];
             let mut err = ((ev.t - t0) / stride - target).rem_euclid(1.0);
             if err > 0.5 {
                 err -= 1.0;
@@ -651,8 +655,8 @@ impl Controller {
     pub fn rhythm(&self) -> f64 {
         self.omega1 + self.blend.rhythm_offset
     }
-    /// Name of the gait in force.
-    pub fn gait(&self) -> &'static str {
+    /// The gait in force.
+    pub fn gait(&self) -> Gait {
         self.gait
     }
     /// Gait changes so far.
@@ -747,14 +751,14 @@ mod tests {
 
     /// A bound plan without MuJoCo: the design and preset of `gait`, the built-in sizes.
     fn plan(gait: &str) -> RunPlan {
-        let g: cpg::Gait = gait.parse().unwrap();
-        let preset = GaitPreset::for_gait(gait);
+        let g: Gait = gait.parse().unwrap();
+        let preset = g.preset();
         let mut spec = cpg::DesignSpec::for_gait(g);
         spec.rhythm = Some(preset.rhythm);
         let design = cpg::design(&spec).unwrap();
         let robot = RobotDesc::builtin_sized(0.426, 12.7);
         RunPlan {
-            gait: gait.into(),
+            gait: g,
             robot,
             preset,
             design,
@@ -801,7 +805,7 @@ mod tests {
         assert!(gain > 0.0);
         let mut c = Controller::new(&p, geometry(), 0.0);
         let stride = TAU / c.rhythm();
-        let target = cpg::gait::footfall_of(p.design.target);
+        let target = crate::gait::footfall_of(p.design.target);
         let lf: [f64; 0] = [];
         let tick = |c: &mut Controller, events: [Option<Event>; 4], t: f64| {
             let obs = Observation::at(t, 0.0, &events, &lf);
@@ -863,7 +867,7 @@ mod tests {
     }
 
     fn preset(gait: &str) -> GaitPreset {
-        GaitPreset::for_gait(gait)
+        gait.parse::<Gait>().unwrap().preset()
     }
 
     #[test]

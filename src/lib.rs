@@ -12,6 +12,7 @@
 //! and the recorders live at the edge.
 
 pub mod analysis;
+pub mod angle;
 #[macro_use]
 pub mod cli;
 pub mod command;
@@ -22,6 +23,7 @@ pub mod disturb;
 pub mod env;
 pub mod error;
 pub mod experiment;
+pub mod gait;
 pub mod leg;
 pub mod observe;
 pub mod output;
@@ -36,7 +38,9 @@ pub mod spec;
 pub mod terrain;
 
 pub use experiment::{bench, sweep, tune, BenchSpec, Progress, SweepSpec, TuneSpec};
-pub use plan::{prepare, simulate, Prepared};
+pub use plan::{prepare, Prepared};
+pub use sim::simulate;
 pub use spec::RunSpec;
 
 pub use error::{Error, Result};
+pub use gait::Gait;

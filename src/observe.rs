@@ -9,7 +9,7 @@ use crate::robot::Robot;
 
 /// Joint speed beyond which the built-in model is considered diverged, rad/s (other robots:
 /// [`crate::robot::RobotDesc::max_joint_speed`]).
-pub const MAX_JOINT_SPEED: f64 = crate::robot::desc::BUILTIN_MAX_JOINT_SPEED;
+pub const MAX_JOINT_SPEED: f64 = crate::robot::reference::MAX_JOINT_SPEED;
 
 /// MuJoCo's warnings that mean the simulation is unstable; any of them ends the run. A NaN or
 /// huge control (`mjWARN_BADCTRL`, e.g. from a CPG driven too fast for the control rate) would

@@ -4,16 +4,18 @@
 //! [`Prepared`] plan. Used by every experiment (`trial`, `sweep`, `tune`, `bench`) and the CLI.
 
 use mujoco_rs::prelude::MjModel;
-use std::sync::atomic::AtomicBool;
+use serde::Serialize;
 
-use crate::config::{ConfigFile, GaitPreset};
+use crate::config::ConfigFile;
+use crate::gait::{Gait, GaitPreset};
 use crate::robot::RobotDesc;
 use crate::cpg;
 use crate::error::{positive, Error, Result};
-use crate::record::{Recorder, RunMeta};
+use crate::record::RunMeta;
 use crate::robot::{Robot, RobotMap};
-use crate::schedule::{Blend, Schedule, SpeedControl, Stage};
-use crate::sim::{self, Ending, RunPlan, Sim, Summary};
+use crate::schedule::{omega1_band, Blend, Schedule, SpeedControl, Stage, SPEED_START_HOLD_S};
+use crate::cpg::Design;
+use crate::robot::model::{self as model_file, ModelEdits};
 use crate::spec::{RunSpec, DEFAULT_DURATION_S, DEFAULT_SEED};
 
 /// A validated plan with its loaded model and bound robot; one model can serve many runs.
@@ -41,27 +43,55 @@ impl Prepared {
         plan.preset.rhythm = plan.design.locked_frequency;
         Ok(plan)
     }
-
-    /// Simulate this plan into `rec` (`&mut ()` records nothing); `stop` ends it early.
-    pub fn simulate(&self, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
-        simulate(self, rec, stop)
-    }
 }
 
-/// The velocity commands of `spec` (`--cmd`, `--cmd-schedule [--cmd-ramp]`), if any.
-pub fn command_timeline(spec: &RunSpec) -> Result<Option<crate::command::CommandTimeline>> {
-    if spec.cmd_ramp && spec.cmd_schedule.is_none() {
-        return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
-    }
-    let given = spec.cmd.is_some() as u8 + spec.cmd_schedule.is_some() as u8 + spec.cmd_timeline.is_some() as u8;
-    if given > 1 {
-        return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one"));
-    }
-    Ok(match (&spec.cmd, &spec.cmd_schedule) {
-        (Some(c), _) => Some(crate::command::CommandTimeline::constant(*c)),
-        (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, spec.cmd_ramp)?),
-        (None, None) => spec.cmd_timeline.clone(),
-    })
+/// Everything a run needs, validated.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunPlan {
+    pub gait: Gait,
+    /// The robot's size and what it implies (thresholds, preset scaling).
+    pub robot: RobotDesc,
+    /// The gait's parameters for this robot (a preset row, config applied).
+    pub preset: GaitPreset,
+    /// The CPG design for `gait` (its locked rhythm is `preset.rhythm`).
+    #[serde(skip)]
+    pub design: Design,
+    /// Physics timestep, s.
+    pub timestep: f64,
+    /// Physics steps per control tick.
+    pub substeps: u32,
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Seed of the CPG's initial phase perturbation.
+    pub seed: u64,
+    /// Initial oscillator amplitude as a fraction of the locked amplitude.
+    pub initial_amplitude: f64,
+    /// Recording rate, frames per second of sim time.
+    pub record_rate_hz: f64,
+    /// Analysis window start, s.
+    pub settle_s: f64,
+    /// ω₁ ramp with gait changes (`--omega1-ramp`, `--transition`).
+    pub schedule: Option<Schedule>,
+    /// Closed-loop ω₁ for a commanded speed (`--speed`).
+    pub speed: Option<SpeedControl>,
+    /// The gait's leg mapping as a function of ω₁ (the trot's), config overrides included;
+    /// `preset` is its value at the design's ω₁, and speed control follows it as ω₁ moves.
+    pub preset_schedule: Option<crate::schedule::PresetSchedule>,
+    /// Velocity commands (`--cmd`, `--cmd-schedule`); `None`: straight ahead, heading held.
+    pub command: Option<crate::command::CommandTimeline>,
+    /// The ground (`--terrain`), built once with the model: its height function feeds the hip
+    /// height and the fall rule (serialized as its terrain).
+    #[serde(rename = "terrain", serialize_with = "terrain_of")]
+    pub ground: std::sync::Arc<crate::terrain::Ground>,
+    /// Pushes on the base (`--push`), in time order.
+    pub pushes: Vec<crate::disturb::Push>,
+    /// `--payload` and `--friction`, as applied to the model (for the summary).
+    pub payload_kg: Option<f64>,
+    pub friction: Option<f64>,
+}
+
+fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
+    g.terrain.serialize(s)
 }
 
 /// Merge the spec, its config and the presets; load and bind the model. No simulation yet.
@@ -74,8 +104,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         None => ConfigFile::default(),
     }
     .merged(&spec.overrides);
-    let gait: cpg::Gait = spec.gait.parse()?;
-    let gait_name = gait.name().to_string();
+    let gait = spec.gait;
     // ω₁ itself, when the user gives it (a flag wins over the config file).
     let omega1_user = match (spec.omega1, cfg.gait.omega1) {
         (Some(w), _) => Some(positive("--omega1", w)?),
@@ -108,7 +137,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     if spec.robot.is_some() && spec.model.is_none() {
         return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
     }
-    let mut model = sim::load_model(spec.model.as_deref())?;
+    let mut model = model_file::load_model(spec.model.as_deref())?;
     // The parts: named by the mapping file, the built-in model's names, or found from the
     // kinematic tree of another model.
     let map = match (file_map, &spec.model) {
@@ -116,7 +145,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         (None, None) => RobotMap::builtin(),
         (None, Some(p)) => crate::robot::discover::discover(&model).map_err(|e| Error::input(format!("{e}: {}", p.display())))?,
     };
-    let timestep = sim::prepare_model(&mut model, spec.timestep.or(cfg.sim.timestep)).map_err(|e| match spec.timestep {
+    let timestep = model_file::prepare_model(&mut model, spec.timestep.or(cfg.sim.timestep)).map_err(|e| match spec.timestep {
         Some(_) => Error::input(e.to_string().replacen("sim.timestep", "--timestep", 1)),
         None => e,
     })?;
@@ -161,9 +190,9 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     let ground = std::sync::Arc::new(terrain.ground());
     if add_floor || !terrain.is_flat() || payload.is_some() {
         let ipos = model.body_ipos()[robot.base_body];
-        let edits = sim::ModelEdits { floor: add_floor, ground: &ground, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
-        model = sim::load_model_edited(spec.model.as_deref(), &edits)?;
-        sim::prepare_model(&mut model, Some(timestep))?;
+        let edits = ModelEdits { floor: add_floor, ground: &ground, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
+        model = model_file::load_model_edited(spec.model.as_deref(), &edits)?;
+        model_file::prepare_model(&mut model, Some(timestep))?;
         if spec.model.is_some() {
             crate::robot::bind::to_torque_motors(&mut model, &map);
         }
@@ -174,18 +203,18 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     }
     let desc = describe(spec, &model, &robot)?;
 
-    let mut preset = desc.preset(&gait_name);
+    let mut preset = desc.preset(gait);
     preset.apply(&cfg.gait);
     preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
-    let mut preset_schedule = preset_schedule(&desc, &gait_name, &cfg)?;
+    let mut preset_schedule = preset_schedule(&desc, gait, &cfg)?;
     // Terrain with steps or relief (stairs, rough ground): the swing clears twice its height
     // unless the config sets the step height.
     let relief = terrain.relief_m();
     if relief > 0.0 && cfg.gait.step_height.is_none() {
         preset.step_height = preset.step_height.max(2.0 * relief);
         if let Some(s) = &mut preset_schedule {
-            for (_, p) in &mut s.anchors {
+            for p in s.presets_mut() {
                 p.step_height = p.step_height.max(2.0 * relief);
             }
         }
@@ -202,7 +231,10 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     }
     let speed_cmd = spec.speed.or(spec.speed_ramp.map(|r| r.start));
     let speed_start = match (omega1_user, speed_cmd, &preset_schedule) {
-        (None, Some(v), Some(s)) if v.is_finite() && v > 0.0 => Some(s.omega1_for_nominal_speed(v, 0.3 * preset_rhythm, 2.5 * preset_rhythm)),
+        (None, Some(v), Some(s)) if v.is_finite() && v > 0.0 => Some({
+            let (lo, hi) = omega1_band(preset_rhythm);
+            s.omega1_for_nominal_speed(v, lo, hi)
+        }),
         _ => None,
     };
     let omega1_user = omega1_user.or(speed_start);
@@ -235,7 +267,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     }
     // From here on the preset's rhythm is the designed one.
     preset.rhythm = design.locked_frequency;
-    let schedule = schedule(spec, duration, &gait_name, &design, &preset, &cfg, &dspec, &desc)?;
+    let schedule = schedule(spec, duration, gait, &design, &preset, &cfg, &dspec, &desc)?;
     let speed = match speed_cmd {
         None => None,
         Some(v) => {
@@ -248,25 +280,25 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
                 return Err(Error::input(format!("{flag} cannot be combined with --omega1-ramp or --transition")));
             }
             let w = design.omega1;
-            let mut ctl = SpeedControl::new(v, 0.3 * w, 2.5 * w);
+            let mut ctl = SpeedControl::new(v, omega1_band(w));
             if speed_start.is_some() {
                 // Started at the commanded speed's ω₁: the band is the preset's, and the
                 // integrator waits out the soft start.
-                ctl = SpeedControl::new(v, 0.3 * preset_rhythm, 2.5 * preset_rhythm);
-                ctl.hold_s = 2.0;
+                ctl = SpeedControl::new(v, omega1_band(preset_rhythm));
+                ctl.hold_s = SPEED_START_HOLD_S;
             }
             ctl.ramp = spec.speed_ramp.map(|r| (r.start, r.end, duration));
             Some(ctl)
         }
     };
-    let command = command_timeline(spec)?;
+    let command = spec.command_timeline()?;
     if command.is_some() && (speed.is_some() || schedule.is_some()) {
         return Err(Error::input("--cmd/--cmd-schedule cannot be combined with --speed, --omega1-ramp or --transition (the command sets the foot strokes at the gait's omega1)"));
     }
     let pushes = spec.push.map_or_else(Vec::new, |p| p.pushes(duration, seed));
-    let settle_s = if speed.is_some() { duration / 2.0 } else { (duration / 3.0).min(3.0) };
+    let settle_s = crate::analysis::settle_s(duration, speed.is_some());
     let plan = RunPlan {
-        gait: gait_name.clone(),
+        gait,
         robot: desc,
         preset,
         design: design.clone(),
@@ -288,7 +320,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     };
     let model_path = spec.model.as_ref().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {
-        gait: gait_name,
+        gait,
         model_path,
         config: serde_json::to_value(&plan).unwrap_or_default(),
         design: serde_json::to_value(&design).unwrap_or_default(),
@@ -300,9 +332,9 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
 /// The leg mapping of `gait` as a function of ω₁ (its speed anchors for this robot, the
 /// config's values winning at every anchor, each checked); `None` for a gait without anchors or
 /// with `gait.speed_anchors = false`.
-fn preset_schedule(desc: &RobotDesc, gait: &str, cfg: &ConfigFile) -> Result<Option<crate::schedule::PresetSchedule>> {
+fn preset_schedule(desc: &RobotDesc, gait: Gait, cfg: &ConfigFile) -> Result<Option<crate::schedule::PresetSchedule>> {
     let Some(mut s) = desc.preset_schedule(gait).filter(|_| cfg.gait.speed_anchors != Some(false)) else { return Ok(None) };
-    for (_, p) in &mut s.anchors {
+    for p in s.presets_mut() {
         p.apply(&cfg.gait);
         p.apply_feedback(&cfg.feedback);
         p.validate()?;
@@ -314,7 +346,7 @@ fn preset_schedule(desc: &RobotDesc, gait: &str, cfg: &ConfigFile) -> Result<Opt
 fn schedule(
     spec: &RunSpec,
     duration: f64,
-    gait: &str,
+    gait: Gait,
     design: &cpg::Design,
     preset: &GaitPreset,
     cfg: &ConfigFile,
@@ -354,14 +386,13 @@ fn schedule(
         positive("--omega1-ramp", w)?;
         design.with_omega1(w).map_err(|e| Error::input(format!("--omega1-ramp: {e}")))?;
     }
-    let initial: cpg::Gait = gait.parse()?;
-    let mut stages = vec![Stage { gait: initial.name(), from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset), anchors: None }];
+    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset), anchors: None }];
     for t in &spec.transitions {
         crate::error::finite("--transition", t.omega1)?;
-        let g: cpg::Gait = t.gait.trim().parse()?;
+        let g = t.gait;
         // A gait whose leg mapping follows ω₁ takes the mapping of the ω₁ it switches at.
         let blend = stage_blend(desc, g, t.omega1, cfg, dspec)?;
-        stages.push(Stage { gait: g.name(), from_omega1: t.omega1, blend, anchors: None });
+        stages.push(Stage { gait: g, from_omega1: t.omega1, blend, anchors: None });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
     Ok(Some(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s, stages, drive: None }))
@@ -370,11 +401,11 @@ fn schedule(
 /// The parameters of gait `g` at ω₁ = `omega1` as a stage of a schedule: its leg mapping (the
 /// speed anchors' at ω₁ for a gait that has them, else the robot's preset; the config applied)
 /// and its design (with `base`'s μ, kmax and method), at the design's own locked rhythm.
-fn stage_blend(desc: &RobotDesc, g: cpg::Gait, omega1: f64, cfg: &ConfigFile, base: &cpg::DesignSpec) -> Result<Blend> {
-    let mut p = match preset_schedule(desc, g.name(), cfg)? {
+fn stage_blend(desc: &RobotDesc, g: Gait, omega1: f64, cfg: &ConfigFile, base: &cpg::DesignSpec) -> Result<Blend> {
+    let mut p = match preset_schedule(desc, g, cfg)? {
         Some(s) => s.at(omega1),
         None => {
-            let mut p = desc.preset(g.name());
+            let mut p = desc.preset(g);
             p.apply(&cfg.gait);
             p.apply_feedback(&cfg.feedback);
             p
@@ -401,7 +432,7 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
     if spec.model.is_none() && spec.payload.is_none() {
         return Ok(RobotDesc::builtin(robot));
     }
-    let builtin = sim::load_model(None)?;
+    let builtin = model_file::load_model(None)?;
     let builtin_robot = Robot::bind(&builtin, &RobotMap::builtin())?;
     let reference = RobotDesc::builtin(&builtin_robot);
     let mut name = match &spec.model {
@@ -421,38 +452,51 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
         }
         // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
         use crate::robot::desc::foot_sink;
-        desc.foot_sink_m = foot_sink(model, robot, s.stiffness(200.0), s.damping(3.0));
-        desc.step_height_extra_m = (desc.foot_sink_m - s.length(foot_sink(&builtin, &builtin_robot, 200.0, 3.0))).max(0.0);
+        use crate::robot::reference::{FOOT_SINK_KD, FOOT_SINK_KP};
+        desc.foot_sink_m = foot_sink(model, robot, s.stiffness(FOOT_SINK_KP), s.damping(FOOT_SINK_KD));
+        desc.step_height_extra_m = (desc.foot_sink_m - s.length(foot_sink(&builtin, &builtin_robot, FOOT_SINK_KP, FOOT_SINK_KD))).max(0.0);
     }
     Ok(desc)
 }
 
-/// Run a prepared plan into `rec`.
-pub fn simulate(p: &Prepared, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
-    let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
-    sim.run(rec, &p.meta, stop)
+/// `quadcpg map --json` as read back: the rows' fields that the auto gait needs.
+#[derive(serde::Deserialize)]
+struct MapFile {
+    rows: Vec<MapFileRow>,
+}
+
+#[derive(serde::Deserialize)]
+struct MapFileRow {
+    gait: Gait,
+    #[serde(default)]
+    reached: bool,
+    speed_mps: Option<f64>,
+    omega1: Option<f64>,
+    cost_of_transport: Option<f64>,
 }
 
 /// An energy map's reached rows per gait: (speed m/s, ω₁ rad/s, cost of transport), by speed,
 /// gaits in the map's order. Read from `quadcpg map --json` output; errors name the file.
-pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(String, Vec<(f64, f64, f64)>)>> {
+pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(Gait, Vec<(f64, f64, f64)>)>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read the gait map {}: {e}", path.display())))?;
-    let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| Error::input(format!("the gait map is not JSON (line {}): {}", e.line(), path.display())))?;
-    let rows = v.get("rows").and_then(|r| r.as_array()).ok_or_else(|| Error::input(format!("the gait map has no `rows` (expected `quadcpg map --json` output): {}", path.display())))?;
-    let mut out: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
-    for (i, r) in rows.iter().enumerate() {
-        let bad = |what: &str| Error::input(format!("the gait map's row {i} has no {what}: {}", path.display()));
-        if r.get("reached").and_then(serde_json::Value::as_bool) != Some(true) {
-            continue;
+    let map: MapFile = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {
+        let at = e.path().to_string();
+        let inner = e.into_inner();
+        if inner.is_syntax() || inner.is_eof() {
+            Error::input(format!("the gait map is not JSON (line {}): {}", inner.line(), path.display()))
+        } else if at == "." && inner.to_string().contains("missing field `rows`") {
+            Error::input(format!("the gait map has no `rows` (expected `quadcpg map --json` output): {}", path.display()))
+        } else {
+            Error::input(format!("the gait map's {at}: {inner}: {}", path.display()))
         }
-        let gait = r.get("gait").and_then(|g| g.as_str()).ok_or_else(|| bad("gait"))?;
-        let gait = gait.parse::<cpg::Gait>().map_err(|e| Error::input(format!("the gait map's row {i}: {e}: {}", path.display())))?.name().to_string();
-        let num = |k: &str| r.get(k).and_then(serde_json::Value::as_f64).filter(|x| x.is_finite()).ok_or_else(|| bad(k));
-        let point = (num("speed_mps")?, num("omega1")?, num("cost_of_transport")?);
-        match out.iter_mut().find(|(g, _)| *g == gait) {
+    })?;
+    let mut out: Vec<(Gait, Vec<(f64, f64, f64)>)> = Vec::new();
+    for (i, r) in map.rows.iter().enumerate().filter(|(_, r)| r.reached) {
+        let num = |v: Option<f64>, k: &str| v.filter(|x| x.is_finite()).ok_or_else(|| Error::input(format!("the gait map's row {i} has no {k}: {}", path.display())));
+        let point = (num(r.speed_mps, "speed_mps")?, num(r.omega1, "omega1")?, num(r.cost_of_transport, "cost_of_transport")?);
+        match out.iter_mut().find(|(g, _)| *g == r.gait) {
             Some((_, c)) => c.push(point),
-            None => out.push((gait, vec![point])),
+            None => out.push((r.gait, vec![point])),
         }
     }
     for (_, c) in &mut out {
@@ -474,7 +518,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
         return Err(Error::input("--auto-gait chooses the gait and its omega1 itself: it cannot be combined with --speed, --omega1, --omega1-ramp or --transition"));
     }
     // The speed to choose by: the ramp's, or the velocity command's planar speed.
-    let command = command_timeline(spec)?;
+    let command = spec.command_timeline()?;
     let (v_start, v_end) = match (spec.speed_ramp, &command) {
         (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
         (Some(r), None) => {
@@ -507,7 +551,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     let mut order: Vec<usize> = vec![first];
     order.extend((0..gaits.len()).filter(|&i| i != first));
     let w0 = probe.omega1(first, v0).ok_or_else(|| Error::input(format!("the gait map has no ω₁ for {}: {}", gaits[first].0, path.display())))?;
-    let mut base = prepare(&RunSpec { gait: gaits[first].0.clone(), omega1: Some(w0), auto_gait: false, speed_ramp: None, gait_map: None, ..spec.clone() })?;
+    let mut base = prepare(&RunSpec { gait: gaits[first].0, omega1: Some(w0), auto_gait: false, speed_ramp: None, gait_map: None, ..spec.clone() })?;
     if command.is_some() {
         // The drive sets ω₁ (each stage's speed anchors included): the command's own ω₁ follow
         // (the trot's, above its nominal speed) would fight it.
@@ -517,7 +561,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     let desc = base.plan.robot.clone();
     // μ, kmax and the method of each stage's design: the gait's own defaults, the config's
     // where it sets them.
-    let design_base = |g: cpg::Gait| -> Result<cpg::DesignSpec> {
+    let design_base = |g: Gait| -> Result<cpg::DesignSpec> {
         let mut d = cpg::DesignSpec::for_gait(g);
         if let Some(mu) = cfg.cpg.mu {
             d.mu = mu;
@@ -532,10 +576,10 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
     };
     let mut stages = Vec::with_capacity(order.len());
     for &i in &order {
-        let g: cpg::Gait = gaits[i].0.parse()?;
-        let anchors = preset_schedule(&desc, g.name(), &cfg)?;
+        let g = gaits[i].0;
+        let anchors = preset_schedule(&desc, g, &cfg)?;
         let blend = if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, &cfg, &design_base(g)?)? };
-        stages.push(Stage { gait: g.name(), from_omega1: f64::NEG_INFINITY, blend, anchors });
+        stages.push(Stage { gait: g, from_omega1: f64::NEG_INFINITY, blend, anchors });
     }
     let duration = base.plan.duration;
     let drive = crate::schedule::SpeedDrive { v_start, v_end, ramp_s: duration, command, curves: order.iter().map(|&i| curves[i].clone()).collect(), hysteresis: h };
@@ -545,7 +589,7 @@ fn prepare_auto_gait(spec: &RunSpec) -> Result<Prepared> {
         "auto gait: {} gaits from the map {} ({}), starting in the {} at {:.3} m/s, omega1 {:.3} rad/s",
         gaits.len(),
         path.display(),
-        gaits.iter().map(|g| g.0.as_str()).collect::<Vec<_>>().join(", "),
+        gaits.iter().map(|g| g.0.name()).collect::<Vec<_>>().join(", "),
         gaits[first].0,
         v0,
         w0

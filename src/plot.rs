@@ -159,7 +159,7 @@ where
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (top, bottom) = root.split_vertically(380);
     let palette = PALETTE;
-    let mut gaits: Vec<&str> = rows.iter().map(|r| r.gait.as_str()).collect();
+    let mut gaits: Vec<crate::gait::Gait> = rows.iter().map(|r| r.gait).collect();
     gaits.dedup();
     let (wmin, wmax) = rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.omega1), b.max(r.omega1)));
     let (wlo, whi) = padded(wmin, wmax);
@@ -219,7 +219,7 @@ where
             for (k, st) in stretches.iter().filter(|s| !s.is_empty()).enumerate() {
                 let drawn = chart.draw_series(LineSeries::new(st.iter().copied(), c.stroke_width(2))).map_err(|e| e.to_string())?;
                 if text && pi == 0 && k == 0 {
-                    drawn.label(*g).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                    drawn.label(g.name()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
                 }
             }
             // Steady trials filled, unsteady ones (off rhythm, sideways, turning) hollow.
@@ -292,10 +292,10 @@ where
     let root = backend.into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let palette = PALETTE;
-    let mut gaits: Vec<&str> = Vec::new();
+    let mut gaits: Vec<crate::gait::Gait> = Vec::new();
     for r in &m.rows {
-        if !gaits.contains(&r.gait.as_str()) {
-            gaits.push(&r.gait);
+        if !gaits.contains(&r.gait) {
+            gaits.push(r.gait);
         }
     }
     let (vmin, vmax) = m.rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.speed_mps), b.max(r.speed_mps)));
@@ -339,7 +339,7 @@ where
         for (k, st) in stretches.iter().filter(|s| !s.is_empty()).enumerate() {
             let drawn = chart.draw_series(LineSeries::new(st.iter().copied(), c.stroke_width(2))).map_err(|e| e.to_string())?;
             if text && k == 0 {
-                drawn.label(*g).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                drawn.label(g.name()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
             }
         }
         let dots: Vec<((f64, f64), bool)> = mine
@@ -357,7 +357,7 @@ where
             let y = yhi * (0.06 + 0.055 * (k % 5) as f64);
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!(" {}→{} {:.2} m/s, Fr {:.2}{}", x.from, x.to, x.speed_mps, x.froude, if x.kind == "crossing" { "" } else { " (range)" }),
+                    format!(" {}→{} {:.2} m/s, Fr {:.2}{}", x.from, x.to, x.speed_mps, x.froude, if x.kind == crate::experiment::map::CrossingKind::Crossing { "" } else { " (range)" }),
                     (x.speed_mps, y),
                     ("sans-serif", 13).into_font().color(&BLACK),
                 )))

@@ -18,7 +18,7 @@
 
 use serde::Serialize;
 
-use crate::config::GaitPreset;
+use crate::gait::{Gait, GaitPreset};
 use crate::cpg::{Design, Graph, Params};
 
 /// Every parameter that moves during a transition.
@@ -107,7 +107,7 @@ impl Blend {
 /// speed drive chooses it.
 #[derive(Clone, Debug, Serialize)]
 pub struct Stage {
-    pub gait: &'static str,
+    pub gait: Gait,
     /// rad/s
     pub from_omega1: f64,
     #[serde(skip)]
@@ -234,8 +234,8 @@ impl Schedule {
 /// A gait change as it happened.
 #[derive(Clone, Debug, Serialize)]
 pub struct Transition {
-    pub from: &'static str,
-    pub to: &'static str,
+    pub from: Gait,
+    pub to: Gait,
     /// ω₁ at the switch, rad/s.
     pub omega1: f64,
     /// Sim time of the switch, s.
@@ -253,6 +253,19 @@ pub struct Transition {
 
 /// Phase-difference tolerance that ends a transition, rad.
 pub const LOCK_TOL: f64 = 0.1;
+
+/// The ω₁ band that speed control and the velocity commands' ω₁ follow keep to, as fractions of
+/// the gait's rhythm: from 0.3 to 2.5 × (a trot of the built-in model from 0.75 to 6.25 Hz).
+pub const OMEGA1_BAND: [f64; 2] = [0.3, 2.5];
+
+/// [`OMEGA1_BAND`] around `rhythm` (rad/s): (lowest, highest) ω₁, rad/s.
+pub fn omega1_band(rhythm: f64) -> (f64, f64) {
+    (OMEGA1_BAND[0] * rhythm, OMEGA1_BAND[1] * rhythm)
+}
+
+/// Speed control started at the ω₁ of the commanded speed holds ω₁ this long, s (the soft
+/// start's first strides; see [`SpeedControl::hold_s`]).
+pub const SPEED_START_HOLD_S: f64 = 2.0;
 
 /// Closed-loop ω₁ for a commanded forward speed.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -279,7 +292,7 @@ pub struct SpeedControl {
 }
 
 impl SpeedControl {
-    pub fn new(target_mps: f64, omega1_min: f64, omega1_max: f64) -> Self {
+    pub fn new(target_mps: f64, (omega1_min, omega1_max): (f64, f64)) -> Self {
         SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0, hold_s: 0.0, elapsed_s: 0.0, ramp: None }
     }
 
@@ -301,11 +314,12 @@ impl SpeedControl {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cpg::{design, DesignSpec, Gait};
+    use crate::cpg::{design, DesignSpec};
+    use crate::gait::Gait;
 
     fn blend(g: Gait) -> Blend {
         let d = design(&DesignSpec::for_gait(g)).unwrap();
-        Blend::new(&d, &GaitPreset::for_gait(g.name()))
+        Blend::new(&d, &g.preset())
     }
 
     #[test]
@@ -321,7 +335,7 @@ mod tests {
         assert!((b.k[0] - expect).abs() < 1e-9 * k0.abs().max(1.0));
         // The load feedback's gain (walk 0 → trot 0.2) with FEEDBACK_TAU_FACTOR times the time
         // constant: (1 − a/F)^n of its gap is left.
-        let (g0, g1) = (GaitPreset::for_gait("walk").load_gain, to.preset.load_gain);
+        let (g0, g1) = (Gait::Walk.preset().load_gain, to.preset.load_gain);
         assert!(g1 > g0);
         let expect = g1 + (g0 - g1) * (1.0 - a / FEEDBACK_TAU_FACTOR).powi(100);
         assert!((b.preset.load_gain - expect).abs() < 1e-12, "{} vs {expect}", b.preset.load_gain);
@@ -340,8 +354,8 @@ mod tests {
             ramp_s: 10.0,
             tau_s: 0.5,
             stages: vec![
-                Stage { gait: "walk", from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk), anchors: None },
-                Stage { gait: "trot", from_omega1: 14.0, blend: blend(Gait::Trot), anchors: None },
+                Stage { gait: Gait::Walk, from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk), anchors: None },
+                Stage { gait: Gait::Trot, from_omega1: 14.0, blend: blend(Gait::Trot), anchors: None },
             ],
             drive: None,
         };
@@ -379,26 +393,41 @@ mod tests {
 
     #[test]
     fn speed_control_moves_omega1_towards_the_error() {
-        let mut c = SpeedControl::new(1.0, 5.0, 30.0);
+        let mut c = SpeedControl::new(1.0, (5.0, 30.0));
         let w = c.update(15.0, 0.5, 0.01);
         assert!(w > 15.0);
-        let mut c = SpeedControl::new(0.2, 5.0, 30.0);
+        let mut c = SpeedControl::new(0.2, (5.0, 30.0));
         c.speed_filtered = 0.8;
         assert!(c.update(15.0, 0.8, 0.01) < 15.0);
-        assert_eq!(SpeedControl::new(100.0, 5.0, 30.0).update(29.99, 0.0, 1.0), 30.0);
+        assert_eq!(SpeedControl::new(100.0, (5.0, 30.0)).update(29.99, 0.0, 1.0), 30.0);
     }
 }
 
 /// A gait's leg mapping as a function of ω₁: anchors (ω₁ in rad/s, ascending, with the preset
 /// there) and linear interpolation between them, held constant beyond the ends
-/// ([`crate::config::GaitPreset::speed_anchors`], scaled to the robot, config overrides applied
-/// to every anchor).
+/// ([`crate::gait::Gait::speed_anchors`], scaled to the robot, config overrides applied
+/// to every anchor). Never empty.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PresetSchedule {
-    pub anchors: Vec<(f64, GaitPreset)>,
+    anchors: Vec<(f64, GaitPreset)>,
 }
 
 impl PresetSchedule {
+    /// The schedule of `anchors` (ascending ω₁); `None` when there are none.
+    pub fn new(anchors: Vec<(f64, GaitPreset)>) -> Option<Self> {
+        (!anchors.is_empty()).then_some(PresetSchedule { anchors })
+    }
+
+    /// The anchors' presets, to change in place (their number and ω₁ stay).
+    pub fn presets_mut(&mut self) -> impl Iterator<Item = &mut GaitPreset> {
+        self.anchors.iter_mut().map(|(_, p)| p)
+    }
+
+    /// The anchors: (ω₁ rad/s, preset), ascending.
+    pub fn anchors(&self) -> &[(f64, GaitPreset)] {
+        &self.anchors
+    }
+
     /// The ω₁ in [lo, hi] (rad/s) at which the nominal speed L f / D of the preset there (stance
     /// stroke over stance time, f = ω₁ / 2π) is `v` m/s, by bisection (the nominal speed rises
     /// with ω₁ over the anchors); an end when `v` is outside.
@@ -428,7 +457,7 @@ impl PresetSchedule {
     /// The preset at `omega1`; its rhythm is the first anchor's (the caller sets the designed one).
     pub fn at(&self, omega1: f64) -> GaitPreset {
         let a = &self.anchors;
-        let Some(first) = a.first() else { return GaitPreset::for_gait("trot") };
+        let first = a[0];
         if omega1 <= first.0 {
             return first.1;
         }

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use crate::config::ConfigFile;
-use crate::cpg::Gait;
+use crate::gait::Gait;
 use crate::error::{finite, Error, Result};
 
 /// Default simulated time of a run, s.
@@ -32,8 +32,8 @@ pub const DEFAULT_SEED: u64 = 1;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSpec {
-    /// Gait preset name (see [`Gait::names`]).
-    pub gait: String,
+    /// The gait (default trot).
+    pub gait: Gait,
     /// CPG base frequency ω₁, rad/s (default: the preset steps at its own rhythm).
     pub omega1: Option<f64>,
     /// Simulated time, s (default: the config's, else [`DEFAULT_DURATION_S`]).
@@ -95,7 +95,7 @@ pub struct RunSpec {
 impl Default for RunSpec {
     fn default() -> Self {
         RunSpec {
-            gait: "trot".into(),
+            gait: Gait::Trot,
             omega1: None,
             duration: None,
             model: None,
@@ -127,9 +127,26 @@ impl Default for RunSpec {
 }
 
 impl RunSpec {
+    /// The velocity commands of this spec (`cmd`, `cmd_schedule` [`cmd_ramp`], or
+    /// `cmd_timeline`), if any.
+    pub fn command_timeline(&self) -> Result<Option<crate::command::CommandTimeline>> {
+        if self.cmd_ramp && self.cmd_schedule.is_none() {
+            return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
+        }
+        let given = self.cmd.is_some() as u8 + self.cmd_schedule.is_some() as u8 + self.cmd_timeline.is_some() as u8;
+        if given > 1 {
+            return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one"));
+        }
+        Ok(match (&self.cmd, &self.cmd_schedule) {
+            (Some(c), _) => Some(crate::command::CommandTimeline::constant(*c)),
+            (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, self.cmd_ramp)?),
+            (None, None) => self.cmd_timeline.clone(),
+        })
+    }
+
     /// `gait` for `duration` s on the built-in model, everything else at its default.
-    pub fn for_gait(gait: &str, duration: f64) -> Self {
-        RunSpec { gait: gait.into(), duration: Some(duration), ..RunSpec::default() }
+    pub fn for_gait(gait: Gait, duration: f64) -> Self {
+        RunSpec { gait, duration: Some(duration), ..RunSpec::default() }
     }
 
     /// This spec with its input files read: the config file into `overrides` (the file's
@@ -142,7 +159,7 @@ impl RunSpec {
             self.overrides = ConfigFile::from_file(&p)?.merged(&self.overrides);
         }
         if self.cmd_schedule.is_some() {
-            self.cmd_timeline = crate::plan::command_timeline(&self)?;
+            self.cmd_timeline = self.command_timeline()?;
             self.cmd_schedule = None;
             self.cmd_ramp = false;
         }
@@ -185,7 +202,7 @@ impl std::fmt::Display for OmegaPair {
 /// A gait change `GAIT@W`: change to `gait` when ω₁ reaches `omega1` rad/s.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TransitionAt {
-    pub gait: String,
+    pub gait: Gait,
     /// rad/s
     pub omega1: f64,
 }
@@ -196,8 +213,7 @@ impl FromStr for TransitionAt {
         let (g, w) = text.split_once('@').ok_or_else(|| Error::input(format!("expects GAIT@W, got '{text}'")))?;
         let omega1: f64 = w.trim().parse().map_err(|_| Error::input(format!("expects GAIT@W with W a number, got '{text}'")))?;
         finite("W", omega1)?;
-        let gait: Gait = g.trim().parse()?;
-        Ok(TransitionAt { gait: gait.name().to_string(), omega1 })
+        Ok(TransitionAt { gait: g.trim().parse()?, omega1 })
     }
 }
 
@@ -273,17 +289,16 @@ impl Grid {
     }
 }
 
-/// Parse `NAME[,NAME…]`, check every name, and return them sorted and without repeats.
-pub fn parse_gaits(text: &str) -> Result<Vec<String>> {
+/// Parse `NAME[,NAME…]`, check every name, and return them sorted by name and without repeats.
+pub fn parse_gaits(text: &str) -> Result<Vec<Gait>> {
     let mut names = Vec::new();
     for name in text.split(',').map(str::trim) {
         if name.is_empty() {
             return Err(Error::input(format!("empty gait name in '{text}'")));
         }
-        let gait: Gait = name.parse()?;
-        names.push(gait.name().to_string());
+        names.push(name.parse::<Gait>()?);
     }
-    names.sort();
+    names.sort_by_key(|g| g.name());
     names.dedup();
     Ok(names)
 }
@@ -298,7 +313,7 @@ mod tests {
         assert!("10".parse::<OmegaPair>().unwrap_err().to_string().contains("A:B"));
         assert!("nan:1".parse::<OmegaPair>().is_err());
         let t: TransitionAt = "trot@13.5".parse().unwrap();
-        assert_eq!((t.gait.as_str(), t.omega1), ("trot", 13.5));
+        assert_eq!((t.gait, t.omega1), (Gait::Trot, 13.5));
         assert!("trot".parse::<TransitionAt>().unwrap_err().to_string().contains("GAIT@W"));
         assert!("nosuch@1".parse::<TransitionAt>().unwrap_err().to_string().contains("unknown gait"));
         let g: Grid = "1:2:0.25".parse().unwrap();
@@ -312,13 +327,13 @@ mod tests {
 
     #[test]
     fn spec_round_trips_through_json() {
-        let mut s = RunSpec::for_gait("walk", 5.0);
+        let mut s = RunSpec::for_gait(Gait::Walk, 5.0);
         s.omega1_ramp = Some(OmegaPair { start: 11.0, end: 15.7 });
-        s.transitions.push(TransitionAt { gait: "trot".into(), omega1: 13.5 });
+        s.transitions.push(TransitionAt { gait: Gait::Trot, omega1: 13.5 });
         let text = serde_json::to_string(&s).unwrap();
         assert_eq!(serde_json::from_str::<RunSpec>(&text).unwrap(), s);
         // Unknown fields are errors; missing ones take defaults.
         assert!(serde_json::from_str::<RunSpec>(r#"{"gait": "trot", "duraton": 3}"#).is_err());
-        assert_eq!(serde_json::from_str::<RunSpec>(r#"{"duration": 3}"#).unwrap().gait, "trot");
+        assert_eq!(serde_json::from_str::<RunSpec>(r#"{"duration": 3}"#).unwrap().gait, Gait::Trot);
     }
 }

@@ -16,8 +16,8 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5)]
     pub repeat: u32,
     /// Gait to run.
-    #[arg(long, default_value = "trot")]
-    pub gait: String,
+    #[arg(long, default_value = "trot", value_parser = clap::value_parser!(crate::gait::Gait))]
+    pub gait: crate::gait::Gait,
     /// Skip the recording measurement.
     #[arg(long)]
     pub no_recording: bool,
@@ -29,7 +29,7 @@ pub struct BenchArgs {
 impl BenchArgs {
     /// The library's specification of this benchmark.
     pub fn spec(&self) -> BenchSpec {
-        BenchSpec { run: RunSpec::for_gait(&self.gait, self.duration), repeat: self.repeat, recording: !self.no_recording }
+        BenchSpec { run: RunSpec::for_gait(self.gait, self.duration), repeat: self.repeat, recording: !self.no_recording }
     }
 }
 

@@ -6,7 +6,8 @@
 use serde::Serialize;
 use std::f64::consts::PI;
 
-use crate::cpg::{self, Design, DesignSpec, Gait, Method};
+use crate::cpg::{self, Design, DesignSpec, Method};
+use crate::gait::{Gait, GaitOrCustom};
 use crate::error::{Error, Result};
 
 /// The flags that define a design; shared by `design` and `cpg`.
@@ -24,7 +25,9 @@ pub struct SpecArgs {
     #[arg(long, allow_hyphen_values = true, value_name = "K1,K2,K3")]
     pub k: Option<String>,
     /// ω₁ (rad/s); Ω = ω₁ + a constant of the design. Without --omega1 and --frequency, the
-    /// design asks for Ω = the gait's typical stride (walk 1.75 Hz … bound 4 Hz; paper: ω₁ = 0.5).
+    /// design asks for Ω = the gait's rhythm, the one `run` steps at (walk 1.75 Hz, trot and
+    /// paper 2.5, pace 3.5, bound 4.5, gallops 4, pronk 3). The paper's own example is
+    /// `--gait paper --omega1 0.5` (its dimensionless time).
     #[arg(long, allow_hyphen_values = true, value_name = "RAD_PER_S")]
     pub omega1: Option<f64>,
     /// Locked rhythm Ω wanted (rad/s); ω₁ is derived. Conflicts with --omega1.
@@ -104,14 +107,11 @@ impl SpecArgs {
         let mut spec = DesignSpec::for_gait(gait);
         if let Some(t) = &self.target {
             let t = parse_triple("target", t, "rad")?;
-            spec.gait = Gait::Custom(t);
+            spec.gait = GaitOrCustom::Custom;
             spec.target = t;
         }
         if let Some(k) = &self.k {
             spec.k = Some(parse_triple("k", k, "1/s")?);
-        }
-        if gait != Gait::Paper {
-            spec.rhythm = Some(gait.default_omega1());
         }
         if let Some(w) = self.omega1 {
             spec.omega1 = w;

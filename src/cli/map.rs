@@ -51,9 +51,9 @@ impl MapArgs {
         let speeds = self.speeds.ok_or_else(|| Error::input("--speeds START:STOP:STEP (m/s) is required"))?;
         let mut gaits = Vec::new();
         for g in self.gaits.split(',').map(str::trim) {
-            let name = g.parse::<crate::cpg::Gait>().map_err(|e| Error::input(format!("--gaits: {e}")))?.name().to_string();
-            if !gaits.contains(&name) {
-                gaits.push(name);
+            let gait = g.parse::<crate::gait::Gait>().map_err(|e| Error::input(format!("--gaits: {e}")))?;
+            if !gaits.contains(&gait) {
+                gaits.push(gait);
             }
         }
         crate::error::positive("--duration", self.duration)?;
@@ -93,7 +93,7 @@ pub fn execute(args: &MapArgs) -> Result<()> {
             .gaits
             .iter()
             .map(|g| {
-                let row = r.rows.iter().find(|x| &x.gait == g && x.speed_mps == c.speed_mps);
+                let row = r.rows.iter().find(|x| x.gait == *g && x.speed_mps == c.speed_mps);
                 match row {
                     Some(x) if x.reached => format!("{:>18}", o(x.cost_of_transport, 3)),
                     Some(x) if x.cost_of_transport.is_some() => format!("{:>18}", format!("({})", o(x.cost_of_transport, 3))),
@@ -101,10 +101,10 @@ pub fn execute(args: &MapArgs) -> Result<()> {
                 }
             })
             .collect();
-        out!("{:>6.2} m/s{cells}  {}", c.speed_mps, c.gait.as_deref().unwrap_or("none"));
+        out!("{:>6.2} m/s{cells}  {}", c.speed_mps, c.gait.map_or("none", |g| g.name()));
     }
     for x in &r.crossings {
-        let why = if x.kind == "crossing" { "the cost curves cross" } else { "a speed range ends" };
+        let why = if x.kind == crate::experiment::map::CrossingKind::Crossing { "the cost curves cross" } else { "a speed range ends" };
         out!("cheapest gait changes: {} -> {} at {:.3} m/s (Froude {:.3}): {why}", x.from, x.to, x.speed_mps, x.froude);
     }
     out!("cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs", r.trials, r.wall_s, r.jobs);

@@ -11,13 +11,14 @@ use crate::record::mcap::McapSink;
 use crate::record::rerun::{RerunSinks, DEFAULT_CONNECT_URL};
 use crate::record::Recorders;
 use crate::sim::{Ending, Summary};
+use crate::gait::Gait;
 use crate::spec::{OmegaPair, RunSpec, TransitionAt};
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
     /// Gait preset: walk, walk-diagonal, trot, pace, bound, gallop-transverse, gallop-rotary, pronk, paper.
-    #[arg(long, default_value = "trot")]
-    pub gait: String,
+    #[arg(long, default_value = "trot", value_parser = clap::value_parser!(Gait))]
+    pub gait: Gait,
     /// CPG base frequency ω₁, rad/s [default: the gait's].
     #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub omega1: Option<f64>,
@@ -87,7 +88,7 @@ impl RunArgs {
     /// The library's specification of this run.
     pub fn spec(&self) -> RunSpec {
         self.world.apply(self.models.apply(RunSpec {
-            gait: self.gait.clone(),
+            gait: self.gait,
             omega1: self.omega1,
             duration: self.duration,
             config: self.config.clone(),
@@ -198,7 +199,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     if no_sink && !cfg!(feature = "rerun") {
         eprintln!("quadcpg: warning: nothing recorded: {}", crate::record::rerun::NOT_BUILT);
     }
-    let default_rrd = (no_sink && cfg!(feature = "rerun")).then(|| default_rrd_path(&prepared.plan.gait));
+    let default_rrd = (no_sink && cfg!(feature = "rerun")).then(|| default_rrd_path(prepared.plan.gait));
     if let Some(p) = &default_rrd {
         std::fs::create_dir_all("runs").map_err(|e| Error::io("cannot create folder", Path::new("runs"), e))?;
         output::check_writable("recording", p, true)?;
@@ -242,7 +243,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
 }
 
 /// `runs/<gait>-<unix seconds>.rrd`.
-fn default_rrd_path(gait: &str) -> PathBuf {
+fn default_rrd_path(gait: Gait) -> PathBuf {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     PathBuf::from("runs").join(format!("{gait}-{secs}.rrd"))
 }
@@ -280,7 +281,7 @@ fn fmt4(v: [f64; 4], digits: usize) -> String {
 
 pub fn print_summary(s: &Summary) {
     let m = &s.metrics;
-    let gait = if s.final_gait != s.gait { format!("{} -> {} (final)", s.gait, s.final_gait) } else { s.gait.clone() };
+    let gait = if s.final_gait != s.gait { format!("{} -> {} (final)", s.gait, s.final_gait) } else { s.gait.to_string() };
     let signed = |v: [f64; 4]| v.iter().map(|x| format!("{x:+.3}")).collect::<Vec<_>>().join(" ");
     let rows: Vec<(&str, String)> = vec![
         ("gait", gait),
@@ -381,7 +382,7 @@ pub fn print_summary(s: &Summary) {
 }
 
 /// Gaits of the energy map `--auto-gait` computes when no `--map` is given.
-pub const AUTO_GAITS: [&str; 6] = ["walk", "trot", "pace", "bound", "gallop-rotary", "gallop-transverse"];
+pub const AUTO_GAITS: [Gait; 6] = [Gait::Walk, Gait::Trot, Gait::Pace, Gait::Bound, Gait::GallopRotary, Gait::GallopTransverse];
 
 /// The energy map for `spec`'s robot over its speed ramp (0.1 m/s steps): read from the cache
 /// (`$XDG_CACHE_HOME/quadcpg/maps`, else `~/.cache/quadcpg/maps`) if this robot, config and
@@ -390,7 +391,7 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
     use crate::experiment::map::{map, MapSpec, DEFAULT_SCAN_POINTS};
     // The speeds to map: the ramp's, or those the velocity command passes through (its rows'
     // planar speeds: a schedule is piecewise constant or linear between them).
-    let (lo, hi) = match (spec.speed_ramp, crate::plan::command_timeline(spec)?) {
+    let (lo, hi) = match (spec.speed_ramp, spec.command_timeline()?) {
         (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
         (Some(r), None) => (r.start.min(r.end), r.start.max(r.end)),
         (None, Some(c)) => c.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v))),
@@ -407,7 +408,7 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
         no_floor: spec.no_floor,
         ..RunSpec::default()
     };
-    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), crate::experiment::shard::trial_key(&robot), AUTO_GAITS.join(","));
+    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), crate::experiment::shard::trial_key(&robot), AUTO_GAITS.map(|g| g.name()).join(","));
     let dir = std::env::var_os("XDG_CACHE_HOME")
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
@@ -422,10 +423,10 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
         return Ok(path);
     }
     if !quiet {
-        eprintln!("quadcpg: note: auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})", AUTO_GAITS.join(", "), path.display());
+        eprintln!("quadcpg: note: auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})", AUTO_GAITS.map(|g| g.name()).join(", "), path.display());
     }
     let mspec = MapSpec {
-        gaits: AUTO_GAITS.iter().map(|g| g.to_string()).collect(),
+        gaits: AUTO_GAITS.to_vec(),
         speeds: crate::spec::Grid { start: lo, stop: hi, step: 0.1 },
         run: RunSpec { duration: Some(20.0), ..robot },
         jobs: None,

@@ -12,8 +12,8 @@ use crate::spec::{OmegaPair, RunSpec};
 #[derive(Args, Debug, Clone)]
 pub struct TuneArgs {
     /// Gait preset.
-    #[arg(long, value_name = "NAME", default_value = "trot")]
-    pub gait: String,
+    #[arg(long, value_name = "NAME", default_value = "trot", value_parser = clap::value_parser!(crate::gait::Gait))]
+    pub gait: crate::gait::Gait,
     /// Wanted mean forward speed, m/s (required).
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub speed: Option<f64>,
@@ -46,7 +46,7 @@ impl TuneArgs {
     /// The library's specification of this tuning problem.
     pub fn spec(&self) -> Result<TuneSpec> {
         let speed = self.speed.ok_or_else(|| Error::input("--speed V (m/s) is required"))?;
-        let run = self.models.apply(RunSpec { gait: self.gait.clone(), duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
+        let run = self.models.apply(RunSpec { gait: self.gait, duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
         Ok(TuneSpec { speed, run, omega1_range: self.omega1_range, points: self.points, tolerance: self.tolerance, jobs: self.jobs })
     }
 }

@@ -38,7 +38,7 @@ use serde::Serialize;
 use std::str::FromStr;
 
 use super::full;
-use super::gait::Gait;
+use crate::gait::{footfall_of, Gait, GaitOrCustom};
 use super::network::{phase_error, Graph, Params, C64, LEGS};
 use super::reduced::{self, Equilibrium};
 use crate::error::{finite, positive, Error, Result};
@@ -102,12 +102,12 @@ impl std::fmt::Display for Method {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DesignSpec {
     /// The gait (gives the name; `target` is authoritative).
-    pub gait: Gait,
+    pub gait: GaitOrCustom,
     /// Target phase differences (d12*, d23*, d34*) in rad.
     pub target: [f64; 3],
     /// Gain bound for the automatic choice, 1/s (default 20; unused when `k` is given).
     pub kmax: f64,
-    /// ω₁ in rad/s (default: the gait's [`Gait::default_omega1`]); ignored when `rhythm` is set.
+    /// ω₁ in rad/s; ignored when `rhythm` is set (see [`DesignSpec::with_omega1`]).
     pub omega1: f64,
     /// The locked rhythm Ω wanted (rad/s): when set, ω₁ is chosen to give it (Ω − ω₁ is a
     /// constant of the design) and `omega1` is ignored. Default `None`: `omega1` as given. Set it
@@ -128,33 +128,49 @@ pub struct DesignSpec {
 }
 
 impl DesignSpec {
-    /// The defaults for a gait: μ = 10 1/s, kmax = 20 1/s, b = 0, exact method,
-    /// ω₁ = [`Gait::default_omega1`], `rhythm: None`.
-    /// `Paper` gets the paper's values exactly: μ = 1, b = 0, ω₁ = 0.5, k = (−0.5, 0.5, −0.5).
+    /// The defaults for a gait: μ = 10 1/s, kmax = 20 1/s, b = 0, exact method, locked at the
+    /// gait's one rhythm ([`Gait::rhythm`], as `run` steps at it: `rhythm` set; `omega1` is
+    /// where the designer solves, [`crate::gait::GaitRow::design_omega1`]). A gait with a fixed
+    /// design (the paper's) gets its μ, kmax and k; its own ω₁ is [`DesignSpec::paper_example`]'s.
     pub fn for_gait(gait: Gait) -> Self {
+        let row = gait.row();
         let mut spec = DesignSpec {
-            gait,
-            target: gait.target(),
+            gait: GaitOrCustom::Preset(gait),
+            target: row.target,
             kmax: DEFAULT_KMAX,
-            omega1: gait.default_omega1(),
-            rhythm: None,
+            omega1: row.design_omega1,
+            rhythm: Some(row.preset.rhythm),
             mu: DEFAULT_MU,
             b: 0.0,
             k: None,
             method: Method::Exact,
             certify_starts: 0,
         };
-        if gait == Gait::Paper {
-            spec.mu = 1.0;
-            spec.kmax = 0.5;
-            spec.k = Some([-0.5, 0.5, -0.5]);
+        if let Some(f) = row.design {
+            spec.mu = f.mu;
+            spec.kmax = f.kmax;
+            spec.k = Some(f.k);
         }
         spec
     }
 
-    /// A custom target (rad) with the default parameters.
+    /// The paper's example (33)–(35) exactly, in its dimensionless time: μ = 1, b = 0,
+    /// k = (−0.5, 0.5, −0.5), ω₁ = 0.5.
+    pub fn paper_example() -> Self {
+        let f = Gait::Paper.row().design.expect("the paper's row has its design");
+        DesignSpec::for_gait(Gait::Paper).with_omega1(f.omega1)
+    }
+
+    /// A custom target (rad) with the default parameters (at the trot's rhythm).
     pub fn from_target(target: [f64; 3]) -> Self {
-        Self::for_gait(Gait::Custom(target))
+        DesignSpec { gait: GaitOrCustom::Custom, target, ..Self::for_gait(Gait::Trot) }
+    }
+
+    /// This spec at ω₁ = `omega1` rad/s (the rhythm then follows from the design).
+    pub fn with_omega1(mut self, omega1: f64) -> Self {
+        self.omega1 = omega1;
+        self.rhythm = None;
+        self
     }
 
     fn validate(&self) -> Result<()> {
@@ -192,7 +208,7 @@ impl Default for DesignSpec {
 /// A finished design: every number needed to run the network, and its analysis.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Design {
-    pub gait: String,
+    pub gait: GaitOrCustom,
     pub method: Method,
     /// Target phase differences (rad), as given.
     pub target: [f64; 3],
@@ -615,10 +631,10 @@ fn finish(
     let unique = equilibria.iter().all(|q| q.stable == q.is_target);
     let margin = -eig[0].0;
     Design {
-        gait: spec.gait.name().to_string(),
+        gait: spec.gait,
         method: spec.method,
         target: spec.target,
-        footfall: super::gait::footfall_of(spec.target),
+        footfall: footfall_of(spec.target),
         mu: spec.mu,
         b: spec.b,
         kmax: spec.kmax,

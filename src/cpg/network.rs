@@ -13,7 +13,6 @@
 use super::rng::SplitMix64;
 use crate::error::{Error, Result};
 use serde::Serialize;
-use std::f64::consts::{PI, TAU};
 
 /// A complex number (num-complex, re-exported by nalgebra).
 pub type C64 = nalgebra::Complex<f64>;
@@ -23,37 +22,7 @@ pub const LEGS: usize = 4;
 /// Most edges a graph can hold: all-to-all on four legs.
 pub const MAX_EDGES: usize = 6;
 
-/// `x.rem_euclid(TAU)`, bit for bit, without the `fmod` call for |x| < 2π (the step loop's
-/// angles: phases are already wrapped).
-#[inline]
-pub fn rem_tau(x: f64) -> f64 {
-    if (0.0..TAU).contains(&x) {
-        x
-    } else if x > -TAU && x < 0.0 {
-        // What rem_euclid computes: x % 2π = x, then + 2π (the result can round up to 2π).
-        x + TAU
-    } else {
-        x.rem_euclid(TAU)
-    }
-}
-
-/// Wrap an angle to (−π, π].
-pub fn wrap(x: f64) -> f64 {
-    if x > -PI && x <= PI {
-        return x;
-    }
-    let y = x.rem_euclid(TAU);
-    if y > PI {
-        y - TAU
-    } else {
-        y
-    }
-}
-
-/// Distance between two angles on the circle, in [0, π].
-pub fn angle_dist(a: f64, b: f64) -> f64 {
-    wrap(a - b).abs()
-}
+pub use crate::angle::{angle_dist, rem_tau, wrap_pi as wrap};
 
 /// Largest componentwise circle distance between two sets of phase differences (rad).
 pub fn phase_error(d: [f64; 3], target: [f64; 3]) -> f64 {

@@ -2,7 +2,8 @@
 //! of the CPG network: uniform points in a disc of the complex plane. No `rand` dependency; the
 //! same seed gives the same bits on every machine.
 
-use super::network::C64;
+/// A complex number (the network's `C64`).
+type C64 = nalgebra::Complex<f64>;
 
 /// SplitMix64: 64 bits of state, passes BigCrush, one add and three xor-shift-multiplies per draw.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -42,14 +42,14 @@ pub struct BenchSpec {
 
 impl BenchSpec {
     /// `gait` for `duration` s, `repeat` times, with the recording measurement.
-    pub fn new(gait: &str, duration: f64, repeat: u32) -> Self {
+    pub fn new(gait: crate::gait::Gait, duration: f64, repeat: u32) -> Self {
         BenchSpec { run: RunSpec::for_gait(gait, duration), repeat, recording: true }
     }
 }
 
 #[derive(Debug, Serialize)]
 pub struct BenchReport {
-    pub gait: String,
+    pub gait: crate::gait::Gait,
     pub duration_s: f64,
     pub repeat: u32,
     pub steps: u64,
@@ -190,7 +190,7 @@ pub fn bench(args: &BenchSpec, progress: &dyn Progress) -> Result<BenchReport> {
     let rtm = (!recording_total.is_empty()).then(|| median(&recording_total));
     let fm = (!fixed_ms.is_empty()).then(|| median(&fixed_ms));
     let report = BenchReport {
-        gait: p.plan.gait.clone(),
+        gait: p.plan.gait,
         duration_s: duration,
         repeat: args.repeat,
         steps,

@@ -16,10 +16,11 @@
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 
-use super::sweep::{longest_run, monotone_runs};
+use super::sweep::{longest_run, monotone_runs, Num};
 use super::trial::run_trial;
 use super::{Progress, SweepRow};
 use crate::error::{Error, Result};
+use crate::gait::Gait;
 use crate::spec::{Grid, RunSpec};
 
 /// ω₁ points of each gait's scan.
@@ -33,8 +34,8 @@ pub const REACH_TOLERANCE: f64 = 0.03;
 
 #[derive(Clone, Debug)]
 pub struct MapSpec {
-    /// Gait names, in the order of the report.
-    pub gaits: Vec<String>,
+    /// The gaits, in the order of the report.
+    pub gaits: Vec<Gait>,
     /// Wanted speeds, m/s.
     pub speeds: Grid,
     /// The base run (model, duration, config); gait and ω₁ set per trial.
@@ -46,7 +47,7 @@ pub struct MapSpec {
 /// One gait at one wanted speed.
 #[derive(Clone, Debug, Serialize)]
 pub struct MapRow {
-    pub gait: String,
+    pub gait: Gait,
     /// Wanted, m/s.
     pub speed_mps: f64,
     /// The ω₁ run (`None` when the speed is outside the gait's steady range).
@@ -71,23 +72,31 @@ pub struct MapRow {
 #[derive(Clone, Debug, Serialize)]
 pub struct Cheapest {
     pub speed_mps: f64,
-    pub gait: Option<String>,
+    pub gait: Option<Gait>,
     pub cost_of_transport: Option<f64>,
 }
 
 /// Where the cheapest gait changes.
 #[derive(Clone, Debug, Serialize)]
 pub struct Crossing {
-    pub from: String,
-    pub to: String,
+    pub from: Gait,
+    pub to: Gait,
     /// Where the two gaits' cost curves cross, linear between the two grid speeds (kind
     /// `crossing`), or the midpoint (kind `range`), m/s.
     pub speed_mps: f64,
     /// v² / (g h), h the two gaits' mean hip height there.
     pub froude: f64,
-    /// `crossing`: the two cost curves cross (both gaits reached both speeds); `range`: one
-    /// gait's steady speed range ends or starts between the two speeds.
-    pub kind: String,
+    pub kind: CrossingKind,
+}
+
+/// Why the cheapest gait changes between two speeds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CrossingKind {
+    /// The two cost curves cross (both gaits reached both speeds).
+    Crossing,
+    /// One gait's steady speed range ends or starts between the two speeds.
+    Range,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -125,7 +134,7 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
     run.overrides.gait.omega1 = None;
     let spec = &MapSpec { run, ..spec.clone() };
     let prepared: Vec<crate::plan::Prepared> =
-        spec.gaits.iter().map(|g| crate::plan::prepare(&RunSpec { gait: g.clone(), omega1: None, ..spec.run.clone() })).collect::<Result<_>>()?;
+        spec.gaits.iter().map(|g| crate::plan::prepare(&RunSpec { gait: *g, omega1: None, ..spec.run.clone() })).collect::<Result<_>>()?;
     // 1. The scans.
     let n = spec.scan_points;
     let mut tasks: Vec<(usize, f64)> = Vec::new();
@@ -285,17 +294,17 @@ pub fn cheapest_per_speed(rows: &[MapRow], speeds: &[f64]) -> Vec<Cheapest> {
                 .filter(|r| r.speed_mps == v && r.reached)
                 .filter_map(|r| r.cost_of_transport.map(|c| (r, c)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            Cheapest { speed_mps: v, gait: best.map(|(r, _)| r.gait.clone()), cost_of_transport: best.map(|(_, c)| c) }
+            Cheapest { speed_mps: v, gait: best.map(|(r, _)| r.gait), cost_of_transport: best.map(|(_, c)| c) }
         })
         .collect()
 }
 
 /// Where the cheapest gait changes between neighbouring speeds.
 pub fn crossings(rows: &[MapRow], cheapest: &[Cheapest]) -> Vec<Crossing> {
-    let at = |g: &str, v: f64| rows.iter().find(|r| r.gait == g && r.speed_mps == v && r.reached);
+    let at = |g: Gait, v: f64| rows.iter().find(|r| r.gait == g && r.speed_mps == v && r.reached);
     let mut out = Vec::new();
     for w in cheapest.windows(2) {
-        let (Some(a), Some(b)) = (&w[0].gait, &w[1].gait) else { continue };
+        let (Some(a), Some(b)) = (w[0].gait, w[1].gait) else { continue };
         if a == b {
             continue;
         }
@@ -306,36 +315,59 @@ pub fn crossings(rows: &[MapRow], cheapest: &[Cheapest]) -> Vec<Crossing> {
         let (speed, kind) = match (cost(at(a, v0)), cost(at(a, v1)), cost(at(b, v0)), cost(at(b, v1))) {
             (Some(ca0), Some(ca1), Some(cb0), Some(cb1)) => {
                 let (d0, d1) = (ca0 - cb0, ca1 - cb1);
-                (if d0 != d1 { v0 + (v1 - v0) * (d0 / (d0 - d1)).clamp(0.0, 1.0) } else { 0.5 * (v0 + v1) }, "crossing")
+                (if d0 != d1 { v0 + (v1 - v0) * (d0 / (d0 - d1)).clamp(0.0, 1.0) } else { 0.5 * (v0 + v1) }, CrossingKind::Crossing)
             }
-            _ => (0.5 * (v0 + v1), "range"),
+            _ => (0.5 * (v0 + v1), CrossingKind::Range),
         };
         let hs: Vec<f64> = [at(a, v0), at(a, v1), at(b, v0), at(b, v1)].into_iter().flatten().filter_map(|r| r.mean_hip_height_m).collect();
         let h = if hs.is_empty() { f64::NAN } else { hs.iter().sum::<f64>() / hs.len() as f64 };
-        out.push(Crossing { from: a.clone(), to: b.clone(), speed_mps: speed, froude: speed * speed / (crate::analysis::G * h), kind: kind.into() });
+        out.push(Crossing { from: a, to: b, speed_mps: speed, froude: speed * speed / (crate::analysis::G * h), kind });
     }
     out
 }
 
-/// The rows as CSV.
+/// The CSV header (a contract other tools read).
+pub const CSV_HEADER: &str = "gait,speed_mps,omega1,achieved_speed_mps,cost_of_transport,cost_of_transport_positive,froude,fell,gait_ok,reached,note";
+
+/// One CSV row: the header's columns in order.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    gait: Gait,
+    speed_mps: Num,
+    omega1: Option<Num>,
+    achieved_speed_mps: Option<Num>,
+    cost_of_transport: Option<Num>,
+    cost_of_transport_positive: Option<Num>,
+    froude: Option<Num>,
+    fell: bool,
+    gait_ok: bool,
+    reached: bool,
+    note: &'a str,
+}
+
+/// The rows as CSV (the `csv` crate: quoting where needed), numbers in Rust's shortest
+/// round-trip form, empty cells for missing values.
 pub fn to_csv(rows: &[MapRow]) -> String {
-    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
-    let mut s = String::from("gait,speed_mps,omega1,achieved_speed_mps,cost_of_transport,cost_of_transport_positive,froude,fell,gait_ok,reached,note\n");
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
-            r.gait,
-            r.speed_mps,
-            o(r.omega1),
-            o(r.achieved_speed_mps),
-            o(r.cost_of_transport),
-            o(r.cost_of_transport_positive),
-            o(r.froude),
-            r.fell,
-            r.gait_ok,
-            r.reached,
-            r.note.replace('"', "'")
-        ));
+    if rows.is_empty() {
+        return format!("{CSV_HEADER}\n");
     }
-    s
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(128 + rows.len() * 120));
+    let n = |v: Option<f64>| v.map(Num);
+    for r in rows {
+        // Writing to memory cannot fail.
+        let _ = w.serialize(CsvRow {
+            gait: r.gait,
+            speed_mps: Num(r.speed_mps),
+            omega1: n(r.omega1),
+            achieved_speed_mps: n(r.achieved_speed_mps),
+            cost_of_transport: n(r.cost_of_transport),
+            cost_of_transport_positive: n(r.cost_of_transport_positive),
+            froude: n(r.froude),
+            fell: r.fell,
+            gait_ok: r.gait_ok,
+            reached: r.reached,
+            note: &r.note,
+        });
+    }
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }

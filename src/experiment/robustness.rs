@@ -12,8 +12,10 @@
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use super::sweep::Num;
 use super::Progress;
 use crate::error::{Error, Result};
+use crate::gait::Gait;
 use crate::spec::RunSpec;
 
 /// One condition: what it changes in a run.
@@ -93,7 +95,7 @@ impl Condition {
 /// What to run.
 #[derive(Clone, Debug)]
 pub struct RobustnessSpec {
-    pub gaits: Vec<String>,
+    pub gaits: Vec<Gait>,
     pub conditions: Vec<Condition>,
     pub seeds: Vec<u64>,
     /// The base run (model, duration, config); gait, seed and the conditions' fields are set
@@ -105,7 +107,7 @@ pub struct RobustnessSpec {
 /// One trial.
 #[derive(Clone, Debug, Serialize)]
 pub struct RobustnessRow {
-    pub gait: String,
+    pub gait: Gait,
     pub condition: String,
     pub seed: u64,
     pub survived: bool,
@@ -123,7 +125,7 @@ pub struct RobustnessRow {
 /// Per gait × condition.
 #[derive(Clone, Debug, Serialize)]
 pub struct RobustnessCell {
-    pub gait: String,
+    pub gait: Gait,
     pub condition: String,
     pub seeds: usize,
     pub survived: usize,
@@ -179,8 +181,8 @@ pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progr
                 if stop.load(Ordering::Relaxed) {
                     return None;
                 }
-                let run = c.apply(RunSpec { gait: g.clone(), seed: Some(*s), ..spec.run.clone() }, mass);
-                let row = trial(g, c, *s, &run, stop);
+                let run = c.apply(RunSpec { gait: *g, seed: Some(*s), ..spec.run.clone() }, mass);
+                let row = trial(*g, c, *s, &run, stop);
                 if row.is_some() {
                     progress.advance(1);
                 }
@@ -193,13 +195,13 @@ pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progr
     let mut cells = Vec::new();
     for g in &spec.gaits {
         for c in &spec.conditions {
-            let rs: Vec<&RobustnessRow> = rows.iter().filter(|r| &r.gait == g && r.condition == c.name).collect();
+            let rs: Vec<&RobustnessRow> = rows.iter().filter(|r| r.gait == *g && r.condition == c.name).collect();
             if rs.is_empty() {
                 continue;
             }
             let speeds: Vec<f64> = rs.iter().filter_map(|r| r.ground_speed_mps).filter(|v| v.is_finite()).collect();
             cells.push(RobustnessCell {
-                gait: g.clone(),
+                gait: *g,
                 condition: c.name.clone(),
                 seeds: rs.len(),
                 survived: rs.iter().filter(|r| r.survived).count(),
@@ -213,9 +215,9 @@ pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progr
     Ok(RobustnessReport { rows, cells, interrupted, wall_s: wall.elapsed().as_secs_f64() })
 }
 
-fn trial(gait: &str, c: &Condition, seed: u64, run: &RunSpec, stop: &AtomicBool) -> Option<RobustnessRow> {
+fn trial(gait: Gait, c: &Condition, seed: u64, run: &RunSpec, stop: &AtomicBool) -> Option<RobustnessRow> {
     let mut row = RobustnessRow {
-        gait: gait.into(),
+        gait,
         condition: c.name.clone(),
         seed,
         survived: false,
@@ -244,32 +246,88 @@ fn trial(gait: &str, c: &Condition, seed: u64, run: &RunSpec, stop: &AtomicBool)
     Some(row)
 }
 
-/// The rows as CSV (header first).
+/// The CSV header (a contract other tools read).
+pub const CSV_HEADER: &str = "gait,condition,seed,survived,fell_at_s,fall_after_push_s,ground_speed_mps,footfall_error_max_cycles,gait_ok,pushes_applied,error";
+
+/// One CSV row: the header's columns in order.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    gait: Gait,
+    condition: &'a str,
+    seed: u64,
+    survived: bool,
+    fell_at_s: Option<Num>,
+    fall_after_push_s: Option<Num>,
+    ground_speed_mps: Option<Num>,
+    footfall_error_max_cycles: Option<Num>,
+    gait_ok: bool,
+    pushes_applied: usize,
+    error: &'a str,
+}
+
+/// The rows as CSV, header first (the `csv` crate: a cell with a comma or a quote, such as the
+/// condition `cmd:0.3,0,0.5`, is quoted), numbers in Rust's shortest round-trip form, empty
+/// cells for missing values.
 pub fn to_csv(rows: &[RobustnessRow]) -> String {
-    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
-    let mut s = String::from("gait,condition,seed,survived,fell_at_s,fall_after_push_s,ground_speed_mps,footfall_error_max_cycles,gait_ok,pushes_applied,error\n");
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
-            r.gait,
-            r.condition,
-            r.seed,
-            r.survived,
-            o(r.fell_at_s),
-            o(r.fall_after_push_s),
-            o(r.ground_speed_mps),
-            o(r.footfall_error_max_cycles),
-            r.gait_ok,
-            r.pushes_applied,
-            r.error.as_deref().unwrap_or("").replace('"', "'")
-        ));
+    if rows.is_empty() {
+        return format!("{CSV_HEADER}\n");
     }
-    s
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(128 + rows.len() * 100));
+    let n = |v: Option<f64>| v.map(Num);
+    for r in rows {
+        // Writing to memory cannot fail.
+        let _ = w.serialize(CsvRow {
+            gait: r.gait,
+            condition: &r.condition,
+            seed: r.seed,
+            survived: r.survived,
+            fell_at_s: n(r.fell_at_s),
+            fall_after_push_s: n(r.fall_after_push_s),
+            ground_speed_mps: n(r.ground_speed_mps),
+            footfall_error_max_cycles: n(r.footfall_error_max_cycles),
+            gait_ok: r.gait_ok,
+            pushes_applied: r.pushes_applied,
+            error: r.error.as_deref().unwrap_or(""),
+        });
+    }
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A condition with commas (a velocity command) stays one cell: every row read back by a
+    /// CSV reader has the header's columns, and its condition and error as written.
+    #[test]
+    fn csv_quotes_conditions_with_commas() {
+        let row = |condition: &str, error: Option<&str>| RobustnessRow {
+            gait: Gait::Trot,
+            condition: condition.into(),
+            seed: 3,
+            survived: error.is_none(),
+            fell_at_s: None,
+            fall_after_push_s: None,
+            ground_speed_mps: Some(0.25),
+            footfall_error_max_cycles: None,
+            gait_ok: true,
+            pushes_applied: 0,
+            error: error.map(str::to_string),
+        };
+        let rows = [row("cmd:0.3,0,0.5", None), row("flat", Some("a \"quoted\", comma"))];
+        let text = to_csv(&rows);
+        let mut r = csv::Reader::from_reader(text.as_bytes());
+        let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
+        assert_eq!(header.join(","), CSV_HEADER);
+        let recs: Vec<csv::StringRecord> = r.records().collect::<std::result::Result<_, _>>().unwrap();
+        assert_eq!(recs.len(), 2);
+        for (rec, want) in recs.iter().zip(&rows) {
+            assert_eq!(rec.len(), header.len(), "{rec:?}");
+            assert_eq!(&rec[1], want.condition);
+            assert_eq!(&rec[10], want.error.as_deref().unwrap_or(""));
+            assert_eq!(&rec[6], "0.25");
+        }
+    }
 
     #[test]
     fn conditions_parse_combine_and_apply() {

@@ -197,7 +197,7 @@ mod tests {
 
     #[test]
     fn keys_follow_every_parameter() {
-        let a = RunSpec::for_gait("trot", 5.0).with_omega1(15.0);
+        let a = RunSpec::for_gait(crate::gait::Gait::Trot, 5.0).with_omega1(15.0);
         assert_eq!(trial_key(&a), trial_key(&a.clone()));
         assert_ne!(trial_key(&a), trial_key(&a.clone().with_omega1(15.000001)));
         assert_ne!(trial_key(&a), trial_key(&RunSpec { seed: Some(2), ..a.clone() }));

@@ -17,6 +17,7 @@ use super::trial::{run_trial, SweepRow};
 use super::{resolve_jobs, Progress};
 use crate::error::{positive, Error, Result};
 use crate::plan::{prepare, Prepared};
+use crate::gait::Gait;
 use crate::spec::{parse_gaits, Grid, RunSpec};
 
 /// More trials than this need `allow_many` (`--yes`).
@@ -29,7 +30,7 @@ pub const MAX_TRIALS: usize = 10_000_000;
 #[serde(deny_unknown_fields)]
 pub struct SweepSpec {
     /// Gait preset names (sorted and de-duplicated by [`plan`]).
-    pub gaits: Vec<String>,
+    pub gaits: Vec<Gait>,
     /// The ω₁ grid, rad/s.
     pub omega1: Grid,
     /// Every trial's run (its `gait` and `omega1` are replaced by the sweep's).
@@ -51,8 +52,8 @@ impl SweepSpec {
     }
 
     /// The run of one gait of this sweep (at the preset's ω₁; trials change it).
-    pub fn run_spec(&self, gait: &str) -> RunSpec {
-        RunSpec { gait: gait.into(), omega1: None, ..self.run.clone() }
+    pub fn run_spec(&self, gait: Gait) -> RunSpec {
+        RunSpec { gait, omega1: None, ..self.run.clone() }
     }
 }
 
@@ -92,11 +93,7 @@ pub struct SweepReport {
 pub fn plan(spec: &SweepSpec) -> Result<SweepPlan> {
     // The input files read once for every gait (see `RunSpec::with_inputs_read`).
     let spec = &SweepSpec { run: spec.run.clone().with_inputs_read()?, ..spec.clone() };
-    let mut gaits = Vec::with_capacity(spec.gaits.len());
-    for g in &spec.gaits {
-        let gait: crate::cpg::Gait = g.parse().map_err(|e: Error| Error::input(format!("--gait: {e}")))?;
-        gaits.push(gait.name().to_string());
-    }
+    let mut gaits = spec.gaits.clone();
     gaits.sort();
     gaits.dedup();
     if gaits.is_empty() {
@@ -122,7 +119,7 @@ pub fn plan(spec: &SweepSpec) -> Result<SweepPlan> {
     }
     let jobs = resolve_jobs(spec.jobs)?;
     let mut jobs_out = Vec::with_capacity(gaits.len());
-    for g in &gaits {
+    for &g in &gaits {
         let prepared = prepare(&spec.run_spec(g))?;
         // Every grid point must give a positive locked rhythm: check the ends (Ω is affine in ω₁).
         for &w in [grid[0], grid[grid.len() - 1]].iter() {
@@ -261,14 +258,14 @@ pub fn longest_run(runs: &[MonotoneRun]) -> Option<MonotoneRun> {
 }
 
 /// The longest monotone rising run of each gait in `rows` (sorted by gait, then ω₁).
-pub fn monotone_ranges(rows: &[SweepRow]) -> Vec<(String, Option<MonotoneRun>)> {
+pub fn monotone_ranges(rows: &[SweepRow]) -> Vec<(Gait, Option<MonotoneRun>)> {
     let mut out = Vec::new();
     let mut start = 0;
     while start < rows.len() {
-        let gait = &rows[start].gait;
-        let end = rows[start..].iter().position(|r| &r.gait != gait).map_or(rows.len(), |k| start + k);
+        let gait = rows[start].gait;
+        let end = rows[start..].iter().position(|r| r.gait != gait).map_or(rows.len(), |k| start + k);
         let pts: Vec<(f64, Option<f64>)> = rows[start..end].iter().map(|r| (r.omega1, r.good_speed())).collect();
-        out.push((gait.clone(), longest_run(&monotone_runs(&pts))));
+        out.push((gait, longest_run(&monotone_runs(&pts))));
         start = end;
     }
     out
@@ -276,7 +273,7 @@ pub fn monotone_ranges(rows: &[SweepRow]) -> Vec<(String, Option<MonotoneRun>)> 
 
 /// Numbers in a CSV cell: Rust's shortest round-trip form (`15`, not `15.0`), so equal text
 /// means bitwise-equal numbers.
-struct Num(f64);
+pub(crate) struct Num(pub f64);
 
 impl Serialize for Num {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -287,7 +284,7 @@ impl Serialize for Num {
 /// One CSV row: [`SweepRow`]'s fields in order, with `steady` before `error`.
 #[derive(Serialize)]
 struct CsvRow<'a> {
-    gait: &'a str,
+    gait: Gait,
     omega1: Num,
     locked_frequency_hz: Num,
     mean_forward_speed_mps: Option<Num>,
@@ -326,7 +323,7 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
     let n = |v: Option<f64>| v.map(Num);
     for r in rows {
         let row = CsvRow {
-            gait: &r.gait,
+            gait: r.gait,
             omega1: Num(r.omega1),
             locked_frequency_hz: Num(r.locked_frequency_hz),
             mean_forward_speed_mps: n(r.mean_forward_speed_mps),

@@ -20,7 +20,7 @@ pub const MAX_YAW_DEG: f64 = 90.0;
 /// diverged (or failed otherwise) before producing them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SweepRow {
-    pub gait: String,
+    pub gait: crate::gait::Gait,
     /// CPG base frequency ω₁, rad/s.
     pub omega1: f64,
     /// Designed locked rhythm Ω / 2π, Hz.
@@ -107,9 +107,9 @@ impl SweepRow {
 /// Run one trial of `p` at ω₁ = `omega1` (rad/s). `None` when `stop` ended it before it finished.
 /// Physics divergence and other failures become rows with `diverged`/`error` set.
 pub fn run_trial(p: &Prepared, omega1: f64, stop: &AtomicBool) -> Option<SweepRow> {
-    let gait = p.plan.gait.clone();
+    let gait = p.plan.gait;
     let failed = |locked_hz: f64, t: f64, diverged: bool, msg: String| SweepRow {
-        gait: gait.clone(),
+        gait,
         omega1,
         locked_frequency_hz: locked_hz,
         mean_forward_speed_mps: None,

@@ -18,9 +18,10 @@ use super::sweep::{self, MonotoneRun};
 use super::trial::{run_trial, SweepRow};
 use super::{resolve_jobs, Progress};
 use crate::error::{positive, Error, Result};
-use crate::plan::{prepare, simulate, Prepared};
+use crate::plan::{prepare, Prepared};
+use crate::sim::simulate;
 use crate::sim::Ending;
-use crate::spec::{parse_gaits, OmegaPair, RunSpec};
+use crate::spec::{OmegaPair, RunSpec};
 
 /// Default scan range as multiples of the preset's ω₁.
 pub const DEFAULT_RANGE: [f64; 2] = [0.5, 2.5];
@@ -58,7 +59,7 @@ pub struct TuneSpec {
 
 impl TuneSpec {
     /// Tune `gait` for `speed` m/s with `duration` s trials and the defaults otherwise.
-    pub fn new(gait: &str, speed: f64, duration: f64) -> Self {
+    pub fn new(gait: crate::gait::Gait, speed: f64, duration: f64) -> Self {
         TuneSpec {
             speed,
             run: RunSpec::for_gait(gait, duration),
@@ -86,7 +87,7 @@ pub struct Evaluation {
 /// The `tune` result (field names are a contract; see README).
 #[derive(Clone, Debug, Serialize)]
 pub struct TuneReport {
-    pub gait: String,
+    pub gait: crate::gait::Gait,
     /// Requested speed, m/s.
     pub speed_mps: f64,
     /// The ω₁ found, rad/s.
@@ -154,11 +155,7 @@ pub fn tune(args: &TuneSpec, stop: &AtomicBool, progress: &dyn Progress) -> Resu
         positive("--duration", d)?;
     }
     let jobs = resolve_jobs(args.jobs)?;
-    let gait = parse_gaits(&args.run.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
-    if gait.len() != 1 {
-        return Err(Error::input(format!("--gait: tune takes one gait, got '{}'", args.run.gait)));
-    }
-    let base = RunSpec { gait: gait[0].clone(), omega1: None, ..args.run.clone().with_inputs_read()? };
+    let base = RunSpec { omega1: None, ..args.run.clone().with_inputs_read()? };
     let p = prepare(&base)?;
     let range = match args.omega1_range {
         Some(r) => check_range(r)?,
@@ -285,7 +282,7 @@ pub fn tune(args: &TuneSpec, stop: &AtomicBool, progress: &dyn Progress) -> Resu
         )));
     }
     Ok(TuneReport {
-        gait: p.plan.gait.clone(),
+        gait: p.plan.gait,
         speed_mps: target,
         omega1,
         achieved_speed_mps: achieved,

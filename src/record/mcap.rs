@@ -295,7 +295,7 @@ impl McapRecorder {
         })?;
         let mut run = BTreeMap::new();
         run.insert("quadcpg_version".to_string(), env!("CARGO_PKG_VERSION").to_string());
-        run.insert("gait".to_string(), meta.gait.clone());
+        run.insert("gait".to_string(), meta.gait.name().to_string());
         run.insert("model_path".to_string(), meta.model_path.clone());
         run.insert("rate_hz".to_string(), meta.rate_hz.to_string());
         run.insert("config".to_string(), meta.config.to_string());
@@ -442,7 +442,7 @@ impl Open {
             target_diffs: f.target_diffs,
             osc: f.osc,
             omega1: f.omega1,
-            gait: f.gait.into(),
+            gait: f.gait.name().into(),
             feedback: f.feedback,
             measured_phase: f.measured_phase.map(|p| Some(p).filter(|p| p.is_finite())),
         };

@@ -60,7 +60,7 @@ pub struct Frame<'a> {
     /// CPG base frequency ω₁ in force, rad/s.
     pub omega1: f64,
     /// Name of the gait in force (changes during transitions).
-    pub gait: &'a str,
+    pub gait: crate::gait::Gait,
     /// Load feedback's term in each oscillator's phase velocity, rad/s (0 when off).
     pub feedback: [f64; 4],
     /// Each leg's *measured* phase, cycles in [0, 1): the time since its latest measured
@@ -94,7 +94,7 @@ pub struct OwnedFrame {
     pub feet: [FootFrame; 4],
     pub forward_speed: f64,
     pub omega1: f64,
-    pub gait: String,
+    pub gait: crate::gait::Gait,
     pub feedback: [f64; 4],
     pub measured_phase: [f64; 4],
     pub lateral_speed: f64,
@@ -120,7 +120,7 @@ impl From<&Frame<'_>> for OwnedFrame {
             feet: f.feet,
             forward_speed: f.forward_speed,
             omega1: f.omega1,
-            gait: f.gait.to_string(),
+            gait: f.gait,
             feedback: f.feedback,
             measured_phase: f.measured_phase,
             lateral_speed: f.lateral_speed,
@@ -149,7 +149,7 @@ impl OwnedFrame {
             feet: self.feet,
             forward_speed: self.forward_speed,
             omega1: self.omega1,
-            gait: &self.gait,
+            gait: self.gait,
             feedback: self.feedback,
             measured_phase: self.measured_phase,
             lateral_speed: self.lateral_speed,
@@ -163,7 +163,7 @@ impl OwnedFrame {
 /// Static facts about a run, given to [`Recorder::begin`].
 #[derive(Clone, Debug, Default)]
 pub struct RunMeta {
-    pub gait: String,
+    pub gait: crate::gait::Gait,
     pub model_path: String,
     /// The resolved run plan, as JSON.
     pub config: serde_json::Value,

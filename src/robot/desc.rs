@@ -3,7 +3,7 @@
 //! depend on them:
 //!
 //! - **Gait presets** ([`RobotDesc::preset`]): the built-in model has rows tuned by sweeps
-//!   ([`GaitPreset::for_gait`]); any other model gets those rows scaled by dynamic similarity
+//!   ([`Gait::preset`]); any other model gets those rows scaled by dynamic similarity
 //!   ([`Similarity`]): with s its leg length and M its mass relative to the built-in model,
 //!   lengths × s, frequencies × s^−½, stiffness × M·s, damping × M·s^1.5 (the scaling that keeps
 //!   the Froude number and the relative joint deflection under load the same).
@@ -20,17 +20,9 @@
 use serde::Serialize;
 
 use super::bind::Robot;
-use crate::config::GaitPreset;
+use crate::gait::{Gait, GaitPreset, StiffnessRule};
 
-/// The built-in model's contact thresholds, N.
-pub const BUILTIN_CONTACT_ON_N: f64 = 5.0;
-pub const BUILTIN_CONTACT_OFF_N: f64 = 1.0;
-/// The built-in model's divergence speed limit, rad/s.
-pub const BUILTIN_MAX_JOINT_SPEED: f64 = 200.0;
-/// A fall: the trunk below this fraction of the stance height.
-pub const FALL_HEIGHT_FRACTION: f64 = 0.5;
-/// The built-in model's nominal hip height in stance, m (the trot's).
-pub const BUILTIN_STANDING_HEIGHT_M: f64 = 0.26;
+use super::reference;
 
 /// Scale factors of a robot against the built-in model (dynamic similarity).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -156,11 +148,6 @@ fn headroom(robot: &Robot, builtin: &Robot, sim: &Similarity) -> [f64; 3] {
     std::array::from_fn(|j| (0..4).map(|l| limit(robot, 3 * l + j) / (sim.mass * sim.length * limit(builtin, 3 * l + j))).fold(f64::INFINITY, f64::min))
 }
 
-/// Whether `gait` is one of the walks (the rows [`RobotDesc::walk_stiffness`] applies to).
-fn is_walk(gait: &str) -> bool {
-    matches!(gait, "walk" | "walk-diagonal")
-}
-
 /// How far the feet sink into the ground when the robot stands (m): the robot is started in its
 /// home pose (or at zero angles), its leg joints held there by a stiff PD (`kp` N·m/rad, `kd`
 /// N·m·s/rad, within the torque limits) for a second, and the penetration of the foot contacts
@@ -225,15 +212,15 @@ impl RobotDesc {
             name: "built-in".into(),
             leg_length_m,
             mass_kg,
-            standing_height_m: BUILTIN_STANDING_HEIGHT_M,
+            standing_height_m: reference::STANDING_HEIGHT_M,
             similarity: None,
-            contact_on_n: BUILTIN_CONTACT_ON_N,
-            contact_off_n: BUILTIN_CONTACT_OFF_N,
-            min_air_s: crate::analysis::MIN_AIR_S,
-            min_contact_s: crate::analysis::MIN_CONTACT_S,
-            slow_rise_s: crate::analysis::SLOW_RISE_S,
-            max_joint_speed: BUILTIN_MAX_JOINT_SPEED,
-            fall_height_fraction: FALL_HEIGHT_FRACTION,
+            contact_on_n: reference::CONTACT_ON_N,
+            contact_off_n: reference::CONTACT_OFF_N,
+            min_air_s: reference::MIN_AIR_S,
+            min_contact_s: reference::MIN_CONTACT_S,
+            slow_rise_s: reference::SLOW_RISE_S,
+            max_joint_speed: reference::MAX_JOINT_SPEED,
+            fall_height_fraction: reference::FALL_HEIGHT_FRACTION,
             foot_sink_m: 0.0,
             step_height_extra_m: 0.0,
             walk_stiffness: [1.0; 3],
@@ -264,36 +251,33 @@ impl RobotDesc {
         }
     }
 
-    /// The speed anchors of `gait` for this robot ([`GaitPreset::speed_anchors`]: ω₁ and
-    /// presets scaled like the presets), `None` for a gait without them.
-    pub fn preset_schedule(&self, gait: &str) -> Option<crate::schedule::PresetSchedule> {
-        let anchors = GaitPreset::speed_anchors(gait);
-        if anchors.is_empty() {
-            return None;
-        }
+    /// The speed anchors of `gait` for this robot ([`Gait::speed_anchors`]: ω₁ and presets
+    /// scaled like the presets), `None` for a gait without them.
+    pub fn preset_schedule(&self, gait: Gait) -> Option<crate::schedule::PresetSchedule> {
+        let anchors = gait.speed_anchors();
         let anchors = match self.similarity {
             None => anchors,
             Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), self.with_margin(gait, self.with_sink(p.scaled(&s))))).collect(),
         };
-        Some(crate::schedule::PresetSchedule { anchors })
+        crate::schedule::PresetSchedule::new(anchors)
     }
 
     /// The preset of `gait` for this robot (see the module docs).
-    pub fn preset(&self, gait: &str) -> GaitPreset {
-        let row = GaitPreset::for_gait(gait);
+    pub fn preset(&self, gait: Gait) -> GaitPreset {
+        let row = gait.preset();
         match self.similarity {
             None => row,
             Some(s) => self.with_margin(gait, self.with_sink(row.scaled(&s))),
         }
     }
 
-    /// `p`, a row of `gait`, with its stiffness factors ([`RobotDesc::walk_stiffness`],
-    /// [`RobotDesc::trot_stiffness`]; none for the other gaits).
-    fn with_margin(&self, gait: &str, mut p: GaitPreset) -> GaitPreset {
-        if is_walk(gait) {
-            p.stiffness_scale = self.walk_stiffness;
-        } else if gait == "trot" {
-            p.stiffness_scale = self.trot_stiffness;
+    /// `p`, a row of `gait`, with the stiffness factors of the gait's rule
+    /// ([`RobotDesc::walk_stiffness`], [`RobotDesc::trot_stiffness`], or none).
+    fn with_margin(&self, gait: Gait, mut p: GaitPreset) -> GaitPreset {
+        match gait.row().stiffness {
+            StiffnessRule::WalkMargin => p.stiffness_scale = self.walk_stiffness,
+            StiffnessRule::TrotHeadroom => p.stiffness_scale = self.trot_stiffness,
+            StiffnessRule::None => {}
         }
         p
     }
@@ -343,11 +327,12 @@ mod tests {
         let s = Similarity { length: 1.5, mass: 6.0 };
         let (k, t) = ([3.0, 2.0, 1.25], [1.0, 0.5, 0.75]);
         let other = RobotDesc { similarity: Some(s), walk_stiffness: k, trot_stiffness: t, ..builtin.clone() };
-        for g in ["walk", "walk-diagonal", "trot", "pace", "bound"] {
-            let row = GaitPreset::for_gait(g);
+        for g in [Gait::Walk, Gait::WalkDiagonal, Gait::Trot, Gait::Pace, Gait::Bound] {
+            let row = g.preset();
             assert_eq!(builtin.preset(g), row);
             let (p, scaled) = (other.preset(g), row.scaled(&s));
-            assert_eq!(p.stiffness_scale, if is_walk(g) { k } else if g == "trot" { t } else { [1.0; 3] }, "{g}");
+            let walk = matches!(g, Gait::Walk | Gait::WalkDiagonal);
+            assert_eq!(p.stiffness_scale, if walk { k } else if g == Gait::Trot { t } else { [1.0; 3] }, "{g}");
             assert_eq!(GaitPreset { stiffness_scale: [1.0; 3], ..p }, scaled, "{g}: only the factors differ");
         }
     }
@@ -357,8 +342,8 @@ mod tests {
     /// scales as s²·(1/s) / s = 1.
     #[test]
     fn similarity_is_consistent() {
-        for g in ["walk", "trot", "bound", "gallop-rotary"] {
-            let p = GaitPreset::for_gait(g);
+        for g in [Gait::Walk, Gait::Trot, Gait::Bound, Gait::GallopRotary] {
+            let p = g.preset();
             assert_eq!(p.scaled(&Similarity::ONE), p);
             let s = Similarity { length: 2.5, mass: 40.0 };
             let back = p.scaled(&s).scaled(&Similarity { length: 1.0 / 2.5, mass: 1.0 / 40.0 });

@@ -7,6 +7,8 @@
 pub mod bind;
 pub mod discover;
 pub mod desc;
+pub mod model;
+pub mod reference;
 
 pub use bind::{LegNames, Robot, RobotMap, JOINTS, LEGS};
 pub use desc::{RobotDesc, Similarity};

@@ -52,7 +52,7 @@ fn the_counter_sees_allocations() {
 fn control_ticks_allocate_nothing() {
     use quadcpg::{prepare, RunSpec};
     for gait in ["trot", "walk"] {
-        let mut args = RunSpec::for_gait(gait, 10.0);
+        let mut args = RunSpec::for_gait(gait.parse().unwrap(), 10.0);
         if gait == "walk" {
             // A schedule and speed control exercise the blending path too.
             args.omega1_ramp = Some(quadcpg::spec::OmegaPair { start: 11.0, end: 14.0 });

@@ -2,7 +2,8 @@
 //! (strings of short pieces with one-tick gaps), bounces, scuffs, hysteresis, and the cycle
 //! counts. Expected values come from the README's rule applied by hand, not from the analyzer.
 
-use quadcpg::analysis::{Analyzer, Sample, Thresholds, MIN_AIR_S, MIN_CONTACT_S};
+use quadcpg::analysis::{Analyzer, Sample, Thresholds};
+use quadcpg::robot::reference::{MIN_AIR_S, MIN_CONTACT_S};
 use std::f64::consts::TAU;
 
 const DT: f64 = 0.002;
@@ -195,7 +196,7 @@ fn footfall_phases_and_skipped_cycles_in_closed_form() {
 /// threshold, as a fast landing always was.
 #[test]
 fn a_slowly_loading_landing_is_dated_from_the_off_threshold() {
-    use quadcpg::analysis::SLOW_RISE_S;
+    use quadcpg::robot::reference::SLOW_RISE_S;
     let th = Thresholds::BUILTIN;
     // From tick 100 the force rises 0.1 N per tick (0.2 s from 0 to 10 N), then holds 30 N from
     // tick 200 to 300: it passes the off threshold (1 N) at tick 110 and the on threshold (5 N)
@@ -349,7 +350,7 @@ fn assert_summary_matches_offline(summary: &quadcpg::sim::Summary, steps: &[Vec<
 /// a pace: the gait whose landings chatter most (hundreds of contact pieces for a hundred steps).
 #[test]
 fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
-    let (summary, robot, frames) = run_500hz("pace", quadcpg::RunSpec::for_gait("pace", 12.0));
+    let (summary, robot, frames) = run_500hz("pace", quadcpg::RunSpec::for_gait(quadcpg::Gait::Pace, 12.0));
     let (steps, pieces, _) = offline_steps(&frames, &robot);
     let total: usize = steps.iter().map(Vec::len).sum();
     assert!(pieces > 2 * total, "the recording chatters ({pieces} pieces for {total} steps), or this test tests nothing");
@@ -365,17 +366,17 @@ fn summary_footfalls_match_the_rule_applied_to_a_500_hz_recording() {
 /// offline to a 500 Hz recording, and the walk's footfalls are the table's.
 #[test]
 fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
-    let xml = quadcpg::sim::BUILTIN_MODEL.replace(r#"class="foot" type="sphere""#, r#"class="foot" solimp="0.015 1 0.031" solref="0.03 1" priority="1" condim="6" type="sphere""#);
+    let xml = quadcpg::robot::model::BUILTIN_MODEL.replace(r#"class="foot" type="sphere""#, r#"class="foot" solimp="0.015 1 0.031" solref="0.03 1" priority="1" condim="6" type="sphere""#);
     assert_eq!(xml.matches("solimp").count(), 4, "the test's edit did not apply");
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("analysis-500hz");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("soft.xml");
     std::fs::write(&model, xml).unwrap();
-    let mut spec = quadcpg::RunSpec::for_gait("walk", 20.0);
+    let mut spec = quadcpg::RunSpec::for_gait(quadcpg::Gait::Walk, 20.0);
     spec.model = Some(model);
     // The built-in walk row's own gains (a config's, so without another model's stiffness
     // margin: at × 3 the legs land faster and few landings load slowly).
-    let row = quadcpg::config::GaitPreset::for_gait("walk");
+    let row = quadcpg::Gait::Walk.preset();
     (spec.overrides.gait.kp, spec.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
     let (summary, robot, frames) = run_500hz("soft-walk", spec);
     let (steps, _, slow) = offline_steps(&frames, &robot);

@@ -169,7 +169,7 @@ fn run_help_lists_every_gait_and_the_defaults() {
     let out = Command::new(BIN).args(["run", "--help"]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
-    for g in quadcpg::cpg::Gait::names() {
+    for g in quadcpg::Gait::names() {
         assert!(text.contains(g), "{g} missing from run --help");
     }
     assert!(text.contains("[default: trot]") && text.contains("else 20]") && text.contains("[default: 0.5; with --auto-gait 0.2]"), "{text}");

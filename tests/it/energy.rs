@@ -13,7 +13,7 @@ use std::sync::atomic::AtomicBool;
 #[test]
 fn both_costs_of_transport_recomputed_from_the_recording() {
     for gait in ["trot", "walk"] {
-        let mut spec = RunSpec::for_gait(gait, 8.0);
+        let mut spec = RunSpec::for_gait(gait.parse().unwrap(), 8.0);
         spec.overrides.record.rate_hz = Some(500.0);
         let p = prepare(&spec).unwrap();
         let base = p.robot.base_body;
@@ -47,7 +47,7 @@ fn both_costs_of_transport_recomputed_from_the_recording() {
 #[test]
 fn the_map_is_plain_runs_and_its_cheapest_is_recomputable() {
     let spec = |jobs| MapSpec {
-        gaits: vec!["walk".into(), "trot".into()],
+        gaits: vec![quadcpg::Gait::Walk, quadcpg::Gait::Trot],
         speeds: Grid { start: 0.3, stop: 0.5, step: 0.2 },
         run: RunSpec { duration: Some(8.0), ..RunSpec::default() },
         jobs: Some(jobs),
@@ -105,15 +105,15 @@ fn auto_gait_changes_where_the_map_says() {
         auto_gait: true,
         gait_map: Some(path),
         transition_tau: Some(0.2),
-        ..RunSpec::for_gait("trot", 20.0)
+        ..RunSpec::for_gait(quadcpg::Gait::Trot, 20.0)
     };
     let p = prepare(&spec).unwrap();
-    assert_eq!(p.plan.gait, "walk");
+    assert_eq!(p.plan.gait, quadcpg::Gait::Walk);
     let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
     assert!(!s.metrics.fell);
     assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
     let tr = &s.transitions[0];
-    assert_eq!((tr.from, tr.to), ("walk", "trot"));
+    assert_eq!((tr.from, tr.to), (quadcpg::Gait::Walk, quadcpg::Gait::Trot));
     // walk(v) = 1.638 + 2.73 (v − 0.4), trot(v) = 1.7 − (v − 0.4): walk = 1.1 trot at u = 0.232 / 3.83.
     let v = 0.4 + 0.232 / 3.83;
     assert!((tr.speed_mps.unwrap() - v).abs() < 1e-3, "{tr:?} against {v}");
@@ -121,7 +121,7 @@ fn auto_gait_changes_where_the_map_says() {
     assert!(tr.t_locked.is_some(), "{tr:?}");
     let h = s.metrics.mean_hip_height_m;
     assert!((tr.froude.unwrap() - v * v / (9.81 * h)).abs() < 1e-3 * tr.froude.unwrap() + 1e-6, "{tr:?}");
-    assert_eq!(s.final_gait, "trot");
+    assert_eq!(s.final_gait, quadcpg::Gait::Trot);
 }
 
 /// The README's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
@@ -139,7 +139,7 @@ fn the_auto_gait_changes_lock_within_a_few_strides_and_stay_locked() {
         speed_ramp: Some("0.2:2.0".parse().unwrap()),
         auto_gait: true,
         gait_map: Some(map),
-        ..RunSpec::for_gait("trot", 90.0)
+        ..RunSpec::for_gait(quadcpg::Gait::Trot, 90.0)
     };
     spec.overrides.record.rate_hz = Some(100.0);
     let p = prepare(&spec).unwrap();
@@ -185,17 +185,17 @@ fn the_auto_gait_follows_a_velocity_command() {
     let cmd = dir.path().join("cmd.csv");
     std::fs::write(&cmd, "t,vx,vy,yaw_rate\n0,0.2,0,0\n8,0.2,0,0\n16,0.5,0,0.3\n30,0.5,0,0.3\n").unwrap();
     let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
-    let mut spec = RunSpec { auto_gait: true, gait_map: Some(map), cmd_schedule: Some(cmd), cmd_ramp: true, ..RunSpec::for_gait("trot", 30.0) };
+    let mut spec = RunSpec { auto_gait: true, gait_map: Some(map), cmd_schedule: Some(cmd), cmd_ramp: true, ..RunSpec::for_gait(quadcpg::Gait::Trot, 30.0) };
     spec.overrides.record.rate_hz = Some(20.0);
     let p = prepare(&spec).unwrap();
-    assert_eq!(p.plan.gait, "walk");
+    assert_eq!(p.plan.gait, quadcpg::Gait::Walk);
     let base = p.robot.base_body;
     let mut rec = MemoryRecorder::default();
     let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
     assert!(!s.metrics.fell);
     assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
     let tr = &s.transitions[0];
-    assert_eq!((tr.from, tr.to), ("walk", "trot"));
+    assert_eq!((tr.from, tr.to), (quadcpg::Gait::Walk, quadcpg::Gait::Trot));
     assert!((tr.speed_mps.unwrap() - 0.3).abs() < 0.01, "{tr:?}");
     assert!(tr.strides.is_some_and(|n| n <= 5), "{tr:?}");
     let yaw = |q: [f64; 4]| (2.0 * (q[0] * q[3] + q[1] * q[2])).atan2(1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]));

@@ -8,7 +8,7 @@ use quadcpg::sim::Sim;
 use quadcpg::RunSpec;
 
 fn spec(gait: &str, duration: f64) -> RunSpec {
-    RunSpec::for_gait(gait, duration)
+    RunSpec::for_gait(gait.parse().unwrap(), duration)
 }
 
 /// Unwrapped phase of leg `l` from a sequence of observations (cos, sin entries).

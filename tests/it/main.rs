@@ -1,4 +1,8 @@
-mod sim;
+mod acceptance;
+mod binding;
+mod pd_ik;
+mod similarity;
+mod support;
 mod analysis;
 mod cli;
 mod rerun;

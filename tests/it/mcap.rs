@@ -105,7 +105,7 @@ fn mcap_file_reads_back_and_replays_the_run() {
     let path = dir.join("trot.mcap");
     let mcap = quadcpg::record::mcap::McapSink { mcap: Some(path.clone()) };
     mcap.validate(false).unwrap();
-    let prepared = prepare(&RunSpec::for_gait("trot", 4.0)).unwrap();
+    let prepared = prepare(&RunSpec::for_gait(quadcpg::Gait::Trot, 4.0)).unwrap();
     let mut sink = mcap.recorder(false).unwrap().expect("an MCAP sink");
     let mut live = MemoryRecorder::default();
     let stop = AtomicBool::new(false);
@@ -339,7 +339,7 @@ fn mcap_sigkill_mid_run_is_recovered_losing_at_most_a_second() {
     let rec = read_recording(&path, Mode::Strict).unwrap();
     assert_eq!(rec.frames.len(), tf.len());
     assert!(rec.summary.is_none(), "a killed run has no summary");
-    assert_eq!(rec.meta.gait, "trot");
+    assert_eq!(rec.meta.gait, quadcpg::Gait::Trot);
 }
 
 #[test]

@@ -85,7 +85,7 @@ const DURATION: f64 = 1.5;
 
 #[test]
 fn records_the_model_geometry_every_frame_and_mujocos_base_pose() {
-    let p = prepare(&RunSpec::for_gait("trot", DURATION)).unwrap();
+    let p = prepare(&RunSpec::for_gait(quadcpg::Gait::Trot, DURATION)).unwrap();
     let opts = RerunOptions { recording_id: Some("quadcpg-test".into()), ..RerunOptions::default() };
     let (mut rr, storage) = quadcpg::record::rerun::memory(&opts).unwrap();
     let mut mem = MemoryRecorder::default();

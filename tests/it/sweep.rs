@@ -90,25 +90,24 @@ fn trot_is_steady_from_a_slow_to_a_fast_trot() {
 /// linear in between, held beyond the ends.
 #[test]
 fn the_trots_speed_anchors_interpolate_linearly_and_exactly_at_anchors() {
-    use quadcpg::config::GaitPreset;
-    let anchors = GaitPreset::speed_anchors("trot");
-    let s = quadcpg::schedule::PresetSchedule { anchors: anchors.clone() };
+    let anchors = quadcpg::Gait::Trot.speed_anchors();
+    let s = quadcpg::schedule::PresetSchedule::new(anchors.clone()).unwrap();
     for (w, p) in &anchors {
         assert_eq!(s.at(*w), *p);
     }
-    assert_eq!(s.at(std::f64::consts::TAU * 2.5), GaitPreset::for_gait("trot"));
+    assert_eq!(s.at(std::f64::consts::TAU * 2.5), quadcpg::Gait::Trot.preset());
     assert_eq!(s.at(1.0), anchors[0].1);
     assert_eq!(s.at(100.0), anchors[anchors.len() - 1].1);
     let ((w0, p0), (w1, p1)) = (anchors[0], anchors[1]);
     let mid = s.at(0.5 * (w0 + w1));
     assert!((mid.duty_factor - 0.5 * (p0.duty_factor + p1.duty_factor)).abs() < 1e-12);
     assert!((mid.kp - 0.5 * (p0.kp + p1.kp)).abs() < 1e-9);
-    assert!(GaitPreset::speed_anchors("walk").is_empty());
+    assert!(quadcpg::Gait::Walk.speed_anchors().is_empty());
 }
 
 #[test]
 fn tune_reaches_a_requested_trot_speed_within_10_percent() {
-    let mut args = TuneSpec::new("trot", 1.1, 12.0);
+    let mut args = TuneSpec::new(quadcpg::Gait::Trot, 1.1, 12.0);
     args.points = 9;
     let r = tune(&args, &AtomicBool::new(false), &()).unwrap();
     assert!(r.relative_error.abs() < 0.10, "{r:?}");
@@ -141,7 +140,7 @@ fn parallel_and_sequential_sweeps_are_bitwise_identical() {
     let one = sweep::sweep(&args, &stop, &()).unwrap();
     let mut seq = Vec::new();
     for gait in ["trot", "walk"] {
-        let p = prepare(&RunSpec::for_gait(gait, 3.0)).unwrap();
+        let p = prepare(&RunSpec::for_gait(gait.parse().unwrap(), 3.0)).unwrap();
         for w in [10.0, 12.0, 14.0, 16.0] {
             seq.push(run_trial(&p, w, &stop).unwrap());
         }
@@ -284,7 +283,7 @@ fn bad_input_exits_2_with_one_line() {
 #[test]
 fn sweep_plot_leaves_out_missing_values_and_marks_clipped_ones() {
     let row = |w: f64, v: f64, cot: Option<f64>, fell: bool| quadcpg::experiment::SweepRow {
-        gait: "trot".into(),
+        gait: quadcpg::Gait::Trot,
         omega1: w,
         locked_frequency_hz: 2.5,
         mean_forward_speed_mps: Some(v),

@@ -51,7 +51,7 @@ fn base_body(spec: &RunSpec) -> usize {
 #[test]
 fn turning_commands_are_tracked_and_walk_a_circle() {
     for (gait, r) in [("trot", 0.5), ("trot", -0.5), ("walk", 0.5)] {
-        let spec = RunSpec { cmd: cmd(0.5, 0.0, r), ..RunSpec::for_gait(gait, 30.0) };
+        let spec = RunSpec { cmd: cmd(0.5, 0.0, r), ..RunSpec::for_gait(gait.parse().unwrap(), 30.0) };
         let base = base_body(&spec);
         let (s, rec) = recorded(spec, 50.0);
         assert!(!s.metrics.fell && s.gait_ok, "{gait} {r}: {:?}", s.gait_warnings);
@@ -79,7 +79,7 @@ fn turning_commands_are_tracked_and_walk_a_circle() {
 /// 20 % and hardly forward; the trot keeps its footfalls.
 #[test]
 fn a_sideways_command_moves_the_robot_sideways() {
-    let spec = RunSpec { cmd: cmd(0.0, 0.2, 0.0), ..RunSpec::for_gait("trot", 20.0) };
+    let spec = RunSpec { cmd: cmd(0.0, 0.2, 0.0), ..RunSpec::for_gait(quadcpg::Gait::Trot, 20.0) };
     let base = base_body(&spec);
     let (s, rec) = recorded(spec, 50.0);
     assert!(!s.metrics.fell && s.gait_ok, "{:?}", s.gait_warnings);
@@ -99,7 +99,7 @@ fn a_sideways_command_moves_the_robot_sideways() {
 #[test]
 fn a_command_timeline_runs_forward_turn_sideways_stop() {
     let schedule = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/commands/tour.csv");
-    let spec = RunSpec { cmd_schedule: Some(schedule), ..RunSpec::for_gait("trot", 40.0) };
+    let spec = RunSpec { cmd_schedule: Some(schedule), ..RunSpec::for_gait(quadcpg::Gait::Trot, 40.0) };
     let base = base_body(&spec);
     let (s, rec) = recorded(spec, 50.0);
     assert!(!s.metrics.fell && s.gait_ok, "{:?}", s.gait_warnings);
@@ -120,7 +120,7 @@ fn a_command_timeline_runs_forward_turn_sideways_stop() {
 fn terrain_heights_match_the_compiled_geometry() {
     for t in ["slope:10", "slope:-10", "stairs:0.05:0.3", "rough:0.03:3"] {
         let terrain: Terrain = t.parse().unwrap();
-        let p = prepare(&RunSpec { terrain, ..RunSpec::for_gait("trot", 1.0) }).unwrap();
+        let p = prepare(&RunSpec { terrain, ..RunSpec::for_gait(quadcpg::Gait::Trot, 1.0) }).unwrap();
         let ground = &p.plan.ground;
         let mut data = MjData::new(&p.model);
         data.forward();
@@ -154,7 +154,7 @@ fn terrain_heights_match_the_compiled_geometry() {
 fn slopes_and_rough_ground_are_walked() {
     for (gait, t) in [("trot", "slope:-10"), ("walk", "slope:10"), ("walk", "rough:0.03:2"), ("walk", "slope:-10")] {
         let terrain: Terrain = t.parse().unwrap();
-        let spec = RunSpec { terrain, ..RunSpec::for_gait(gait, 30.0) };
+        let spec = RunSpec { terrain, ..RunSpec::for_gait(gait.parse().unwrap(), 30.0) };
         let base = base_body(&spec);
         let (s, rec) = recorded(spec, 10.0);
         assert!(!s.metrics.fell, "{gait} on {t}: fell at {:?}", s.metrics.fell_at_s);
@@ -170,7 +170,7 @@ fn slopes_and_rough_ground_are_walked() {
 /// friction takes some of the impulse), and the summary lists every push.
 #[test]
 fn pushes_kick_the_base_in_their_direction() {
-    let spec = RunSpec { push: Some("2:0.5:0.1".parse().unwrap()), ..RunSpec::for_gait("trot", 7.0) };
+    let spec = RunSpec { push: Some("2:0.5:0.1".parse().unwrap()), ..RunSpec::for_gait(quadcpg::Gait::Trot, 7.0) };
     let base = base_body(&spec);
     let (s, rec) = recorded(spec, 500.0);
     assert_eq!(s.pushes_applied, 3);
@@ -199,18 +199,18 @@ fn pushes_kick_the_base_in_their_direction() {
 /// with nothing, and with +50 % of the robot's mass trot and walk go 30 s without a fall.
 #[test]
 fn a_payload_adds_its_mass_and_is_carried() {
-    let plain = prepare(&RunSpec::for_gait("trot", 1.0)).unwrap();
+    let plain = prepare(&RunSpec::for_gait(quadcpg::Gait::Trot, 1.0)).unwrap();
     let total = |m: &MjModel| m.body_mass().iter().sum::<f64>();
     let kg = 0.5 * plain.robot.mass;
     for gait in ["trot", "walk"] {
-        let spec = RunSpec { payload: Some(kg), ..RunSpec::for_gait(gait, 30.0) };
+        let spec = RunSpec { payload: Some(kg), ..RunSpec::for_gait(gait.parse().unwrap(), 30.0) };
         let p = prepare(&spec).unwrap();
         assert!((total(&p.model) - total(&plain.model) - kg).abs() < 1e-9);
         // The built-in model with a payload keeps its own rows' margin (none), scaled by mass.
         assert_eq!(p.plan.robot.walk_stiffness, [1.0; 3]);
         assert_eq!(p.plan.preset.stiffness_scale, [1.0; 3]);
         let m = p.plan.robot.similarity.expect("a payload is scaled").mass;
-        assert!((p.plan.preset.kp / (quadcpg::config::GaitPreset::for_gait(gait).kp * m) - 1.0).abs() < 1e-12, "{gait}: kp {}", p.plan.preset.kp);
+        assert!((p.plan.preset.kp / (gait.parse::<quadcpg::Gait>().unwrap().preset().kp * m) - 1.0).abs() < 1e-12, "{gait}: kp {}", p.plan.preset.kp);
         let g = p.model.name_to_id(MjtObjBase::mjOBJ_GEOM, quadcpg::disturb::PAYLOAD).unwrap();
         assert_eq!((p.model.geom_contype()[g], p.model.geom_conaffinity()[g]), (0, 0));
         let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
@@ -222,7 +222,7 @@ fn a_payload_adds_its_mass_and_is_carried() {
 /// `--friction MU`: every contact MuJoCo makes during a trot has sliding friction MU.
 #[test]
 fn friction_sets_every_contact() {
-    let p = prepare(&RunSpec { friction: Some(0.3), ..RunSpec::for_gait("trot", 1.0) }).unwrap();
+    let p = prepare(&RunSpec { friction: Some(0.3), ..RunSpec::for_gait(quadcpg::Gait::Trot, 1.0) }).unwrap();
     let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
     let mut seen = 0;
     for _ in 0..500 {

@@ -285,7 +285,7 @@ pub fn read_recording(path: &Path, mode: Mode) -> Result<Recording> {
     let scene = scene.ok_or_else(|| bad(path, format!("not a quadcpg recording (no {SCENE_ATTACHMENT} attachment)")))?;
     let run = metadata.get(META_RUN).cloned().unwrap_or_default();
     let meta = RunMeta {
-        gait: run.get("gait").cloned().unwrap_or_default(),
+        gait: run.get("gait").map(|g| g.parse()).transpose().map_err(|e: Error| bad(path, format!("{META_RUN}: {e}")))?.unwrap_or_default(),
         model_path: run.get("model_path").cloned().unwrap_or_default(),
         config: parse_json(path, "config", run.get("config"))?,
         design: parse_json(path, "design", run.get("design"))?,
@@ -336,7 +336,7 @@ pub fn read_recording(path: &Path, mode: Mode) -> Result<Recording> {
             feet: ff,
             forward_speed: base.forward_speed,
             omega1: cpg.omega1,
-            gait: cpg.gait.into_owned(),
+            gait: cpg.gait.parse().map_err(|e: Error| bad(path, format!("bad {TOPIC_CPG} message at t = {:.3} s ({e})", cpg.t)))?,
             feedback: cpg.feedback,
             measured_phase: cpg.measured_phase.map(|p| p.unwrap_or(f64::NAN)),
             lateral_speed: base.lateral_speed,

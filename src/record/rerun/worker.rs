@@ -122,12 +122,12 @@ pub struct Worker {
     stance: [Option<bool>; 4],
     trail: VecDeque<[f32; 3]>,
     frames: u64,
-    last_gait: String,
+    last_gait: Option<crate::gait::Gait>,
 }
 
 impl Worker {
     pub fn new(rec: RecordingStream, log_wall_time: bool) -> Self {
-        Worker { rec, log_wall_time, paths: None, base_body: 1, stance: [None; 4], trail: VecDeque::new(), frames: 0, last_gait: String::new() }
+        Worker { rec, log_wall_time, paths: None, base_body: 1, stance: [None; 4], trail: VecDeque::new(), frames: 0, last_gait: None }
     }
 }
 
@@ -540,8 +540,8 @@ impl Worker {
 
         // Gait changes (the first frame's gait included).
         for r in &b.frames {
-            if r.gait != self.last_gait {
-                self.last_gait.clone_from(&r.gait);
+            if Some(r.gait) != self.last_gait {
+                self.last_gait = Some(r.gait);
                 rec.send_columns(
                     paths.events.clone(),
                     [TimeColumn::new_duration_secs(SIM_TIME, [r.t])],

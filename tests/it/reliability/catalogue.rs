@@ -102,12 +102,12 @@ fn cases(dev_null: &str) -> Vec<Case> {
         case("design --gait canter", 2, &["unknown gait 'canter'"]),
         // --- Models and robot mappings.
         case("run --no-record --model q.xml --robot r.toml", 2, &["'nope_knee'", "'ghost'", "q.xml"])
-            .file("q.xml", quadcpg::sim::BUILTIN_MODEL)
+            .file("q.xml", quadcpg::robot::model::BUILTIN_MODEL)
             .file("r.toml", &robot_toml("nope_knee", "ghost")),
         case("run --no-record --model q.xml --robot r.toml", 2, &["r.toml:1:1:", "unknown field `bse`"])
-            .file("q.xml", quadcpg::sim::BUILTIN_MODEL)
+            .file("q.xml", quadcpg::robot::model::BUILTIN_MODEL)
             .file("r.toml", &robot_toml("LF_knee", "RH_foot").replacen("base", "bse", 1)),
-        case("run --no-record --model q.xml --robot missing.toml", 2, &["cannot read robot mapping", "missing.toml"]).file("q.xml", quadcpg::sim::BUILTIN_MODEL),
+        case("run --no-record --model q.xml --robot missing.toml", 2, &["cannot read robot mapping", "missing.toml"]).file("q.xml", quadcpg::robot::model::BUILTIN_MODEL),
         case("run --no-record --robot r.toml", 2, &["--robot needs --model"]).file("r.toml", &robot_toml("LF_knee", "RH_foot")),
         case("run --no-record --model broken.xml", 2, &["MJCF does not load", "broken.xml"]).file("broken.xml", UNCLOSED_XML),
         case("run --no-record --model junk.xml", 2, &["MJCF does not load", "junk.xml"]).file("junk.xml", "this is not XML {"),

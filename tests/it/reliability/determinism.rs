@@ -5,7 +5,7 @@
 use super::{quadcpg, scratch};
 use proptest::prelude::*;
 use quadcpg::{prepare, simulate, RunSpec};
-use quadcpg::cpg::{self, DesignSpec, Gait, Method};
+use quadcpg::cpg::{self, DesignSpec, Method};
 use quadcpg::record::MemoryRecorder;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::AtomicBool;
@@ -104,7 +104,7 @@ proptest! {
         let dir = scratch("prop-run");
         let cfg = dir.join(format!("c{}.toml", r.seed));
         std::fs::write(&cfg, config_text(&r)).unwrap();
-        let mut args = RunSpec::for_gait(GAITS[r.gait], r.duration);
+        let mut args = RunSpec::for_gait(GAITS[r.gait].parse().unwrap(), r.duration);
         args.config = Some(cfg.clone());
         args.omega1 = r.omega1;
         args.speed = r.speed;
@@ -145,7 +145,7 @@ proptest! {
         k in prop::option::of(prop::array::uniform3(-5.0..5.0f64)),
         paper in any::<bool>(),
     ) {
-        let mut spec = DesignSpec::for_gait(Gait::Custom(target));
+        let mut spec = DesignSpec::from_target(target);
         spec.target = target;
         spec.mu = mu;
         spec.kmax = kmax;

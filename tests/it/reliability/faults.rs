@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 /// The built-in model with the torque limits removed and the explicit Euler integrator: stiff PD
 /// gains at a coarse timestep then blow up within a fraction of a second.
 pub fn unlimited_model() -> String {
-    let m = quadcpg::sim::BUILTIN_MODEL
+    let m = quadcpg::robot::model::BUILTIN_MODEL
         .replace(r#"<motor ctrllimited="true"/>"#, r#"<motor ctrllimited="false"/>"#)
         .replace(r#"integrator="implicitfast""#, r#"integrator="Euler""#);
     let re_ctrlrange = |s: &str| {
@@ -110,7 +110,7 @@ fn divergence_is_an_error_with_the_time_and_the_recorder_is_finished() {
     std::fs::write(&model, unlimited_model()).unwrap();
     let cfg = dir.join("stiff.toml");
     std::fs::write(&cfg, STIFF).unwrap();
-    let mut args = RunSpec::for_gait("trot", 10.0);
+    let mut args = RunSpec::for_gait(quadcpg::Gait::Trot, 10.0);
     args.model = Some(model);
     args.config = Some(cfg);
     args.timestep = Some(0.005);

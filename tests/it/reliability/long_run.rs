@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 
 #[test]
 fn ten_minute_trot_does_not_fall() {
-    let p = prepare(&RunSpec::for_gait("trot", 600.0)).unwrap();
+    let p = prepare(&RunSpec::for_gait(quadcpg::Gait::Trot, 600.0)).unwrap();
     let (s, ending) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
     assert_eq!(ending, quadcpg::sim::Ending::Completed, "{s:?}");
     assert!(!s.metrics.fell, "fell at {:?}", s.metrics.fell_at_s);

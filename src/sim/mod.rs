@@ -1,0 +1,420 @@
+//! The runner: one [`Sim`] owns the MuJoCo data, the robot binding, the [`Controller`], the gait
+//! analyzer and every buffer, and calls the stages in a fixed order once per control tick:
+//!
+//! ```text
+//! observation (last tick's) ─► Controller::tick (pure: CPG, schedule, shaping, IK) ─► q*, q̇*
+//!   ─► PD τ = kp (q* − q) + kd (q̇* − q̇), clamped ─► mj_step × substeps (+ optional step hook)
+//!   ─► divergence check ─► contacts, pose, power (crate::observe) ─► analyzer
+//!   ─► recorder (at its own rate)
+//! ```
+//!
+//! [`Sim::run`] owns the loop: termination, falls (half a second more is recorded), recording
+//! decimation and the summary. The control tick allocates nothing. MuJoCo's automatic reset on
+//! bad accelerations is disabled: a warning, a NaN or a runaway joint speed ends the run with
+//! [`Error::Physics`].
+
+use mujoco_rs::mujoco_c::mjtDisableBit;
+use mujoco_rs::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+mod report;
+
+pub use report::{CmdReport, CmdTracking, FallAfterPush, Segment, Summary};
+use report::Boundary;
+
+use crate::analysis::{Analyzer, Event, Sample, Thresholds};
+use crate::control::{Controller, LegGeometry, Observation};
+pub use crate::plan::RunPlan;
+use crate::plan::Prepared;
+use crate::error::{Error, Result};
+use crate::observe;
+use crate::record::{FootFrame, Frame, Recorder, RunMeta, Scene};
+use crate::robot::Robot;
+use crate::schedule::Transition;
+
+/// Send MuJoCo's messages to stderr as one line each, `quadcpg: warning: mujoco: …`, instead of
+/// MuJoCo's default of printing several lines and appending to `MUJOCO_LOG.TXT` in the current
+/// folder. Warnings that mean divergence also end the run ([`Sim`] checks the counts).
+/// Call once at the start of the program, before any thread uses MuJoCo.
+pub fn forward_mujoco_log() {
+    fn handler(m: &mujoco_rs::prelude::MjLogMessage) {
+        use mujoco_rs::prelude::MjtLogLevel;
+        let level = match m.level() {
+            MjtLogLevel::mjLOG_WARNING => "warning",
+            MjtLogLevel::mjLOG_ERROR => "error",
+            _ => return,
+        };
+        let text = m.subject().split_whitespace().collect::<Vec<_>>().join(" ");
+        eprintln!("quadcpg: {level}: mujoco: {text}");
+    }
+    // SAFETY: called first thing in `main`, before any other thread exists or MuJoCo is used.
+    unsafe { mujoco_rs::prelude::set_log_handler(handler) };
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ending {
+    Completed,
+    Fell,
+    Interrupted,
+}
+
+/// A hook called before every physics step with the ctrl vector about to be applied (the
+/// bench keeps them to replay through bare `mj_step`).
+pub type StepHook<'a, 'h> = &'a mut (dyn FnMut(&[f64]) + 'h);
+
+pub struct Sim<'m> {
+    pub model: &'m MjModel,
+    pub data: MjData<&'m MjModel>,
+    pub robot: Robot,
+    pub plan: RunPlan,
+    /// The pure part of the tick.
+    pub controller: Controller,
+    /// Actuator gain (ctrl → torque) per joint.
+    gain: [f64; 12],
+    pub analyzer: Analyzer,
+    pub tau: [f64; 12],
+    feet: [FootFrame; 4],
+    /// Touchdowns and liftoffs of the last tick (the controller's next observation).
+    events: [Option<Event>; 4],
+    steps: u64,
+    /// MuJoCo's counts of the instability warnings at the start.
+    warnings0: [i32; 4],
+    next_record: f64,
+    /// Control ticks with a joint torque at its limit.
+    torque_limited: u64,
+    /// Per transition: where it switched and where it locked (preallocated; segment ends).
+    switches: Vec<Boundary>,
+    locks: Vec<Option<Boundary>>,
+    /// Mean hip (thigh joint) position in the base frame, m.
+    hip_mean: [f64; 3],
+    /// The robot's weight, N.
+    weight: f64,
+    /// The next push to start, and the one acting (index), if any.
+    next_push: usize,
+    /// LF's reported touchdowns: (t, base position, unwrapped yaw) at the tick each was reported
+    /// (the stride-by-stride velocities of the summary).
+    strides: Vec<(f64, [f64; 3], f64)>,
+}
+
+/// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
+pub fn rpy(q: [f64; 4]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    [roll, pitch, yaw]
+}
+
+impl<'m> Sim<'m> {
+    pub fn new(model: &'m MjModel, robot: Robot, plan: RunPlan) -> Result<Self> {
+        if model.opt().timestep != plan.timestep || model.opt().disableflags & mjtDisableBit::mjDSBL_AUTORESET as i32 == 0 {
+            return Err(Error::runtime("internal: prepare the model with robot::model::prepare_model before Sim::new"));
+        }
+        let mut data = MjData::new(model);
+        match robot.home_key {
+            Some(k) => data.reset_keyframe(k).map_err(|e| Error::runtime(format!("keyframe: {e}")))?,
+            None => data.reset(),
+        }
+        // Start from the mapping's own stance pose so that the first tick does not jerk.
+        data.forward();
+        let yaw0 = rpy(observe::base_pose(&data, &robot).1)[2];
+        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset };
+        let mut controller = Controller::new(&plan, geometry, yaw0);
+        let gain = std::array::from_fn(|i| {
+            let a = robot.actuator[i];
+            model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0]
+        });
+        let warnings0 = observe::warning_counts(&data);
+        let analyzer = Analyzer::new(plan.settle_s, plan.preset.body_height, robot.mass, Thresholds::of(&plan.robot));
+        // Put the joints at their first targets (a standing pose) before the first step.
+        let first = *controller.initial_targets(analyzer.yaw());
+        for i in 0..12 {
+            data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i] + robot.offset[i];
+        }
+        data.forward();
+        let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
+        let weight = robot.mass * crate::analysis::G;
+        let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
+        Ok(Sim {
+            model,
+            data,
+            robot,
+            plan,
+            controller,
+            gain,
+            analyzer,
+            tau: [0.0; 12],
+            feet: [FootFrame::default(); 4],
+            events: [None; 4],
+            steps: 0,
+            warnings0,
+            next_record: 0.0,
+            torque_limited: 0,
+            switches: Vec::with_capacity(64),
+            locks: Vec::with_capacity(64),
+            hip_mean,
+            weight,
+            next_push: 0,
+            strides,
+        })
+    }
+
+    /// Sim time, s.
+    pub fn time(&self) -> f64 {
+        self.data.time()
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// One control tick: controller, PD, `substeps` physics steps, observation.
+    pub fn tick(&mut self) -> Result<()> {
+        self.tick_with(None)
+    }
+
+    /// One control tick, calling `hook` before every physics step.
+    pub fn tick_with(&mut self, mut hook: Option<StepHook<'_, '_>>) -> Result<()> {
+        let dt_ctrl = self.plan.timestep * self.plan.substeps as f64;
+        // 1. Controller, on what the previous tick measured.
+        let yaw = self.analyzer.yaw();
+        // The speed only matters to speed control (two trigonometric calls saved otherwise).
+        let (forward_speed, lateral_speed) = if self.controller.uses_speed() { observe::planar_velocity(&self.data, &self.robot, yaw) } else { (0.0, 0.0) };
+        let (attitude, load) = match self.analyzer.last_sample() {
+            Some(s) => ([s.rpy[0], s.rpy[1]], s.foot_normal.map(|f| f / self.weight)),
+            None => ([0.0; 2], [0.0; 4]),
+        };
+        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
+        let cmd = self.controller.tick(&obs, dt_ctrl);
+        // 2. PD, clamped to the actuator limits.
+        {
+            let qpos = self.data.qpos();
+            let qvel = self.data.qvel();
+            // In the controller's convention (joint axes along +x, +y): `sign` flips a joint whose
+            // axis points the other way; `tau` is kept in the model's own direction.
+            let mut limited = false;
+            for i in 0..12 {
+                let sg = self.robot.sign[i];
+                let q = sg * (qpos[self.robot.qpos_adr[i]] - self.robot.offset[i]);
+                let qd = sg * qvel[self.robot.dof_adr[i]];
+                let range = self.robot.torque_range[i];
+                let t = cmd.joint(i).torque(q, qd, range);
+                limited |= t <= range[0] || t >= range[1];
+                self.tau[i] = sg * t;
+            }
+            self.torque_limited += limited as u64;
+        }
+        {
+            let ctrl = self.data.ctrl_mut();
+            for i in 0..12 {
+                ctrl[self.robot.actuator[i]] = self.tau[i] / self.gain[i];
+            }
+        }
+        // Gait changes the controller made this tick: where each segment ends and starts.
+        // (Only the newest transition can switch or lock on a given tick.)
+        let trs = self.controller.transitions();
+        let newly_locked = trs.last().is_some_and(|t| t.t_locked.is_some()) && self.locks.last().is_some_and(Option::is_none);
+        if trs.len() > self.switches.len() || newly_locked {
+            mark_boundaries(trs, self.analyzer.last_sample(), &mut self.switches, &mut self.locks);
+        }
+        // Pushes: a horizontal force on the base while one acts.
+        if !self.plan.pushes.is_empty() {
+            self.apply_push();
+        }
+        // 3. Physics.
+        for _ in 0..self.plan.substeps {
+            if let Some(h) = hook.as_mut() {
+                h(self.data.ctrl());
+            }
+            self.data.step();
+            self.steps += 1;
+        }
+        // 4. Divergence, then observation.
+        observe::check_divergence(&self.data, &self.robot, &self.warnings0, self.plan.robot.max_joint_speed)?;
+        self.observe();
+        Ok(())
+    }
+
+    /// Set the base's applied force for the push acting now (zero between pushes).
+    fn apply_push(&mut self) {
+        let t = self.data.time();
+        let pushes = &self.plan.pushes;
+        while self.next_push < pushes.len() && pushes[self.next_push].t_s + pushes[self.next_push].duration_s <= t {
+            self.next_push += 1;
+        }
+        let f = match pushes.get(self.next_push) {
+            Some(p) if p.t_s <= t + 1e-9 => {
+                let a = p.direction_deg.to_radians();
+                let f = self.robot.mass * p.dv_mps / p.duration_s;
+                [f * a.cos(), f * a.sin()]
+            }
+            _ => [0.0; 2],
+        };
+        let x = &mut self.data.xfrc_applied_mut()[self.robot.base_body];
+        x[0] = f[0];
+        x[1] = f[1];
+    }
+
+    /// Foot forces, body contact, posture and power, fed to the analyzer.
+    fn observe(&mut self) {
+        let (normal, body_contact) = observe::foot_contacts(self.model, &self.data, &self.robot, &mut self.feet);
+        let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
+        let (power, power_positive) = observe::joint_power(&self.data, &self.robot, &self.tau);
+        let ground_z = self.plan.ground.height(base_pos[0], base_pos[1]);
+        let hip_height = observe::height_of(base_pos, quat, self.hip_mean) - ground_z;
+        let cpg_phase = self.controller.phases();
+        let t = self.data.time();
+        self.events = self.analyzer.push(Sample { t, foot_normal: normal, base_pos, rpy: rpy(quat), power, power_positive, body_contact, cpg_phase, hip_height, ground_z });
+        if self.events[0].is_some_and(|e| e.touchdown) && self.strides.len() < self.strides.capacity() {
+            self.strides.push((t, base_pos, self.analyzer.yaw()));
+        }
+    }
+
+    /// Build the current frame (body poses made consistent with qpos first) and hand it over.
+    pub fn record(&mut self, rec: &mut dyn Recorder) -> Result<()> {
+        self.data.forward_kinematics();
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let mut q = [0.0; 12];
+        let mut qd = [0.0; 12];
+        for i in 0..12 {
+            q[i] = qpos[self.robot.qpos_adr[i]];
+            qd[i] = qvel[self.robot.dof_adr[i]];
+        }
+        for (l, f) in self.feet.iter_mut().enumerate() {
+            if !f.contact {
+                f.pos = self.data.geom_xpos()[self.robot.foot_geom[l]];
+            }
+        }
+        let (forward_speed, lateral_speed) = observe::planar_velocity(&self.data, &self.robot, self.analyzer.yaw());
+        let yaw_rate = observe::yaw_rate(&self.data, &self.robot);
+        let cmd = if self.plan.command.is_some() { self.controller.command().as_array() } else { [f64::NAN; 3] };
+        let push_force = {
+            let x = self.data.xfrc_applied()[self.robot.base_body];
+            [x[0], x[1], x[2]]
+        };
+        let net = self.controller.network();
+        let frame = Frame {
+            t: self.data.time(),
+            body_pos: self.data.xpos(),
+            body_quat: self.data.xquat(),
+            phases: net.phases(),
+            phase_diffs: net.phase_diffs(),
+            target_diffs: self.controller.blend().target,
+            osc: net.state().map(|z| [z.re, z.im]),
+            // Targets in the model's own joint coordinates, like `q`.
+            q_des: std::array::from_fn(|i| self.robot.sign[i] * self.controller.targets().q_des[i] + self.robot.offset[i]),
+            q,
+            qd,
+            tau: self.tau,
+            feet: self.feet,
+            forward_speed,
+            omega1: self.controller.omega1(),
+            gait: self.controller.gait(),
+            feedback: self.controller.feedback(),
+            measured_phase: std::array::from_fn(|l| match self.analyzer.touchdowns(l).last() {
+                Some(&td) => ((self.data.time() - td) * self.controller.rhythm() / std::f64::consts::TAU).rem_euclid(1.0),
+                None => f64::NAN,
+            }),
+            lateral_speed,
+            yaw_rate,
+            cmd,
+            push_force,
+        };
+        rec.record(&frame)
+    }
+
+    /// Run to `plan.duration` (or a fall, or `stop`), recording at `plan.record_rate_hz`.
+    /// The recorder is finished in every case, also when physics diverges.
+    pub fn run(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool) -> Result<(Summary, Ending)> {
+        self.run_with(rec, meta, stop, None)
+    }
+
+    /// [`Sim::run`] with a hook called before every physics step.
+    pub fn run_with(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool, mut hook: Option<StepHook<'_, '_>>) -> Result<(Summary, Ending)> {
+        let recording = rec.active();
+        if recording {
+            rec.begin(&Scene::from_model(self.model, &self.robot), meta)?;
+        }
+        // `wall_s` is the simulation loop's time (with its per-frame recording work), not the
+        // recorders' one-off start-up and finalization (`finish` below: draining, fsync).
+        let wall = std::time::Instant::now();
+        let period = 1.0 / self.plan.record_rate_hz;
+        let dt_ctrl = self.plan.timestep * self.plan.substeps as f64;
+        let n_ticks = (self.plan.duration / dt_ctrl).round() as u64;
+        let mut ending = Ending::Completed;
+        let mut fell_tick = None;
+        let mut result = Ok(());
+        if recording {
+            result = self.record(rec);
+            self.next_record = period;
+        }
+        for tick in 0..n_ticks {
+            if result.is_err() {
+                break;
+            }
+            if stop.load(Ordering::Relaxed) {
+                ending = Ending::Interrupted;
+                break;
+            }
+            if let Err(e) = self.tick_with(hook.as_deref_mut()) {
+                result = Err(e);
+                break;
+            }
+            if recording && self.data.time() + 1e-9 >= self.next_record {
+                result = self.record(rec);
+                self.next_record += period;
+            }
+            // Keep going half a second after a fall so that recordings show it, then stop.
+            if self.analyzer.fell() {
+                let ft = *fell_tick.get_or_insert(tick);
+                if (tick - ft) as f64 * dt_ctrl > 0.5 {
+                    ending = Ending::Fell;
+                    break;
+                }
+            }
+        }
+        if self.analyzer.fell() {
+            ending = if ending == Ending::Interrupted { ending } else { Ending::Fell };
+        }
+        let summary = self.summary(wall.elapsed().as_secs_f64(), ending == Ending::Interrupted);
+        let json = serde_json::to_value(&summary).unwrap_or_default();
+        let fin = if recording { rec.finish(&json) } else { Ok(()) };
+        result?;
+        fin?;
+        Ok((summary, ending))
+    }
+
+}
+
+/// Record where new switches and locks of `trs` happened: at `at`, the last sample (the state
+/// the controller saw when it switched or confirmed the lock).
+fn mark_boundaries(trs: &[Transition], at: Option<&Sample>, switches: &mut Vec<Boundary>, locks: &mut Vec<Option<Boundary>>) {
+    let Some(s) = at else { return };
+    let here = Boundary { t: s.t, base_pos: s.base_pos };
+    for (i, tr) in trs.iter().enumerate() {
+        if i >= switches.len() && switches.len() < switches.capacity() {
+            switches.push(Boundary { t: tr.t_start, base_pos: s.base_pos });
+            locks.push(None);
+        }
+        if let Some(l) = locks.get_mut(i) {
+            if l.is_none() && tr.t_locked.is_some() {
+                *l = Some(here);
+            }
+        }
+    }
+}
+
+impl Prepared {
+    /// Simulate this plan into `rec` (`&mut ()` records nothing); `stop` ends it early.
+    pub fn simulate(&self, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
+        simulate(self, rec, stop)
+    }
+}
+
+/// Run a prepared plan into `rec`.
+pub fn simulate(p: &Prepared, rec: &mut dyn Recorder, stop: &AtomicBool) -> Result<(Summary, Ending)> {
+    let mut sim = Sim::new(&p.model, p.robot.clone(), p.plan.clone())?;
+    sim.run(rec, &p.meta, stop)
+}

@@ -1,0 +1,276 @@
+//! The robot binding on the built-in model and on edited copies of it: what is missing, parts
+//! found from the tree, mappings, zero offsets, flipped axes, actuators made torque motors, torque
+//! limits, feet, and the torque-limit count.
+
+use mujoco_rs::prelude::*;
+use quadcpg::{prepare, simulate};
+use std::sync::atomic::AtomicBool;
+
+use super::support::{model_file, run_args};
+
+#[test]
+fn binding_lists_what_is_missing() {
+    let model = MjModel::from_xml_string(quadcpg::robot::model::BUILTIN_MODEL).unwrap();
+    let mut map = quadcpg::robot::RobotMap::builtin();
+    map.lf.joints[1] = "no_such_hip".into();
+    map.rh.foot = "no_such_foot".into();
+    let err = quadcpg::robot::Robot::bind(&model, &map).unwrap_err().to_string();
+    assert!(err.contains("no_such_hip") && err.contains("no_such_foot") && err.contains("LF hip"), "{err}");
+}
+
+#[test]
+fn builtin_model_has_go1_mass_and_stands_on_four_feet() {
+    let model = MjModel::from_xml_string(quadcpg::robot::model::BUILTIN_MODEL).unwrap();
+    let robot = quadcpg::robot::Robot::bind(&model, &quadcpg::robot::RobotMap::builtin()).unwrap();
+    assert!((robot.mass - 12.74).abs() < 0.05, "{}", robot.mass);
+    for l in &robot.leg {
+        assert!((l.thigh - 0.213).abs() < 1e-9 && (l.calf - 0.213).abs() < 1e-9);
+    }
+}
+
+/// Another quadruped through a `--robot` mapping: the built-in model with every name changed
+/// (Unitree-style names) binds through a TOML file and trots like the original.
+#[test]
+fn a_renamed_model_binds_through_a_mapping_file_and_trots() {
+    let dir = std::env::temp_dir().join(format!("quadcpg-map-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut xml = quadcpg::robot::model::BUILTIN_MODEL.to_string();
+    for (ours, theirs) in [("LF", "FL"), ("RF", "FR"), ("LH", "RL"), ("RH", "RR")] {
+        for (a, b) in [("_abd\"", "_hip_joint\""), ("_hip\"", "_thigh_joint\""), ("_knee\"", "_calf_joint\"")] {
+            xml = xml.replace(&format!("joint=\"{ours}{a}"), &format!("joint=\"{theirs}{b}"));
+            xml = xml.replace(&format!("<joint name=\"{ours}{a}"), &format!("<joint name=\"{theirs}{b}"));
+        }
+        xml = xml.replace(&format!("\"{ours}_foot\""), &format!("\"{theirs}_toe\""));
+    }
+    xml = xml.replace("\"trunk\"", "\"base_link\"");
+    assert!(!xml.contains("LF_abd\""), "renaming failed");
+    let model_path = dir.join("renamed.xml");
+    std::fs::write(&model_path, &xml).unwrap();
+    let mut toml = String::from("base = \"base_link\"\nhome_key = \"home\"\n");
+    for (ours, theirs) in [("LF", "FL"), ("RF", "FR"), ("LH", "RL"), ("RH", "RR")] {
+        toml += &format!("[{ours}]\njoints = [\"{theirs}_hip_joint\", \"{theirs}_thigh_joint\", \"{theirs}_calf_joint\"]\nfoot = \"{theirs}_toe\"\n");
+    }
+    let map_path = dir.join("map.toml");
+    std::fs::write(&map_path, &toml).unwrap();
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(model_path.clone());
+    a.robot = Some(map_path.clone());
+    let p = prepare(&a).unwrap();
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&prepare(&run_args("trot", 6.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    // Same physics, same names resolved to the same ids: the same run, bit for bit.
+    assert_eq!(s.metrics.distance_m, s0.metrics.distance_m);
+
+    // A mapping naming joints the model does not have: one error listing them all.
+    std::fs::write(&map_path, toml.replace("FL_thigh_joint", "FL_nope").replace("RR_toe", "RR_nofoot")).unwrap();
+    let err = prepare(&a).err().expect("must fail").to_string();
+    assert!(err.contains("FL_nope") && err.contains("RR_nofoot") && !err.contains('\n'), "{err}");
+    assert!(err.contains("renamed.xml"), "{err}");
+
+    // A position actuator is turned into a torque motor, naming it in a note.
+    let pos_xml = xml.replacen("<motor name=\"LF_hip_motor\"", "<position kp=\"50\" name=\"LF_hip_motor\"", 1);
+    assert_ne!(pos_xml, xml);
+    std::fs::write(&model_path, &pos_xml).unwrap();
+    std::fs::write(&map_path, &toml).unwrap();
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("LF_hip_motor") && n.contains("turned into torque motors")), "{:?}", p.notes);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Without a mapping, the parts of the built-in model are found from its kinematic tree alone:
+/// the same names as its own mapping, and so the same run, bit for bit.
+#[test]
+fn the_built_in_models_parts_are_found_from_its_tree() {
+    let model = quadcpg::robot::model::load_model(None).unwrap();
+    let found = quadcpg::robot::discover::discover(&model).unwrap();
+    assert_eq!(found, quadcpg::robot::RobotMap::builtin());
+    let path = model_file("discover", "copy.xml", quadcpg::robot::model::BUILTIN_MODEL);
+    let mut a = run_args("trot", 4.0);
+    a.model = Some(path);
+    let (s, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&prepare(&run_args("trot", 4.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    assert_eq!(serde_json::to_string(&s.metrics).unwrap(), serde_json::to_string(&s0.metrics).unwrap());
+}
+
+/// A model without ground gets a plane at z = 0 (and a note saying so) instead of falling
+/// through nothing; with `no_floor` it is kept as it is, and the note says it will fall.
+#[test]
+fn a_model_without_ground_gets_a_floor() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL.lines().filter(|l| !l.contains("name=\"floor\"")).collect::<Vec<_>>().join("\n");
+    assert_ne!(xml.len(), quadcpg::robot::model::BUILTIN_MODEL.len());
+    let path = model_file("nofloor", "nofloor.xml", &xml);
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(path.clone());
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("no ground") && n.contains("added a plane")), "{:?}", p.notes);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell && s.metrics.mean_forward_speed_mps > 0.3, "{s:?}");
+    a.no_floor = true;
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("--no-floor") && n.contains("will fall")), "{:?}", p.notes);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(s.metrics.fell);
+}
+
+/// A model whose hip and knee axes point along −y (Mini Cheetah style) and whose abduction axes
+/// point along −x is the same robot with its joint angles negated: quadcpg reads the signs from
+/// the axes, and the run matches the built-in model's (same physics, up to rounding).
+/// Joint zero offsets from the mapping (issue 13): the built-in model with every knee's zero
+/// moved by 0.5 rad (MuJoCo's joint `ref`: the XML pose is now at knee angle 0.5, so at angle 0
+/// the leg is bent) is rejected without a mapping, and with `offsets = [0, 0, 0.5]` per leg it is
+/// the built-in robot again: the same speed and footfalls, targets recorded in the model's angles.
+#[test]
+fn joint_zero_offsets_from_the_mapping_give_the_same_robot() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL
+        .replace(r#"<joint axis="0 1 0" range="-2.818 -0.888"/>"#, r#"<joint axis="0 1 0" range="-2.318 -0.388" ref="0.5"/>"#)
+        .replace("0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8", "0 0.9 -1.3 0 0.9 -1.3 0 0.9 -1.3 0 0.9 -1.3");
+    assert!(xml.contains(r#"ref="0.5""#) && xml.contains("-1.3 0 0.9"), "the test's edits did not apply");
+    let path = model_file("offsets", "offsets.xml", &xml);
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(path.clone());
+    let err = prepare(&a).err().expect("a bent zero pose must be rejected").to_string();
+    assert!(err.contains("does not follow the convention") && err.contains("offsets"), "{err}");
+    let mut toml = String::from("base = \"trunk\"\nhome_key = \"home\"\n");
+    for l in ["LF", "RF", "LH", "RH"] {
+        toml += &format!("[{l}]\njoints = [\"{l}_abd\", \"{l}_hip\", \"{l}_knee\"]\nfoot = \"{l}_foot\"\noffsets = [0.0, 0.0, 0.5]\n");
+    }
+    let map = model_file("offsets", "map.toml", &toml);
+    a.robot = Some(map.clone());
+    let p = prepare(&a).unwrap();
+    assert_eq!(p.robot.offset, [0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5]);
+    let p0 = prepare(&run_args("trot", 6.0)).unwrap();
+    for l in 0..4 {
+        assert!((p.robot.leg[l].thigh - p0.robot.leg[l].thigh).abs() < 1e-9 && (p.robot.leg[l].calf - p0.robot.leg[l].calf).abs() < 1e-9);
+    }
+    let mut mem = quadcpg::record::MemoryRecorder::default();
+    let mut mem0 = quadcpg::record::MemoryRecorder::default();
+    let (s, _) = simulate(&p, &mut mem, &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&p0, &mut mem0, &AtomicBool::new(false)).unwrap();
+    let (v, v0) = (s.metrics.mean_forward_speed_mps, s0.metrics.mean_forward_speed_mps);
+    assert!((v - v0).abs() < 0.01 * v0, "{v} vs {v0}");
+    for l in 0..4 {
+        assert!((s.metrics.footfall_phase[l] - s0.metrics.footfall_phase[l]).abs() < 0.02, "{:?} vs {:?}", s.metrics, s0.metrics);
+    }
+    // Targets recorded in the model's own angles: the knees' are the built-in run's plus the
+    // 0.5 offset (at the first frame, before the two runs' rounding can part them).
+    let (f, f0) = (&mem.frames[1], &mem0.frames[1]);
+    for l in 0..4 {
+        let k = 3 * l + 2;
+        assert!((f.q_des[k] - (f0.q_des[k] + 0.5)).abs() < 1e-6, "knee {l}: {} vs {} + 0.5", f.q_des[k], f0.q_des[k]);
+        assert!((f.q_des[k - 1] - f0.q_des[k - 1]).abs() < 1e-6);
+    }
+    // A sign that is not ±1 is an input error naming the field.
+    std::fs::write(&map, toml.replacen("offsets = [0.0, 0.0, 0.5]", "offsets = [0.0, 0.0, 0.5]\nsigns = [1, 2, 1]", 1)).unwrap();
+    let err = prepare(&a).err().expect("must fail").to_string();
+    assert!(err.contains("LF.signs[1]"), "{err}");
+}
+
+#[test]
+fn flipped_joint_axes_give_the_same_robot() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL
+        .replace(r#"<joint axis="1 0 0" range="-0.863 0.863"/>"#, r#"<joint axis="-1 0 0" range="-0.863 0.863"/>"#)
+        .replace(r#"<joint axis="0 1 0" range="-0.686 4.501"/>"#, r#"<joint axis="0 -1 0" range="-4.501 0.686"/>"#)
+        .replace(r#"<joint axis="0 1 0" range="-2.818 -0.888"/>"#, r#"<joint axis="0 -1 0" range="0.888 2.818"/>"#)
+        .replace("0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8", "0 -0.9 1.8 0 -0.9 1.8 0 -0.9 1.8 0 -0.9 1.8");
+    assert_eq!(xml.matches("0 -1 0").count(), 2, "the test's edits did not apply");
+    let path = model_file("flipped", "flipped.xml", &xml);
+    for gait in ["trot", "walk"] {
+        let mut a = run_args(gait, 6.0);
+        a.model = Some(path.clone());
+        // As another model its walk would have the stiffness margin; the built-in rows' gains
+        // make it the built-in robot's walk.
+        let row = gait.parse::<quadcpg::Gait>().unwrap().preset();
+        (a.overrides.gait.kp, a.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
+        let p = prepare(&a).unwrap();
+        assert_eq!(p.robot.sign, [-1.0; 12]);
+        let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+        let (s0, _) = simulate(&prepare(&run_args(gait, 6.0)).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+        assert!(!s.metrics.fell, "{gait}: {s:?}");
+        let (v, v0) = (s.metrics.mean_forward_speed_mps, s0.metrics.mean_forward_speed_mps);
+        assert!((v - v0).abs() < 0.02 * v0, "{gait}: {v} vs {v0}");
+        for l in 0..4 {
+            assert!((s.metrics.footfall_phase[l] - s0.metrics.footfall_phase[l]).abs() < 0.02, "{gait}: {:?} vs {:?}", s.metrics, s0.metrics);
+        }
+    }
+}
+
+/// Position actuators (as MuJoCo Menagerie's Go1 uses: `<position kp=… forcerange=…>`) are turned
+/// into torque motors at load, with a note; the torque limit is their forcerange, not their
+/// ctrlrange (radians). The built-in model so rewritten runs exactly as the built-in model.
+#[test]
+fn position_actuators_become_torque_motors_limited_by_forcerange() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL
+        .replace(r#"<motor ctrllimited="true"/>"#, r#"<position ctrllimited="true" forcelimited="true" kp="80" kv="2"/>"#)
+        .replace(r#"<motor ctrlrange="-23.7 23.7"/>"#, r#"<position ctrlrange="-3 3" forcerange="-23.7 23.7"/>"#)
+        .replace(r#"<motor ctrlrange="-35.55 35.55"/>"#, r#"<position ctrlrange="-3 3" forcerange="-35.55 35.55"/>"#)
+        .replace("<motor ", "<position ");
+    assert!(!xml.contains("<motor"));
+    let path = model_file("position", "position.xml", &xml);
+    let mut a = run_args("trot", 4.0);
+    a.model = Some(path);
+    let p = prepare(&a).unwrap();
+    assert!(p.notes.iter().any(|n| n.contains("turned into torque motors") && n.contains("LF_knee")), "{:?}", p.notes);
+    let p0 = prepare(&run_args("trot", 4.0)).unwrap();
+    assert_eq!(p.robot.torque_range, p0.robot.torque_range);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    let (s0, _) = simulate(&p0, &mut (), &AtomicBool::new(false)).unwrap();
+    assert_eq!(serde_json::to_string(&s.metrics).unwrap(), serde_json::to_string(&s0.metrics).unwrap());
+}
+
+/// A motor whose forcerange is tighter than its ctrlrange × gear (Menagerie's Go1: ctrlrange
+/// ±45.43, forcerange ±23.7) is limited by the forcerange.
+#[test]
+fn the_tightest_actuator_limit_is_the_torque_limit() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL
+        .replace(r#"<motor ctrlrange="-23.7 23.7"/>"#, r#"<motor ctrlrange="-45.43 45.43" forcelimited="true" forcerange="-23.7 23.7"/>"#);
+    let path = model_file("limits", "limits.xml", &xml);
+    let mut a = run_args("trot", 1.0);
+    a.model = Some(path);
+    let p = prepare(&a).unwrap();
+    for i in [0, 1, 3, 4] {
+        assert_eq!(p.robot.torque_range[i], [-23.7, 23.7], "joint {i}");
+    }
+    assert_eq!(p.robot.torque_range[2], [-35.55, 35.55]);
+}
+
+/// A visual copy of a foot (no contact bits) sitting just below the real one is not taken for
+/// the foot: it would never touch the ground, and no touchdown would ever be seen.
+#[test]
+fn a_visual_copy_of_the_foot_is_not_the_foot() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL.replace(
+        r#"<geom name="LF_foot" class="foot""#,
+        r#"<geom type="sphere" size="0.023" pos="0 0 -0.214" contype="0" conaffinity="0" mass="0"/>
+          <geom name="LF_foot" class="foot""#,
+    );
+    assert_ne!(xml, quadcpg::robot::model::BUILTIN_MODEL);
+    let model = mujoco_rs::prelude::MjModel::from_xml_string(&xml).unwrap();
+    let found = quadcpg::robot::discover::discover(&model).unwrap();
+    assert_eq!(found.lf.foot, "LF_foot");
+}
+
+/// `torque_limited_ticks` counts the control ticks on which some joint's torque sat at its limit:
+/// recounted here from the torques the simulation applied, tick by tick; stiffer gains saturate
+/// more often.
+#[test]
+fn torque_limited_ticks_are_counted_from_the_applied_torques() {
+    let p = prepare(&run_args("trot", 3.0)).unwrap();
+    let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
+    let n = (3.0 / p.plan.timestep).round() as usize;
+    let mut count = 0;
+    for _ in 0..n {
+        sim.tick().unwrap();
+        let at_limit = (0..12).any(|i| {
+            let [lo, hi] = p.robot.torque_range[i];
+            sim.tau[i] <= lo || sim.tau[i] >= hi
+        });
+        count += at_limit as u64;
+    }
+    let s = sim.summary(1.0, false);
+    assert_eq!(s.torque_limited_ticks, count);
+    assert!((s.torque_limited_fraction - count as f64 / n as f64).abs() < 1e-12);
+    let cfg = model_file("stiff", "stiff.toml", "[gait]\nkp = 2000.0\nkd = 5.0\n");
+    let mut a = run_args("trot", 3.0);
+    a.config = Some(cfg);
+    let (stiff, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(stiff.torque_limited_fraction > s.torque_limited_fraction + 0.1, "{} vs {}", stiff.torque_limited_fraction, s.torque_limited_fraction);
+}

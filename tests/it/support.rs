@@ -1,0 +1,17 @@
+//! Helpers shared by the integration tests.
+
+use quadcpg::RunSpec;
+
+/// `text` (a model or a config) written to file `name` in a folder of its own (per test and process).
+pub fn model_file(test: &str, name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("quadcpg-{test}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The spec of `gait` (a preset's name) for `duration` s on the built-in model.
+pub fn run_args(gait: &str, duration: f64) -> RunSpec {
+    RunSpec::for_gait(gait.parse().unwrap(), duration)
+}
