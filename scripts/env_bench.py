@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Environment steps per second: quadcpg.CpgEnv and CpgVecEnv against the same control loop
-written in Python over the official `mujoco` bindings (issue 16's benchmark).
+written in Python over the official `mujoco` bindings (BENCHMARKS.md, the Python environment).
 
     python3 scripts/env_bench.py [--steps 3000] [--repeat 5] [--vec 2,4,8] [--json PATH]
 

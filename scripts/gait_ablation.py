@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Issue 12: every preset gait and each of its feedback parts turned off, seeds 1-5, 60 s each;
-prints the README's "What each part bought" table (markdown). Python 3 standard library only.
+"""Every preset gait and each of its feedback parts turned off, seeds 1-5, 60 s each;
+prints the "What each part of the presets bought" table of docs/measurements.md (markdown). Python 3 standard library only.
 Usage: QUADCPG=path/to/quadcpg scripts/gait_ablation.py   (default: target/release/quadcpg)"""
 import json, subprocess, os, concurrent.futures as cf
 B=os.environ.get("QUADCPG", "target/release/quadcpg")

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Optimise the trot's cost of transport at 1 m/s over its gait parameters with Optuna, through
-the Python package (issue 16's example).
+the Python package (docs/python.md).
 
     pip install ./python optuna
     python3 scripts/optuna_trot.py [--trials 40] [--speed 1.0] [--duration 12] [--seed 0] [--json PATH]

@@ -13,7 +13,7 @@ out=${1:?usage: scripts/preset_summaries.sh OUTDIR}
 bin=${QUADCPG:-${CARGO_TARGET_DIR:-target}/release/quadcpg}
 mkdir -p "$out"
 strip='del(.wall_s, .realtime_factor)'
-# Fields added after the first comparison (issue 17) are left out with STRIP_NEW=1.
+# Fields added after the first comparison (the summary's robot and segment fields) are left out with STRIP_NEW=1.
 [ "${STRIP_NEW:-0}" = 1 ] && strip='del(.wall_s, .realtime_factor, .final_gait, .footfall_error_cycles, .segments, .duration_s, .robot, .torque_limited_ticks, .torque_limited_fraction)'
 run() { # name, flags...
   local name=$1; shift

@@ -3,7 +3,7 @@
 //! speed, drift, heading, posture, falls, cost of transport Σ|τ·q̇| / (m g v) and Froude number
 //! v² / (g h).
 //!
-//! **Contacts** (the README's rule, in this order):
+//! **Contacts** (docs/gaits.md, "Gait analysis"; in this order):
 //! 1. *raw contact*: hysteresis on the normal force, on above [`Thresholds::on_n`] and off below
 //!    [`Thresholds::off_n`] ([`ON_N`] and [`OFF_N`] on the built-in model, scaled with the
 //!    robot's weight elsewhere), from the on crossing or, when the force took longer than

@@ -121,7 +121,7 @@ pub struct GaitSection {
     /// Raibert foot placement gain, dimensionless, [0, 5] (0 = off).
     pub placement_gain: Option<f64>,
     /// Whether a gait whose leg mapping follows ω₁ (the trot's speed anchors) does so
-    /// (default true; false: the preset's one mapping at every ω₁, as before issue 12).
+    /// (default true; false: the preset's one mapping at every ω₁, as the first presets did).
     pub speed_anchors: Option<bool>,
 }
 
@@ -139,7 +139,7 @@ pub struct CpgSection {
     pub initial_amplitude: Option<f64>,
 }
 
-/// `[feedback]`: sensory feedback into the oscillators (README, "Sensory feedback").
+/// `[feedback]`: sensory feedback into the oscillators (docs/configuration.md, "The presets' feedback mechanisms").
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct FeedbackSection {

@@ -10,7 +10,7 @@
 //! x = −l1 sin q1 − l2 sin(q1 + q2),    z = −l1 cos q1 − l2 cos(q1 + q2)
 //! ```
 //!
-//! Phase convention (NOTES §5): leg i touches down when its phase φ_i ≡ 0 (mod 2π). The stride
+//! Phase convention (docs/paper.md §5): leg i touches down when its phase φ_i ≡ 0 (mod 2π). The stride
 //! fraction s = φ/2π ∈ [0, 1) is stance for s < D (duty factor) and swing after.
 
 use std::f64::consts::{PI, TAU};

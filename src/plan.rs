@@ -182,7 +182,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
             notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
         }
     }
-    // The scene's edits (issue 14): terrain and payload are built into the model; friction is
+    // The scene's edits: terrain and payload are built into the model; friction is
     // set on the compiled one.
     let payload = spec.payload.map(crate::disturb::check_payload).transpose()?;
     let friction = spec.friction.map(crate::disturb::check_friction).transpose()?;

@@ -1,4 +1,4 @@
-//! Changing the rhythm and the gait during a run (issue 6; the paper's section 7).
+//! Changing the rhythm and the gait during a run (the paper's section 7; docs/gaits.md, "Gait transitions and speed").
 //!
 //! - **ω₁ schedules**: a linear ramp of ω₁ over the run, with gait changes at chosen ω₁ values.
 //! - **Gait transitions**: the paper proposes gain dynamics k̇ = f(k; ω₁) with a bifurcation. We

@@ -20,7 +20,7 @@ pub const DEFAULT_DURATION_S: f64 = 20.0;
 pub const DEFAULT_TRANSITION_TAU_S: f64 = 0.5;
 /// Default relaxation time of the auto gait's changes (`--auto-gait`), s: the speed drive's
 /// changes go through faster gaits (the gallops' strides are 0.25-0.3 s), and lock in 2-6
-/// strides at 0.2 s against 5-11 at 0.5 (README, "Changing gait where it is cheapest").
+/// strides at 0.2 s against 5-11 at 0.5 (docs/energy.md, "Changing gait where it is cheapest").
 pub const DEFAULT_AUTO_GAIT_TAU_S: f64 = 0.2;
 /// Default hysteresis of `--auto-gait`.
 pub const DEFAULT_GAIT_HYSTERESIS: f64 = 0.1;

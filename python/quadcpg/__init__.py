@@ -1,8 +1,9 @@
 """quadcpg from Python: design CPG gaits and run, sweep and tune them in MuJoCo, at Rust speed.
 
-Every function takes the flags of the quadcpg subcommand of the same name as keyword arguments
-(``omega1=18`` is ``--omega1 18``; ``no_floor=True`` is ``--no-floor``) and ``config={...}``
-for config-file fields, and returns what the CLI writes as JSON::
+Every function takes the fields of the library's specification as keyword arguments, named as
+the quadcpg subcommand's flags (``omega1=18`` is ``--omega1 18``; ``no_floor=True`` is
+``--no-floor``; ``terrain="slope:10"``; ``cmd=(0.5, 0, 0.2)``) and ``config={...}`` for
+config-file fields (or the path of a TOML file), and returns what the CLI writes as JSON::
 
     import quadcpg
     s = quadcpg.run(gait="trot", duration=5)
@@ -12,7 +13,8 @@ for config-file fields, and returns what the CLI writes as JSON::
     quadcpg.tune(gait="trot", speed=1.0)["omega1"]
     quadcpg.design(target="pi,pi/2,pi")["k"]
 
-Bad input raises ValueError with the CLI's one-line message; a failed run RuntimeError.
+An unknown keyword raises TypeError naming it; bad input ValueError with the library's one-line
+message; a failed run RuntimeError.
 
 ``quadcpg.CpgEnv`` and ``quadcpg.CpgVecEnv`` are Gymnasium environments in which an agent
 modulates the designed CPG leg by leg (see ``quadcpg.env``; they need ``gymnasium`` and

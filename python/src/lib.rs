@@ -1,23 +1,26 @@
-//! The Python package's core (`quadcpg._core`): the library's runs, sweeps, tunes and designs,
-//! specified exactly as on the command line. Keyword arguments become the subcommand's flags
-//! (`omega1=18` is `--omega1 18`, `no_floor=True` is `--no-floor`) and go through the CLI's own
-//! argument parser, so one place defines them; `config={…}` gives config-file fields in place.
-//! Results come back as the JSON the CLI writes (`--summary-json`, `--json`), as Python objects.
-//! Errors are Python exceptions with the CLI's one-line message: `ValueError` for bad input
-//! (the CLI's exit code 2), `RuntimeError` for a failed run. The simulation releases the GIL.
+//! The Python package's core (`quadcpg._core`): the library's runs, sweeps, tunes and designs.
+//! Keyword arguments fill the library's specifications directly (`RunSpec`, `SweepSpec`,
+//! `TuneSpec`, `DesignRequest`), named as the specification's fields and the command line's
+//! flags (`omega1=18`, `no_floor=True`, `terrain="slope:10"`, `cmd=(0.5, 0, 0.2)`); values given as
+//! text are parsed as the flags are. `config={…}` gives config-file fields in place (a path
+//! names a TOML file). Results come back as the JSON the CLI writes (`--summary-json`, `--json`),
+//! as Python objects. An unknown keyword is a `TypeError` naming it; bad input is a `ValueError`
+//! with the library's one-line message (the CLI's exit code 2), a failed run a `RuntimeError`.
+//! The simulation releases the GIL.
 
-use clap::Parser;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyBytes, PyDict, PyList, PyTuple};
-
-use quadcpg::env::{EnvConfig, ACTION_DIM, OBS_DIM, OBS_NAMES};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyList, PyString, PyTuple};
+use std::path::PathBuf;
+use std::str::FromStr;
 use std::sync::atomic::AtomicBool;
 
-use quadcpg::cli::design::DesignArgs;
-use quadcpg::cli::run::RunArgs;
-use quadcpg::cli::sweep::SweepArgs;
-use quadcpg::cli::tune::TuneArgs;
+use quadcpg::cpg::request::parse_triple;
+use quadcpg::cpg::{DesignRequest, Method};
+use quadcpg::env::{EnvConfig, ACTION_DIM, OBS_DIM, OBS_NAMES};
+use quadcpg::experiment::{SweepSpec, TuneSpec};
+use quadcpg::spec::{Grid, OmegaPair, RunSpec, TransitionAt};
+use quadcpg::Gait;
 
 fn err(e: quadcpg::Error) -> PyErr {
     if e.exit_code() == 2 {
@@ -27,98 +30,198 @@ fn err(e: quadcpg::Error) -> PyErr {
     }
 }
 
-/// clap's message, on one line (as the CLI prints it).
-fn clap_err(e: clap::Error) -> PyErr {
-    let text = e.to_string();
-    let first: Vec<&str> = text.lines().skip_while(|l| l.trim().is_empty()).take_while(|l| !l.trim().is_empty()).map(str::trim).collect();
-    PyValueError::new_err(first.join(" ").trim_start_matches("error: ").to_string())
-}
-
-/// Keyword arguments as command-line flags (`config` is left out: the caller applies it).
-fn argv(cmd: &str, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
-    argv_except(cmd, kwargs, &[])
-}
-
-/// [`argv`] leaving out the keys in `skip` too.
-fn argv_except(cmd: &str, kwargs: Option<&Bound<'_, PyDict>>, skip: &[&str]) -> PyResult<Vec<String>> {
-    let mut out = vec![format!("quadcpg-{cmd}")];
-    let Some(kw) = kwargs else { return Ok(out) };
-    for (k, v) in kw.iter() {
-        let key: String = k.extract()?;
-        if key == "config" || skip.contains(&key.as_str()) {
-            continue;
-        }
-        let flag = format!("--{}", key.replace('_', "-"));
-        if v.is_none() {
-            continue;
-        }
-        if let Ok(b) = v.downcast::<PyBool>() {
-            if b.is_true() {
-                out.push(flag);
-            }
-            continue;
-        }
-        let text = if let Ok(list) = v.downcast::<PyList>() {
-            list.iter().map(|x| x.str().map(|s| s.to_string())).collect::<PyResult<Vec<_>>>()?.join(",")
-        } else if let Ok(t) = v.downcast::<PyTuple>() {
-            t.iter().map(|x| x.str().map(|s| s.to_string())).collect::<PyResult<Vec<_>>>()?.join(",")
-        } else {
-            v.str()?.to_string()
-        };
-        out.push(format!("{flag}={text}"));
-    }
-    Ok(out)
-}
-
-/// `config={…}` as config-file fields.
-fn overrides(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Option<quadcpg::config::ConfigFile>> {
-    let Some(c) = kwargs.and_then(|k| k.get_item("config").ok().flatten()) else { return Ok(None) };
-    if c.is_none() {
-        return Ok(None);
-    }
-    let json = c.py().import("json")?.call_method1("dumps", (c,))?.extract::<String>()?;
-    serde_json::from_str(&json).map(Some).map_err(|e| PyValueError::new_err(format!("config: {e}")))
-}
-
 fn to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<PyObject> {
     let text = serde_json::to_string(v).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
     Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
 }
 
-#[derive(Parser)]
-struct RunCli {
-    #[command(flatten)]
-    args: RunArgs,
+/// One keyword argument's value.
+struct Kw<'a, 'py> {
+    key: &'a str,
+    v: &'a Bound<'py, PyAny>,
 }
 
-#[derive(Parser)]
-struct SweepCli {
-    #[command(flatten)]
-    args: SweepArgs,
+impl Kw<'_, '_> {
+    fn bad(&self, what: &str) -> PyErr {
+        PyValueError::new_err(format!("{}: expected {what}, got {}", self.key, self.v.repr().map_or_else(|_| "?".into(), |r| r.to_string())))
+    }
+
+    /// A number (a bool is not one).
+    fn f64(&self) -> PyResult<f64> {
+        if self.v.is_instance_of::<PyBool>() {
+            return Err(self.bad("a number"));
+        }
+        self.v.extract::<f64>().map_err(|_| self.bad("a number"))
+    }
+
+    fn int<T: for<'a> FromPyObject<'a>>(&self) -> PyResult<T> {
+        if self.v.is_instance_of::<PyBool>() {
+            return Err(self.bad("an integer"));
+        }
+        self.v.extract::<T>().map_err(|_| self.bad("a non-negative integer"))
+    }
+
+    fn bool(&self) -> PyResult<bool> {
+        self.v.downcast::<PyBool>().map(|b| b.is_true()).map_err(|_| self.bad("True or False"))
+    }
+
+    /// Text as the command line takes it: a string as it is, a list or tuple joined by commas.
+    fn text(&self) -> PyResult<String> {
+        if let Ok(s) = self.v.downcast::<PyString>() {
+            return Ok(s.to_string());
+        }
+        let items: Option<Vec<Bound<'_, PyAny>>> = if let Ok(l) = self.v.downcast::<PyList>() {
+            Some(l.iter().collect())
+        } else if let Ok(t) = self.v.downcast::<PyTuple>() {
+            Some(t.iter().collect())
+        } else {
+            None
+        };
+        match items {
+            Some(items) => Ok(items.iter().map(|x| x.str().map(|s| s.to_string())).collect::<PyResult<Vec<_>>>()?.join(",")),
+            None => Ok(self.v.str()?.to_string()),
+        }
+    }
+
+    /// A value parsed from its text as the flag's parser does; errors name the keyword.
+    fn parse<T: FromStr<Err = quadcpg::Error>>(&self) -> PyResult<T> {
+        let t = self.text()?;
+        t.parse::<T>().map_err(|e| PyValueError::new_err(format!("{}: {e}", self.key)))
+    }
+
+    /// A path: a string or an `os.PathLike`.
+    fn path(&self) -> PyResult<PathBuf> {
+        let p = self.v.py().import("os")?.call_method1("fspath", (self.v,)).map_err(|_| self.bad("a path"))?;
+        Ok(PathBuf::from(p.extract::<String>()?))
+    }
+
+    /// Three numbers: a sequence, or text with multiples of π (`"pi,pi/2,pi"`).
+    fn triple(&self, unit: &str) -> PyResult<[f64; 3]> {
+        parse_triple(self.key, &self.text()?, unit).map_err(err)
+    }
 }
 
-#[derive(Parser)]
-struct TuneCli {
-    #[command(flatten)]
-    args: TuneArgs,
+/// The keyword arguments of `kwargs` except those in `skip`, each handed to `f`, which says
+/// whether it took it; one it did not take is a `TypeError` naming it, as Python's own.
+fn each_kw<'py>(func: &str, kwargs: Option<&Bound<'py, PyDict>>, skip: &[&str], mut f: impl FnMut(&Kw<'_, 'py>) -> PyResult<bool>) -> PyResult<()> {
+    let Some(kw) = kwargs else { return Ok(()) };
+    for (k, v) in kw.iter() {
+        let key: String = k.extract()?;
+        if skip.contains(&key.as_str()) || v.is_none() {
+            continue;
+        }
+        if !f(&Kw { key: &key, v: &v })? {
+            return Err(PyTypeError::new_err(format!("{func}() got an unexpected keyword argument '{key}'")));
+        }
+    }
+    Ok(())
 }
 
-#[derive(Parser)]
-struct DesignCli {
-    #[command(flatten)]
-    args: DesignArgs,
+/// `config=`: config-file fields as a dict, or the path of a TOML file.
+fn set_config(spec: &mut RunSpec, k: &Kw<'_, '_>) -> PyResult<()> {
+    if k.v.is_instance_of::<PyDict>() {
+        let json = k.v.py().import("json")?.call_method1("dumps", (k.v,))?.extract::<String>()?;
+        spec.overrides = serde_json::from_str(&json).map_err(|e| PyValueError::new_err(format!("config: {e}")))?;
+    } else {
+        spec.config = Some(k.path()?);
+    }
+    Ok(())
 }
 
-/// `run(gait="trot", duration=20, **flags, config=None) -> dict`: the run summary (the fields of
-/// `quadcpg run --summary-json`). Nothing is recorded.
+/// The model keywords (`model`, `robot`, `no_floor`) and `config`, as every command takes them.
+fn model_kw(spec: &mut RunSpec, k: &Kw<'_, '_>) -> PyResult<bool> {
+    match k.key {
+        "model" => spec.model = Some(k.path()?),
+        "robot" => spec.robot = Some(k.path()?),
+        "no_floor" => spec.no_floor = k.bool()?,
+        "config" => set_config(spec, k)?,
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+/// The world keywords of `run` and `sweep`: commands, terrain, disturbances.
+fn world_kw(spec: &mut RunSpec, k: &Kw<'_, '_>) -> PyResult<bool> {
+    match k.key {
+        "cmd" => spec.cmd = Some(k.parse()?),
+        "cmd_schedule" => spec.cmd_schedule = Some(k.path()?),
+        "cmd_ramp" => spec.cmd_ramp = k.bool()?,
+        "terrain" => spec.terrain = k.parse()?,
+        "push" => spec.push = Some(k.parse()?),
+        "payload" => spec.payload = Some(k.f64()?),
+        "friction" => spec.friction = Some(k.f64()?),
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+/// The keywords of `run` (and of the environments, which take a run's).
+fn run_kw(spec: &mut RunSpec, k: &Kw<'_, '_>) -> PyResult<bool> {
+    if model_kw(spec, k)? || world_kw(spec, k)? {
+        return Ok(true);
+    }
+    match k.key {
+        "gait" => spec.gait = k.parse()?,
+        "omega1" => spec.omega1 = Some(k.f64()?),
+        "duration" => spec.duration = Some(k.f64()?),
+        "seed" => spec.seed = Some(k.int()?),
+        "timestep" => spec.timestep = Some(k.f64()?),
+        "substeps" => spec.substeps = Some(k.int()?),
+        "omega1_ramp" => spec.omega1_ramp = Some(pair(k)?),
+        "transition" | "transitions" => {
+            spec.transitions = match k.v.downcast::<PyString>() {
+                Ok(s) => vec![parse_as::<TransitionAt>(k.key, &s.to_string())?],
+                Err(_) => k.v.try_iter().map_err(|_| k.bad("GAIT@W or a list of them"))?.map(|x| parse_as::<TransitionAt>(k.key, &x?.str()?.to_string())).collect::<PyResult<_>>()?,
+            }
+        }
+        "transition_tau" => spec.transition_tau = Some(k.f64()?),
+        "speed" => spec.speed = Some(k.f64()?),
+        "speed_ramp" => spec.speed_ramp = Some(pair(k)?),
+        "auto_gait" => spec.auto_gait = k.bool()?,
+        "map" | "gait_map" => spec.gait_map = Some(k.path()?),
+        "gait_hysteresis" => spec.gait_hysteresis = k.f64()?,
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+fn parse_as<T: FromStr<Err = quadcpg::Error>>(key: &str, text: &str) -> PyResult<T> {
+    text.trim().parse::<T>().map_err(|e| PyValueError::new_err(format!("{key}: {e}")))
+}
+
+/// `A:B` as text or a pair of numbers.
+fn pair(k: &Kw<'_, '_>) -> PyResult<OmegaPair> {
+    if let Ok((a, b)) = k.v.extract::<(f64, f64)>() {
+        return Ok(OmegaPair { start: a, end: b });
+    }
+    parse_as(k.key, &k.v.str()?.to_string())
+}
+
+/// `START:STOP:STEP` as text or three numbers.
+fn grid(k: &Kw<'_, '_>) -> PyResult<Grid> {
+    if let Ok((start, stop, step)) = k.v.extract::<(f64, f64, f64)>() {
+        return Ok(Grid { start, stop, step });
+    }
+    parse_as(k.key, &k.v.str()?.to_string())
+}
+
+/// The run of `run(**kwargs)` (leaving out the keys in `skip`).
+fn run_spec(func: &str, kwargs: Option<&Bound<'_, PyDict>>, skip: &[&str]) -> PyResult<RunSpec> {
+    let mut spec = RunSpec::default();
+    each_kw(func, kwargs, skip, |k| run_kw(&mut spec, k))?;
+    Ok(spec)
+}
+
+/// `run(gait="trot", duration=20, **keywords) -> dict`: the run summary (the fields of
+/// `quadcpg run --summary-json`). Nothing is recorded. Keywords: the run's (`omega1`, `duration`,
+/// `seed`, `timestep`, `substeps`, `omega1_ramp`, `transition`, `transition_tau`, `speed`,
+/// `speed_ramp`, `auto_gait`, `map`, `gait_hysteresis`), the model's (`model`, `robot`,
+/// `no_floor`, `config`) and the world's (`cmd`, `cmd_schedule`, `cmd_ramp`, `terrain`, `push`,
+/// `payload`, `friction`).
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn run(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
-    let cli = RunCli::try_parse_from(argv("run", kwargs)?).map_err(clap_err)?;
-    let mut spec = cli.args.spec();
-    if let Some(o) = overrides(kwargs)? {
-        spec.overrides = o;
-    }
+    let spec = run_spec("run", kwargs, &[])?;
     let summary = py.allow_threads(|| {
         let p = quadcpg::prepare(&spec)?;
         let (s, _) = p.simulate(&mut (), &AtomicBool::new(false))?;
@@ -127,16 +230,28 @@ fn run(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject>
     to_py(py, &summary.map_err(err)?)
 }
 
-/// `sweep(gait="trot", omega1="14:22:1", duration=…, jobs=…, **flags, config=None) -> list[dict]`:
-/// one row per trial, the fields of `quadcpg sweep --csv`, sorted by (gait, ω₁).
+/// `sweep(gait="trot", omega1="14:22:1", duration=…, jobs=…, **keywords) -> list[dict]`: one
+/// row per trial, the fields of `quadcpg sweep --csv`, sorted by (gait, ω₁). `gait` may name
+/// several (`"trot,walk"` or a list); `yes=True` allows more than 10,000 trials; the model's and
+/// the world's keywords as for `run`.
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn sweep(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
-    let cli = SweepCli::try_parse_from(argv("sweep", kwargs)?).map_err(clap_err)?;
-    let mut spec = cli.args.spec().map_err(err)?;
-    if let Some(o) = overrides(kwargs)? {
-        spec.run.overrides = o;
-    }
+    let (mut gaits, mut omega1, mut jobs, mut yes) = (vec![Gait::Trot], None, None, false);
+    let mut run = RunSpec::default();
+    each_kw("sweep", kwargs, &[], |k| {
+        match k.key {
+            "gait" => gaits = quadcpg::spec::parse_gaits(&k.text()?).map_err(|e| PyValueError::new_err(format!("gait: {e}")))?,
+            "omega1" => omega1 = Some(grid(k)?),
+            "duration" => run.duration = Some(k.f64()?),
+            "jobs" => jobs = Some(k.int()?),
+            "yes" => yes = k.bool()?,
+            _ => return Ok(model_kw(&mut run, k)? || world_kw(&mut run, k)?),
+        }
+        Ok(true)
+    })?;
+    let omega1 = omega1.ok_or_else(|| PyValueError::new_err("omega1: START:STOP:STEP (rad/s) is required"))?;
+    let spec = SweepSpec { gaits, omega1, run, jobs, allow_many: yes };
     let report = py.allow_threads(|| {
         let r = quadcpg::sweep(&spec, &AtomicBool::new(false), &())?;
         serde_json::to_value(&r.rows).map_err(|e| quadcpg::Error::runtime(e.to_string()))
@@ -144,16 +259,28 @@ fn sweep(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObjec
     to_py(py, &report.map_err(err)?)
 }
 
-/// `tune(gait="trot", speed=1.0, **flags, config=None) -> dict`: the fields of
-/// `quadcpg tune --json`.
+/// `tune(gait="trot", speed=1.0, duration=…, omega1_range=…, points=…, tolerance=…, jobs=…,
+/// **model keywords) -> dict`: the fields of `quadcpg tune --json`.
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn tune(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
-    let cli = TuneCli::try_parse_from(argv("tune", kwargs)?).map_err(clap_err)?;
-    let mut spec = cli.args.spec().map_err(err)?;
-    if let Some(o) = overrides(kwargs)? {
-        spec.run.overrides = o;
-    }
+    let mut spec = TuneSpec::new(Gait::Trot, f64::NAN, 0.0);
+    spec.run.duration = None;
+    let mut speed = None;
+    each_kw("tune", kwargs, &[], |k| {
+        match k.key {
+            "gait" => spec.run.gait = k.parse()?,
+            "speed" => speed = Some(k.f64()?),
+            "duration" => spec.run.duration = Some(k.f64()?),
+            "omega1_range" => spec.omega1_range = Some(pair(k)?),
+            "points" => spec.points = k.int()?,
+            "tolerance" => spec.tolerance = k.f64()?,
+            "jobs" => spec.jobs = Some(k.int()?),
+            _ => return model_kw(&mut spec.run, k),
+        }
+        Ok(true)
+    })?;
+    spec.speed = speed.ok_or_else(|| PyValueError::new_err("speed: the wanted speed V (m/s) is required"))?;
     let report = py.allow_threads(|| {
         let r = quadcpg::tune(&spec, &AtomicBool::new(false), &())?;
         serde_json::to_value(&r).map_err(|e| quadcpg::Error::runtime(e.to_string()))
@@ -161,44 +288,52 @@ fn tune(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject
     to_py(py, &report.map_err(err)?)
 }
 
-/// `design(gait="trot" | target="pi,pi/2,pi", **flags) -> dict`: the fields of
-/// `quadcpg design --json`.
+/// `design(gait="trot" | target="pi,pi/2,pi", k=…, omega1=…, frequency=…, kmax=…, mu=…, b=…,
+/// method="exact", starts=…) -> dict`: the fields of `quadcpg design --json`.
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn design(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
-    let cli = DesignCli::try_parse_from(argv("design", kwargs)?).map_err(clap_err)?;
-    let v = py.allow_threads(|| quadcpg::cli::design::design_json(&cli.args));
+    let mut r = DesignRequest::default();
+    each_kw("design", kwargs, &[], |k| {
+        match k.key {
+            "gait" => r.gait = Some(k.parse()?),
+            "target" => r.target = Some(k.triple("rad")?),
+            "k" => r.k = Some(k.triple("1/s")?),
+            "omega1" => r.omega1 = Some(k.f64()?),
+            "frequency" => r.frequency = Some(k.f64()?),
+            "kmax" => r.kmax = Some(k.f64()?),
+            "mu" => r.mu = Some(k.f64()?),
+            "b" => r.b = Some(k.f64()?),
+            "method" => r.method = k.parse::<Method>()?,
+            "starts" => r.starts = k.int()?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    })?;
+    let v = py.allow_threads(|| r.report().and_then(|d| serde_json::to_value(&d).map_err(|e| quadcpg::Error::runtime(e.to_string()))));
     to_py(py, &v.map_err(err)?)
 }
 
-/// The environment's own keyword arguments (the rest are `run`'s flags).
+/// The environment's own keyword arguments (the rest are `run`'s).
 const ENV_KEYS: [&str; 8] = ["control_dt", "target_speed", "speed_tolerance", "energy_weight", "amplitude_range", "frequency_range", "num_envs", "record_dir"];
 
 /// The run specification and environment settings of `Env(**kwargs)` / `VecEnv(**kwargs)`.
-fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(quadcpg::RunSpec, EnvConfig)> {
-    let cli = RunCli::try_parse_from(argv_except("env", kwargs, &ENV_KEYS)?).map_err(clap_err)?;
-    let mut spec = cli.args.spec();
-    if let Some(o) = overrides(kwargs)? {
-        spec.overrides = o;
-    }
+fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(RunSpec, EnvConfig)> {
+    let spec = run_spec("CpgEnv", kwargs, &ENV_KEYS)?;
     let mut cfg = EnvConfig::default();
-    if let Some(kw) = kwargs {
-        let get = |key: &str, into: &mut f64| -> PyResult<()> {
-            if let Some(v) = kw.get_item(key)?.filter(|v| !v.is_none()) {
-                *into = v.extract::<f64>().map_err(|_| PyValueError::new_err(format!("{key} must be a number, got {v}")))?;
-            }
-            Ok(())
-        };
-        get("control_dt", &mut cfg.control_dt)?;
-        get("target_speed", &mut cfg.target_speed_mps)?;
-        get("speed_tolerance", &mut cfg.speed_tolerance_mps)?;
-        get("energy_weight", &mut cfg.energy_weight)?;
-        get("amplitude_range", &mut cfg.amplitude_range)?;
-        get("frequency_range", &mut cfg.frequency_range)?;
-        if let Some(v) = kw.get_item("record_dir")?.filter(|v| !v.is_none()) {
-            cfg.record_dir = Some(std::path::PathBuf::from(v.str()?.to_string()));
+    each_kw("CpgEnv", kwargs, &[], |k| {
+        match k.key {
+            "control_dt" => cfg.control_dt = k.f64()?,
+            "target_speed" => cfg.target_speed_mps = k.f64()?,
+            "speed_tolerance" => cfg.speed_tolerance_mps = k.f64()?,
+            "energy_weight" => cfg.energy_weight = k.f64()?,
+            "amplitude_range" => cfg.amplitude_range = k.f64()?,
+            "frequency_range" => cfg.frequency_range = k.f64()?,
+            "record_dir" => cfg.record_dir = Some(k.path()?),
+            _ => {}
         }
-    }
+        Ok(true)
+    })?;
     Ok((spec, cfg))
 }
 

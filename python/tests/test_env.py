@@ -110,7 +110,7 @@ def test_the_vector_env_is_single_envs_side_by_side():
 def test_bad_input_raises():
     with pytest.raises(ValueError, match="control_dt"):
         quadcpg.CpgEnv(control_dt=-1)
-    with pytest.raises(ValueError, match="no-such"):
+    with pytest.raises(TypeError, match="no_such"):
         quadcpg.CpgEnv(no_such=1)
     with pytest.raises(ValueError, match="gait"):
         quadcpg.CpgEnv(gait="gallopp")

@@ -61,8 +61,12 @@ def test_bad_input_raises_the_clis_message():
         quadcpg.run(gait="trot", duration=-1)
     with pytest.raises(ValueError, match="unknown gait"):
         quadcpg.run(gait="gallopp")
-    with pytest.raises(ValueError):
+    with pytest.raises(TypeError, match="durration"):
         quadcpg.run(gait="trot", durration=3)
+    with pytest.raises(TypeError, match="summary_json"):
+        quadcpg.run(gait="trot", summary_json="s.json")
+    with pytest.raises(ValueError, match="duration"):
+        quadcpg.run(gait="trot", duration=False)
     with pytest.raises(ValueError, match="config"):
         quadcpg.run(gait="trot", duration=1, config={"gait": {"kpp": 1}})
 

@@ -100,7 +100,7 @@ fn default_dt(d: &Design) -> f64 {
 
 /// Run `quadcpg cpg`.
 pub fn execute(args: &CpgArgs) -> Result<()> {
-    let design = args.spec.design()?;
+    let design = crate::cpg::design(&args.spec.spec()?)?;
     let duration = match args.duration {
         Some(t) => positive("--duration", t)?,
         None => default_duration(&design),

@@ -3,11 +3,10 @@
 //! equilibrium of the reduced model (26)–(28) with its eigenvalues of (43). `--json` prints one
 //! object (the `Design` fields plus `other_locks`).
 
-use serde::Serialize;
 use std::f64::consts::PI;
 
-use crate::cpg::{self, Design, DesignSpec, Method};
-use crate::gait::{Gait, GaitOrCustom};
+use crate::cpg::request::{parse_triple, WITH_FEEDBACK};
+use crate::cpg::{self, Design, DesignRequest, DesignSpec, Method};
 use crate::error::{Error, Result};
 
 /// The flags that define a design; shared by `design` and `cpg`.
@@ -62,99 +61,28 @@ pub struct DesignArgs {
     pub starts: usize,
 }
 
-/// A number, or a multiple of π: `pi`, `-pi/2`, `0.25pi`, `3*pi/4`.
-pub fn parse_number(s: &str) -> Option<f64> {
-    let s = s.trim();
-    if let Ok(v) = s.parse::<f64>() {
-        return Some(v);
-    }
-    let (pre, post) = s.split_once("pi")?;
-    let pre = pre.trim().trim_end_matches('*').trim();
-    let factor = match pre {
-        "" | "+" => 1.0,
-        "-" => -1.0,
-        p => p.parse::<f64>().ok()?,
-    };
-    let post = post.trim();
-    let div = if post.is_empty() { 1.0 } else { post.strip_prefix('/')?.trim().parse::<f64>().ok()? };
-    Some(factor * PI / div)
-}
-
-/// Three comma-separated numbers for flag `flag`.
-pub fn parse_triple(flag: &str, s: &str, unit: &str) -> Result<[f64; 3]> {
-    let parts: Vec<&str> = s.split(',').collect();
-    let bad = || Error::input(format!("--{flag}: expected three comma-separated numbers in {unit}, e.g. 3.1416,0,3.1416; got '{s}'"));
-    if parts.len() != 3 {
-        return Err(bad());
-    }
-    let mut out = [0.0; 3];
-    for (o, p) in out.iter_mut().zip(&parts) {
-        *o = parse_number(p).ok_or_else(bad)?;
-        if !o.is_finite() {
-            return Err(Error::input(format!("--{flag}: every value must be finite, got '{s}'")));
-        }
-    }
-    Ok(out)
-}
-
 impl SpecArgs {
-    /// Merge the flags over the preset's defaults (no design yet).
+    /// The library's request of these flags.
+    pub fn request(&self, starts: usize) -> Result<DesignRequest> {
+        Ok(DesignRequest {
+            gait: self.gait.as_deref().map(str::parse).transpose()?,
+            target: self.target.as_deref().map(|t| parse_triple("target", t, "rad")).transpose()?,
+            k: self.k.as_deref().map(|k| parse_triple("k", k, "1/s")).transpose()?,
+            omega1: self.omega1,
+            frequency: self.frequency,
+            kmax: self.kmax,
+            mu: self.mu,
+            b: self.b,
+            method: self.method.parse::<Method>()?,
+            starts,
+        })
+    }
+
+    /// Merge the flags over the preset's defaults (no design yet), with the default basin check.
     pub fn spec(&self) -> Result<DesignSpec> {
-        let gait: Gait = match &self.gait {
-            Some(name) => name.parse()?,
-            None => Gait::Trot,
-        };
-        let mut spec = DesignSpec::for_gait(gait);
-        if let Some(t) = &self.target {
-            let t = parse_triple("target", t, "rad")?;
-            spec.gait = GaitOrCustom::Custom;
-            spec.target = t;
-        }
-        if let Some(k) = &self.k {
-            spec.k = Some(parse_triple("k", k, "1/s")?);
-        }
-        if let Some(w) = self.omega1 {
-            spec.omega1 = w;
-            spec.rhythm = None;
-        }
-        if let Some(w) = self.frequency {
-            spec.rhythm = Some(w);
-        }
-        if let Some(v) = self.kmax {
-            spec.kmax = v;
-        }
-        if let Some(v) = self.mu {
-            spec.mu = v;
-        }
-        if let Some(v) = self.b {
-            spec.b = v;
-        }
-        spec.method = self.method.parse::<Method>()?;
-        spec.certify_starts = cpg::design::DEFAULT_CERTIFY_STARTS;
-        Ok(spec)
-    }
-
-    /// Merge and design.
-    pub fn design(&self) -> Result<Design> {
-        cpg::design(&self.spec()?)
+        self.request(cpg::design::DEFAULT_CERTIFY_STARTS)?.spec()
     }
 }
-
-#[derive(Serialize)]
-struct JsonOut<'a> {
-    #[serde(flatten)]
-    design: &'a Design,
-    other_locks: Vec<cpg::OtherLock>,
-    /// What the certificate covers once sensory feedback is on (a run's `[feedback]`).
-    with_feedback: &'static str,
-}
-
-/// What the certificate (stability, margin, basin) still says with load feedback on.
-pub const WITH_FEEDBACK: &str = "the certificate is for the network alone (feedback off: a run's network is exactly this one); \
-with load feedback each leg's extra phase velocity is a function of its own phase and load: when every leg's load is the same \
-function of its own phase the pattern stays locked on average, wobbling within a cycle (tested on stance-load profiles: trot \
-and pace at gain 0.2, the transverse gallop at 1.5, within 0.015 rad of the target on average and 0.1 rad at any instant); \
-larger gains and unequal loads can shift it (a walk at 0.5: 0.028 rad); on the robot the footfalls are measured, not guaranteed";
 
 fn v3(v: [f64; 3]) -> String {
     format!("({:9.4}, {:9.4}, {:9.4})", v[0], v[1], v[2])
@@ -259,32 +187,13 @@ pub fn report(d: &Design, others: &[cpg::OtherLock]) -> String {
 
 /// Run `quadcpg design`.
 pub fn execute(args: &DesignArgs) -> Result<()> {
-    let (d, others) = designed(args)?;
+    let r = args.spec.request(args.starts)?.report()?;
     if args.json {
         // Straight from the struct: the fields in its order (a `Value` would sort them).
-        let text = serde_json::to_string_pretty(&JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
-            .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
+        let text = serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))?;
         out!("{text}");
     } else {
-        out!("{}", report(&d, &others).trim_end_matches('\n'));
+        out!("{}", report(&r.design, &r.other_locks).trim_end_matches('\n'));
     }
     Ok(())
-}
-
-fn designed(args: &DesignArgs) -> Result<(Design, Vec<cpg::OtherLock>)> {
-    if args.starts > 100_000 {
-        return Err(Error::input(format!("--starts: at most 100000, got {}", args.starts)));
-    }
-    let mut spec = args.spec.spec()?;
-    spec.certify_starts = args.starts;
-    let d = cpg::design(&spec)?;
-    let others = cpg::other_locks(&d);
-    Ok((d, others))
-}
-
-/// The `design --json` object of `args` (what the Python package's `design` returns).
-pub fn design_json(args: &DesignArgs) -> Result<serde_json::Value> {
-    let (d, others) = designed(args)?;
-    serde_json::to_value(JsonOut { design: &d, other_locks: others, with_feedback: WITH_FEEDBACK })
-        .map_err(|e| Error::runtime(format!("cannot encode the design as JSON: {e}")))
 }

@@ -57,7 +57,7 @@ pub struct ModelFlags {
     /// MJCF model [default: the built-in Go1-class model, models/quadruped.xml].
     #[arg(long, value_name = "PATH")]
     pub model: Option<std::path::PathBuf>,
-    /// TOML name mapping of the model's parts [default: found from its kinematic tree] (see README).
+    /// TOML name mapping of the model's parts [default: found from its kinematic tree] (docs/robots.md).
     #[arg(long, value_name = "PATH")]
     pub robot: Option<std::path::PathBuf>,
     /// Keep a model without ground as it is [default: a plane is added at z = 0, and said so].
@@ -72,7 +72,7 @@ impl ModelFlags {
     }
 }
 
-/// The world flags of `run` and `sweep` (issue 14): commands, terrain, disturbances.
+/// The world flags of `run` and `sweep` (docs/world.md): commands, terrain, disturbances.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct WorldFlags {
     /// Velocity command VX[,VY[,YAW_RATE]] (m/s forward, m/s left, rad/s counter-clockwise).

@@ -10,7 +10,7 @@ use crate::experiment::robustness::{robustness, to_csv, Condition, RobustnessSpe
 use crate::output;
 use crate::spec::{parse_gaits, RunSpec};
 
-/// The conditions run when none is given: issue 14's list.
+/// The conditions run when none is given (docs/world.md, the robustness table).
 pub const DEFAULT_CONDITIONS: [&str; 7] = ["flat", "slope:10", "slope:-10", "rough:0.03", "stairs:0.05:0.3", "push:2:0.5", "payload:50%"];
 
 /// `quadcpg robustness` arguments.

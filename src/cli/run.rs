@@ -29,7 +29,7 @@ pub struct RunArgs {
     pub models: super::ModelFlags,
     #[command(flatten)]
     pub world: super::WorldFlags,
-    /// TOML run configuration (see README for its sections and fields).
+    /// TOML run configuration (docs/configuration.md: its sections and fields).
     #[arg(long, value_name = "PATH")]
     pub config: Option<PathBuf>,
     /// Write the summary as JSON.

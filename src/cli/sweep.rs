@@ -28,7 +28,7 @@ pub struct SweepArgs {
     /// Parallel trials [default: the number of available cores].
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
-    /// Write the rows as CSV (see README for the columns).
+    /// Write the rows as CSV (docs/cli.md lists the columns).
     #[arg(long, value_name = "PATH")]
     pub csv: Option<PathBuf>,
     /// Plot speed and cost of transport against ω₁ per gait; PNG or SVG by extension.

@@ -1,7 +1,7 @@
 //! The gait designer: from a target (d12*, d23*, d34*) choose the chain gains k and the natural
 //! frequencies ω so that the network locks to the target.
 //!
-//! * [`Method::Paper`] is section 5 of the paper: gains by the sign rule (NOTES §4)
+//! * [`Method::Paper`] is section 5 of the paper: gains by the sign rule (docs/paper.md §4)
 //!   `k_e = sign(cos d*_e)·kmax` — the corner of the box |k_e| ≤ kmax, where the margin of (43) is
 //!   largest — then δω by (44)–(46) and ω by (47)–(49); Ω = ω1 − k1 sin d12*. Exact for the
 //!   reduced model (26)–(28) only.

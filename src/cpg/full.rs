@@ -1,4 +1,4 @@
-//! The full Stuart–Landau network at a phase lock, beyond the paper's phase reduction (NOTES §4).
+//! The full Stuart–Landau network at a phase lock, beyond the paper's phase reduction (docs/paper.md §4).
 //!
 //! A locked state is `z_j = r_j e^{i(Ωt + θ_j)}`. Dividing row j of (10)–(13) by `r_j e^{iθ_j}`:
 //!

@@ -9,9 +9,11 @@ pub mod design;
 pub mod full;
 pub mod network;
 pub mod reduced;
+pub mod request;
 pub mod rng;
 
 pub use design::{design, other_locks, Design, DesignSpec, Method, OtherLock, DEFAULT_KMAX, DEFAULT_MU};
 pub use network::{phase_error, wrap, Edge, Graph, Network, Params, C64, LEGS, MAX_EDGES};
 pub use reduced::{Equilibrium, Stability};
+pub use request::{DesignReport, DesignRequest};
 pub use rng::SplitMix64;

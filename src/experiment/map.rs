@@ -1,4 +1,4 @@
-//! The energy map (issue 15): for each gait and each wanted speed, the ω₁ that gives that speed
+//! The energy map (docs/energy.md): for each gait and each wanted speed, the ω₁ that gives that speed
 //! and the cost of transport measured there; per speed the cheapest gait; where the cheapest
 //! gait changes, the crossing speed and its Froude number.
 //!

@@ -1,4 +1,4 @@
-//! The robustness table (issue 14): every gait × condition × seed run without recording, in
+//! The robustness table (docs/world.md): every gait × condition × seed run without recording, in
 //! parallel, reduced to a row; then per gait × condition: how many seeds survived, the earliest
 //! fall (and the push before it), the speed along the ground, the worst footfall error and the
 //! gait verdicts.

@@ -1,4 +1,4 @@
-//! Sweeps past one machine (issue 16): a sweep split into interleaved shards (`--shard I/N`, or
+//! Sweeps past one machine (docs/cli.md): a sweep split into interleaved shards (`--shard I/N`, or
 //! from a Slurm job array), each trial a JSON line with a key hashed from its parameters
 //! (`--jsonl PATH`), resumable (`--resume` skips the keys already in the file), and the parts
 //! merged into the CSV a single-machine sweep writes ([`merge`]).

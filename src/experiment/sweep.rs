@@ -136,7 +136,7 @@ pub fn run(plan: &SweepPlan, stop: &AtomicBool, progress: &dyn Progress) -> Resu
     run_with(plan, stop, progress, &RunOptions::default())
 }
 
-/// How a sweep is split and kept (issue 16; see [`super::shard`]).
+/// How a sweep is split and kept (see [`super::shard`]).
 #[derive(Default)]
 pub struct RunOptions<'a> {
     /// Run only this part of the grid.
@@ -311,7 +311,7 @@ struct CsvRow<'a> {
     mean_hip_height_m: Option<Num>,
 }
 
-/// The CSV header (a contract other tools read; see README).
+/// The CSV header (a contract other tools read; docs/cli.md, `quadcpg sweep`).
 pub const CSV_HEADER: &str = "gait,omega1,locked_frequency_hz,mean_forward_speed_mps,cost_of_transport,fell,fell_at_s,\
 stride_frequency_hz,duty_factor_mean,froude,distance_m,lateral_drift_m,yaw_change_deg,strides,duration_s,diverged,steady,error,\
 gait_ok,footfall_error_max_cycles,touchdowns_per_cycle_min,touchdowns_per_cycle_max,gait_warnings,cost_of_transport_positive,mean_hip_height_m";

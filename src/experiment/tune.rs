@@ -84,7 +84,7 @@ pub struct Evaluation {
     pub steady: bool,
 }
 
-/// The `tune` result (field names are a contract; see README).
+/// The `tune` result (field names are a contract; docs/cli.md, `quadcpg tune`).
 #[derive(Clone, Debug, Serialize)]
 pub struct TuneReport {
     pub gait: crate::gait::Gait,

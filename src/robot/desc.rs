@@ -116,7 +116,7 @@ pub struct RobotDesc {
 /// from 0.75 × that kp up (at 0.5 × its hind feet stop lifting). Scaled by similarity to ten
 /// third-party models, the same row sits at their edge: nine walk from 0.75 × to 1 × the scaled
 /// kp on, and the Mini Cheetah, with its calf's mass at the foot and its thigh's at the hip,
-/// from 2.25 × (README, "Third-party robots, measured": kp × 0.5-4 on each).
+/// from 2.25 × (docs/measurements.md, "Each model's walk against its stiffness": kp × 0.5-4 on each).
 pub const WALK_STIFFNESS_MARGIN: f64 = 3.0;
 
 /// The walks' stiffness factors for `robot` (scaled by `sim` from the built-in model

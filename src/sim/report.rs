@@ -9,7 +9,7 @@ use crate::gait::Gait;
 use crate::robot::RobotDesc;
 use crate::schedule::Transition;
 
-/// The `run` summary (its field names are a contract; see README).
+/// The `run` summary (its field names are a contract; docs/cli.md, "The summary").
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
     pub gait: Gait,

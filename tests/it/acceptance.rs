@@ -37,7 +37,7 @@ fn cycle_dist(a: f64, b: f64) -> f64 {
 }
 
 /// The issue's acceptance run: 60 s on flat ground, no fall, forward, footfalls as in the gait
-/// table (NOTES §5) within 0.05 of a cycle, heading kept within 30°.
+/// table (docs/paper.md §5) within 0.05 of a cycle, heading kept within 30°.
 fn sixty_seconds(gait: &str, table: [f64; 4], min_speed: f64) {
     sixty_seconds_seeded(gait, table, min_speed, None)
 }
@@ -60,27 +60,27 @@ fn sixty_seconds_seeded(gait: &str, table: [f64; 4], min_speed: f64, seed: Optio
 
 #[test]
 fn trot_sixty_seconds_matches_the_gait_table() {
-    // NOTES §5: trot p = (0, .5, .5, 0); the default trot must reach 0.3 m/s.
+    // docs/paper.md §5: trot p = (0, .5, .5, 0); the default trot must reach 0.3 m/s.
     sixty_seconds("trot", [0.0, 0.5, 0.5, 0.0], 0.3);
 }
 
 #[test]
 fn lateral_walk_sixty_seconds_matches_the_gait_table() {
-    // NOTES §5: lateral-sequence walk p = (0, .5, .75, .25).
+    // docs/paper.md §5: lateral-sequence walk p = (0, .5, .75, .25).
     sixty_seconds("walk", [0.0, 0.5, 0.75, 0.25], 0.05);
 }
 
 #[test]
 fn bound_sixty_seconds_matches_the_gait_table_from_several_starts() {
-    // NOTES §5: bound p = (0, 0, .5, .5). The preset's footfall feedback holds the hind pair
+    // docs/paper.md §5: bound p = (0, 0, .5, .5). The preset's footfall feedback holds the hind pair
     // half a stride after the front pair (without it, 0.23–0.44 depending on the start).
     for seed in [1, 2, 3] {
         sixty_seconds_seeded("bound", [0.0, 0.0, 0.5, 0.5], 0.3, Some(seed));
     }
 }
 
-/// Issue 12's acceptance on one seed: every gait of the table runs 60 s without a fall, its
-/// footfalls within 0.03 cycle of the table (NOTES §5, written out here), every leg stepping
+/// The gait table's acceptance on one seed: every gait of the table runs 60 s without a fall, its
+/// footfalls within 0.03 cycle of the table (docs/paper.md §5, written out here), every leg stepping
 /// once per CPG cycle (0.98-1.02), the heading within 10°, and the summary's verdict agrees.
 #[test]
 fn every_gait_walks_as_designed_for_sixty_seconds() {
@@ -205,7 +205,7 @@ fn duration_is_exact_and_a_plain_run_is_one_segment() {
 
 #[test]
 fn speed_command_is_held_in_closed_loop() {
-    // From the slow trot to the fast one (issue 12): held within 2 % and still a trot.
+    // From the slow trot to the fast one: held within 2 % and still a trot.
     let runs: Vec<_> = std::thread::scope(|sc| {
         let hs: Vec<_> = [0.3, 0.9, 2.0]
             .map(|v| {

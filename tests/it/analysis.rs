@@ -1,6 +1,6 @@
 //! The contact reading of the gait analyzer on synthetic 500 Hz contact strings: chatter
 //! (strings of short pieces with one-tick gaps), bounces, scuffs, hysteresis, and the cycle
-//! counts. Expected values come from the README's rule applied by hand, not from the analyzer.
+//! counts. Expected values come from the contact rule of docs/gaits.md applied by hand, not from the analyzer.
 
 use quadcpg::analysis::{Analyzer, Sample, Thresholds};
 use quadcpg::robot::reference::{MIN_AIR_S, MIN_CONTACT_S};
@@ -267,7 +267,7 @@ fn run_500hz(name: &str, mut spec: quadcpg::RunSpec) -> (quadcpg::sim::Summary, 
     (summary, robot, frames)
 }
 
-/// The README's rule, offline, on each foot's force string, with the robot's thresholds:
+/// The contact rule of docs/gaits.md, offline, on each foot's force string, with the robot's thresholds:
 /// hysteresis on/off → pieces, each from its on crossing or, when the force took longer than the
 /// slow-rise time from the off threshold to get there, from where it passed the off threshold;
 /// gaps shorter than the bounce time merged; contacts shorter than the scuff time dropped.
@@ -345,7 +345,7 @@ fn assert_summary_matches_offline(summary: &quadcpg::sim::Summary, steps: &[Vec<
     phases
 }
 
-/// The summary's footfall phases, stride count and duty factors against the README's rule
+/// The summary's footfall phases, stride count and duty factors against the contact rule of docs/gaits.md
 /// applied here, offline, to the foot forces of a 500 Hz MCAP recording (every control tick) of
 /// a pace: the gait whose landings chatter most (hundreds of contact pieces for a hundred steps).
 #[test]

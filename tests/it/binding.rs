@@ -115,7 +115,7 @@ fn a_model_without_ground_gets_a_floor() {
 /// A model whose hip and knee axes point along −y (Mini Cheetah style) and whose abduction axes
 /// point along −x is the same robot with its joint angles negated: quadcpg reads the signs from
 /// the axes, and the run matches the built-in model's (same physics, up to rounding).
-/// Joint zero offsets from the mapping (issue 13): the built-in model with every knee's zero
+/// Joint zero offsets from the mapping: the built-in model with every knee's zero
 /// moved by 0.5 rad (MuJoCo's joint `ref`: the XML pose is now at knee angle 0.5, so at angle 0
 /// the leg is bent) is rejected without a mapping, and with `offsets = [0, 0, 0.5]` per leg it is
 /// the built-in robot again: the same speed and footfalls, targets recorded in the model's angles.

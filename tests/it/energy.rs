@@ -1,4 +1,4 @@
-//! Issue 15: the positive-work cost of transport recomputed from a 500 Hz recording, and the
+//! The energy map: the positive-work cost of transport recomputed from a 500 Hz recording, and the
 //! energy map against plain runs and its own rows.
 
 use quadcpg::experiment::map::{cheapest_per_speed, map, MapSpec};
@@ -124,7 +124,7 @@ fn auto_gait_changes_where_the_map_says() {
     assert_eq!(s.final_gait, quadcpg::Gait::Trot);
 }
 
-/// The README's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
+/// docs/energy.md's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
 /// built-in model's map as a file, `tests/data/map-builtin.json`: the rows of `quadcpg map`
 /// over those speeds): it changes gait at least twice without a fall, every change locks within
 /// 5 strides (the issue's bound; the trot → transverse gallop takes 5, the others 2-4), and the

@@ -1,4 +1,4 @@
-//! Issue 16: the learning environment (the Rust side of `quadcpg.CpgEnv`): the zero action is
+//! The learning environment (the Rust side of `quadcpg.CpgEnv`): the zero action is
 //! the designed network (a plain run's trajectory, bit for bit), the frequency and amplitude
 //! actions do what their closed forms say, the reward is its documented formula, seeds make
 //! episodes repeat, and the vectorised copies are the single environment's.
@@ -205,7 +205,7 @@ fn episodes_truncate_terminate_and_need_a_reset() {
     let e = env.step(&[0.0; ACTION_DIM]).unwrap_err();
     assert!(e.to_string().contains("reset"), "{e}");
     // A fall terminates: the pace under pushes of 2 m/s every 2 s (it survives none, see the
-    // README's robustness table).
+    // robustness table of docs/world.md).
     let mut sp = spec("pace", 20.0);
     sp.push = Some("2:2".parse().unwrap());
     let mut env = Env::new(&sp, EnvConfig::default()).unwrap();

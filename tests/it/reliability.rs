@@ -1,4 +1,4 @@
-//! Reliability (issue 8): whatever a user feeds quadcpg, it answers with a clear error or a
+//! Reliability: whatever a user feeds quadcpg, it answers with a clear error or a
 //! correct result, and it never loses a recording.
 //!
 //! - [`catalogue`]: bad inputs through the real binary, table-driven: exit code 2 (input) or 1,

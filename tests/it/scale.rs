@@ -1,4 +1,4 @@
-//! Issue 16's scale-out: sharded sweeps merged, a killed sweep resumed, Slurm's array variables,
+//! Scale-out: sharded sweeps merged, a killed sweep resumed, Slurm's array variables,
 //! and `eval`'s one JSON line, all through the command line.
 
 use std::process::{Command, Stdio};

@@ -104,7 +104,7 @@ fn the_walk_margin_follows_the_torque_headroom() {
     }
 }
 
-/// Soft feet (issue 13): the built-in model with the Go1's soft foot contacts (solimp 0.015 1
+/// Soft feet: the built-in model with the Go1's soft foot contacts (solimp 0.015 1
 /// 0.031, priority 1, condim 6: the feet sink about 18 mm standing, the built-in's 1 mm) is
 /// measured as sinking, its swing raised by that
 /// sink beyond the built-in model's, and it walks and trots as designed; with the raise taken

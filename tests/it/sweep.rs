@@ -51,7 +51,7 @@ fn monotone_runs_break_at_unsteady_points_and_drops() {
     assert!(monotone_runs(&[(1.0, Some(1.0)), (2.0, Some(0.5))]).is_empty());
 }
 
-/// The README's claim: on the built-in model the trot speeds up steadily with ω₁ over 15–27 rad/s
+/// The claim of docs/gaits.md: on the built-in model the trot speeds up steadily with ω₁ over 15–27 rad/s
 /// (measured with 20 s trials); checked here on a coarse grid inside it with shorter trials.
 #[test]
 fn trot_speed_rises_monotonically_with_omega1() {
@@ -69,7 +69,7 @@ fn trot_speed_rises_monotonically_with_omega1() {
     assert_eq!(run.map(|m| (m.first, m.last)), Some((0, 5)));
 }
 
-/// Issue 12: the trot is steady over its ω₁ range with its speed rising monotonically from
+/// The trot is steady over its ω₁ range with its speed rising monotonically from
 /// 0.3 m/s or less to 2 m/s and more (the leg mapping follows ω₁: long, slow steps at the low
 /// end, longer and better damped ones at the top); every trial passes the gait verdict.
 #[test]

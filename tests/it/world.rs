@@ -1,4 +1,4 @@
-//! Issue 14: velocity commands, terrain, pushes, payloads and friction, each checked against a
+//! Velocity commands, terrain, pushes, payloads and friction, each checked against a
 //! measurement taken another way than the summary's (the recorded base path, MuJoCo's own ray
 //! casts against the compiled geometry, the model's masses and contact parameters).
 

@@ -2,7 +2,7 @@
 //! model, the floor, plot styles, the blueprint) once, then turns each [`Batch`] of frames into
 //! one `send_columns` chunk per entity on the `sim_time` timeline.
 //!
-//! Entity paths (see the README section for what each view shows):
+//! Entity paths (docs/recording.md, "What the viewer shows"):
 //! - `world/robot/<body>`: each body's world pose per frame (translation and rotation together);
 //!   its geoms as static children `world/robot/<body>/<geom>`; geoms of the world body (the floor)
 //!   under `world/static/<geom>`; `world/trail` the base's recent path; `world/contacts/points`
