@@ -13,8 +13,6 @@
 
 pub mod analysis;
 pub mod angle;
-#[macro_use]
-pub mod cli;
 pub mod command;
 pub mod config;
 pub mod control;

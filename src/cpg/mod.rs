@@ -7,6 +7,7 @@
 
 pub mod design;
 pub mod full;
+pub mod integrate;
 pub mod network;
 pub mod reduced;
 pub mod request;

@@ -134,7 +134,7 @@ fn auto_gait_changes_where_the_map_says() {
 /// of its own table.
 #[test]
 fn the_auto_gait_changes_lock_within_a_few_strides_and_stay_locked() {
-    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
+    let map = crate::support::root().join("tests/data/map-builtin.json");
     let mut spec = RunSpec {
         speed_ramp: Some("0.2:2.0".parse().unwrap()),
         auto_gait: true,
@@ -184,7 +184,7 @@ fn the_auto_gait_follows_a_velocity_command() {
     let dir = tempfile::tempdir().unwrap();
     let cmd = dir.path().join("cmd.csv");
     std::fs::write(&cmd, "t,vx,vy,yaw_rate\n0,0.2,0,0\n8,0.2,0,0\n16,0.5,0,0.3\n30,0.5,0,0.3\n").unwrap();
-    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
+    let map = crate::support::root().join("tests/data/map-builtin.json");
     let mut spec = RunSpec { auto_gait: true, gait_map: Some(map), cmd_schedule: Some(cmd), cmd_ramp: true, ..RunSpec::for_gait(quadcpg::Gait::Trot, 30.0) };
     spec.overrides.record.rate_hz = Some(20.0);
     let p = prepare(&spec).unwrap();

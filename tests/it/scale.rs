@@ -116,7 +116,7 @@ fn a_command_schedule_pipe_serves_the_auto_gait() {
     let d = scratch("cmdpipe");
     let rows = "t,vx,vy,yaw_rate\\n0,0.2,0,0\\n4,0.4,0,0.2\\n";
     std::fs::write(d.join("cmd.csv"), rows.replace("\\n", "\n")).unwrap();
-    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/map-builtin.json");
+    let map = crate::support::root().join("tests/data/map-builtin.json");
     let run = |schedule: &str, json: &str| {
         let cmd = format!("'{BIN}' run --auto-gait --map '{}' --cmd-schedule {schedule} --cmd-ramp --duration 6 --no-record -q --summary-json {json}", map.display());
         let out = Command::new("bash").arg("-c").arg(cmd).current_dir(&d).output().unwrap();

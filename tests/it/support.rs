@@ -15,3 +15,8 @@ pub fn model_file(test: &str, name: &str, text: &str) -> std::path::PathBuf {
 pub fn run_args(gait: &str, duration: f64) -> RunSpec {
     RunSpec::for_gait(gait.parse().unwrap(), duration)
 }
+
+/// The repository's top folder (these tests belong to the `cli/` package).
+pub fn root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}

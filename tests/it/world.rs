@@ -98,7 +98,7 @@ fn a_sideways_command_moves_the_robot_sideways() {
 /// and after the stop row (t = 30 s) the recorded base stays within a few centimetres.
 #[test]
 fn a_command_timeline_runs_forward_turn_sideways_stop() {
-    let schedule = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/commands/tour.csv");
+    let schedule = crate::support::root().join("examples/commands/tour.csv");
     let spec = RunSpec { cmd_schedule: Some(schedule), ..RunSpec::for_gait(quadcpg::Gait::Trot, 40.0) };
     let base = base_body(&spec);
     let (s, rec) = recorded(spec, 50.0);

@@ -1,7 +1,8 @@
 //! The `quadcpg` binary: parse, call the library, print one line per error, return an exit code.
 
 use clap::{Parser, Subcommand};
-use quadcpg::cli as commands;
+#[macro_use]
+mod commands;
 
 #[derive(Parser)]
 #[command(name = "quadcpg", version, about = "Quadruped locomotion driven by a Stuart–Landau CPG, simulated in MuJoCo")]

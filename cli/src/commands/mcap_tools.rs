@@ -1,13 +1,13 @@
 //! `quadcpg replay`, `inspect` and `recover`: the tools around the MCAP recordings of `run
-//! --mcap` (see [`crate::record::mcap`]). Replay reads a file back into the [`crate::record::Scene`]
+//! --mcap` (see [`quadcpg::record::mcap`]). Replay reads a file back into the [`quadcpg::record::Scene`]
 //! and frames and feeds them through the Rerun sink, exactly as a live run would.
 
 use clap::Args;
 use std::path::PathBuf;
 
-use crate::error::{Error, Result};
-use crate::record::mcap::read::{self, Mode};
-use crate::record::mcap::recover;
+use quadcpg::error::{Error, Result};
+use quadcpg::record::mcap::read::{self, Mode};
+use quadcpg::record::mcap::recover;
 use super::run::RerunFlags;
 
 #[derive(Args, Debug, Clone)]
@@ -61,7 +61,7 @@ pub struct RecoverArgs {
 
 pub fn execute_replay(args: &ReplayArgs) -> Result<()> {
     if let Some(x) = args.speed {
-        crate::error::positive("--speed", x)?;
+        quadcpg::error::positive("--speed", x)?;
     }
     let pace = args.speed.or(args.realtime.then_some(1.0));
     let mut rerun = args.rerun.sinks();

@@ -5,9 +5,9 @@
 
 use std::f64::consts::PI;
 
-use crate::cpg::request::{parse_triple, WITH_FEEDBACK};
-use crate::cpg::{self, Design, DesignRequest, DesignSpec, Method};
-use crate::error::{Error, Result};
+use quadcpg::cpg::request::{parse_triple, WITH_FEEDBACK};
+use quadcpg::cpg::{self, Design, DesignRequest, DesignSpec, Method};
+use quadcpg::error::{Error, Result};
 
 /// The flags that define a design; shared by `design` and `cpg`.
 #[derive(clap::Args, Debug, Clone)]

@@ -7,8 +7,9 @@ use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
 use super::design::SpecArgs;
-use crate::cpg::{phase_error, wrap, Design, Network, SplitMix64};
-use crate::error::{positive, Error, Result};
+use quadcpg::cpg::integrate::{integrate, Integration, Sample, Trajectory};
+use quadcpg::cpg::{wrap, Design};
+use quadcpg::error::{Error, Result};
 
 /// `quadcpg cpg` arguments.
 #[derive(clap::Args, Debug, Clone)]
@@ -41,24 +42,15 @@ pub struct CpgArgs {
     pub force: bool,
 }
 
-/// One recorded sample.
-#[derive(Clone, Copy, Debug)]
-struct Row {
-    t: f64,
-    phi: [f64; 4],
-    d: [f64; 3],
-    r: [f64; 4],
-}
-
 /// Check that `path` can be created, before the integration runs.
 fn preflight(what: &str, path: &Path, force: bool) -> Result<()> {
     if path.file_name().is_none() || path.is_dir() {
         return Err(Error::input(format!("{what}: not a file path: {}", path.display())));
     }
-    crate::output::check_writable(what, path, force)
+    quadcpg::output::check_writable(what, path, force)
 }
 
-fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
+fn write_csv(path: &Path, rows: &[Sample]) -> Result<()> {
     let mut w = csv::Writer::from_writer(Vec::with_capacity(rows.len() * 160 + 64));
     let io = |e: csv::Error| Error::runtime(format!("cannot write CSV ({e}): {}", path.display()));
     w.write_record(["t", "phi1", "phi2", "phi3", "phi4", "d12", "d23", "d34", "r1", "r2", "r3", "r4"]).map_err(io)?;
@@ -68,56 +60,16 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
         w.write_record(fields).map_err(io)?;
     }
     let bytes = w.into_inner().map_err(|e| Error::runtime(format!("cannot write CSV ({e}): {}", path.display())))?;
-    crate::output::write_atomic("CSV", path, &bytes)
-}
-
-/// Result of an integration run.
-pub struct Run {
-    pub steps: usize,
-    pub dt: f64,
-    pub final_diffs: [f64; 3],
-    pub final_error: f64,
-    /// Time after which the error stayed below 0.05 rad / 1e-3 rad (None: never).
-    pub lock_005: Option<f64>,
-    pub lock_1e3: Option<f64>,
-    /// Measured rhythm over the last 10 % (rad/s).
-    pub rhythm: f64,
-}
-
-fn default_duration(d: &Design) -> f64 {
-    let stride = TAU / d.locked_frequency;
-    if d.margin > 0.0 {
-        (20.0 / d.margin).clamp(5.0 * stride, 200.0 * stride)
-    } else {
-        50.0 * stride
-    }
-}
-
-fn default_dt(d: &Design) -> f64 {
-    let rate = d.omega.iter().chain(d.k.iter()).fold(d.mu, |m, x| m.max(x.abs()));
-    (0.05 / rate).min(1e-3)
+    quadcpg::output::write_atomic("CSV", path, &bytes)
 }
 
 /// Run `quadcpg cpg`.
 pub fn execute(args: &CpgArgs) -> Result<()> {
-    let design = crate::cpg::design(&args.spec.spec()?)?;
-    let duration = match args.duration {
-        Some(t) => positive("--duration", t)?,
-        None => default_duration(&design),
-    };
-    let dt = match args.dt {
-        Some(h) => positive("--dt", h)?,
-        None => default_dt(&design),
-    };
-    positive("--radius", args.radius)?;
-    if args.every == 0 {
-        return Err(Error::input("--every must be at least 1"));
-    }
-    let steps = (duration / dt).round();
-    if !(1.0..=2e8).contains(&steps) {
-        return Err(Error::input(format!("--duration / --dt gives {steps} steps; need between 1 and 2e8")));
-    }
-    let steps = steps as usize;
+    let design = quadcpg::cpg::design(&args.spec.spec()?)?;
+    let defaults = Integration::defaults(&design);
+    let how = Integration { duration: args.duration.unwrap_or(defaults.duration), dt: args.dt.unwrap_or(defaults.dt), seed: args.seed, radius: args.radius, every: args.every };
+    // The numbers first (their errors name the flag), then the files, before the integration.
+    how.check()?;
     if let Some(p) = &args.csv {
         preflight("--csv", p, args.force)?;
     }
@@ -127,66 +79,21 @@ pub fn execute(args: &CpgArgs) -> Result<()> {
         }
         preflight("--plot", p, args.force)?;
     }
-
-    let mut net = Network::new(&design);
-    let mut rng = SplitMix64::new(args.seed);
-    net.randomize_with(&mut rng, args.radius);
-    let record = |net: &Network| Row { t: net.time(), phi: net.phases(), d: net.phase_diffs(), r: net.amplitudes() };
-    let mut rows = vec![record(&net)];
-    let (mut last_out_005, mut last_out_1e3) = (Some(0.0), Some(0.0));
-    let mut acc = 0.0;
-    let mut prev = net.phases()[0];
-    let t_tail = 0.9 * steps as f64 * dt;
-    let mut acc_tail: Option<(f64, f64)> = None;
-    for n in 1..=steps {
-        net.step(dt);
-        if !net.is_finite() {
-            return Err(Error::runtime(format!("the CPG network diverged at t = {:.4} s; use a smaller --dt", net.time())));
-        }
-        let phi = net.phases();
-        acc += wrap(phi[0] - prev);
-        prev = phi[0];
-        if acc_tail.is_none() && net.time() >= t_tail {
-            acc_tail = Some((net.time(), acc));
-        }
-        let err = phase_error(net.phase_diffs(), design.target);
-        if err >= 0.05 {
-            last_out_005 = Some(net.time());
-        }
-        if err >= 1e-3 {
-            last_out_1e3 = Some(net.time());
-        }
-        if n % args.every == 0 || n == steps {
-            rows.push(record(&net));
-        }
-    }
-    let t_end = net.time();
-    let rhythm = match acc_tail {
-        Some((t0, a0)) if t_end > t0 => (acc - a0) / (t_end - t0),
-        _ => acc / t_end,
-    };
-    let final_diffs = net.phase_diffs();
-    let final_error = phase_error(final_diffs, design.target);
-    let lock = |last: Option<f64>| match last {
-        Some(t) if t >= t_end - 0.5 * dt => None,
-        Some(t) => Some(t),
-        None => Some(0.0),
-    };
-    let run = Run { steps, dt, final_diffs, final_error, lock_005: lock(last_out_005), lock_1e3: lock(last_out_1e3), rhythm };
-
+    let run = integrate(&design, &how)?;
+    let rows = &run.samples;
     if let Some(p) = &args.csv {
-        write_csv(p, &rows)?;
+        write_csv(p, rows)?;
     }
     if let Some(p) = &args.plot {
         let samples: Vec<(f64, [f64; 3])> = rows.iter().map(|r| (r.t, r.d)).collect();
         let title = format!("{} ({} design): phase differences, seed {}", design.gait, design.method, args.seed);
-        crate::plot::phase_plot(p, &title, design.target, &samples)?;
+        quadcpg::plot::phase_plot(p, &title, design.target, &samples)?;
     }
     print_summary(&design, args, &run, rows.len());
     Ok(())
 }
 
-fn print_summary(d: &Design, args: &CpgArgs, run: &Run, rows: usize) {
+fn print_summary(d: &Design, args: &CpgArgs, run: &Trajectory, rows: usize) {
     let stride = TAU / d.locked_frequency;
     let when = |t: Option<f64>| match t {
         Some(t) => format!("from t = {t:.3} s ({:.1} strides)", t / stride),

@@ -1,19 +1,19 @@
-//! `quadcpg tune`: flags → [`TuneSpec`] → [`experiment::tune`](crate::experiment::tune) → one
+//! `quadcpg tune`: flags → [`TuneSpec`] → [`experiment::tune`](quadcpg::experiment::tune) → one
 //! line (or `--json`), with the command that reproduces the found ω₁.
 
 use clap::Args;
 use std::path::PathBuf;
 
-use crate::error::{Error, Result};
-use crate::experiment::tune::{tune, TuneSpec, DEFAULT_POINTS, DEFAULT_TOLERANCE};
-use crate::spec::{OmegaPair, RunSpec};
+use quadcpg::error::{Error, Result};
+use quadcpg::experiment::tune::{tune, TuneSpec, DEFAULT_POINTS, DEFAULT_TOLERANCE};
+use quadcpg::spec::{OmegaPair, RunSpec};
 
 /// `quadcpg tune` arguments.
 #[derive(Args, Debug, Clone)]
 pub struct TuneArgs {
     /// Gait preset.
-    #[arg(long, value_name = "NAME", default_value = "trot", value_parser = clap::value_parser!(crate::gait::Gait))]
-    pub gait: crate::gait::Gait,
+    #[arg(long, value_name = "NAME", default_value = "trot", value_parser = clap::value_parser!(quadcpg::gait::Gait))]
+    pub gait: quadcpg::gait::Gait,
     /// Wanted mean forward speed, m/s (required).
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub speed: Option<f64>,

@@ -4,10 +4,10 @@
 use clap::Args;
 use std::path::PathBuf;
 
-use crate::error::{Error, Result};
-use crate::experiment::shard::merge;
-use crate::experiment::sweep::to_csv;
-use crate::output;
+use quadcpg::error::{Error, Result};
+use quadcpg::experiment::shard::merge;
+use quadcpg::experiment::sweep::to_csv;
+use quadcpg::output;
 
 #[derive(Args, Debug, Clone)]
 pub struct MergeArgs {

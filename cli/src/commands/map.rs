@@ -4,10 +4,10 @@
 use clap::Args;
 use std::path::PathBuf;
 
-use crate::error::{Error, Result};
-use crate::experiment::map::{map, to_csv, MapSpec, DEFAULT_SCAN_POINTS};
-use crate::output;
-use crate::spec::{Grid, RunSpec};
+use quadcpg::error::{Error, Result};
+use quadcpg::experiment::map::{map, to_csv, MapSpec, DEFAULT_SCAN_POINTS};
+use quadcpg::output;
+use quadcpg::spec::{Grid, RunSpec};
 
 /// `quadcpg map` arguments.
 #[derive(Args, Debug, Clone)]
@@ -51,12 +51,12 @@ impl MapArgs {
         let speeds = self.speeds.ok_or_else(|| Error::input("--speeds START:STOP:STEP (m/s) is required"))?;
         let mut gaits = Vec::new();
         for g in self.gaits.split(',').map(str::trim) {
-            let gait = g.parse::<crate::gait::Gait>().map_err(|e| Error::input(format!("--gaits: {e}")))?;
+            let gait = g.parse::<quadcpg::gait::Gait>().map_err(|e| Error::input(format!("--gaits: {e}")))?;
             if !gaits.contains(&gait) {
                 gaits.push(gait);
             }
         }
-        crate::error::positive("--duration", self.duration)?;
+        quadcpg::error::positive("--duration", self.duration)?;
         let run = self.models.apply(RunSpec { duration: Some(self.duration), config: self.config.clone(), ..RunSpec::default() });
         Ok(MapSpec { gaits, speeds, run, jobs: self.jobs, scan_points: self.scan_points })
     }
@@ -69,7 +69,7 @@ pub fn execute(args: &MapArgs) -> Result<()> {
         output::check_writable("output", p, args.force)?;
     }
     if let Some(p) = &args.plot {
-        crate::plot::plot_is_svg(p)?;
+        quadcpg::plot::plot_is_svg(p)?;
     }
     let stop = super::stop_flag();
     let bar = super::Bar::new("trials");
@@ -80,7 +80,7 @@ pub fn execute(args: &MapArgs) -> Result<()> {
         output::write_atomic("--csv", p, to_csv(&r.rows).as_bytes())?;
     }
     if let Some(p) = &args.plot {
-        crate::plot::map_plot(p, &r)?;
+        quadcpg::plot::map_plot(p, &r)?;
     }
     if args.json {
         out!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
@@ -104,7 +104,7 @@ pub fn execute(args: &MapArgs) -> Result<()> {
         out!("{:>6.2} m/s{cells}  {}", c.speed_mps, c.gait.map_or("none", |g| g.name()));
     }
     for x in &r.crossings {
-        let why = if x.kind == crate::experiment::map::CrossingKind::Crossing { "the cost curves cross" } else { "a speed range ends" };
+        let why = if x.kind == quadcpg::experiment::map::CrossingKind::Crossing { "the cost curves cross" } else { "a speed range ends" };
         out!("cheapest gait changes: {} -> {} at {:.3} m/s (Froude {:.3}): {why}", x.from, x.to, x.speed_mps, x.froude);
     }
     out!("cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs", r.trials, r.wall_s, r.jobs);

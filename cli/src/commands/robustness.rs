@@ -5,10 +5,10 @@
 use clap::Args;
 use std::path::PathBuf;
 
-use crate::error::{Error, Result};
-use crate::experiment::robustness::{robustness, to_csv, Condition, RobustnessSpec};
-use crate::output;
-use crate::spec::{parse_gaits, RunSpec};
+use quadcpg::error::{Error, Result};
+use quadcpg::experiment::robustness::{robustness, to_csv, Condition, RobustnessSpec};
+use quadcpg::output;
+use quadcpg::spec::{parse_gaits, RunSpec};
 
 /// The conditions run when none is given (docs/world.md, the robustness table).
 pub const DEFAULT_CONDITIONS: [&str; 7] = ["flat", "slope:10", "slope:-10", "rough:0.03", "stairs:0.05:0.3", "push:2:0.5", "payload:50%"];
@@ -72,7 +72,7 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
 impl RobustnessArgs {
     pub fn spec(&self) -> Result<RobustnessSpec> {
         let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
-        crate::error::positive("--duration", self.duration)?;
+        quadcpg::error::positive("--duration", self.duration)?;
         let conditions = if self.condition.is_empty() {
             DEFAULT_CONDITIONS.iter().map(|c| c.parse()).collect::<Result<Vec<Condition>>>()?
         } else {

@@ -10,7 +10,7 @@ use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use crate::experiment::Progress;
+use quadcpg::experiment::Progress;
 
 /// Set once standard output has been found closed; later output is skipped.
 static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
@@ -27,15 +27,10 @@ pub fn write_out(args: std::fmt::Arguments<'_>) {
     }
 }
 
-/// Whether standard output was found closed.
-pub fn stdout_closed() -> bool {
-    STDOUT_CLOSED.load(Ordering::Relaxed)
-}
-
 /// `println!` that survives a closed pipe.
 macro_rules! out {
-    () => { $crate::cli::write_out(format_args!("")) };
-    ($($t:tt)*) => { $crate::cli::write_out(format_args!($($t)*)) };
+    () => { $crate::commands::write_out(format_args!("")) };
+    ($($t:tt)*) => { $crate::commands::write_out(format_args!($($t)*)) };
 }
 
 pub mod bench;
@@ -67,8 +62,8 @@ pub struct ModelFlags {
 
 impl ModelFlags {
     /// `spec` with these flags' model, mapping and floor choice.
-    pub fn apply(&self, spec: crate::spec::RunSpec) -> crate::spec::RunSpec {
-        crate::spec::RunSpec { model: self.model.clone(), robot: self.robot.clone(), no_floor: self.no_floor, ..spec }
+    pub fn apply(&self, spec: quadcpg::spec::RunSpec) -> quadcpg::spec::RunSpec {
+        quadcpg::spec::RunSpec { model: self.model.clone(), robot: self.robot.clone(), no_floor: self.no_floor, ..spec }
     }
 }
 
@@ -76,8 +71,8 @@ impl ModelFlags {
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct WorldFlags {
     /// Velocity command VX[,VY[,YAW_RATE]] (m/s forward, m/s left, rad/s counter-clockwise).
-    #[arg(long, value_name = "VX[,VY[,YAW_RATE]]", allow_hyphen_values = true, value_parser = clap::value_parser!(crate::command::Command))]
-    pub cmd: Option<crate::command::Command>,
+    #[arg(long, value_name = "VX[,VY[,YAW_RATE]]", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::command::Command))]
+    pub cmd: Option<quadcpg::command::Command>,
     /// A timeline of velocity commands: CSV rows t,vx,vy,yaw_rate (a header line is optional).
     #[arg(long, value_name = "PATH")]
     pub cmd_schedule: Option<std::path::PathBuf>,
@@ -85,11 +80,11 @@ pub struct WorldFlags {
     #[arg(long)]
     pub cmd_ramp: bool,
     /// Ground: flat, slope:DEG, rough:AMPLITUDE_M[:SEED] or stairs:RISE_M:TREAD_M.
-    #[arg(long, value_name = "KIND", default_value = "flat", allow_hyphen_values = true, value_parser = clap::value_parser!(crate::terrain::Terrain))]
-    pub terrain: crate::terrain::Terrain,
+    #[arg(long, value_name = "KIND", default_value = "flat", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::terrain::Terrain))]
+    pub terrain: quadcpg::terrain::Terrain,
     /// Push the base every PERIOD_S by DV_MPS (over DURATION_S, default 0.1) in a seeded random direction.
-    #[arg(long, value_name = "PERIOD_S:DV_MPS[:DURATION_S]", allow_hyphen_values = true, value_parser = clap::value_parser!(crate::disturb::PushSpec))]
-    pub push: Option<crate::disturb::PushSpec>,
+    #[arg(long, value_name = "PERIOD_S:DV_MPS[:DURATION_S]", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::disturb::PushSpec))]
+    pub push: Option<quadcpg::disturb::PushSpec>,
     /// A payload fixed on the trunk, kg.
     #[arg(long, value_name = "KG", allow_negative_numbers = true)]
     pub payload: Option<f64>,
@@ -100,8 +95,8 @@ pub struct WorldFlags {
 
 impl WorldFlags {
     /// `spec` with these flags.
-    pub fn apply(&self, spec: crate::spec::RunSpec) -> crate::spec::RunSpec {
-        crate::spec::RunSpec {
+    pub fn apply(&self, spec: quadcpg::spec::RunSpec) -> quadcpg::spec::RunSpec {
+        quadcpg::spec::RunSpec {
             cmd: self.cmd,
             cmd_schedule: self.cmd_schedule.clone(),
             cmd_ramp: self.cmd_ramp,

@@ -1,15 +1,15 @@
-//! `quadcpg sweep`: flags → [`SweepSpec`] → [`experiment::sweep`](crate::experiment::sweep) →
+//! `quadcpg sweep`: flags → [`SweepSpec`] → [`experiment::sweep`](quadcpg::experiment::sweep) →
 //! table, CSV and plot. A trial that falls or diverges is a row, not a crash. SIGINT/SIGTERM
 //! stops the sweep: the rows finished so far are printed and written, and the exit code is 1.
 
 use clap::Args;
 use std::path::PathBuf;
 
-use crate::error::{Error, Result};
-use crate::experiment::sweep::{self as xsweep, monotone_ranges, to_csv, SweepReport, SweepSpec};
-use crate::output;
-use crate::plot;
-use crate::spec::{parse_gaits, Grid, RunSpec};
+use quadcpg::error::{Error, Result};
+use quadcpg::experiment::sweep::{self as xsweep, monotone_ranges, to_csv, SweepReport, SweepSpec};
+use quadcpg::output;
+use quadcpg::plot;
+use quadcpg::spec::{parse_gaits, Grid, RunSpec};
 
 /// `quadcpg sweep` arguments.
 #[derive(Args, Debug, Clone)]
@@ -39,8 +39,8 @@ pub struct SweepArgs {
     pub yes: bool,
     /// Run part I of N interleaved parts of the grid [default: from SLURM_ARRAY_TASK_ID and
     /// SLURM_ARRAY_TASK_COUNT (minus SLURM_ARRAY_TASK_MIN) when set, else the whole grid].
-    #[arg(long, value_name = "I/N", value_parser = clap::value_parser!(crate::experiment::shard::Shard))]
-    pub shard: Option<crate::experiment::shard::Shard>,
+    #[arg(long, value_name = "I/N", value_parser = clap::value_parser!(quadcpg::experiment::shard::Shard))]
+    pub shard: Option<quadcpg::experiment::shard::Shard>,
     /// Append one JSON line per finished trial (key, seed, shard and the row) to PATH.
     #[arg(long, value_name = "PATH")]
     pub jsonl: Option<PathBuf>,
@@ -159,11 +159,11 @@ pub fn execute(args: &SweepArgs) -> Result<()> {
     }
     let shard = match args.shard {
         Some(s) => Some(s),
-        None => crate::experiment::shard::Shard::from_env(|k| std::env::var(k).ok())?,
+        None => quadcpg::experiment::shard::Shard::from_env(|k| std::env::var(k).ok())?,
     };
     let (sink, done) = match &args.jsonl {
         Some(p) => {
-            let (s, d) = crate::experiment::shard::JsonlSink::open(p, args.resume, args.force)?;
+            let (s, d) = quadcpg::experiment::shard::JsonlSink::open(p, args.resume, args.force)?;
             (Some(s), d)
         }
         None => (None, Vec::new()),

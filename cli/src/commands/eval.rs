@@ -9,8 +9,8 @@ use std::io::Read;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use crate::error::{Error, Result};
-use crate::spec::RunSpec;
+use quadcpg::error::{Error, Result};
+use quadcpg::spec::RunSpec;
 
 #[derive(Args, Debug, Clone)]
 pub struct EvalArgs {
@@ -34,7 +34,7 @@ fn read_spec(args: &EvalArgs) -> Result<RunSpec> {
 
 pub fn execute(args: &EvalArgs) -> Result<()> {
     let result = read_spec(args).and_then(|spec| {
-        let p = crate::plan::prepare(&spec)?;
+        let p = quadcpg::plan::prepare(&spec)?;
         let (s, _) = p.simulate(&mut (), &AtomicBool::new(false))?;
         serde_json::to_string(&s).map_err(|e| Error::runtime(e.to_string()))
     });

@@ -6,10 +6,10 @@ use clap::Args;
 use mujoco_rs::prelude::*;
 use serde::Serialize;
 
-use crate::error::{Error, Result};
-use crate::plan;
-use crate::robot::{RobotDesc, LEGS};
-use crate::spec::RunSpec;
+use quadcpg::error::{Error, Result};
+use quadcpg::plan;
+use quadcpg::robot::{RobotDesc, LEGS};
+use quadcpg::spec::RunSpec;
 
 #[derive(Args, Debug, Clone)]
 pub struct RobotArgs {

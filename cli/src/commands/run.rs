@@ -4,15 +4,15 @@
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Result};
-use crate::output;
-use crate::plan;
-use crate::record::mcap::McapSink;
-use crate::record::rerun::{RerunSinks, DEFAULT_CONNECT_URL};
-use crate::record::Recorders;
-use crate::sim::{Ending, Summary};
-use crate::gait::Gait;
-use crate::spec::{OmegaPair, RunSpec, TransitionAt};
+use quadcpg::error::{Error, Result};
+use quadcpg::output;
+use quadcpg::plan;
+use quadcpg::record::mcap::McapSink;
+use quadcpg::record::rerun::{RerunSinks, DEFAULT_CONNECT_URL};
+use quadcpg::record::Recorders;
+use quadcpg::sim::{Ending, Summary};
+use quadcpg::gait::Gait;
+use quadcpg::spec::{OmegaPair, RunSpec, TransitionAt};
 
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
@@ -73,7 +73,7 @@ pub struct RunArgs {
     #[arg(long = "map", value_name = "PATH")]
     pub gait_map: Option<PathBuf>,
     /// --auto-gait keeps the gait in force while it costs at most this fraction more than the cheapest.
-    #[arg(long, value_name = "F", default_value_t = crate::spec::DEFAULT_GAIT_HYSTERESIS, allow_negative_numbers = true)]
+    #[arg(long, value_name = "F", default_value_t = quadcpg::spec::DEFAULT_GAIT_HYSTERESIS, allow_negative_numbers = true)]
     pub gait_hysteresis: f64,
     /// Do not save the default recording under runs/ when no sink is given.
     #[arg(long)]
@@ -197,7 +197,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     // Rerun sink says that it records nothing).
     let no_sink = !rerun.any() && mcap.mcap.is_none() && !args.no_record;
     if no_sink && !cfg!(feature = "rerun") {
-        eprintln!("quadcpg: warning: nothing recorded: {}", crate::record::rerun::NOT_BUILT);
+        eprintln!("quadcpg: warning: nothing recorded: {}", quadcpg::record::rerun::NOT_BUILT);
     }
     let default_rrd = (no_sink && cfg!(feature = "rerun")).then(|| default_rrd_path(prepared.plan.gait));
     if let Some(p) = &default_rrd {
@@ -388,7 +388,7 @@ pub const AUTO_GAITS: [Gait; 6] = [Gait::Walk, Gait::Trot, Gait::Pace, Gait::Bou
 /// (`$XDG_CACHE_HOME/quadcpg/maps`, else `~/.cache/quadcpg/maps`) if this robot, config and
 /// range were mapped by this version before, else computed (with a progress bar) and cached.
 fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
-    use crate::experiment::map::{map, MapSpec, DEFAULT_SCAN_POINTS};
+    use quadcpg::experiment::map::{map, MapSpec, DEFAULT_SCAN_POINTS};
     // The speeds to map: the ramp's, or those the velocity command passes through (its rows'
     // planar speeds: a schedule is piecewise constant or linear between them).
     let (lo, hi) = match (spec.speed_ramp, spec.command_timeline()?) {
@@ -408,14 +408,14 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
         no_floor: spec.no_floor,
         ..RunSpec::default()
     };
-    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), crate::experiment::shard::trial_key(&robot), AUTO_GAITS.map(|g| g.name()).join(","));
+    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), quadcpg::experiment::shard::trial_key(&robot), AUTO_GAITS.map(|g| g.name()).join(","));
     let dir = std::env::var_os("XDG_CACHE_HOME")
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
         .unwrap_or_else(std::env::temp_dir)
         .join("quadcpg")
         .join("maps");
-    let path = dir.join(format!("map-{:016x}.json", crate::experiment::shard::fnv(key.as_bytes())));
+    let path = dir.join(format!("map-{:016x}.json", quadcpg::experiment::shard::fnv(key.as_bytes())));
     if path.is_file() {
         if !quiet {
             eprintln!("quadcpg: note: auto gait: the energy map of this robot from the cache: {}", path.display());
@@ -427,7 +427,7 @@ fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
     }
     let mspec = MapSpec {
         gaits: AUTO_GAITS.to_vec(),
-        speeds: crate::spec::Grid { start: lo, stop: hi, step: 0.1 },
+        speeds: quadcpg::spec::Grid { start: lo, stop: hi, step: 0.1 },
         run: RunSpec { duration: Some(20.0), ..robot },
         jobs: None,
         scan_points: DEFAULT_SCAN_POINTS,

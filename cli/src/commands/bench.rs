@@ -1,11 +1,11 @@
-//! `quadcpg bench`: flags → [`BenchSpec`] → [`experiment::bench`](crate::experiment::bench) →
+//! `quadcpg bench`: flags → [`BenchSpec`] → [`experiment::bench`](quadcpg::experiment::bench) →
 //! a few lines (or `--json`); one line per repetition on stderr while it runs.
 
 use clap::Args;
 
-use crate::error::{Error, Result};
-use crate::experiment::bench::{bench, BenchSpec};
-use crate::spec::RunSpec;
+use quadcpg::error::{Error, Result};
+use quadcpg::experiment::bench::{bench, BenchSpec};
+use quadcpg::spec::RunSpec;
 
 #[derive(Args, Debug, Clone)]
 pub struct BenchArgs {
@@ -16,8 +16,8 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5)]
     pub repeat: u32,
     /// Gait to run.
-    #[arg(long, default_value = "trot", value_parser = clap::value_parser!(crate::gait::Gait))]
-    pub gait: crate::gait::Gait,
+    #[arg(long, default_value = "trot", value_parser = clap::value_parser!(quadcpg::gait::Gait))]
+    pub gait: quadcpg::gait::Gait,
     /// Skip the recording measurement.
     #[arg(long)]
     pub no_recording: bool,
@@ -36,7 +36,7 @@ impl BenchArgs {
 /// Per-repetition lines on stderr (none with `--json`).
 struct RepLines(bool);
 
-impl crate::experiment::Progress for RepLines {
+impl quadcpg::experiment::Progress for RepLines {
     fn note(&self, text: &str) {
         if self.0 {
             eprintln!("{text}");

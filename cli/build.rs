@@ -1,0 +1,15 @@
+//! The binary finds MuJoCo where the library's build script put it: the clone's
+//! `third_party/mujoco-3.17.0/lib` (fetched from the PyPI wheel `mujoco==3.17.0`), or
+//! `MUJOCO_DYNAMIC_LINK_DIR` when set. A dependency's link arguments do not reach this package's
+//! binary and tests, hence this rpath of its own.
+fn main() {
+    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    let dir = match std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+        Ok(d) => d,
+        Err(_) => {
+            let root = std::path::PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap_or_default());
+            root.join("..").join("third_party").join("mujoco-3.17.0").join("lib").display().to_string()
+        }
+    };
+    println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
+}
