@@ -27,6 +27,13 @@ run trot-omega18 --gait trot --omega1 18 --duration 10
 run trot-speed --gait trot --speed 0.6 --duration 20
 run walk-to-trot --gait walk --omega1-ramp 11:15.7 --transition trot@13.5 --duration 30
 run trot-substeps --gait trot --timestep 0.001 --substeps 2 --duration 5
+run trot-cmd --gait trot --cmd 0.5,0.1,0.4 --duration 10
+run walk-cmd-schedule --gait walk --cmd-schedule examples/commands/tour.csv --duration 20
+run trot-speed-ramp --gait trot --speed-ramp 0.4:1.2 --duration 20
+run auto-gait --speed-ramp 0.2:1.6 --auto-gait --map tests/data/map-builtin.json --duration 30
+run walk-stairs --gait walk --terrain stairs:0.05:0.3 --duration 10
+run trot-push-payload --gait trot --push 2:0.5 --payload 4 --friction 0.6 --duration 10
+run pace-omega --gait pace --omega1 20 --duration 10
 cfg=$(mktemp --suffix .toml)
 printf '[gait]\nkp = 150.0\nstep_length = 0.12\n[cpg]\nmu = 8.0\n[sim]\nseed = 3\n' >"$cfg"
 "$bin" run --quiet --no-record --config "$cfg" --duration 10 --summary-json "$out/config.raw.json" --force
