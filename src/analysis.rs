@@ -24,8 +24,9 @@
 //! per control tick, no MuJoCo access.
 
 use serde::Serialize;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
+use crate::angle::wrap_pi_shifted;
 use crate::robot::reference::{self, MIN_AIR_S, MIN_CONTACT_S, SLOW_RISE_S};
 
 /// The size- and weight-dependent thresholds of the analysis (from the robot description).
@@ -251,9 +252,9 @@ impl Analyzer {
         let mut s = s;
         // Unwrap yaw and the CPG phases.
         if let Some(prev) = self.last {
-            self.yaw_unwrapped += wrap_pi(s.rpy[2] - prev.rpy[2]);
+            self.yaw_unwrapped += wrap_pi_shifted(s.rpy[2] - prev.rpy[2]);
             for l in 0..4 {
-                self.cycles[l] += wrap_pi(s.cpg_phase[l] - prev.cpg_phase[l]) / TAU;
+                self.cycles[l] += wrap_pi_shifted(s.cpg_phase[l] - prev.cpg_phase[l]) / TAU;
             }
         } else {
             self.yaw_unwrapped = s.rpy[2];
@@ -523,10 +524,6 @@ impl Analyzer {
     }
 }
 
-/// `x` wrapped to [−π, π).
-fn wrap_pi(x: f64) -> f64 {
-    crate::cpg::network::rem_tau(x + PI) - PI
-}
 
 /// Signed footfall error to a target, cycles, wrapped to [−0.5, 0.5) (0.987 against 0 is −0.013).
 pub fn footfall_error(phase: [f64; 4], target: [f64; 4]) -> [f64; 4] {
@@ -559,39 +556,47 @@ pub struct GaitEvidence {
 /// within [`CYCLE_TOL`]. A fall is reported by the caller.
 pub fn gait_verdict(e: &GaitEvidence) -> Vec<String> {
     let legs = crate::robot::bind::LEGS;
-    // (what, legs): legs with the same clause are named together ("LF, RF step 0.74 times …").
-    let mut clauses: Vec<(String, Vec<&str>)> = Vec::new();
-    fn add(clauses: &mut Vec<(String, Vec<&'static str>)>, what: String, leg: &'static str) {
-        match clauses.iter_mut().find(|(w, _)| *w == what) {
-            Some((_, ls)) => ls.push(leg),
-            None => clauses.push((what, vec![leg])),
+    /// What a clause says of its legs (its verb).
+    #[derive(Clone, Copy, PartialEq)]
+    enum Kind {
+        /// "… never landed inside an LF stride".
+        NeverLanded,
+        /// "… land(s) 0.07 cycle early".
+        Lands,
+        /// "… step(s) 1.55 times per CPG cycle".
+        Steps,
+    }
+    // (kind, what, legs): legs with the same clause are named together ("LF, RF step 0.74 times …").
+    let mut clauses: Vec<(Kind, String, Vec<&str>)> = Vec::new();
+    fn add(clauses: &mut Vec<(Kind, String, Vec<&'static str>)>, kind: Kind, what: String, leg: &'static str) {
+        match clauses.iter_mut().find(|(k, w, _)| *k == kind && *w == what) {
+            Some((_, _, ls)) => ls.push(leg),
+            None => clauses.push((kind, what, vec![leg])),
         }
     }
     for l in 1..4 {
         let err = e.footfall_error[l];
         if err.is_nan() {
-            add(&mut clauses, "never landed inside an LF stride".into(), legs[l]);
+            add(&mut clauses, Kind::NeverLanded, "never landed inside an LF stride".into(), legs[l]);
         } else if err.abs() > FOOTFALL_TOL {
-            add(&mut clauses, format!("{:.3} cycle {} (tolerance {FOOTFALL_TOL})", err.abs(), if err < 0.0 { "early" } else { "late" }), legs[l]);
+            add(&mut clauses, Kind::Lands, format!("{:.3} cycle {} (tolerance {FOOTFALL_TOL})", err.abs(), if err < 0.0 { "early" } else { "late" }), legs[l]);
         }
     }
-    let footfalls = clauses.len();
     for (l, &n) in e.touchdowns_per_cycle.iter().enumerate() {
         if n == 0.0 {
-            add(&mut clauses, "fewer than two times in the window".into(), legs[l]);
+            add(&mut clauses, Kind::Steps, "fewer than two times in the window".into(), legs[l]);
         } else if (n - 1.0).abs() > CYCLE_TOL {
-            add(&mut clauses, format!("{n:.2} times per CPG cycle"), legs[l]);
+            add(&mut clauses, Kind::Steps, format!("{n:.2} times per CPG cycle"), legs[l]);
         }
     }
     let mut out: Vec<String> = clauses
         .into_iter()
-        .enumerate()
-        .map(|(i, (what, ls))| {
+        .map(|(kind, what, ls)| {
             let one = ls.len() == 1;
-            let verb = match (i < footfalls, what.starts_with("never")) {
-                (_, true) => "",
-                (true, _) => if one { "lands " } else { "land " },
-                (false, _) => if one { "steps " } else { "step " },
+            let verb = match kind {
+                Kind::NeverLanded => "",
+                Kind::Lands => if one { "lands " } else { "land " },
+                Kind::Steps => if one { "steps " } else { "step " },
             };
             format!("{} {verb}{what}", ls.join(", "))
         })

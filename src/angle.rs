@@ -1,5 +1,6 @@
-//! Angles on the circle: the one wrap to (−π, π] every room uses, and `x mod 2π` without the
-//! `fmod` call where the angle is already near its range (the CPG's step loop).
+//! Angles on the circle: the one wrap to (−π, π] ([`wrap_pi`]), and `x mod 2π` without the
+//! `fmod` call where the angle is already near its range (the CPG's step loop). The analysis's
+//! unwrapping keeps its own arithmetic ([`wrap_pi_shifted`]) for now: see there.
 
 use std::f64::consts::{PI, TAU};
 
@@ -33,4 +34,35 @@ pub fn wrap_pi(x: f64) -> f64 {
 /// Distance between two angles on the circle, in [0, π].
 pub fn angle_dist(a: f64, b: f64) -> f64 {
     wrap_pi(a - b).abs()
+}
+
+/// `x` wrapped to [−π, π) as `(x + π) mod 2π − π`: the analysis's unwrapping of the yaw and the
+/// CPG phases. It differs from [`wrap_pi`] in the last bits for most `x` (the shift through π
+/// rounds), and the unwrapped yaw feeds the controller's heading hold, so changing it changes
+/// every run's trajectory: it stays until a change of behaviour is wanted.
+pub fn wrap_pi_shifted(x: f64) -> f64 {
+    rem_tau(x + PI) - PI
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both wraps land in their ranges, agree with each other but for rounding (and the ends),
+    /// and keep the angle modulo 2π.
+    #[test]
+    fn wraps_land_in_range_and_keep_the_angle() {
+        for k in -40..=40 {
+            let x = 0.37 * k as f64;
+            let (a, b) = (wrap_pi(x), wrap_pi_shifted(x));
+            assert!(a > -PI && a <= PI, "{x}: {a}");
+            assert!((-PI..PI).contains(&b), "{x}: {b}");
+            assert!(((x - a) / TAU - ((x - a) / TAU).round()).abs() < 1e-12, "{x}: {a}");
+            assert!((a - b).abs() < 1e-12 || (a - b).abs() > TAU - 1e-9, "{x}: {a} vs {b}");
+        }
+        assert_eq!(wrap_pi(PI), PI);
+        assert_eq!(wrap_pi(-PI), PI);
+        assert_eq!(wrap_pi(0.3), 0.3);
+        assert!((angle_dist(0.1, TAU - 0.1) - 0.2).abs() < 1e-12);
+    }
 }

@@ -31,6 +31,7 @@
 //! fraction of the standing height) or diverged physics (said in [`StepInfo::physics_error`]);
 //! **truncation** when the episode's duration (the run's `duration`) is reached.
 
+use mujoco_rs::prelude::MjModel;
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -151,9 +152,10 @@ pub struct Env {
     /// Recordings finished, and the first error finishing one (reported at the next reset).
     recorded: Vec<std::path::PathBuf>,
     record_error: Option<Error>,
-    // Declared before `prepared`, so dropped before it: the Sim borrows the model inside it.
-    sim: Option<Sim<'static>>,
+    sim: Option<Sim<Arc<MjModel>>>,
     prepared: Arc<Prepared>,
+    /// The prepared model, shared by the episodes' runners (and a vector's copies).
+    model: Arc<MjModel>,
     cfg: EnvConfig,
     ticks_per_step: u32,
     /// Steps per episode (the run's duration over the control period).
@@ -174,11 +176,13 @@ impl Env {
             return Err(Error::input("the environment runs one gait at its designed ω₁: schedules, --speed, --speed-ramp and --auto-gait do not apply"));
         }
         let prepared = Arc::new(crate::prepare(spec)?);
-        Self::with_prepared(prepared, cfg)
+        let model = Arc::new(prepared.model.clone());
+        Self::with_prepared(prepared, model, cfg)
     }
 
-    /// An environment over an already prepared run (shared by the copies of a [`VecEnv`]).
-    pub fn with_prepared(prepared: Arc<Prepared>, cfg: EnvConfig) -> Result<Env> {
+    /// An environment over an already prepared run and its model (shared by the copies of a
+    /// [`VecEnv`]).
+    pub fn with_prepared(prepared: Arc<Prepared>, model: Arc<MjModel>, cfg: EnvConfig) -> Result<Env> {
         cfg.validate()?;
         let plan = &prepared.plan;
         let dt_ctrl = plan.timestep * plan.substeps as f64;
@@ -196,6 +200,7 @@ impl Env {
             record_error: None,
             sim: None,
             prepared,
+            model,
             cfg,
             ticks_per_step,
             max_steps,
@@ -228,11 +233,8 @@ impl Env {
     }
 
     /// The simulation of the episode in progress (`None` before the first reset).
-    pub fn sim(&self) -> Option<&Sim<'_>> {
-        self.sim.as_ref().map(|s| {
-            // SAFETY: shortening the borrow's lifetime to `self`'s, which owns the model.
-            unsafe { &*(s as *const Sim<'static> as *const Sim<'_>) }
-        })
+    pub fn sim(&self) -> Option<&Sim<Arc<MjModel>>> {
+        self.sim.as_ref()
     }
 
     /// Start an episode: the run from its standing pose, its CPG perturbed by `seed` (by the next
@@ -252,12 +254,7 @@ impl Env {
         self.sim = None;
         let mut plan = self.prepared.plan.clone();
         plan.seed = seed;
-        // SAFETY: the model lives in the `Arc<Prepared>` this environment holds for as long as the
-        // Sim exists (the Sim is dropped first: field order, and `self.sim = None` above before
-        // any replacement); an `Arc`'s contents never move. The 'static never leaves this type
-        // (`Env::sim` hands it out with `self`'s lifetime).
-        let model: &'static mujoco_rs::prelude::MjModel = unsafe { &*(&self.prepared.model as *const _) };
-        let mut sim = Sim::new(model, self.prepared.robot.clone(), plan)?;
+        let mut sim = Sim::shared(Arc::clone(&self.model), self.prepared.robot.clone(), plan)?;
         sim.controller.set_modulation(Some(Modulation::NONE));
         self.sim = Some(sim);
         self.step_count = 0;
@@ -268,7 +265,7 @@ impl Env {
             let sink = crate::record::mcap::McapSink { mcap: Some(path.clone()) };
             let mut rec = sink.recorder_send(true)?;
             let sim = self.sim.as_mut().expect("just set");
-            rec.begin(&crate::record::Scene::from_model(sim.model, &sim.robot), &self.prepared.meta)?;
+            rec.begin(&crate::record::Scene::from_model(sim.model(), &sim.robot), &self.prepared.meta)?;
             sim.record(rec.as_mut())?;
             self.next_record = 1.0 / self.prepared.plan.record_rate_hz;
             self.rec = Some((path, std::sync::Mutex::new(rec)));
@@ -457,10 +454,10 @@ impl VecEnv {
         // With `record_dir`, copy i records into its own folder `copy-II`.
         let cfg_of = |i: usize| EnvConfig { record_dir: cfg.record_dir.as_ref().map(|d| d.join(format!("copy-{i:02}"))), ..cfg.clone() };
         let first = Env::new(spec, cfg_of(0))?;
-        let prepared = first.prepared.clone();
+        let (prepared, model) = (first.prepared.clone(), first.model.clone());
         let mut envs = vec![first];
         for i in 1..n {
-            envs.push(Env::with_prepared(prepared.clone(), cfg_of(i))?);
+            envs.push(Env::with_prepared(prepared.clone(), Arc::clone(&model), cfg_of(i))?);
         }
         Ok(VecEnv { needs_reset: vec![true; n], envs })
     }

@@ -15,6 +15,8 @@
 
 use std::f64::consts::{PI, TAU};
 
+use crate::angle::wrap_pi;
+
 /// Foot trajectory parameters, SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Trajectory {
@@ -162,15 +164,6 @@ impl TwoLink {
         }
         [(j[1][1] * vx - j[0][1] * vz) / det, (-j[1][0] * vx + j[0][0] * vz) / det]
     }
-}
-
-/// Wrap an angle to (−π, π].
-pub fn wrap_pi(a: f64) -> f64 {
-    if a > -PI && a <= PI {
-        return a;
-    }
-    let w = (a + PI).rem_euclid(TAU) - PI;
-    if w <= -PI { w + TAU } else { w }
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! steps of a control tick (stage 4 of [`crate::sim`]). They allocate nothing.
 
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::traits::ModelType;
 
 use crate::error::{Error, Result};
 use crate::record::FootFrame;
@@ -22,13 +23,13 @@ pub const UNSTABLE_WARNINGS: [(MjtWarning, &str); 4] = [
 ];
 
 /// MuJoCo's counts of the [`UNSTABLE_WARNINGS`] now (compare later ones against them).
-pub fn warning_counts(data: &MjData<&MjModel>) -> [i32; 4] {
+pub fn warning_counts(data: &MjData<impl ModelType>) -> [i32; 4] {
     UNSTABLE_WARNINGS.map(|(w, _)| data.warning()[w as usize].number)
 }
 
 /// An [`Error::Physics`] when MuJoCo warned of instability since `warnings0`, the state is not
 /// finite, or a leg joint moves faster than `max_joint_speed` (rad/s).
-pub fn check_divergence(data: &MjData<&MjModel>, robot: &Robot, warnings0: &[i32; 4], max_joint_speed: f64) -> Result<()> {
+pub fn check_divergence(data: &MjData<impl ModelType>, robot: &Robot, warnings0: &[i32; 4], max_joint_speed: f64) -> Result<()> {
     let t = data.time();
     for ((w, what), n0) in UNSTABLE_WARNINGS.iter().zip(warnings0) {
         if data.warning()[*w as usize].number > *n0 {
@@ -51,7 +52,7 @@ pub fn check_divergence(data: &MjData<&MjModel>, robot: &Robot, warnings0: &[i32
 /// Foot contacts: fills `feet` (contact point and the ground's force on each foot, world frame)
 /// and returns the normal force per foot (N) and whether a non-foot part of the base touches the
 /// ground (a fall).
-pub fn foot_contacts(model: &MjModel, data: &MjData<&MjModel>, robot: &Robot, feet: &mut [FootFrame; 4]) -> ([f64; 4], bool) {
+pub fn foot_contacts(model: &MjModel, data: &MjData<impl ModelType>, robot: &Robot, feet: &mut [FootFrame; 4]) -> ([f64; 4], bool) {
     let mut normal = [0.0; 4];
     let mut body_contact = false;
     for f in feet.iter_mut() {
@@ -98,14 +99,14 @@ pub fn foot_contacts(model: &MjModel, data: &MjData<&MjModel>, robot: &Robot, fe
 }
 
 /// Base position (m) and orientation (w, x, y, z) from `qpos`.
-pub fn base_pose(data: &MjData<&MjModel>, robot: &Robot) -> ([f64; 3], [f64; 4]) {
+pub fn base_pose(data: &MjData<impl ModelType>, robot: &Robot) -> ([f64; 3], [f64; 4]) {
     let q = data.qpos();
     let b = robot.base_qpos;
     ([q[b], q[b + 1], q[b + 2]], [q[b + 3], q[b + 4], q[b + 5], q[b + 6]])
 }
 
 /// Base velocity along and across (left positive) the heading `yaw` (rad), m/s.
-pub fn planar_velocity(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> (f64, f64) {
+pub fn planar_velocity(data: &MjData<impl ModelType>, robot: &Robot, yaw: f64) -> (f64, f64) {
     let d = robot.base_dof;
     let (vx, vy) = (data.qvel()[d], data.qvel()[d + 1]);
     let (s, c) = yaw.sin_cos();
@@ -113,7 +114,7 @@ pub fn planar_velocity(data: &MjData<&MjModel>, robot: &Robot, yaw: f64) -> (f64
 }
 
 /// Yaw rate of the base (world z component of its angular velocity), rad/s.
-pub fn yaw_rate(data: &MjData<&MjModel>, robot: &Robot) -> f64 {
+pub fn yaw_rate(data: &MjData<impl ModelType>, robot: &Robot) -> f64 {
     // A free joint's angular velocity is in the body's own frame: turn it into the world's.
     let d = robot.base_dof;
     let w = &data.qvel()[d + 3..d + 6];
@@ -123,7 +124,7 @@ pub fn yaw_rate(data: &MjData<&MjModel>, robot: &Robot) -> f64 {
 
 /// Mechanical power of the leg joints, W: Σ|τ_i q̇_i| (absolute: negative work costs too) and
 /// Σ max(τ_i q̇_i, 0) (positive work only: negative work is not paid for, nor recovered).
-pub fn joint_power(data: &MjData<&MjModel>, robot: &Robot, tau: &[f64; 12]) -> (f64, f64) {
+pub fn joint_power(data: &MjData<impl ModelType>, robot: &Robot, tau: &[f64; 12]) -> (f64, f64) {
     let qvel = data.qvel();
     let (mut power, mut positive) = (0.0, 0.0);
     for i in 0..12 {

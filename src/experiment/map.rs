@@ -284,6 +284,57 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
     Ok(MapReport { rows, cheapest, crossings, scan, jobs, trials, wall_s: wall.elapsed().as_secs_f64() })
 }
 
+/// Gaits of the energy map the auto gait computes when it is given none.
+pub const AUTO_GAITS: [Gait; 6] = [Gait::Walk, Gait::Trot, Gait::Pace, Gait::Bound, Gait::GallopRotary, Gait::GallopTransverse];
+
+/// The energy map for `spec`'s robot over its speed ramp or the speeds its velocity command
+/// passes through (0.1 m/s steps), for the auto gait: read from the cache
+/// (`$XDG_CACHE_HOME/quadcpg/maps`, else `~/.cache/quadcpg/maps`) if this robot, config and
+/// range were mapped by this version before, else computed ([`AUTO_GAITS`], `progress` told)
+/// and cached. What it does is said through `progress.note`.
+pub fn cached_map(spec: &RunSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result<std::path::PathBuf> {
+    use std::path::PathBuf;
+    // The speeds to map: the ramp's, or those the velocity command passes through (its rows'
+    // planar speeds: a schedule is piecewise constant or linear between them).
+    let (lo, hi) = match (spec.speed_ramp, spec.command_timeline()?) {
+        (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
+        (Some(r), None) => (r.start.min(r.end), r.start.max(r.end)),
+        (None, Some(c)) => c.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v))),
+        (None, None) => return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s) or a velocity command (--cmd, --cmd-schedule)")),
+    };
+    let (lo, hi) = (((lo * 10.0).floor() / 10.0).max(0.1), (hi * 10.0).ceil() / 10.0);
+    // What the map depends on: the robot and its files, the config, the range, this version
+    // (the robot part keyed as a sweep trial is).
+    let robot = RunSpec {
+        model: spec.model.clone(),
+        robot: spec.robot.clone(),
+        config: spec.config.clone(),
+        overrides: spec.overrides.clone(),
+        no_floor: spec.no_floor,
+        ..RunSpec::default()
+    };
+    let names = AUTO_GAITS.map(|g| g.name());
+    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), super::shard::trial_key(&robot), names.join(","));
+    let dir = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir)
+        .join("quadcpg")
+        .join("maps");
+    let path = dir.join(format!("map-{:016x}.json", super::shard::fnv(key.as_bytes())));
+    if path.is_file() {
+        progress.note(&format!("auto gait: the energy map of this robot from the cache: {}", path.display()));
+        return Ok(path);
+    }
+    progress.note(&format!("auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})", names.join(", "), path.display()));
+    let mspec = MapSpec { gaits: AUTO_GAITS.to_vec(), speeds: Grid { start: lo, stop: hi, step: 0.1 }, run: RunSpec { duration: Some(20.0), ..robot }, jobs: None, scan_points: DEFAULT_SCAN_POINTS };
+    let report = map(&mspec, stop, progress)?;
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io("cannot create the map cache folder", &dir, e))?;
+    let text = serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?;
+    crate::output::write_atomic("gait map cache", &path, text.as_bytes())?;
+    Ok(path)
+}
+
 /// Per speed, the reached row with the lowest cost of transport.
 pub fn cheapest_per_speed(rows: &[MapRow], speeds: &[f64]) -> Vec<Cheapest> {
     speeds

@@ -15,6 +15,7 @@
 
 use mujoco_rs::mujoco_c::mjtDisableBit;
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 mod report;
@@ -63,9 +64,11 @@ pub enum Ending {
 /// bench keeps them to replay through bare `mj_step`).
 pub type StepHook<'a, 'h> = &'a mut (dyn FnMut(&[f64]) + 'h);
 
-pub struct Sim<'m> {
-    pub model: &'m MjModel,
-    pub data: MjData<&'m MjModel>,
+/// The runner, over a model held as `M`: borrowed (`&MjModel`, [`Sim::new`]: many runs of one
+/// prepared model, one per thread) or shared (`Arc<MjModel>`, [`Sim::shared`]: a runner that
+/// lives beside the model it runs, as the learning environment's).
+pub struct Sim<M: ModelType> {
+    pub data: MjData<M>,
     pub robot: Robot,
     pub plan: RunPlan,
     /// The pure part of the tick.
@@ -106,8 +109,27 @@ pub fn rpy(q: [f64; 4]) -> [f64; 3] {
     [roll, pitch, yaw]
 }
 
-impl<'m> Sim<'m> {
+impl<'m> Sim<&'m MjModel> {
+    /// A run of `plan` on `model` (prepared by [`crate::robot::model::prepare_model`]).
     pub fn new(model: &'m MjModel, robot: Robot, plan: RunPlan) -> Result<Self> {
+        Sim::with_model(model, robot, plan)
+    }
+}
+
+impl Sim<std::sync::Arc<MjModel>> {
+    /// [`Sim::new`] on a shared model.
+    pub fn shared(model: std::sync::Arc<MjModel>, robot: Robot, plan: RunPlan) -> Result<Self> {
+        Sim::with_model(model, robot, plan)
+    }
+}
+
+impl<M: ModelType> Sim<M> {
+    /// The model this runner runs.
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
+    fn with_model(model: M, robot: Robot, plan: RunPlan) -> Result<Self> {
         if model.opt().timestep != plan.timestep || model.opt().disableflags & mjtDisableBit::mjDSBL_AUTORESET as i32 == 0 {
             return Err(Error::runtime("internal: prepare the model with robot::model::prepare_model before Sim::new"));
         }
@@ -123,6 +145,7 @@ impl<'m> Sim<'m> {
         let mut controller = Controller::new(&plan, geometry, yaw0);
         let gain = std::array::from_fn(|i| {
             let a = robot.actuator[i];
+            let model = data.model();
             model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0]
         });
         let warnings0 = observe::warning_counts(&data);
@@ -137,7 +160,6 @@ impl<'m> Sim<'m> {
         let weight = robot.mass * crate::analysis::G;
         let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
         Ok(Sim {
-            model,
             data,
             robot,
             plan,
@@ -258,7 +280,7 @@ impl<'m> Sim<'m> {
 
     /// Foot forces, body contact, posture and power, fed to the analyzer.
     fn observe(&mut self) {
-        let (normal, body_contact) = observe::foot_contacts(self.model, &self.data, &self.robot, &mut self.feet);
+        let (normal, body_contact) = observe::foot_contacts(self.data.model(), &self.data, &self.robot, &mut self.feet);
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
         let (power, power_positive) = observe::joint_power(&self.data, &self.robot, &self.tau);
         let ground_z = self.plan.ground.height(base_pos[0], base_pos[1]);
@@ -335,7 +357,7 @@ impl<'m> Sim<'m> {
     pub fn run_with(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool, mut hook: Option<StepHook<'_, '_>>) -> Result<(Summary, Ending)> {
         let recording = rec.active();
         if recording {
-            rec.begin(&Scene::from_model(self.model, &self.robot), meta)?;
+            rec.begin(&Scene::from_model(self.data.model(), &self.robot), meta)?;
         }
         // `wall_s` is the simulation loop's time (with its per-frame recording work), not the
         // recorders' one-off start-up and finalization (`finish` below: draining, fsync).

@@ -142,7 +142,7 @@ pub(super) struct Boundary {
 }
 
 
-impl Sim<'_> {
+impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
     pub fn summary(&self, wall_s: f64, interrupted: bool) -> Summary {
         // Sim time as steps × timestep: MuJoCo's own clock has summed the step rounding
         // (4.999999999999671 for a 5 s run).

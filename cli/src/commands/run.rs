@@ -381,63 +381,29 @@ pub fn print_summary(s: &Summary) {
     }
 }
 
-/// Gaits of the energy map `--auto-gait` computes when no `--map` is given.
-pub const AUTO_GAITS: [Gait; 6] = [Gait::Walk, Gait::Trot, Gait::Pace, Gait::Bound, Gait::GallopRotary, Gait::GallopTransverse];
-
-/// The energy map for `spec`'s robot over its speed ramp (0.1 m/s steps): read from the cache
-/// (`$XDG_CACHE_HOME/quadcpg/maps`, else `~/.cache/quadcpg/maps`) if this robot, config and
-/// range were mapped by this version before, else computed (with a progress bar) and cached.
+/// The energy map for `spec`'s robot (the library's cache, [`quadcpg::experiment::map::cached_map`])
+/// with a progress bar; its notes on stderr unless `quiet`.
 fn cached_map(spec: &RunSpec, quiet: bool) -> Result<PathBuf> {
-    use quadcpg::experiment::map::{map, MapSpec, DEFAULT_SCAN_POINTS};
-    // The speeds to map: the ramp's, or those the velocity command passes through (its rows'
-    // planar speeds: a schedule is piecewise constant or linear between them).
-    let (lo, hi) = match (spec.speed_ramp, spec.command_timeline()?) {
-        (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
-        (Some(r), None) => (r.start.min(r.end), r.start.max(r.end)),
-        (None, Some(c)) => c.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v))),
-        (None, None) => return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s) or a velocity command (--cmd, --cmd-schedule)")),
-    };
-    let (lo, hi) = (((lo * 10.0).floor() / 10.0).max(0.1), (hi * 10.0).ceil() / 10.0);
-    // What the map depends on: the robot and its files, the config, the range, this version
-    // (the robot part keyed as a sweep trial is).
-    let robot = RunSpec {
-        model: spec.model.clone(),
-        robot: spec.robot.clone(),
-        config: spec.config.clone(),
-        overrides: spec.overrides.clone(),
-        no_floor: spec.no_floor,
-        ..RunSpec::default()
-    };
-    let key = format!("{}|{}|{lo}|{hi}|{}", env!("CARGO_PKG_VERSION"), quadcpg::experiment::shard::trial_key(&robot), AUTO_GAITS.map(|g| g.name()).join(","));
-    let dir = std::env::var_os("XDG_CACHE_HOME")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
-        .unwrap_or_else(std::env::temp_dir)
-        .join("quadcpg")
-        .join("maps");
-    let path = dir.join(format!("map-{:016x}.json", quadcpg::experiment::shard::fnv(key.as_bytes())));
-    if path.is_file() {
-        if !quiet {
-            eprintln!("quadcpg: note: auto gait: the energy map of this robot from the cache: {}", path.display());
+    use quadcpg::experiment::Progress;
+    struct Notes<'a> {
+        bar: &'a super::Bar,
+        quiet: bool,
+    }
+    impl Progress for Notes<'_> {
+        fn start(&self, total: u64) {
+            self.bar.start(total);
         }
-        return Ok(path);
+        fn advance(&self, n: u64) {
+            self.bar.advance(n);
+        }
+        fn note(&self, text: &str) {
+            if !self.quiet {
+                self.bar.note(&format!("quadcpg: note: {text}"));
+            }
+        }
     }
-    if !quiet {
-        eprintln!("quadcpg: note: auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})", AUTO_GAITS.map(|g| g.name()).join(", "), path.display());
-    }
-    let mspec = MapSpec {
-        gaits: AUTO_GAITS.to_vec(),
-        speeds: quadcpg::spec::Grid { start: lo, stop: hi, step: 0.1 },
-        run: RunSpec { duration: Some(20.0), ..robot },
-        jobs: None,
-        scan_points: DEFAULT_SCAN_POINTS,
-    };
     let bar = super::Bar::new("map trials");
-    let report = map(&mspec, &super::stop_flag(), &bar);
+    let path = quadcpg::experiment::map::cached_map(spec, &super::stop_flag(), &Notes { bar: &bar, quiet });
     bar.finish();
-    let report = report?;
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io("cannot create the map cache folder", &dir, e))?;
-    let text = serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?;
-    output::write_atomic("gait map cache", &path, text.as_bytes())?;
-    Ok(path)
+    path
 }

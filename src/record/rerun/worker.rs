@@ -138,16 +138,6 @@ fn path(prefix: &str, name: &str) -> EntityPath {
     EntityPath::new(parts)
 }
 
-/// Wrap an angle to (−π, π].
-fn wrap_pi(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + TAU
-    } else {
-        w
-    }
-}
-
 /// An infinite plane lying on z = 0, which the viewer's ground grid draws.
 fn is_ground_grid(pos: [f64; 3], quat: [f64; 4], half: [f64; 2]) -> bool {
     let infinite = half.iter().all(|&h| h >= crate::record::scene::INFINITE_PLANE_HALF);
@@ -434,7 +424,7 @@ impl Worker {
         scalars(&paths.measured, 4, &|r, v| v.extend((0..4).map(|l| r.measured_phase[l] + PHASE_ROW * (3 - l) as f64)))?;
         scalars(&paths.feedback, 4, &|r, v| v.extend(r.feedback))?;
         // Drawn within ±π of its target, so that a locked difference of π does not jump between ±π.
-        scalars(&paths.diff, 3, &|r, v| v.extend((0..3).map(|d| r.target_diffs[d] + wrap_pi(r.phase_diffs[d] - r.target_diffs[d]))))?;
+        scalars(&paths.diff, 3, &|r, v| v.extend((0..3).map(|d| r.target_diffs[d] + crate::angle::wrap_pi(r.phase_diffs[d] - r.target_diffs[d]))))?;
         scalars(&paths.target, 3, &|r, v| v.extend(r.target_diffs))?;
         for (l, leg) in paths.joints.iter().enumerate() {
             let j = 3 * l..3 * l + 3;
