@@ -97,8 +97,7 @@ class CpgEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        obs = self._env.reset(_seed_of(seed))
-        return np.frombuffer(obs, np.float32).copy(), {}
+        return self._env.reset(_seed_of(seed)), {}
 
     @property
     def recordings(self) -> list[str]:
@@ -112,8 +111,8 @@ class CpgEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (ACTION_DIM,):
             raise ValueError(f"action: expected {ACTION_DIM} numbers, got shape {np.shape(action)}")
-        obs, reward, terminated, truncated, info = self._env.step(a.tobytes())
-        return np.frombuffer(obs, np.float32).copy(), float(reward), bool(terminated), bool(truncated), info
+        obs, reward, terminated, truncated, info = self._env.step(a)
+        return obs, float(reward), bool(terminated), bool(truncated), info
 
 
 class CpgVecEnv(VectorEnv):
@@ -141,23 +140,15 @@ class CpgVecEnv(VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
-        obs = self._env.reset(_seed_of(seed))
-        return np.frombuffer(obs, np.float32).reshape(self.num_envs, OBS_DIM).copy(), {}
+        return self._env.reset(_seed_of(seed)), {}
 
     def step(self, actions):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, ACTION_DIM):
             raise ValueError(f"actions: expected shape ({self.num_envs}, {ACTION_DIM}), got {a.shape}")
-        obs, rew, term, trunc, speed = self._env.step(np.ascontiguousarray(a).tobytes())
-        n = self.num_envs
-        infos = {"forward_speed_mps": np.frombuffer(speed, np.float64).copy(), "_forward_speed_mps": np.ones(n, dtype=bool)}
-        return (
-            np.frombuffer(obs, np.float32).reshape(n, OBS_DIM).copy(),
-            np.frombuffer(rew, np.float64).copy(),
-            np.frombuffer(term, np.uint8).astype(bool),
-            np.frombuffer(trunc, np.uint8).astype(bool),
-            infos,
-        )
+        obs, rew, term, trunc, speed = self._env.step(a)
+        infos = {"forward_speed_mps": speed, "_forward_speed_mps": np.ones(self.num_envs, dtype=bool)}
+        return obs, rew, term, trunc, infos
 
 
 # `gymnasium.make("quadcpg/Cpg-v0", gait="walk", ...)`.

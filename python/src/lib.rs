@@ -10,7 +10,8 @@
 
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyBytes, PyDict, PyList, PyString, PyTuple};
+use numpy::PyArrayMethods;
+use pyo3::types::{PyBool, PyDict, PyList, PyString, PyTuple};
 use std::path::PathBuf;
 use std::str::FromStr;
 use std::sync::atomic::AtomicBool;
@@ -30,9 +31,28 @@ fn err(e: quadcpg::Error) -> PyErr {
     }
 }
 
+/// A report (its JSON value: non-finite numbers are `None`, as in the CLI's JSON) as Python
+/// objects: dicts, lists, floats, ints, strings, bools and `None`, built directly.
 fn to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<PyObject> {
-    let text = serde_json::to_string(v).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None(),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any().unbind(),
+        Value::Number(n) => match (n.as_u64(), n.as_i64()) {
+            (Some(u), _) => u.into_pyobject(py)?.into_any().unbind(),
+            (None, Some(i)) => i.into_pyobject(py)?.into_any().unbind(),
+            _ => n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any().unbind(),
+        },
+        Value::String(t) => t.into_pyobject(py)?.into_any().unbind(),
+        Value::Array(a) => PyList::new(py, a.iter().map(|x| to_py(py, x)).collect::<PyResult<Vec<_>>>()?)?.into_any().unbind(),
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, to_py(py, x)?)?;
+            }
+            d.into_any().unbind()
+        }
+    })
 }
 
 /// One keyword argument's value.
@@ -337,25 +357,29 @@ fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(RunSpec, EnvConfig)
     Ok((spec, cfg))
 }
 
-fn f32_bytes<'py>(py: Python<'py>, x: &[f64]) -> Bound<'py, PyBytes> {
-    let mut b = Vec::with_capacity(4 * x.len());
-    for v in x {
-        b.extend_from_slice(&(*v as f32).to_ne_bytes());
+/// Observations as a float32 NumPy array: flat, or `rows` × the rest.
+fn f32_array<'py>(py: Python<'py>, x: &[f64], rows: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+    let v: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+    let a = numpy::PyArray1::from_vec(py, v);
+    match rows {
+        Some(r) if r > 0 => Ok(a.reshape([r, x.len() / r])?.into_any()),
+        _ => Ok(a.into_any()),
     }
-    PyBytes::new(py, &b)
 }
 
-fn f64s(bytes: &[u8], what: &str) -> PyResult<Vec<f64>> {
-    if bytes.len() % 8 != 0 {
-        return Err(PyValueError::new_err(format!("{what}: expected float64 bytes, got {} bytes", bytes.len())));
-    }
-    Ok(bytes.chunks_exact(8).map(|c| f64::from_ne_bytes(c.try_into().unwrap())).collect())
+/// Actions from any array-like of numbers (float64, C order), as a flat vector.
+fn f64_vec(a: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let np = a.py().import("numpy")?;
+    let arr = np.call_method1("ascontiguousarray", (a, "float64")).map_err(|e| PyValueError::new_err(format!("{what}: not an array of numbers ({e})")))?;
+    let arr = arr.downcast::<numpy::PyArrayDyn<f64>>().map_err(|_| PyValueError::new_err(format!("{what}: not an array of numbers")))?;
+    let ro = arr.readonly();
+    Ok(ro.as_slice().map_err(|e| PyValueError::new_err(format!("{what}: {e}")))?.to_vec())
 }
 
 /// The core of `quadcpg.CpgEnv`: `Env(gait="trot", duration=20, control_dt=0.02, target_speed=0.5,
 /// speed_tolerance=0.25, energy_weight=0.1, amplitude_range=0.5, frequency_range=0.3, **run_flags,
-/// config=None)`. Observations come back as float32 bytes, actions go in as float64 bytes (the
-/// Python class wraps both in NumPy).
+/// config=None)`. Observations come back as float32 NumPy arrays; actions go in as any array of
+/// numbers.
 #[pyclass(module = "quadcpg._core")]
 struct Env {
     inner: quadcpg::env::Env,
@@ -371,17 +395,17 @@ impl Env {
         Ok(Env { inner })
     }
 
-    /// Start an episode; returns the first observation (float32 bytes).
+    /// Start an episode; returns the first observation (float32 array).
     #[pyo3(signature = (seed=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyBytes>> {
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyAny>> {
         let inner = &mut self.inner;
         let obs = py.allow_threads(|| inner.reset(seed)).map_err(err)?;
-        Ok(f32_bytes(py, &obs))
+        f32_array(py, &obs, None)
     }
 
-    /// One control period: (obs bytes, reward, terminated, truncated, info).
-    fn step<'py>(&mut self, py: Python<'py>, action: &[u8]) -> PyResult<(Bound<'py, PyBytes>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let a = f64s(action, "action")?;
+    /// One control period: (obs, reward, terminated, truncated, info).
+    fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let a = f64_vec(action, "action")?;
         let a: [f64; ACTION_DIM] = a.try_into().map_err(|a: Vec<f64>| PyValueError::new_err(format!("action: expected {ACTION_DIM} numbers, got {}", a.len())))?;
         let inner = &mut self.inner;
         let (obs, st) = py.allow_threads(|| inner.step(&a)).map_err(err)?;
@@ -394,7 +418,7 @@ impl Env {
         if let Some(e) = &st.info.physics_error {
             info.set_item("physics_error", e)?;
         }
-        Ok((f32_bytes(py, &obs), st.reward, st.terminated, st.truncated, info))
+        Ok((f32_array(py, &obs, None)?, st.reward, st.terminated, st.truncated, info))
     }
 
     /// The control period, s.
@@ -456,25 +480,26 @@ impl VecEnv {
         Ok(VecEnv { inner })
     }
 
-    /// Reset every copy (copy i with `seed + i`); returns `num_envs × obs_dim` float32 bytes.
+    /// Reset every copy (copy i with `seed + i`); returns a `num_envs × obs_dim` float32 array.
     #[pyo3(signature = (seed=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyBytes>> {
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<Bound<'py, PyAny>> {
         let inner = &mut self.inner;
         let obs = py.allow_threads(|| inner.reset(seed)).map_err(err)?;
-        Ok(f32_bytes(py, &obs))
+        f32_array(py, &obs, Some(inner.len()))
     }
 
-    /// Step every copy with its row of `actions` (float64 bytes, `num_envs × action_dim`):
-    /// (obs f32 bytes, rewards f64 bytes, terminated bytes, truncated bytes, forward speeds f64
-    /// bytes).
+    /// Step every copy with its row of `actions` (`num_envs × action_dim` numbers): (obs
+    /// float32 `num_envs × obs_dim`, rewards float64, terminated bool, truncated bool, forward
+    /// speeds float64), NumPy arrays.
     #[allow(clippy::type_complexity)]
-    fn step<'py>(&mut self, py: Python<'py>, actions: &[u8]) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
-        let a = f64s(actions, "actions")?;
+    fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let a = f64_vec(actions, "actions")?;
         let inner = &mut self.inner;
+        let n = inner.len();
         let out = py.allow_threads(|| inner.step(&a)).map_err(err)?;
-        let f64_bytes = |x: &[f64]| PyBytes::new(py, &x.iter().flat_map(|v| v.to_ne_bytes()).collect::<Vec<u8>>());
-        let bools = |x: &[bool]| PyBytes::new(py, &x.iter().map(|&b| b as u8).collect::<Vec<u8>>());
-        Ok((f32_bytes(py, &out.obs), f64_bytes(&out.reward), bools(&out.terminated), bools(&out.truncated), f64_bytes(&out.forward_speed_mps)))
+        let f64s = |x: &[f64]| numpy::PyArray1::from_slice(py, x).into_any();
+        let bools = |x: &[bool]| numpy::PyArray1::from_slice(py, x).into_any();
+        Ok((f32_array(py, &out.obs, Some(n))?, f64s(&out.reward), bools(&out.terminated), bools(&out.truncated), f64s(&out.forward_speed_mps)))
     }
 
     #[getter]
