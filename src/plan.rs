@@ -145,10 +145,11 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         (None, None) => RobotMap::builtin(),
         (None, Some(p)) => crate::robot::discover::discover(&model).map_err(|e| Error::input(format!("{e}: {}", p.display())))?,
     };
-    let timestep = model_file::prepare_model(&mut model, spec.timestep.or(cfg.sim.timestep)).map_err(|e| match spec.timestep {
-        Some(_) => Error::input(e.to_string().replacen("sim.timestep", "--timestep", 1)),
-        None => e,
-    })?;
+    let timestep_given = match (spec.timestep, cfg.sim.timestep) {
+        (Some(dt), _) => Some((dt, "--timestep")),
+        (None, dt) => dt.map(|dt| (dt, "sim.timestep")),
+    };
+    let timestep = model_file::prepare_model(&mut model, timestep_given)?;
     if !(1e-6..=0.05).contains(&timestep) {
         return Err(Error::input(format!("--timestep (sim.timestep) must be in [1e-6, 0.05] s, got {timestep:?}")));
     }
@@ -192,7 +193,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         let ipos = model.body_ipos()[robot.base_body];
         let edits = ModelEdits { floor: add_floor, ground: &ground, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
         model = model_file::load_model_edited(spec.model.as_deref(), &edits)?;
-        model_file::prepare_model(&mut model, Some(timestep))?;
+        model_file::prepare_model(&mut model, Some((timestep, "--timestep")))?;
         if spec.model.is_some() {
             crate::robot::bind::to_torque_motors(&mut model, &map);
         }

@@ -75,12 +75,13 @@ fn add_floor(spec: &mut MjSpec) {
         .with_name(ADDED_FLOOR);
 }
 
-/// Set the physics timestep (s, `None` keeps the model's) and make divergence an error instead
-/// of MuJoCo's silent reset. Call once before sharing the model between [`Sim`]s.
-pub fn prepare_model(model: &mut MjModel, timestep: Option<f64>) -> Result<f64> {
+/// Set the physics timestep (s, `None` keeps the model's; the name of where it came from, for
+/// the error) and make divergence an error instead of MuJoCo's silent reset. Call once before
+/// sharing the model between [`crate::sim::Sim`]s.
+pub fn prepare_model(model: &mut MjModel, timestep: Option<(f64, &str)>) -> Result<f64> {
     let opt = model.opt_mut();
-    if let Some(dt) = timestep {
-        crate::error::positive("sim.timestep", dt)?;
+    if let Some((dt, name)) = timestep {
+        crate::error::positive(name, dt)?;
         opt.timestep = dt;
     }
     opt.disableflags |= mjtDisableBit::mjDSBL_AUTORESET as i32;
