@@ -424,6 +424,31 @@ fn stage_blend(desc: &RobotDesc, g: Gait, omega1: f64, cfg: &ConfigFile, base: &
     Ok(Blend::new(&d, &p))
 }
 
+/// The reference robot: the built-in model bound, its description, and how far its feet sink
+/// under the sink-measuring PD ([`crate::robot::desc::foot_sink`]), m. Every other robot is scaled
+/// from it; it is loaded and measured once per process (it depends on nothing but the built-in
+/// model), not once per prepared run.
+struct Reference {
+    robot: Robot,
+    desc: RobotDesc,
+    foot_sink_m: f64,
+}
+
+fn reference() -> Result<&'static Reference> {
+    static REFERENCE: std::sync::OnceLock<std::result::Result<Reference, String>> = std::sync::OnceLock::new();
+    REFERENCE
+        .get_or_init(|| {
+            use crate::robot::reference::{FOOT_SINK_KD, FOOT_SINK_KP};
+            let model = model_file::load_model(None).map_err(|e| e.to_string())?;
+            let robot = Robot::bind(&model, &RobotMap::builtin()).map_err(|e| e.to_string())?;
+            let desc = RobotDesc::builtin(&robot);
+            let foot_sink_m = crate::robot::desc::foot_sink(&model, &robot, FOOT_SINK_KP, FOOT_SINK_KD);
+            Ok(Reference { robot, desc, foot_sink_m })
+        })
+        .as_ref()
+        .map_err(|e| Error::runtime(format!("the built-in reference model: {e}")))
+}
+
 /// The description of the bound robot: the built-in model's own, or another model's scaled
 /// against the built-in one (bound once more here to measure it).
 fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc> {
@@ -433,9 +458,7 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
     if spec.model.is_none() && spec.payload.is_none() {
         return Ok(RobotDesc::builtin(robot));
     }
-    let builtin = model_file::load_model(None)?;
-    let builtin_robot = Robot::bind(&builtin, &RobotMap::builtin())?;
-    let reference = RobotDesc::builtin(&builtin_robot);
+    let Reference { robot: builtin_robot, desc: reference, foot_sink_m: builtin_sink } = reference()?;
     let mut name = match &spec.model {
         Some(path) => path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
         None => reference.name.clone(),
@@ -443,19 +466,19 @@ fn describe(spec: &RunSpec, model: &MjModel, robot: &Robot) -> Result<RobotDesc>
     if let Some(kg) = spec.payload {
         name.push_str(&format!(" + {kg} kg payload"));
     }
-    let mut desc = RobotDesc::scaled(&name, robot, &reference);
+    let mut desc = RobotDesc::scaled(&name, robot, reference);
     if let Some(s) = desc.similarity {
         // Another model's walks get the stiffness margin; the built-in model with a payload
         // keeps its own rows', tuned on it (none).
         if spec.model.is_some() {
-            desc.walk_stiffness = crate::robot::desc::walk_stiffness(robot, &builtin_robot, &s);
-            desc.trot_stiffness = crate::robot::desc::trot_stiffness(robot, &builtin_robot, &s);
+            desc.walk_stiffness = crate::robot::desc::walk_stiffness(robot, builtin_robot, &s);
+            desc.trot_stiffness = crate::robot::desc::trot_stiffness(robot, builtin_robot, &s);
         }
         // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
         use crate::robot::desc::foot_sink;
         use crate::robot::reference::{FOOT_SINK_KD, FOOT_SINK_KP};
         desc.foot_sink_m = foot_sink(model, robot, s.stiffness(FOOT_SINK_KP), s.damping(FOOT_SINK_KD));
-        desc.step_height_extra_m = (desc.foot_sink_m - s.length(foot_sink(&builtin, &builtin_robot, FOOT_SINK_KP, FOOT_SINK_KD))).max(0.0);
+        desc.step_height_extra_m = (desc.foot_sink_m - s.length(*builtin_sink)).max(0.0);
     }
     Ok(desc)
 }
