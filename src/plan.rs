@@ -105,103 +105,8 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     }
     .merged(&spec.overrides);
     let gait = spec.gait;
-    // ω₁ itself, when the user gives it (a flag wins over the config file).
-    let omega1_user = match (spec.omega1, cfg.gait.omega1) {
-        (Some(w), _) => Some(positive("--omega1", w)?),
-        (None, Some(w)) => Some(positive("gait.omega1", w)?),
-        (None, None) => None,
-    };
-    let duration = spec.duration.or(cfg.sim.duration).unwrap_or(DEFAULT_DURATION_S);
-    let duration_name = if spec.duration.is_none() && cfg.sim.duration.is_some() { "sim.duration" } else { "--duration" };
-    positive(duration_name, duration)?;
-    if duration > 1.0e6 {
-        return Err(Error::input(format!("{duration_name} must be at most 1e6 s, got {duration}")));
-    }
-    let substeps = spec.substeps.or(cfg.sim.substeps).unwrap_or(1);
-    if substeps == 0 {
-        return Err(Error::input("--substeps (sim.substeps) must be an integer >= 1"));
-    }
-    let seed = spec.seed.or(cfg.sim.seed).unwrap_or(DEFAULT_SEED);
-    let rate = cfg.record.rate_hz.unwrap_or(50.0);
-    positive("record.rate_hz", rate)?;
-    let initial_amplitude = cfg.cpg.initial_amplitude.unwrap_or(0.1);
-    if !(initial_amplitude > 0.0 && initial_amplitude <= 1.0) {
-        return Err(Error::input(format!("cpg.initial_amplitude must be in (0, 1], got {initial_amplitude}")));
-    }
-
-    // The robot, bound before the presets: they depend on its size.
-    let file_map = match &spec.robot {
-        Some(p) => Some(RobotMap::from_file(p)?),
-        None => None,
-    };
-    if spec.robot.is_some() && spec.model.is_none() {
-        return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
-    }
-    let mut model = model_file::load_model(spec.model.as_deref())?;
-    // The parts: named by the mapping file, the built-in model's names, or found from the
-    // kinematic tree of another model.
-    let map = match (file_map, &spec.model) {
-        (Some(m), _) => m,
-        (None, None) => RobotMap::builtin(),
-        (None, Some(p)) => crate::robot::discover::discover(&model).map_err(|e| Error::input(format!("{e}: {}", p.display())))?,
-    };
-    let timestep_given = match (spec.timestep, cfg.sim.timestep) {
-        (Some(dt), _) => Some((dt, "--timestep")),
-        (None, dt) => dt.map(|dt| (dt, "sim.timestep")),
-    };
-    let timestep = model_file::prepare_model(&mut model, timestep_given)?;
-    if !(1e-6..=0.05).contains(&timestep) {
-        return Err(Error::input(format!("--timestep (sim.timestep) must be in [1e-6, 0.05] s, got {timestep:?}")));
-    }
-    let control_period = timestep * substeps as f64;
-    if control_period > 0.05 {
-        return Err(Error::input(format!("--timestep × --substeps (the control period) must be at most 0.05 s, got {control_period} s")));
-    }
-    if duration < control_period {
-        return Err(Error::input(format!("--duration ({duration} s) must be at least one control period ({control_period} s)")));
-    }
-    let mut notes = Vec::new();
-    if spec.model.is_some() {
-        notes.extend(crate::robot::bind::to_torque_motors(&mut model, &map));
-    }
-    let bind = |model: &MjModel| {
-        Robot::bind(model, &map).map_err(|e| match &spec.model {
-            Some(p) => Error::input(format!("{e}: {}", p.display())),
-            None => e,
-        })
-    };
-    let mut robot = bind(&model)?;
-    // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
-    // to −1.94 m", exit 0). Add a plane unless asked not to.
-    let ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));
-    let mut add_floor = false;
-    if let (false, Some(path)) = (ground, &spec.model) {
-        if spec.no_floor {
-            notes.push(format!("the model has no ground and --no-floor keeps it so: the robot will fall: {}", path.display()));
-        } else {
-            add_floor = true;
-            notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
-        }
-    }
-    // The scene's edits: terrain and payload are built into the model; friction is
-    // set on the compiled one.
-    let payload = spec.payload.map(crate::disturb::check_payload).transpose()?;
-    let friction = spec.friction.map(crate::disturb::check_friction).transpose()?;
-    let terrain = spec.terrain;
-    let ground = std::sync::Arc::new(terrain.ground());
-    if add_floor || !terrain.is_flat() || payload.is_some() {
-        let ipos = model.body_ipos()[robot.base_body];
-        let edits = ModelEdits { floor: add_floor, ground: &ground, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
-        model = model_file::load_model_edited(spec.model.as_deref(), &edits)?;
-        model_file::prepare_model(&mut model, Some((timestep, "--timestep")))?;
-        if spec.model.is_some() {
-            crate::robot::bind::to_torque_motors(&mut model, &map);
-        }
-        robot = bind(&model)?;
-    }
-    if let Some(mu) = friction {
-        crate::disturb::set_friction(&mut model, mu);
-    }
+    let RunTiming { omega1_user, duration, substeps, seed, rate, initial_amplitude } = run_timing(spec, &cfg)?;
+    let LoadedRobot { model, robot, timestep, notes, ground, payload, friction } = load_robot(spec, &cfg, duration, substeps)?;
     let desc = describe(spec, &model, &robot)?;
 
     let mut preset = desc.preset(gait);
@@ -211,7 +116,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
     let mut preset_schedule = preset_schedule(&desc, gait, &cfg)?;
     // Terrain with steps or relief (stairs, rough ground): the swing clears twice its height
     // unless the config sets the step height.
-    let relief = terrain.relief_m();
+    let relief = spec.terrain.relief_m();
     if relief > 0.0 && cfg.gait.step_height.is_none() {
         preset.step_height = preset.step_height.max(2.0 * relief);
         if let Some(s) = &mut preset_schedule {
@@ -328,6 +233,135 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         rate_hz: rate,
     };
     Ok(Prepared { model, robot, plan, meta, notes })
+}
+
+/// The run's times and counts, from the spec over the config file, each checked: ω₁ when the
+/// user gives it, the duration, substeps, seed, recording rate and the soft start's amplitude.
+struct RunTiming {
+    omega1_user: Option<f64>,
+    duration: f64,
+    substeps: u32,
+    seed: u64,
+    rate: f64,
+    initial_amplitude: f64,
+}
+
+fn run_timing(spec: &RunSpec, cfg: &ConfigFile) -> Result<RunTiming> {
+    // ω₁ itself, when the user gives it (a flag wins over the config file).
+    let omega1_user = match (spec.omega1, cfg.gait.omega1) {
+        (Some(w), _) => Some(positive("--omega1", w)?),
+        (None, Some(w)) => Some(positive("gait.omega1", w)?),
+        (None, None) => None,
+    };
+    let duration = spec.duration.or(cfg.sim.duration).unwrap_or(DEFAULT_DURATION_S);
+    let duration_name = if spec.duration.is_none() && cfg.sim.duration.is_some() { "sim.duration" } else { "--duration" };
+    positive(duration_name, duration)?;
+    if duration > 1.0e6 {
+        return Err(Error::input(format!("{duration_name} must be at most 1e6 s, got {duration}")));
+    }
+    let substeps = spec.substeps.or(cfg.sim.substeps).unwrap_or(1);
+    if substeps == 0 {
+        return Err(Error::input("--substeps (sim.substeps) must be an integer >= 1"));
+    }
+    let seed = spec.seed.or(cfg.sim.seed).unwrap_or(DEFAULT_SEED);
+    let rate = cfg.record.rate_hz.unwrap_or(50.0);
+    positive("record.rate_hz", rate)?;
+    let initial_amplitude = cfg.cpg.initial_amplitude.unwrap_or(0.1);
+    if !(initial_amplitude > 0.0 && initial_amplitude <= 1.0) {
+        return Err(Error::input(format!("cpg.initial_amplitude must be in (0, 1], got {initial_amplitude}")));
+    }
+
+    Ok(RunTiming { omega1_user, duration, substeps, seed, rate, initial_amplitude })
+}
+
+/// The robot of a run, loaded once and edited once: the model (the built-in one or the spec's
+/// MJCF, with its floor, terrain and payload built in, the timestep set, friction applied), the
+/// parts bound, the notes for the user, the ground and the checked payload and friction.
+struct LoadedRobot {
+    model: MjModel,
+    robot: Robot,
+    timestep: f64,
+    notes: Vec<String>,
+    ground: std::sync::Arc<crate::terrain::Ground>,
+    payload: Option<f64>,
+    friction: Option<f64>,
+}
+
+fn load_robot(spec: &RunSpec, cfg: &ConfigFile, duration: f64, substeps: u32) -> Result<LoadedRobot> {
+    // The robot, bound before the presets: they depend on its size.
+    let file_map = match &spec.robot {
+        Some(p) => Some(RobotMap::from_file(p)?),
+        None => None,
+    };
+    if spec.robot.is_some() && spec.model.is_none() {
+        return Err(Error::input("--robot needs --model: the mapping names parts of another MJCF"));
+    }
+    let mut model = model_file::load_model(spec.model.as_deref())?;
+    // The parts: named by the mapping file, the built-in model's names, or found from the
+    // kinematic tree of another model.
+    let map = match (file_map, &spec.model) {
+        (Some(m), _) => m,
+        (None, None) => RobotMap::builtin(),
+        (None, Some(p)) => crate::robot::discover::discover(&model).map_err(|e| Error::input(format!("{e}: {}", p.display())))?,
+    };
+    let timestep_given = match (spec.timestep, cfg.sim.timestep) {
+        (Some(dt), _) => Some((dt, "--timestep")),
+        (None, dt) => dt.map(|dt| (dt, "sim.timestep")),
+    };
+    let timestep = model_file::prepare_model(&mut model, timestep_given)?;
+    if !(1e-6..=0.05).contains(&timestep) {
+        return Err(Error::input(format!("--timestep (sim.timestep) must be in [1e-6, 0.05] s, got {timestep:?}")));
+    }
+    let control_period = timestep * substeps as f64;
+    if control_period > 0.05 {
+        return Err(Error::input(format!("--timestep × --substeps (the control period) must be at most 0.05 s, got {control_period} s")));
+    }
+    if duration < control_period {
+        return Err(Error::input(format!("--duration ({duration} s) must be at least one control period ({control_period} s)")));
+    }
+    let mut notes = Vec::new();
+    if spec.model.is_some() {
+        notes.extend(crate::robot::bind::to_torque_motors(&mut model, &map));
+    }
+    let bind = |model: &MjModel| {
+        Robot::bind(model, &map).map_err(|e| match &spec.model {
+            Some(p) => Error::input(format!("{e}: {}", p.display())),
+            None => e,
+        })
+    };
+    let mut robot = bind(&model)?;
+    // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
+    // to −1.94 m", exit 0). Add a plane unless asked not to.
+    let ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));
+    let mut add_floor = false;
+    if let (false, Some(path)) = (ground, &spec.model) {
+        if spec.no_floor {
+            notes.push(format!("the model has no ground and --no-floor keeps it so: the robot will fall: {}", path.display()));
+        } else {
+            add_floor = true;
+            notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
+        }
+    }
+    // The scene's edits: terrain and payload are built into the model; friction is
+    // set on the compiled one.
+    let payload = spec.payload.map(crate::disturb::check_payload).transpose()?;
+    let friction = spec.friction.map(crate::disturb::check_friction).transpose()?;
+    let terrain = spec.terrain;
+    let ground = std::sync::Arc::new(terrain.ground());
+    if add_floor || !terrain.is_flat() || payload.is_some() {
+        let ipos = model.body_ipos()[robot.base_body];
+        let edits = ModelEdits { floor: add_floor, ground: &ground, payload: payload.map(|kg| (map.base.as_str(), ipos, kg)) };
+        model = model_file::load_model_edited(spec.model.as_deref(), &edits)?;
+        model_file::prepare_model(&mut model, Some((timestep, "--timestep")))?;
+        if spec.model.is_some() {
+            crate::robot::bind::to_torque_motors(&mut model, &map);
+        }
+        robot = bind(&model)?;
+    }
+    if let Some(mu) = friction {
+        crate::disturb::set_friction(&mut model, mu);
+    }
+    Ok(LoadedRobot { model, robot, timestep, notes, ground, payload, friction })
 }
 
 /// The leg mapping of `gait` as a function of ω₁ (its speed anchors for this robot, the
