@@ -38,7 +38,7 @@ use rayon::prelude::*;
 
 use crate::control::Modulation;
 use crate::error::{Error, Result};
-use crate::observe;
+use crate::sim::observe;
 use crate::plan::Prepared;
 use crate::sim::Sim;
 use crate::spec::RunSpec;

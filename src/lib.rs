@@ -13,17 +13,14 @@
 
 pub mod analysis;
 pub mod angle;
-pub mod command;
 pub mod config;
 pub mod control;
 pub mod cpg;
-pub mod disturb;
 pub mod env;
 pub mod error;
 pub mod experiment;
 pub mod gait;
 pub mod leg;
-pub mod observe;
 pub mod output;
 pub mod pd;
 pub mod plan;
@@ -33,7 +30,7 @@ pub mod robot;
 pub mod schedule;
 pub mod sim;
 pub mod spec;
-pub mod terrain;
+pub mod world;
 
 pub use experiment::{bench, sweep, tune, BenchSpec, Progress, SweepSpec, TuneSpec};
 pub use plan::{prepare, Prepared};

@@ -78,19 +78,19 @@ pub struct RunPlan {
     /// `preset` is its value at the design's ω₁, and speed control follows it as ω₁ moves.
     pub preset_schedule: Option<crate::schedule::PresetSchedule>,
     /// Velocity commands (`--cmd`, `--cmd-schedule`); `None`: straight ahead, heading held.
-    pub command: Option<crate::command::CommandTimeline>,
+    pub command: Option<crate::world::command::CommandTimeline>,
     /// The ground (`--terrain`), built once with the model: its height function feeds the hip
     /// height and the fall rule (serialized as its terrain).
     #[serde(rename = "terrain", serialize_with = "terrain_of")]
-    pub ground: std::sync::Arc<crate::terrain::Ground>,
+    pub ground: std::sync::Arc<crate::world::terrain::Ground>,
     /// Pushes on the base (`--push`), in time order.
-    pub pushes: Vec<crate::disturb::Push>,
+    pub pushes: Vec<crate::world::disturb::Push>,
     /// `--payload` and `--friction`, as applied to the model (for the summary).
     pub payload_kg: Option<f64>,
     pub friction: Option<f64>,
 }
 
-fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
+fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::world::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
     g.terrain.serialize(s)
 }
 
@@ -282,7 +282,7 @@ struct LoadedRobot {
     robot: Robot,
     timestep: f64,
     notes: Vec<String>,
-    ground: std::sync::Arc<crate::terrain::Ground>,
+    ground: std::sync::Arc<crate::world::terrain::Ground>,
     payload: Option<f64>,
     friction: Option<f64>,
 }
@@ -344,8 +344,8 @@ fn load_robot(spec: &RunSpec, cfg: &ConfigFile, duration: f64, substeps: u32) ->
     }
     // The scene's edits: terrain and payload are built into the model; friction is
     // set on the compiled one.
-    let payload = spec.payload.map(crate::disturb::check_payload).transpose()?;
-    let friction = spec.friction.map(crate::disturb::check_friction).transpose()?;
+    let payload = spec.payload.map(crate::world::disturb::check_payload).transpose()?;
+    let friction = spec.friction.map(crate::world::disturb::check_friction).transpose()?;
     let terrain = spec.terrain;
     let ground = std::sync::Arc::new(terrain.ground());
     if add_floor || !terrain.is_flat() || payload.is_some() {
@@ -359,7 +359,7 @@ fn load_robot(spec: &RunSpec, cfg: &ConfigFile, duration: f64, substeps: u32) ->
         robot = bind(&model)?;
     }
     if let Some(mu) = friction {
-        crate::disturb::set_friction(&mut model, mu);
+        crate::world::disturb::set_friction(&mut model, mu);
     }
     Ok(LoadedRobot { model, robot, timestep, notes, ground, payload, friction })
 }

@@ -131,7 +131,7 @@ pub struct SpeedDrive {
     pub ramp_s: f64,
     /// The speed from a velocity command instead of the ramp (`--cmd`/`--cmd-schedule` with
     /// `--auto-gait`): its planar speed √(vx² + vy²) at each instant.
-    pub command: Option<crate::command::CommandTimeline>,
+    pub command: Option<crate::world::command::CommandTimeline>,
     /// Per stage (index as in [`Schedule::stages`]): (speed m/s, ω₁ rad/s, cost), by speed.
     pub curves: Vec<Vec<(f64, f64, f64)>>,
     pub hysteresis: f64,

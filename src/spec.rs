@@ -64,18 +64,18 @@ pub struct RunSpec {
     /// Keep a model without ground as it is (else a plane is added at z = 0).
     pub no_floor: bool,
     /// A constant velocity command (vx, vy, yaw rate).
-    pub cmd: Option<crate::command::Command>,
+    pub cmd: Option<crate::world::command::Command>,
     /// A timeline of velocity commands (CSV `t,vx,vy,yaw_rate`).
     pub cmd_schedule: Option<PathBuf>,
     /// Ramp linearly between the schedule's rows (else each holds until the next).
     pub cmd_ramp: bool,
     /// The velocity commands as read: [`RunSpec::with_inputs_read`] reads `cmd_schedule` into
     /// it once (a library caller may also give one in place of `cmd`/`cmd_schedule`).
-    pub cmd_timeline: Option<crate::command::CommandTimeline>,
+    pub cmd_timeline: Option<crate::world::command::CommandTimeline>,
     /// The ground (default flat).
-    pub terrain: crate::terrain::Terrain,
+    pub terrain: crate::world::terrain::Terrain,
     /// Periodic pushes on the base.
-    pub push: Option<crate::disturb::PushSpec>,
+    pub push: Option<crate::world::disturb::PushSpec>,
     /// A mass fixed on the trunk, kg.
     pub payload: Option<f64>,
     /// Every contact's sliding friction.
@@ -114,7 +114,7 @@ impl Default for RunSpec {
             cmd_schedule: None,
             cmd_ramp: false,
             cmd_timeline: None,
-            terrain: crate::terrain::Terrain::Flat,
+            terrain: crate::world::terrain::Terrain::Flat,
             push: None,
             payload: None,
             friction: None,
@@ -129,7 +129,7 @@ impl Default for RunSpec {
 impl RunSpec {
     /// The velocity commands of this spec (`cmd`, `cmd_schedule` [`cmd_ramp`], or
     /// `cmd_timeline`), if any.
-    pub fn command_timeline(&self) -> Result<Option<crate::command::CommandTimeline>> {
+    pub fn command_timeline(&self) -> Result<Option<crate::world::command::CommandTimeline>> {
         if self.cmd_ramp && self.cmd_schedule.is_none() {
             return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
         }
@@ -138,8 +138,8 @@ impl RunSpec {
             return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one"));
         }
         Ok(match (&self.cmd, &self.cmd_schedule) {
-            (Some(c), _) => Some(crate::command::CommandTimeline::constant(*c)),
-            (None, Some(p)) => Some(crate::command::CommandTimeline::from_file(p, self.cmd_ramp)?),
+            (Some(c), _) => Some(crate::world::command::CommandTimeline::constant(*c)),
+            (None, Some(p)) => Some(crate::world::command::CommandTimeline::from_file(p, self.cmd_ramp)?),
             (None, None) => self.cmd_timeline.clone(),
         })
     }

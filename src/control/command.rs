@@ -8,7 +8,7 @@ use std::f64::consts::TAU;
 
 use super::rhythm::RhythmDriver;
 use super::Observation;
-use crate::command::{Command, CommandTimeline};
+use crate::world::command::{Command, CommandTimeline};
 use crate::cpg::Network;
 
 /// Integral gain of the forward and sideways speed trims, 1/s.

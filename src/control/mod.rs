@@ -29,7 +29,7 @@ pub use footfall::{FOOTFALL_SETTLE_STRIDES, MAX_HIND_SHIFT};
 pub use legs::{heading_turn, sway_abduction};
 
 use crate::analysis::Event;
-use crate::command::Command;
+use crate::world::command::Command;
 use crate::cpg::{self, Network};
 use crate::gait::Gait;
 use crate::leg::TwoLink;

@@ -29,14 +29,14 @@ pub struct Condition {
 
 #[derive(Clone, Debug, PartialEq)]
 enum Part {
-    Terrain(crate::terrain::Terrain),
+    Terrain(crate::world::terrain::Terrain),
     /// `rough:A` without a seed: the trial's seed draws the ground.
     RoughPerSeed(f64),
-    Push(crate::disturb::PushSpec),
+    Push(crate::world::disturb::PushSpec),
     PayloadKg(f64),
     PayloadFraction(f64),
     Friction(f64),
-    Cmd(crate::command::Command),
+    Cmd(crate::world::command::Command),
 }
 
 impl std::str::FromStr for Condition {
@@ -48,7 +48,7 @@ impl std::str::FromStr for Condition {
             let bad = |e: Error| Error::input(format!("condition '{p}': {e}"));
             parts.push(match kind {
                 "rough" if !rest.contains(':') => match p.parse().map_err(bad)? {
-                    crate::terrain::Terrain::Rough { amplitude_m, .. } => Part::RoughPerSeed(amplitude_m),
+                    crate::world::terrain::Terrain::Rough { amplitude_m, .. } => Part::RoughPerSeed(amplitude_m),
                     t => Part::Terrain(t),
                 },
                 "flat" | "slope" | "rough" | "stairs" => Part::Terrain(p.parse().map_err(bad)?),
@@ -56,12 +56,12 @@ impl std::str::FromStr for Condition {
                 "payload" => match rest.strip_suffix('%') {
                     Some(pc) => {
                         let f: f64 = pc.parse().map_err(|_| Error::input(format!("condition '{p}': expected payload:KG or payload:P%")))?;
-                        crate::disturb::check_payload(f).map_err(bad)?;
+                        crate::world::disturb::check_payload(f).map_err(bad)?;
                         Part::PayloadFraction(f / 100.0)
                     }
-                    None => Part::PayloadKg(crate::disturb::check_payload(rest.parse().map_err(|_| Error::input(format!("condition '{p}': expected payload:KG or payload:P%")))?).map_err(bad)?),
+                    None => Part::PayloadKg(crate::world::disturb::check_payload(rest.parse().map_err(|_| Error::input(format!("condition '{p}': expected payload:KG or payload:P%")))?).map_err(bad)?),
                 },
-                "friction" => Part::Friction(crate::disturb::check_friction(rest.parse().map_err(|_| Error::input(format!("condition '{p}': expected friction:MU")))?).map_err(bad)?),
+                "friction" => Part::Friction(crate::world::disturb::check_friction(rest.parse().map_err(|_| Error::input(format!("condition '{p}': expected friction:MU")))?).map_err(bad)?),
                 "cmd" => Part::Cmd(rest.parse().map_err(bad)?),
                 other => {
                     return Err(Error::input(format!(
@@ -80,7 +80,7 @@ impl Condition {
         for p in &self.parts {
             match p {
                 Part::Terrain(t) => spec.terrain = *t,
-                Part::RoughPerSeed(a) => spec.terrain = crate::terrain::Terrain::Rough { amplitude_m: *a, seed: spec.seed.unwrap_or(1) },
+                Part::RoughPerSeed(a) => spec.terrain = crate::world::terrain::Terrain::Rough { amplitude_m: *a, seed: spec.seed.unwrap_or(1) },
                 Part::Push(s) => spec.push = Some(*s),
                 Part::PayloadKg(kg) => spec.payload = Some(*kg),
                 Part::PayloadFraction(f) => spec.payload = Some(f * mass),
@@ -333,7 +333,7 @@ mod tests {
     fn conditions_parse_combine_and_apply() {
         let c: Condition = "rough:0.03:2+push:2:0.5+payload:50%".parse().unwrap();
         let s = c.apply(RunSpec::default(), 12.0);
-        assert_eq!(s.terrain, crate::terrain::Terrain::Rough { amplitude_m: 0.03, seed: 2 });
+        assert_eq!(s.terrain, crate::world::terrain::Terrain::Rough { amplitude_m: 0.03, seed: 2 });
         assert_eq!(s.push.unwrap().dv_mps, 0.5);
         assert_eq!(s.payload, Some(6.0));
         let c: Condition = "friction:0.4+cmd:0.3,0,0.5".parse().unwrap();

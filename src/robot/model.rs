@@ -28,7 +28,7 @@ pub fn load_model(path: Option<&std::path::Path>) -> Result<MjModel> {
 /// What to change in a model at load: a floor, a terrain, a payload on the base.
 pub struct ModelEdits<'a> {
     pub floor: bool,
-    pub ground: &'a crate::terrain::Ground,
+    pub ground: &'a crate::world::terrain::Ground,
     /// (base body, its centre of mass in its frame, kg).
     pub payload: Option<(&'a str, [f64; 3], f64)>,
 }
@@ -48,11 +48,11 @@ pub fn load_model_edited(path: Option<&std::path::Path>, edits: &ModelEdits<'_>)
     }
     let floor_off = edits.ground.build(&mut spec)?;
     if let Some((base, ipos, kg)) = edits.payload {
-        crate::disturb::add_payload(&mut spec, base, ipos, kg)?;
+        crate::world::disturb::add_payload(&mut spec, base, ipos, kg)?;
     }
     let mut model = spec.compile().map_err(|e| fail(e.to_string()))?;
     if floor_off {
-        crate::terrain::switch_off_floor(&mut model);
+        crate::world::terrain::switch_off_floor(&mut model);
     }
     Ok(model)
 }

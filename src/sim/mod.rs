@@ -4,7 +4,7 @@
 //! ```text
 //! observation (last tick's) ─► Controller::tick (pure: CPG, schedule, shaping, IK) ─► q*, q̇*
 //!   ─► PD τ = kp (q* − q) + kd (q̇* − q̇), clamped ─► mj_step × substeps (+ optional step hook)
-//!   ─► divergence check ─► contacts, pose, power (crate::observe) ─► analyzer
+//!   ─► divergence check ─► contacts, pose, power (crate::sim::observe) ─► analyzer
 //!   ─► recorder (at its own rate)
 //! ```
 //!
@@ -18,6 +18,7 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+pub mod observe;
 mod report;
 
 pub use report::{CmdReport, CmdTracking, FallAfterPush, Segment, Summary};
@@ -28,7 +29,6 @@ use crate::control::{Controller, LegGeometry, Observation};
 pub use crate::plan::RunPlan;
 use crate::plan::Prepared;
 use crate::error::{Error, Result};
-use crate::observe;
 use crate::record::{FootFrame, Frame, Recorder, RunMeta, Scene};
 use crate::robot::Robot;
 use crate::schedule::Transition;

@@ -59,11 +59,11 @@ pub struct Summary {
     /// The velocity command (`--cmd`, `--cmd-schedule`), and how well it was tracked.
     pub cmd: Option<CmdReport>,
     /// The terrain (`--terrain`), and the distance and speed along the ground over the window.
-    pub terrain: crate::terrain::Terrain,
+    pub terrain: crate::world::terrain::Terrain,
     pub ground_distance_m: f64,
     pub ground_speed_mps: f64,
     /// Pushes applied (`--push`), in order; `fall_after_push` names the last push before a fall.
-    pub pushes: Vec<crate::disturb::Push>,
+    pub pushes: Vec<crate::world::disturb::Push>,
     pub pushes_applied: usize,
     pub fall_after_push: Option<FallAfterPush>,
     /// `--payload` kg and `--friction` (null when not given).
@@ -82,7 +82,7 @@ pub struct CmdReport {
     /// RMS over the window's strides of each stride's measured mean minus its commanded mean.
     pub tracking_rms: CmdTracking,
     /// The window's mean command.
-    pub mean: crate::command::Command,
+    pub mean: crate::world::command::Command,
 }
 
 /// Tracking errors per commanded component.

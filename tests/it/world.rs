@@ -3,9 +3,9 @@
 //! casts against the compiled geometry, the model's masses and contact parameters).
 
 use mujoco_rs::prelude::*;
-use quadcpg::command::Command;
+use quadcpg::world::command::Command;
 use quadcpg::record::MemoryRecorder;
-use quadcpg::terrain::Terrain;
+use quadcpg::world::terrain::Terrain;
 use quadcpg::{prepare, RunSpec};
 use std::f64::consts::TAU;
 use std::process::Command as Process;
@@ -211,7 +211,7 @@ fn a_payload_adds_its_mass_and_is_carried() {
         assert_eq!(p.plan.preset.stiffness_scale, [1.0; 3]);
         let m = p.plan.robot.similarity.expect("a payload is scaled").mass;
         assert!((p.plan.preset.kp / (gait.parse::<quadcpg::Gait>().unwrap().preset().kp * m) - 1.0).abs() < 1e-12, "{gait}: kp {}", p.plan.preset.kp);
-        let g = p.model.name_to_id(MjtObjBase::mjOBJ_GEOM, quadcpg::disturb::PAYLOAD).unwrap();
+        let g = p.model.name_to_id(MjtObjBase::mjOBJ_GEOM, quadcpg::world::disturb::PAYLOAD).unwrap();
         assert_eq!((p.model.geom_contype()[g], p.model.geom_conaffinity()[g]), (0, 0));
         let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
         assert!(!s.metrics.fell && s.gait_ok, "{gait} with {kg} kg: {:?}", s.gait_warnings);

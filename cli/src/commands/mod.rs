@@ -71,8 +71,8 @@ impl ModelFlags {
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct WorldFlags {
     /// Velocity command VX[,VY[,YAW_RATE]] (m/s forward, m/s left, rad/s counter-clockwise).
-    #[arg(long, value_name = "VX[,VY[,YAW_RATE]]", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::command::Command))]
-    pub cmd: Option<quadcpg::command::Command>,
+    #[arg(long, value_name = "VX[,VY[,YAW_RATE]]", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::world::command::Command))]
+    pub cmd: Option<quadcpg::world::command::Command>,
     /// A timeline of velocity commands: CSV rows t,vx,vy,yaw_rate (a header line is optional).
     #[arg(long, value_name = "PATH")]
     pub cmd_schedule: Option<std::path::PathBuf>,
@@ -80,11 +80,11 @@ pub struct WorldFlags {
     #[arg(long)]
     pub cmd_ramp: bool,
     /// Ground: flat, slope:DEG, rough:AMPLITUDE_M[:SEED] or stairs:RISE_M:TREAD_M.
-    #[arg(long, value_name = "KIND", default_value = "flat", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::terrain::Terrain))]
-    pub terrain: quadcpg::terrain::Terrain,
+    #[arg(long, value_name = "KIND", default_value = "flat", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::world::terrain::Terrain))]
+    pub terrain: quadcpg::world::terrain::Terrain,
     /// Push the base every PERIOD_S by DV_MPS (over DURATION_S, default 0.1) in a seeded random direction.
-    #[arg(long, value_name = "PERIOD_S:DV_MPS[:DURATION_S]", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::disturb::PushSpec))]
-    pub push: Option<quadcpg::disturb::PushSpec>,
+    #[arg(long, value_name = "PERIOD_S:DV_MPS[:DURATION_S]", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::world::disturb::PushSpec))]
+    pub push: Option<quadcpg::world::disturb::PushSpec>,
     /// A payload fixed on the trunk, kg.
     #[arg(long, value_name = "KG", allow_negative_numbers = true)]
     pub payload: Option<f64>,
