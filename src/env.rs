@@ -154,8 +154,6 @@ pub struct Env {
     record_error: Option<Error>,
     sim: Option<Sim<Arc<MjModel>>>,
     prepared: Arc<Prepared>,
-    /// The prepared model, shared by the episodes' runners (and a vector's copies).
-    model: Arc<MjModel>,
     cfg: EnvConfig,
     ticks_per_step: u32,
     /// Steps per episode (the run's duration over the control period).
@@ -176,13 +174,11 @@ impl Env {
             return Err(Error::input("the environment runs one gait at its designed ω₁: schedules, --speed, --speed-ramp and --auto-gait do not apply"));
         }
         let prepared = Arc::new(crate::prepare(spec)?);
-        let model = Arc::new(prepared.model.clone());
-        Self::with_prepared(prepared, model, cfg)
+        Self::with_prepared(prepared, cfg)
     }
 
-    /// An environment over an already prepared run and its model (shared by the copies of a
-    /// [`VecEnv`]).
-    pub fn with_prepared(prepared: Arc<Prepared>, model: Arc<MjModel>, cfg: EnvConfig) -> Result<Env> {
+    /// An environment over an already prepared run (shared by the copies of a [`VecEnv`]).
+    pub fn with_prepared(prepared: Arc<Prepared>, cfg: EnvConfig) -> Result<Env> {
         cfg.validate()?;
         let plan = &prepared.plan;
         let dt_ctrl = plan.timestep * plan.substeps as f64;
@@ -200,7 +196,6 @@ impl Env {
             record_error: None,
             sim: None,
             prepared,
-            model,
             cfg,
             ticks_per_step,
             max_steps,
@@ -254,7 +249,7 @@ impl Env {
         self.sim = None;
         let mut plan = self.prepared.plan.clone();
         plan.seed = seed;
-        let mut sim = Sim::shared(Arc::clone(&self.model), self.prepared.robot.clone(), plan)?;
+        let mut sim = Sim::shared(Arc::clone(&self.prepared.model), self.prepared.robot.clone(), plan)?;
         sim.controller.set_modulation(Some(Modulation::NONE));
         self.sim = Some(sim);
         self.step_count = 0;
@@ -454,10 +449,10 @@ impl VecEnv {
         // With `record_dir`, copy i records into its own folder `copy-II`.
         let cfg_of = |i: usize| EnvConfig { record_dir: cfg.record_dir.as_ref().map(|d| d.join(format!("copy-{i:02}"))), ..cfg.clone() };
         let first = Env::new(spec, cfg_of(0))?;
-        let (prepared, model) = (first.prepared.clone(), first.model.clone());
+        let prepared = first.prepared.clone();
         let mut envs = vec![first];
         for i in 1..n {
-            envs.push(Env::with_prepared(prepared.clone(), Arc::clone(&model), cfg_of(i))?);
+            envs.push(Env::with_prepared(prepared.clone(), cfg_of(i))?);
         }
         Ok(VecEnv { needs_reset: vec![true; n], envs })
     }

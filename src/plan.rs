@@ -20,7 +20,8 @@ use crate::spec::{RunSpec, DEFAULT_DURATION_S, DEFAULT_SEED};
 
 /// A validated plan with its loaded model and bound robot; one model can serve many runs.
 pub struct Prepared {
-    pub model: MjModel,
+    /// The compiled model, shared by every run of the plan (threads, environments).
+    pub model: std::sync::Arc<MjModel>,
     pub robot: Robot,
     pub plan: RunPlan,
     pub meta: RunMeta,
@@ -232,7 +233,7 @@ pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
         design: serde_json::to_value(&design).unwrap_or_default(),
         rate_hz: rate,
     };
-    Ok(Prepared { model, robot, plan, meta, notes })
+    Ok(Prepared { model: std::sync::Arc::new(model), robot, plan, meta, notes })
 }
 
 /// The run's times and counts, from the spec over the config file, each checked: ω₁ when the

@@ -298,7 +298,7 @@ pub fn parse_gaits(text: &str) -> Result<Vec<Gait>> {
         }
         names.push(name.parse::<Gait>()?);
     }
-    names.sort_by_key(|g| g.name());
+    names.sort();
     names.dedup();
     Ok(names)
 }

@@ -284,8 +284,8 @@ fn sweep(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObjec
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn tune(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
-    let mut spec = TuneSpec::new(Gait::Trot, f64::NAN, 0.0);
-    spec.run.duration = None;
+    use quadcpg::experiment::tune::{DEFAULT_POINTS, DEFAULT_TOLERANCE};
+    let mut spec = TuneSpec { speed: f64::NAN, run: RunSpec::default(), omega1_range: None, points: DEFAULT_POINTS, tolerance: DEFAULT_TOLERANCE, jobs: None };
     let mut speed = None;
     each_kw("tune", kwargs, &[], |k| {
         match k.key {

@@ -52,9 +52,10 @@ impl LegMapping {
         let omega = omega1 + blend.rhythm_offset;
         let preset = blend.preset;
         let locked_amp = blend.amplitudes;
+        let abduction = sway_abduction(&preset, phases, amps, locked_amp);
         let stroke = match command {
             // Heading correction: lengthen the steps on the side the robot turned towards.
-            None => Stroke::Heading { turn: heading_turn(&preset, yaw - self.yaw0), tan_abd: 0.0 },
+            None => Stroke::Heading { turn: heading_turn(&preset, yaw - self.yaw0), tan_abd: if balance.is_some() { abduction.tan() } else { 0.0 } },
             // The yaw rate is the command's plus a correction towards the integrated heading,
             // r = r_cmd + K (ψ_ref − ψ), with K the heading hold's strength: a yaw error of 1 rad
             // makes the stride-length difference between the sides that `heading_gain` makes
@@ -68,11 +69,6 @@ impl LegMapping {
                 let r = cmd.yaw_rate_radps + (k_yaw * (c.yaw_ref - yaw)).clamp(-CMD_YAW_CORRECTION_MAX, CMD_YAW_CORRECTION_MAX);
                 Stroke::Commanded { t_stance, r, vx: cmd.vx_mps + c.trim[0], vy: cmd.vy_mps + c.trim[1] }
             }
-        };
-        let abduction = sway_abduction(&preset, phases, amps, locked_amp);
-        let stroke = match stroke {
-            Stroke::Heading { turn, .. } => Stroke::Heading { turn, tan_abd: if balance.is_some() { abduction.tan() } else { 0.0 } },
-            s => s,
         };
         for l in 0..4 {
             let cap = modulation.map_or(1.0, |m| m.amplitude[l].max(1.0));

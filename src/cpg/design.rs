@@ -157,8 +157,7 @@ impl DesignSpec {
     /// The paper's example (33)–(35) exactly, in its dimensionless time: μ = 1, b = 0,
     /// k = (−0.5, 0.5, −0.5), ω₁ = 0.5.
     pub fn paper_example() -> Self {
-        let f = Gait::Paper.row().design.expect("the paper's row has its design");
-        DesignSpec::for_gait(Gait::Paper).with_omega1(f.omega1)
+        DesignSpec::for_gait(Gait::Paper).with_omega1(Gait::Paper.row().design_omega1)
     }
 
     /// A custom target (rad) with the default parameters (at the trot's rhythm).

@@ -108,7 +108,7 @@ pub fn bench(args: &BenchSpec, progress: &dyn Progress) -> Result<BenchReport> {
     let nu = p.model.nu() as usize;
     // Bare mj_step with the same ctrl from the same state; returns steps/s and the final state.
     let bare_run = |log: &[f64], qpos0: &[f64], qvel0: &[f64], t0: f64| {
-        let mut data = MjData::new(&p.model);
+        let mut data = MjData::new(&*p.model);
         data.qpos_mut().copy_from_slice(qpos0);
         data.qvel_mut().copy_from_slice(qvel0);
         data.set_time(t0);

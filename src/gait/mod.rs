@@ -44,7 +44,7 @@ pub enum Gait {
     /// Pronk, all legs together, d* = 0.
     Pronk,
     /// The paper's example (33)–(35): d* = (−π, π/4, −π), with k = (−0.5, 0.5, −0.5), μ = 1,
-    /// b = 0 (its ω₁ = 0.5 is in dimensionless time: [`FixedDesign::omega1`]).
+    /// b = 0 (its ω₁ = 0.5 is in dimensionless time: [`GaitRow::design_omega1`]).
     Paper,
 }
 

@@ -65,14 +65,13 @@ impl SpeedAnchors {
     }
 }
 
-/// A design given by the gait's source: μ (1/s), the gain bound (1/s), the gains k (1/s) and ω₁
-/// (rad/s, in the source's own time unit; a run steps at the row's rhythm instead).
+/// A design given by the gait's source: μ (1/s), the gain bound (1/s) and the gains k (1/s);
+/// its own ω₁ is the row's [`GaitRow::design_omega1`] (a run steps at the row's rhythm instead).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FixedDesign {
     pub mu: f64,
     pub kmax: f64,
     pub k: [f64; 3],
-    pub omega1: f64,
 }
 
 /// The row every preset starts from: the trot's mapping and PD without its feedback.
@@ -198,7 +197,7 @@ pub(super) fn row(g: Gait) -> GaitRow {
         _ => StiffnessRule::None,
     };
     // The paper's (33)-(35): μ = 1, b = 0, k = (−0.5, 0.5, −0.5), ω₁ = 0.5 (dimensionless time).
-    let design = (g == Gait::Paper).then_some(FixedDesign { mu: 1.0, kmax: 0.5, k: [-0.5, 0.5, -0.5], omega1: 0.5 });
+    let design = (g == Gait::Paper).then_some(FixedDesign { mu: 1.0, kmax: 0.5, k: [-0.5, 0.5, -0.5] });
     let design_omega1 = match g {
         Gait::Walk | Gait::WalkDiagonal => TAU * 1.75,
         Gait::Trot => TAU * 2.5,
@@ -206,6 +205,7 @@ pub(super) fn row(g: Gait) -> GaitRow {
         Gait::Bound => TAU * 4.0,
         Gait::GallopTransverse | Gait::GallopRotary => TAU * 3.0,
         Gait::Pronk => TAU * 2.0,
+        // The paper's own ω₁ (its example's dimensionless time).
         Gait::Paper => 0.5,
     };
     GaitRow { gait: g, footfall, target, preset, speed_anchors, stiffness, design, design_omega1 }

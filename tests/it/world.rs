@@ -122,7 +122,7 @@ fn terrain_heights_match_the_compiled_geometry() {
         let terrain: Terrain = t.parse().unwrap();
         let p = prepare(&RunSpec { terrain, ..RunSpec::for_gait(quadcpg::Gait::Trot, 1.0) }).unwrap();
         let ground = &p.plan.ground;
-        let mut data = MjData::new(&p.model);
+        let mut data = MjData::new(&*p.model);
         data.forward();
         let mut rng = 12345u64;
         let mut next = || {
