@@ -11,5 +11,9 @@ fn main() {
             root.join("..").join("third_party").join("mujoco-3.17.0").join("lib").display().to_string()
         }
     };
+    // The path is absolute: a clone moved or cloned elsewhere (sharing a target directory)
+    // must not keep the old one. Watching the library under it reruns this script when the
+    // path no longer holds it.
+    println!("cargo::rerun-if-changed={dir}/libmujoco.so.3.17.0");
     println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
 }

@@ -1,4 +1,4 @@
-use quadcpg::env::*;
+use quadcpg::sim::env::*;
 fn main() {
     let spec = quadcpg::RunSpec::for_gait(quadcpg::Gait::Trot, 20.0);
     let mut env = Env::new(&spec, EnvConfig::default()).unwrap();

@@ -5,7 +5,7 @@
 //!
 //! `cargo run --release --example paper_fig3 [-- OUT.png|OUT.svg]` (default `paper_fig3.png`).
 
-use quadcpg::plot::phase_plot as plot;
+use quadcpg::experiment::plot::phase_plot as plot;
 use quadcpg::cpg::{design, reduced, DesignSpec, Method, Network};
 use std::f64::consts::PI;
 

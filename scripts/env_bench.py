@@ -85,7 +85,7 @@ class PythonLoop:
         self.r0 = list(d["amplitudes"])
         self.rhythm = d["locked_frequency"]
         self.locked = [complex(*z) for z in d["locked_state"]]
-        # The trot preset of the built-in model (src/config.rs).
+        # The trot preset of the built-in model (src/gait/table.rs).
         self.duty, self.step_len, self.step_h, self.body_h = 0.5, 0.15, 0.05, 0.26
         self.kp, self.kd, self.load_gain = 200.0, 3.0, 0.2
         self.heading_gain, self.placement_gain, self.footfall_gain = 1.0, 0.3, 0.1

@@ -24,7 +24,7 @@ import optuna
 
 import quadcpg
 
-# The search box: the trot preset of the built-in model sits inside it (src/config.rs).
+# The search box: the trot preset of the built-in model sits inside it (src/gait/table.rs).
 SPACE = {
     "step_length": (0.08, 0.24),
     "duty_factor": (0.4, 0.7),

@@ -16,7 +16,7 @@ import numpy as np
 
 design = json.load(open(sys.argv[1]))
 duration = float(sys.argv[2]) if len(sys.argv) > 2 else 10.0
-# Trot preset of quadcpg (src/config.rs).
+# Trot preset of quadcpg (src/gait/table.rs).
 L, H, HB, D, KP, KD, HEADING = 0.15, 0.05, 0.26, 0.5, 200.0, 3.0, 1.0
 
 model = mujoco.MjModel.from_xml_path("models/quadruped.xml")

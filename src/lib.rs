@@ -11,23 +11,15 @@
 //! The pure stages ([`cpg`]) have no MuJoCo, file or viewer access; the simulation owner
 //! and the recorders live at the edge.
 
-pub mod analysis;
 pub mod angle;
-pub mod config;
 pub mod control;
 pub mod cpg;
-pub mod env;
 pub mod error;
 pub mod experiment;
 pub mod gait;
-pub mod leg;
-pub mod output;
-pub mod pd;
 pub mod plan;
-pub mod plot;
 pub mod record;
 pub mod robot;
-pub mod schedule;
 pub mod sim;
 pub mod spec;
 pub mod world;

@@ -68,12 +68,8 @@ fn main() {
                     // clap's message is several lines (usage, hints): keep its first paragraph,
                     // which names the flag (and lists missing ones), on one line.
                     let text = e.to_string();
-                    let first: Vec<&str> = text
-                        .lines()
-                        .skip_while(|l| l.trim().is_empty())
-                        .take_while(|l| !l.trim().is_empty())
-                        .map(str::trim)
-                        .collect();
+                    let first: Vec<&str> =
+                        text.lines().skip_while(|l| l.trim().is_empty()).take_while(|l| !l.trim().is_empty()).map(str::trim).collect();
                     let mut msg = if first.is_empty() { "invalid arguments".to_string() } else { first.join(" ") };
                     // clap's "tip: a similar argument exists" paragraph, on the same line.
                     if let Some(s) = suggestion(&e) {
@@ -100,6 +96,12 @@ fn main() {
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),
         Command::Inspect(args) => commands::mcap_tools::execute_inspect(args),
         Command::Recover(args) => commands::mcap_tools::execute_recover(args),
+    };
+    // The library names a spec's fields; the flags are the names a command-line user gave
+    // (`eval` reads a spec, whose fields are its names).
+    let result = match &cli.command {
+        Command::Eval(_) => result,
+        _ => result.map_err(|e| e.rename_fields(commands::flag_of)),
     };
     if let Err(e) = result {
         eprintln!("quadcpg: {e}");

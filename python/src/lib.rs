@@ -18,7 +18,7 @@ use std::sync::atomic::AtomicBool;
 
 use quadcpg::cpg::request::parse_triple;
 use quadcpg::cpg::{DesignRequest, Method};
-use quadcpg::env::{EnvConfig, ACTION_DIM, OBS_DIM, OBS_NAMES};
+use quadcpg::sim::env::{EnvConfig, ACTION_DIM, OBS_DIM, OBS_NAMES};
 use quadcpg::experiment::{SweepSpec, TuneSpec};
 use quadcpg::spec::{Grid, OmegaPair, RunSpec, TransitionAt};
 use quadcpg::Gait;
@@ -382,7 +382,7 @@ fn f64_vec(a: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
 /// numbers.
 #[pyclass(module = "quadcpg._core")]
 struct Env {
-    inner: quadcpg::env::Env,
+    inner: quadcpg::sim::env::Env,
 }
 
 #[pymethods]
@@ -391,7 +391,7 @@ impl Env {
     #[pyo3(signature = (**kwargs))]
     fn new(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let (spec, cfg) = env_spec(kwargs)?;
-        let inner = py.allow_threads(|| quadcpg::env::Env::new(&spec, cfg)).map_err(err)?;
+        let inner = py.allow_threads(|| quadcpg::sim::env::Env::new(&spec, cfg)).map_err(err)?;
         Ok(Env { inner })
     }
 
@@ -467,7 +467,7 @@ impl Env {
 /// stepped in parallel (Rust threads, the GIL released), next-step autoreset.
 #[pyclass(module = "quadcpg._core")]
 struct VecEnv {
-    inner: quadcpg::env::VecEnv,
+    inner: quadcpg::sim::env::VecEnv,
 }
 
 #[pymethods]
@@ -476,7 +476,7 @@ impl VecEnv {
     #[pyo3(signature = (num_envs, **kwargs))]
     fn new(py: Python<'_>, num_envs: usize, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let (spec, cfg) = env_spec(kwargs)?;
-        let inner = py.allow_threads(|| quadcpg::env::VecEnv::new(&spec, cfg, num_envs)).map_err(err)?;
+        let inner = py.allow_threads(|| quadcpg::sim::env::VecEnv::new(&spec, cfg, num_envs)).map_err(err)?;
         Ok(VecEnv { inner })
     }
 

@@ -56,9 +56,14 @@ def test_same_seed_same_run():
         assert a[k] == b[k], k
 
 
-def test_bad_input_raises_the_clis_message():
-    with pytest.raises(ValueError, match="--duration"):
+def test_bad_input_names_the_keyword():
+    # The gate names the spec's field, which is the keyword (the CLI alone says --duration).
+    with pytest.raises(ValueError, match=r"^duration must be in \(0, "):
         quadcpg.run(gait="trot", duration=-1)
+    with pytest.raises(ValueError, match=r"^speed cannot be combined with `speed_ramp`"):
+        quadcpg.run(gait="trot", speed=0.5, speed_ramp="0.2:1")
+    with pytest.raises(ValueError, match=r"^terrain: .*the slope must be within"):
+        quadcpg.run(gait="trot", terrain="slope:90")
     with pytest.raises(ValueError, match="unknown gait"):
         quadcpg.run(gait="gallopp")
     with pytest.raises(TypeError, match="durration"):

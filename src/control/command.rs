@@ -53,7 +53,7 @@ impl CommandFollower {
             let v = c.vx_mps.abs();
             let rhythm0 = self.omega_base + rhythm.blend.rhythm_offset;
             let want = if v > self.v_base {
-                let (lo, hi) = crate::schedule::omega1_band(rhythm0);
+                let (lo, hi) = crate::control::schedule::omega1_band(rhythm0);
                 sch.omega1_for_nominal_speed(v, lo, hi)
             } else {
                 self.omega_base

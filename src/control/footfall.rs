@@ -10,9 +10,9 @@
 
 use std::f64::consts::TAU;
 
-use crate::analysis::Event;
+use crate::sim::analysis::Event;
 use crate::cpg::Network;
-use crate::schedule::Blend;
+use crate::control::schedule::Blend;
 
 /// Footfall feedback starts after this many strides.
 pub const FOOTFALL_SETTLE_STRIDES: f64 = 8.0;

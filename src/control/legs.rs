@@ -1,6 +1,6 @@
 //! The leg mapping: oscillator states to twelve joint targets, one path for every gait. Per leg:
 //! the stroke from the oscillator's amplitude (relative to the locked one), the phase (the hind
-//! pair's footfall shift applied), the foot path ([`crate::leg::Trajectory`]), the stroke's shape
+//! pair's footfall shift applied), the foot path ([`crate::control::leg::Trajectory`]), the stroke's shape
 //! — straight ahead with the heading hold's step-length difference between the sides, or the
 //! commanded velocity of the hip over the ground ([`Stroke`]) — the sway, foot placement and
 //! posture ([`Balance`]), then the IK to angles and rates.
@@ -11,8 +11,8 @@ use super::command::{CommandFollower, CMD_YAW_CORRECTION_MAX};
 use super::{JointTargets, LegGeometry, Modulation, Observation};
 use crate::cpg::Network;
 use crate::gait::GaitPreset;
-use crate::leg::{Trajectory, TwoLink};
-use crate::schedule::Blend;
+use crate::control::leg::{Trajectory, TwoLink};
+use crate::control::schedule::Blend;
 
 /// The leg mapping's state: the robot's geometry, the heading to hold, and what it last made.
 #[derive(Clone, Debug)]
@@ -188,7 +188,7 @@ impl Balance {
     /// velocity instead of the nominal one (the MIT Cheetah's k (v − v_cmd)).
     pub fn of(obs: &Observation<'_>, preset: &GaitPreset, omega: f64, command: Option<&CommandFollower>) -> Self {
         // Raibert: v_nominal = stance stroke / stance time; capture time √(h/g).
-        let t_capture = (preset.body_height / crate::analysis::G).sqrt();
+        let t_capture = (preset.body_height / crate::sim::analysis::G).sqrt();
         let (v_nominal, v_lateral) = match command {
             Some(c) => (c.now.vx_mps, c.now.vy_mps),
             None => (preset.step_length * omega / (TAU * preset.duty_factor), 0.0),

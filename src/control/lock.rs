@@ -6,7 +6,7 @@
 //! and is not locked.
 
 use crate::cpg;
-use crate::schedule::{Transition, LOCK_TOL};
+use crate::control::schedule::{Transition, LOCK_TOL};
 
 /// Capacity of the lock window (control ticks): a stride of up to 4 s at 500 Hz.
 const LOCK_WINDOW_TICKS: usize = 2048;

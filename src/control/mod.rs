@@ -21,6 +21,9 @@
 mod command;
 mod footfall;
 mod legs;
+pub mod leg;
+pub mod pd;
+pub mod schedule;
 mod lock;
 mod rhythm;
 
@@ -28,14 +31,14 @@ pub use command::{CMD_OMEGA_RATE, CMD_TRIM_GAIN, CMD_TRIM_HOLD_S, CMD_TRIM_MAX, 
 pub use footfall::{FOOTFALL_SETTLE_STRIDES, MAX_HIND_SHIFT};
 pub use legs::{heading_turn, sway_abduction};
 
-use crate::analysis::Event;
+use crate::sim::analysis::Event;
 use crate::world::command::Command;
 use crate::cpg::{self, Network};
 use crate::gait::Gait;
-use crate::leg::TwoLink;
-use crate::pd::JointCommand;
+use crate::control::leg::TwoLink;
+use crate::control::pd::JointCommand;
 use crate::plan::RunPlan;
-use crate::schedule::{Blend, Transition};
+use crate::control::schedule::{Blend, Transition};
 use command::CommandFollower;
 use footfall::FootfallFeedback;
 use legs::{Balance, LegMapping};

@@ -11,7 +11,7 @@ use super::lock::LockDetector;
 use super::Observation;
 use crate::cpg::Network;
 use crate::gait::Gait;
-use crate::schedule::{Blend, PresetSchedule, Schedule, SpeedControl, Transition};
+use crate::control::schedule::{Blend, PresetSchedule, Schedule, SpeedControl, Transition};
 
 /// ω₁ and the parameters in force, and what moves them.
 #[derive(Clone, Debug)]

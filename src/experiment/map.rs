@@ -116,7 +116,8 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
     use rayon::prelude::*;
     let wall = std::time::Instant::now();
     // Rounded to 1e-9 m/s: the grid's 0.30000000000000004 is 0.3.
-    let speeds: Vec<f64> = spec.speeds.points(1000).map_err(|e| Error::input(format!("--speeds: {e}")))?.into_iter().map(|v| (v * 1e9).round() / 1e9).collect();
+    let speeds: Vec<f64> =
+        spec.speeds.points(1000).map_err(|e| Error::input(format!("--speeds: {e}")))?.into_iter().map(|v| (v * 1e9).round() / 1e9).collect();
     if speeds.iter().any(|v| *v <= 0.0) {
         return Err(Error::input("--speeds: every speed must be > 0 m/s"));
     }
@@ -296,11 +297,11 @@ pub fn cached_map(spec: &RunSpec, stop: &AtomicBool, progress: &dyn Progress) ->
     use std::path::PathBuf;
     // The speeds to map: the ramp's, or those the velocity command passes through (its rows'
     // planar speeds: a schedule is piecewise constant or linear between them).
-    let (lo, hi) = match (spec.speed_ramp, spec.command_timeline()?) {
-        (Some(_), Some(_)) => return Err(Error::input("--auto-gait takes the speed from --speed-ramp or from the velocity command (--cmd, --cmd-schedule), not both")),
-        (Some(r), None) => (r.start.min(r.end), r.start.max(r.end)),
-        (None, Some(c)) => c.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v))),
-        (None, None) => return Err(Error::input("--auto-gait needs --speed-ramp A:B (m/s) or a velocity command (--cmd, --cmd-schedule)")),
+    let (lo, hi) = match spec.auto_speed(spec.command_timeline()?)? {
+        crate::spec::gate::AutoSpeed::Ramp(r) => (r.start.min(r.end), r.start.max(r.end)),
+        crate::spec::gate::AutoSpeed::Command(c) => {
+            c.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)))
+        }
     };
     let (lo, hi) = (((lo * 10.0).floor() / 10.0).max(0.1), (hi * 10.0).ceil() / 10.0);
     // What the map depends on: the robot and its files, the config, the range, this version
@@ -326,12 +327,22 @@ pub fn cached_map(spec: &RunSpec, stop: &AtomicBool, progress: &dyn Progress) ->
         progress.note(&format!("auto gait: the energy map of this robot from the cache: {}", path.display()));
         return Ok(path);
     }
-    progress.note(&format!("auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})", names.join(", "), path.display()));
-    let mspec = MapSpec { gaits: AUTO_GAITS.to_vec(), speeds: Grid { start: lo, stop: hi, step: 0.1 }, run: RunSpec { duration: Some(20.0), ..robot }, jobs: None, scan_points: DEFAULT_SCAN_POINTS };
+    progress.note(&format!(
+        "auto gait: mapping the cost of transport of {} over {lo}-{hi} m/s for this robot (once; cached at {})",
+        names.join(", "),
+        path.display()
+    ));
+    let mspec = MapSpec {
+        gaits: AUTO_GAITS.to_vec(),
+        speeds: Grid { start: lo, stop: hi, step: 0.1 },
+        run: RunSpec { duration: Some(20.0), ..robot },
+        jobs: None,
+        scan_points: DEFAULT_SCAN_POINTS,
+    };
     let report = map(&mspec, stop, progress)?;
     std::fs::create_dir_all(&dir).map_err(|e| Error::io("cannot create the map cache folder", &dir, e))?;
     let text = serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?;
-    crate::output::write_atomic("gait map cache", &path, text.as_bytes())?;
+    crate::record::output::write_atomic("gait map cache", &path, text.as_bytes())?;
     Ok(path)
 }
 
@@ -355,7 +366,9 @@ pub fn crossings(rows: &[MapRow], cheapest: &[Cheapest]) -> Vec<Crossing> {
     let at = |g: Gait, v: f64| rows.iter().find(|r| r.gait == g && r.speed_mps == v && r.reached);
     let mut out = Vec::new();
     for w in cheapest.windows(2) {
-        let (Some(a), Some(b)) = (w[0].gait, w[1].gait) else { continue };
+        let (Some(a), Some(b)) = (w[0].gait, w[1].gait) else {
+            continue;
+        };
         if a == b {
             continue;
         }
@@ -372,7 +385,7 @@ pub fn crossings(rows: &[MapRow], cheapest: &[Cheapest]) -> Vec<Crossing> {
         };
         let hs: Vec<f64> = [at(a, v0), at(a, v1), at(b, v0), at(b, v1)].into_iter().flatten().filter_map(|r| r.mean_hip_height_m).collect();
         let h = if hs.is_empty() { f64::NAN } else { hs.iter().sum::<f64>() / hs.len() as f64 };
-        out.push(Crossing { from: a, to: b, speed_mps: speed, froude: speed * speed / (crate::analysis::G * h), kind });
+        out.push(Crossing { from: a, to: b, speed_mps: speed, froude: speed * speed / (crate::sim::analysis::G * h), kind });
     }
     out
 }

@@ -44,7 +44,7 @@ pub struct SweepRow {
     /// Why the trial did not complete (divergence or another failure), one line.
     pub error: Option<String>,
     /// The gait verdict of the run summary: the feet walked the gait designed
-    /// ([`crate::analysis::gait_verdict`]); false for a fall or failure.
+    /// ([`crate::sim::analysis::gait_verdict`]); false for a fall or failure.
     pub gait_ok: bool,
     /// Largest |footfall error| of the legs, cycles (`None` also when a leg never landed in an
     /// LF stride).

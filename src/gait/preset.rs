@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::config::{FeedbackSection, GaitSection};
+use crate::spec::config::{FeedbackSection, GaitSection};
 use crate::error::{Error, Result};
 
 /// Locomotion parameters of one gait: leg mapping, PD and rhythm. SI units.
@@ -41,7 +41,7 @@ pub struct GaitPreset {
     /// the stance stroke over the stance time). Dimensionless, ≥ 0. 0: off.
     pub placement_gain: f64,
     /// Local load feedback into the oscillators (`[feedback] load_gain`; see
-    /// [`crate::config::FeedbackSection::load_gain`]). 0: off, the network is exactly the designed one.
+    /// [`crate::spec::config::FeedbackSection::load_gain`]). 0: off, the network is exactly the designed one.
     pub load_gain: f64,
     /// Per joint class (abduction, hip, knee), a factor on `kp` (and its square root on `kd`,
     /// the same damping ratio): 1 in every row; on another model the walks' margin and the

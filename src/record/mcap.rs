@@ -38,7 +38,7 @@ use std::path::{Path, PathBuf};
 
 use super::{Frame, Recorder, RunMeta, Scene};
 use crate::error::{Error, Result};
-use crate::output;
+use crate::record::output;
 
 /// Body poses.
 pub const TOPIC_TF: &str = "/tf";
@@ -78,6 +78,7 @@ impl McapSink {
     /// Check the path before the simulation starts (`force`: overwrite an existing file).
     pub fn validate(&self, force: bool) -> Result<()> {
         let Some(path) = &self.mcap else { return Ok(()) };
+        output::not_stdout("--mcap", path)?;
         let partial = output::partial_path(path);
         if !force && partial.is_file() {
             return Err(Error::input(format!(

@@ -7,6 +7,7 @@
 
 pub mod mcap;
 pub mod memory;
+pub mod output;
 #[cfg(feature = "rerun")]
 pub mod rerun;
 mod rerun_sinks;

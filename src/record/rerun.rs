@@ -23,7 +23,7 @@ use ::rerun::{RecordingStream, RecordingStreamBuilder};
 
 use super::{Frame, Recorder, RunMeta, Scene, Threaded};
 use crate::error::{Error, Result};
-use crate::output;
+use crate::record::output;
 use viewer::{ViewerHandle, ViewerSink};
 use worker::Batch;
 
@@ -76,6 +76,7 @@ impl RerunSinks {
             return Err(Error::input(VIEWER_MISSING));
         }
         if let Some(p) = &self.rrd {
+            output::not_stdout("--rrd", p)?;
             output::check_writable("--rrd", p, force)?;
         }
         Ok(())

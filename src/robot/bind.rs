@@ -4,7 +4,7 @@
 //! leg is bound through a small TOML file (`--robot PATH`, see [`RobotMap`]).
 //!
 //! Leg geometry for the inverse kinematics (thigh and calf lengths, hip position) is measured from
-//! the compiled model, not configured, and the joint conventions of [`crate::leg`] are checked.
+//! the compiled model, not configured, and the joint conventions of [`crate::control::leg`] are checked.
 
 use mujoco_rs::mujoco_c::{mjtBias, mjtDyn, mjtGain, mjtJoint, mjtTrn};
 use mujoco_rs::prelude::*;
@@ -12,7 +12,7 @@ use serde::Deserialize;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::leg::TwoLink;
+use crate::control::leg::TwoLink;
 
 /// Leg names in the paper's order (1 = LF, 2 = RF, 3 = LH, 4 = RH).
 pub const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
@@ -83,7 +83,7 @@ impl RobotMap {
     /// Read a mapping file; errors name the file, and the line and column for bad TOML.
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read robot mapping: {e}: {}", path.display())))?;
-        crate::config::parse_toml(&text, path)
+        crate::spec::config::parse_toml(&text, path)
     }
 
     fn legs(&self) -> [&LegNames; 4] {

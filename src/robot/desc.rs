@@ -253,13 +253,13 @@ impl RobotDesc {
 
     /// The speed anchors of `gait` for this robot ([`Gait::speed_anchors`]: ω₁ and presets
     /// scaled like the presets), `None` for a gait without them.
-    pub fn preset_schedule(&self, gait: Gait) -> Option<crate::schedule::PresetSchedule> {
+    pub fn preset_schedule(&self, gait: Gait) -> Option<crate::control::schedule::PresetSchedule> {
         let anchors = gait.speed_anchors();
         let anchors = match self.similarity {
             None => anchors,
             Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), self.with_margin(gait, self.with_sink(p.scaled(&s))))).collect(),
         };
-        crate::schedule::PresetSchedule::new(anchors)
+        crate::control::schedule::PresetSchedule::new(anchors)
     }
 
     /// The preset of `gait` for this robot (see the module docs).

@@ -19,19 +19,21 @@ use mujoco_rs::wrappers::mj_model::traits::ModelType;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 pub mod observe;
+pub mod analysis;
+pub mod env;
 mod report;
 
 pub use report::{CmdReport, CmdTracking, FallAfterPush, Segment, Summary};
 use report::Boundary;
 
-use crate::analysis::{Analyzer, Event, Sample, Thresholds};
+use crate::sim::analysis::{Analyzer, Event, Sample, Thresholds};
 use crate::control::{Controller, LegGeometry, Observation};
 pub use crate::plan::RunPlan;
 use crate::plan::Prepared;
 use crate::error::{Error, Result};
 use crate::record::{FootFrame, Frame, Recorder, RunMeta, Scene};
 use crate::robot::Robot;
-use crate::schedule::Transition;
+use crate::control::schedule::Transition;
 
 /// Send MuJoCo's messages to stderr as one line each, `quadcpg: warning: mujoco: …`, instead of
 /// MuJoCo's default of printing several lines and appending to `MUJOCO_LOG.TXT` in the current
@@ -157,7 +159,7 @@ impl<M: ModelType> Sim<M> {
         }
         data.forward();
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
-        let weight = robot.mass * crate::analysis::G;
+        let weight = robot.mass * crate::sim::analysis::G;
         let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
         Ok(Sim {
             data,

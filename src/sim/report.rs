@@ -4,10 +4,10 @@
 use serde::Serialize;
 
 use super::Sim;
-use crate::analysis::GaitMetrics;
+use crate::sim::analysis::GaitMetrics;
 use crate::gait::Gait;
 use crate::robot::RobotDesc;
-use crate::schedule::Transition;
+use crate::control::schedule::Transition;
 
 /// The `run` summary (its field names are a contract; docs/cli.md, "The summary").
 #[derive(Clone, Debug, Serialize)]
@@ -45,7 +45,7 @@ pub struct Summary {
     /// Commanded speed of `--speed`, m/s.
     pub speed_command_mps: Option<f64>,
     /// The feet walked the gait in force at the end, over its segment, and did not fall (see
-    /// [`crate::analysis::gait_verdict`]).
+    /// [`crate::sim::analysis::gait_verdict`]).
     pub gait_ok: bool,
     /// Why not, one clause each (empty when `gait_ok`).
     pub gait_warnings: Vec<String>,
@@ -148,14 +148,14 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
         // (4.999999999999671 for a 5 s run).
         let t = self.steps as f64 * self.plan.timestep;
         let metrics = self.analyzer.summary();
-        let footfall_error_cycles = crate::analysis::footfall_error(metrics.footfall_phase, self.plan.design.footfall);
+        let footfall_error_cycles = crate::sim::analysis::footfall_error(metrics.footfall_phase, self.plan.design.footfall);
         let segments = self.segments(&metrics);
         let mut gait_warnings = Vec::new();
         if let Some(t) = metrics.fell_at_s {
             gait_warnings.push(format!("fell at {t:.2} s"));
         }
         match segments.last() {
-            Some(seg) if seg.t_end > seg.t_start => gait_warnings.extend(crate::analysis::gait_verdict(&crate::analysis::GaitEvidence {
+            Some(seg) if seg.t_end > seg.t_start => gait_warnings.extend(crate::sim::analysis::gait_verdict(&crate::sim::analysis::GaitEvidence {
                 footfall_error: seg.footfall_error_cycles,
                 touchdowns_per_cycle: seg.touchdowns_per_cycle,
                 stride_frequency_hz: seg.stride_frequency_hz,
@@ -227,7 +227,7 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
                 let h = mean_hip;
                 let mut trs = self.controller.transitions().to_vec();
                 for tr in &mut trs {
-                    tr.froude = tr.speed_mps.map(|v| v * v / (crate::analysis::G * h));
+                    tr.froude = tr.speed_mps.map(|v| v * v / (crate::sim::analysis::G * h));
                 }
                 trs
             },
@@ -301,7 +301,7 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
             t_end: t1,
             footfall_phase,
             target_footfall_phase: target,
-            footfall_error_cycles: crate::analysis::footfall_error(footfall_phase, target),
+            footfall_error_cycles: crate::sim::analysis::footfall_error(footfall_phase, target),
             touchdowns_per_cycle: self.analyzer.touchdowns_per_cycle(t0, t1),
             stride_frequency_hz,
             cpg_frequency_hz,

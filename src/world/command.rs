@@ -29,13 +29,21 @@ pub struct Command {
 
 impl Command {
     fn from_values(v: &[f64]) -> std::result::Result<Self, String> {
+        let c = Command { vx_mps: v[0], vy_mps: v.get(1).copied().unwrap_or(0.0), yaw_rate_radps: v.get(2).copied().unwrap_or(0.0) };
+        c.check()?;
+        Ok(c)
+    }
+
+    /// Whether each component is finite and within its [`LIMITS`], however the command was
+    /// given.
+    pub fn check(&self) -> std::result::Result<(), String> {
         let names = ["vx", "vy", "yaw_rate"];
-        for (k, x) in v.iter().enumerate() {
+        for (k, x) in self.as_array().iter().enumerate() {
             if !x.is_finite() || x.abs() > LIMITS[k] {
                 return Err(format!("{} must be finite and within ±{}, got {x}", names[k], LIMITS[k]));
             }
         }
-        Ok(Command { vx_mps: v[0], vy_mps: v.get(1).copied().unwrap_or(0.0), yaw_rate_radps: v.get(2).copied().unwrap_or(0.0) })
+        Ok(())
     }
 
     /// As an array [vx, vy, yaw rate].
@@ -80,6 +88,8 @@ impl CommandTimeline {
     /// starting with `t`, `#` comments and blank lines allowed. Errors name `name:line`.
     pub fn parse(text: &str, name: &str, ramped: bool) -> Result<Self> {
         let mut rows: Vec<(f64, Command)> = Vec::new();
+        // A spreadsheet's UTF-8 byte-order mark is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         for (i, line) in text.lines().enumerate() {
             let at = |msg: String| Error::input(format!("{name}:{}: {msg}", i + 1));
             let line = line.split('#').next().unwrap_or("").trim();
@@ -93,7 +103,11 @@ impl CommandTimeline {
                 }
                 continue;
             }
-            let v: Vec<f64> = cells.iter().map(|c| c.parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| at(format!("expected four numbers t,vx,vy,yaw_rate, got '{line}'")))?;
+            let v: Vec<f64> = cells
+                .iter()
+                .map(|c| c.parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| at(format!("expected four numbers t,vx,vy,yaw_rate, got '{line}'")))?;
             if v.len() != 4 {
                 return Err(at(format!("expected four numbers t,vx,vy,yaw_rate, got {} in '{line}'", v.len())));
             }
@@ -114,6 +128,27 @@ impl CommandTimeline {
         Ok(CommandTimeline { source: name.into(), ramped, rows })
     }
 
+    /// Whether the rows are a timeline, however it was given (a file, a spec's JSON, Python):
+    /// at least one row, times finite, >= 0 and increasing, each command within [`LIMITS`].
+    /// Errors name the row (`rows[2].t`: …).
+    pub fn check(&self) -> std::result::Result<(), String> {
+        if self.rows.is_empty() {
+            return Err("rows: no command rows (at least one (t, command) row is needed)".into());
+        }
+        let mut prev = f64::NEG_INFINITY;
+        for (i, (t, c)) in self.rows.iter().enumerate() {
+            if !(t.is_finite() && *t >= 0.0) {
+                return Err(format!("rows[{i}].t must be a finite time >= 0 s, got {t}"));
+            }
+            if *t <= prev {
+                return Err(format!("rows[{i}].t must increase from row to row, got {t} after {prev}"));
+            }
+            prev = *t;
+            c.check().map_err(|m| format!("rows[{i}]: {m}"))?;
+        }
+        Ok(())
+    }
+
     /// Read and parse a schedule file.
     pub fn from_file(path: &Path, ramped: bool) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read the command schedule {}: {e}", path.display())))?;
@@ -132,7 +167,11 @@ impl CommandTimeline {
                 let ((t0, a), (t1, b)) = (rows[k], rows[k + 1]);
                 let w = (t - t0) / (t1 - t0);
                 let lerp = |x: f64, y: f64| x + w * (y - x);
-                Command { vx_mps: lerp(a.vx_mps, b.vx_mps), vy_mps: lerp(a.vy_mps, b.vy_mps), yaw_rate_radps: lerp(a.yaw_rate_radps, b.yaw_rate_radps) }
+                Command {
+                    vx_mps: lerp(a.vx_mps, b.vx_mps),
+                    vy_mps: lerp(a.vy_mps, b.vy_mps),
+                    yaw_rate_radps: lerp(a.yaw_rate_radps, b.yaw_rate_radps),
+                }
             }
         }
     }

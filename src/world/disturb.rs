@@ -37,21 +37,18 @@ impl FromStr for PushSpec {
             return Err(Error::input(format!("expects PERIOD_S:DV_MPS[:DURATION_S], got '{text}'")));
         }
         let num = |k: usize, what: &str| -> Result<f64> {
-            p[k].trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| Error::input(format!("'{text}': {what} must be a number, got '{}'", p[k])))
+            p[k].trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| Error::input(format!("'{text}': {what} must be a number, got '{}'", p[k])))
         };
         let period_s = num(0, "PERIOD_S")?;
         let dv_mps = num(1, "DV_MPS")?;
         let duration_s = if p.len() == 3 { num(2, "DURATION_S")? } else { DEFAULT_PUSH_S };
-        if period_s <= 0.0 {
-            return Err(Error::input(format!("'{text}': the period must be > 0 s, got {period_s}")));
-        }
-        if !(0.0..=10.0).contains(&dv_mps) {
-            return Err(Error::input(format!("'{text}': the velocity change must be in [0, 10] m/s, got {dv_mps}")));
-        }
-        if !(duration_s > 0.0 && duration_s < period_s) {
-            return Err(Error::input(format!("'{text}': the duration must be > 0 s and shorter than the period, got {duration_s}")));
-        }
-        Ok(PushSpec { period_s, dv_mps, duration_s })
+        let push = PushSpec { period_s, dv_mps, duration_s };
+        push.check().map_err(|m| Error::input(format!("'{text}': {m}")))?;
+        Ok(push)
     }
 }
 
@@ -72,14 +69,55 @@ pub struct Push {
     pub duration_s: f64,
 }
 
+/// Most pushes a run may hold (its duration over the period): a bound on what a spec can
+/// make the plan allocate (a period of 1e-12 s once asked for 4 GiB).
+pub const MAX_PUSHES: f64 = 100_000.0;
+
 impl PushSpec {
+    /// Whether the values are in range, however the push was given: a period > 0 s, a velocity
+    /// change in [0, 10] m/s, a duration > 0 s and shorter than the period. (That the duration
+    /// spans a control period, and the count of pushes, are checked against the run: see
+    /// [`PushSpec::check_against`].)
+    pub fn check(&self) -> std::result::Result<(), String> {
+        let PushSpec { period_s, dv_mps, duration_s } = *self;
+        if !(period_s.is_finite() && period_s > 0.0) {
+            return Err(format!("the period must be > 0 s, got {period_s}"));
+        }
+        if !(dv_mps.is_finite() && (0.0..=10.0).contains(&dv_mps)) {
+            return Err(format!("the velocity change must be in [0, 10] m/s, got {dv_mps}"));
+        }
+        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s < period_s) {
+            return Err(format!("the duration must be > 0 s and shorter than the period, got {duration_s}"));
+        }
+        Ok(())
+    }
+
+    /// Whether the pushes can act in a run of `duration` s ticking every `control_period` s: a
+    /// push lasts at least one control period (the force is applied tick by tick: a shorter one
+    /// is never applied) and the run holds at most [`MAX_PUSHES`].
+    pub fn check_against(&self, duration: f64, control_period: f64) -> std::result::Result<(), String> {
+        if self.duration_s < control_period {
+            return Err(format!("the duration ({} s) must be at least one control period ({control_period} s)", self.duration_s));
+        }
+        let n = (duration / self.period_s).floor();
+        if n > MAX_PUSHES {
+            return Err(format!("a period of {} s gives {n} pushes in {duration} s: at most {MAX_PUSHES}", self.period_s));
+        }
+        Ok(())
+    }
+
     /// The pushes of a run of `duration` s: at PERIOD, 2·PERIOD, … (those that start before the
     /// end), directions from `seed`.
     pub fn pushes(&self, duration: f64, seed: u64) -> Vec<Push> {
         let mut rng = crate::cpg::SplitMix64::new(seed ^ 0x7075_7368_0000_0000);
         let n = (duration / self.period_s).floor() as usize;
         (1..=n)
-            .map(|k| Push { t_s: k as f64 * self.period_s, direction_deg: rng.uniform(-180.0, 180.0), dv_mps: self.dv_mps, duration_s: self.duration_s })
+            .map(|k| Push {
+                t_s: k as f64 * self.period_s,
+                direction_deg: rng.uniform(-180.0, 180.0),
+                dv_mps: self.dv_mps,
+                duration_s: self.duration_s,
+            })
             .filter(|p| p.t_s < duration)
             .collect()
     }
@@ -88,7 +126,7 @@ impl PushSpec {
 /// Check a payload mass (kg).
 pub fn check_payload(kg: f64) -> Result<f64> {
     if !(kg.is_finite() && kg > 0.0 && kg <= 1000.0) {
-        return Err(Error::input(format!("--payload must be in (0, 1000] kg, got {kg}")));
+        return Err(Error::field("payload", format!("must be in (0, 1000] kg, got {kg}")));
     }
     Ok(kg)
 }
@@ -96,7 +134,7 @@ pub fn check_payload(kg: f64) -> Result<f64> {
 /// Check a friction coefficient.
 pub fn check_friction(mu: f64) -> Result<f64> {
     if !(mu.is_finite() && mu > 0.0 && mu <= 5.0) {
-        return Err(Error::input(format!("--friction must be in (0, 5], got {mu}")));
+        return Err(Error::field("friction", format!("must be in (0, 5], got {mu}")));
     }
     Ok(mu)
 }

@@ -41,9 +41,17 @@ pub const PREFIX: &str = "quadcpg_terrain";
 pub enum Terrain {
     #[default]
     Flat,
-    Slope { deg: f64 },
-    Rough { amplitude_m: f64, seed: u64 },
-    Stairs { rise_m: f64, tread_m: f64 },
+    Slope {
+        deg: f64,
+    },
+    Rough {
+        amplitude_m: f64,
+        seed: u64,
+    },
+    Stairs {
+        rise_m: f64,
+        tread_m: f64,
+    },
 }
 
 impl FromStr for Terrain {
@@ -52,7 +60,11 @@ impl FromStr for Terrain {
         let parts: Vec<&str> = text.split(':').collect();
         let num = |k: usize, what: &str| -> Result<f64> {
             let s = parts.get(k).ok_or_else(|| Error::input(format!("'{text}': {} needs {what}", parts[0])))?;
-            s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| Error::input(format!("'{text}': {what} must be a number, got '{s}'")))
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| Error::input(format!("'{text}': {what} must be a number, got '{s}'")))
         };
         let arity = |n: &[usize]| -> Result<()> {
             if n.contains(&parts.len()) {
@@ -68,38 +80,34 @@ impl FromStr for Terrain {
             }
             "slope" => {
                 arity(&[2])?;
-                let deg = num(1, "DEG")?;
-                if deg.abs() > 30.0 {
-                    return Err(Error::input(format!("'{text}': the slope must be within ±30 degrees, got {deg}")));
-                }
-                Ok(Terrain::Slope { deg })
+                checked(text, Terrain::Slope { deg: num(1, "DEG")? })
             }
             "rough" => {
                 arity(&[2, 3])?;
                 let a = num(1, "AMPLITUDE_M")?;
-                if !(a > 0.0 && a <= 0.5) {
-                    return Err(Error::input(format!("'{text}': the amplitude must be in (0, 0.5] m, got {a}")));
-                }
                 let seed = match parts.get(2) {
                     None => 1,
-                    Some(s) => s.trim().parse::<u64>().map_err(|_| Error::input(format!("'{text}': SEED must be a non-negative integer, got '{s}'")))?,
+                    Some(s) => {
+                        s.trim().parse::<u64>().map_err(|_| Error::input(format!("'{text}': SEED must be a non-negative integer, got '{s}'")))?
+                    }
                 };
-                Ok(Terrain::Rough { amplitude_m: a, seed })
+                checked(text, Terrain::Rough { amplitude_m: a, seed })
             }
             "stairs" => {
                 arity(&[3])?;
-                let (rise, tread) = (num(1, "RISE_M")?, num(2, "TREAD_M")?);
-                if rise == 0.0 || rise.abs() > 0.5 {
-                    return Err(Error::input(format!("'{text}': the rise must be non-zero and within ±0.5 m, got {rise}")));
-                }
-                if !(0.05..=5.0).contains(&tread) {
-                    return Err(Error::input(format!("'{text}': the tread must be in [0.05, 5] m, got {tread}")));
-                }
-                Ok(Terrain::Stairs { rise_m: rise, tread_m: tread })
+                checked(text, Terrain::Stairs { rise_m: num(1, "RISE_M")?, tread_m: num(2, "TREAD_M")? })
             }
-            other => Err(Error::input(format!("unknown terrain '{other}' in '{text}': expected flat, slope:DEG, rough:AMPLITUDE_M[:SEED] or stairs:RISE_M:TREAD_M"))),
+            other => Err(Error::input(format!(
+                "unknown terrain '{other}' in '{text}': expected flat, slope:DEG, rough:AMPLITUDE_M[:SEED] or stairs:RISE_M:TREAD_M"
+            ))),
         }
     }
+}
+
+/// `terrain`, parsed from `text`, if its values are in range ([`Terrain::check`]).
+fn checked(text: &str, terrain: Terrain) -> Result<Terrain> {
+    terrain.check().map_err(|m| Error::input(format!("'{text}': {m}")))?;
+    Ok(terrain)
 }
 
 impl std::fmt::Display for Terrain {
@@ -114,6 +122,27 @@ impl std::fmt::Display for Terrain {
 }
 
 impl Terrain {
+    /// Whether the values are in range, however the terrain was given (a flag, a spec's JSON,
+    /// Python): the slope within ±30° (the steepest the fall rule and the stance are built
+    /// for), rough relief in (0, 0.5] m, stairs with a non-zero rise within ±0.5 m and a tread
+    /// in [0.05, 5] m. The message names the value, for the caller to prefix with its field.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        match *self {
+            Terrain::Flat => Ok(()),
+            Terrain::Slope { deg } if !(deg.is_finite() && deg.abs() <= 30.0) => Err(format!("the slope must be within ±30 degrees, got {deg}")),
+            Terrain::Rough { amplitude_m: a, .. } if !(a.is_finite() && a > 0.0 && a <= 0.5) => {
+                Err(format!("the amplitude must be in (0, 0.5] m, got {a}"))
+            }
+            Terrain::Stairs { rise_m: rise, .. } if !(rise.is_finite() && rise != 0.0 && rise.abs() <= 0.5) => {
+                Err(format!("the rise must be non-zero and within ±0.5 m, got {rise}"))
+            }
+            Terrain::Stairs { tread_m: tread, .. } if !(tread.is_finite() && (0.05..=5.0).contains(&tread)) => {
+                Err(format!("the tread must be in [0.05, 5] m, got {tread}"))
+            }
+            _ => Ok(()),
+        }
+    }
+
     pub fn is_flat(&self) -> bool {
         *self == Terrain::Flat
     }
@@ -304,7 +333,13 @@ impl Ground {
                     let bottom = if rise_m > 0.0 { -0.1 } else { top - 0.3 };
                     let x0 = START_X + k as f64 * tread_m;
                     let shade = if k % 2 == 0 { [0.55, 0.6, 0.55, 1.0] } else { [0.5, 0.55, 0.5, 1.0] };
-                    add_box(spec, [x0 + 0.5 * tread_m, 0.0, 0.5 * (top + bottom)], [0.5 * tread_m, WIDE, 0.5 * (top - bottom)], [1.0, 0.0, 0.0, 0.0], shade);
+                    add_box(
+                        spec,
+                        [x0 + 0.5 * tread_m, 0.0, 0.5 * (top + bottom)],
+                        [0.5 * tread_m, WIDE, 0.5 * (top - bottom)],
+                        [1.0, 0.0, 0.0, 0.0],
+                        shade,
+                    );
                 }
             }
             Terrain::Rough { .. } => {
@@ -349,7 +384,11 @@ impl Ground {
                 }
             }
         };
-        if self.terrain.goes_down() { h } else { h.max(0.0) }
+        if self.terrain.goes_down() {
+            h
+        } else {
+            h.max(0.0)
+        }
     }
 }
 

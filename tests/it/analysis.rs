@@ -2,7 +2,7 @@
 //! (strings of short pieces with one-tick gaps), bounces, scuffs, hysteresis, and the cycle
 //! counts. Expected values come from the contact rule of docs/gaits.md applied by hand, not from the analyzer.
 
-use quadcpg::analysis::{Analyzer, Sample, Thresholds};
+use quadcpg::sim::analysis::{Analyzer, Sample, Thresholds};
 use quadcpg::robot::reference::{MIN_AIR_S, MIN_CONTACT_S};
 use std::f64::consts::TAU;
 

@@ -3,7 +3,7 @@
 //! actions do what their closed forms say, the reward is its documented formula, seeds make
 //! episodes repeat, and the vectorised copies are the single environment's.
 
-use quadcpg::env::{Env, EnvConfig, VecEnv, ACTION_DIM, OBS_DIM, OBS_NAMES};
+use quadcpg::sim::env::{Env, EnvConfig, VecEnv, ACTION_DIM, OBS_DIM, OBS_NAMES};
 use quadcpg::sim::Sim;
 use quadcpg::RunSpec;
 

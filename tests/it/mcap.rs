@@ -12,7 +12,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use quadcpg::{prepare, simulate, RunSpec};
-use quadcpg::output::partial_path;
+use quadcpg::record::output::partial_path;
 use quadcpg::record::mcap::read::{read_recording, replay_into, Mode};
 use quadcpg::record::mcap::{self as qmcap, TRACE_ENV};
 use quadcpg::record::MemoryRecorder;

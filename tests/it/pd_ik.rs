@@ -1,8 +1,8 @@
 //! PD and inverse kinematics against closed forms, on inline MJCF models.
 
 use mujoco_rs::prelude::*;
-use quadcpg::leg::TwoLink;
-use quadcpg::pd::JointCommand;
+use quadcpg::control::leg::TwoLink;
+use quadcpg::control::pd::JointCommand;
 
 /// A hinge with known inertia, no gravity, no damping, driven by PD through a motor:
 /// I q̈ = kp (q* − q) − kd q̇, whose solution from rest at 0 is the damped second-order step.

@@ -2,11 +2,11 @@
 //! requested speed, parallel = sequential bit for bit, interruption, and bad input through the
 //! real binary (exit 2, one line).
 
-use quadcpg::{prepare, RunSpec};
 use quadcpg::experiment::sweep::{self, monotone_runs, to_csv, SweepSpec};
 use quadcpg::experiment::trial::run_trial;
 use quadcpg::experiment::tune::{tune, TuneSpec};
 use quadcpg::spec::Grid;
+use quadcpg::{prepare, RunSpec};
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
 
@@ -31,7 +31,16 @@ fn grid_is_inclusive_of_stop_within_tolerance() {
     // START + i·STEP, not an accumulated sum.
     assert_eq!(g, (0..4).map(|i| 1.0 + i as f64 * 0.3).collect::<Vec<_>>());
     assert_eq!(grid("5:5:1").unwrap(), vec![5.0]);
-    for (bad, needle) in [("3:2:1", "STOP"), ("1:2:0", "STEP"), ("1:2:-1", "STEP"), ("nan:2:1", "START"), ("1:inf:1", "STOP"), ("1:2", "START:STOP:STEP"), ("a:2:1", "START"), ("1:1000:1", "100 points")] {
+    for (bad, needle) in [
+        ("3:2:1", "STOP"),
+        ("1:2:0", "STEP"),
+        ("1:2:-1", "STEP"),
+        ("nan:2:1", "START"),
+        ("1:inf:1", "STOP"),
+        ("1:2", "START:STOP:STEP"),
+        ("a:2:1", "START"),
+        ("1:1000:1", "100 points"),
+    ] {
         let e = grid(bad).unwrap_err();
         assert_eq!(e.exit_code(), 2, "{bad}: {e}");
         assert!(e.to_string().contains(needle), "{bad}: {e}");
@@ -91,7 +100,7 @@ fn trot_is_steady_from_a_slow_to_a_fast_trot() {
 #[test]
 fn the_trots_speed_anchors_interpolate_linearly_and_exactly_at_anchors() {
     let anchors = quadcpg::Gait::Trot.speed_anchors();
-    let s = quadcpg::schedule::PresetSchedule::new(anchors.clone()).unwrap();
+    let s = quadcpg::control::schedule::PresetSchedule::new(anchors.clone()).unwrap();
     for (w, p) in &anchors {
         assert_eq!(s.at(*w), *p);
     }
@@ -185,7 +194,7 @@ fn sweep_binary_prints_a_table_and_writes_csv_and_plot() {
 fn a_diverging_trial_is_a_row() {
     let dir = scratch("diverge");
     let cfg = dir.join("stiff.toml");
-    std::fs::write(&cfg, "[sim]\ntimestep = 0.05\n[gait]\nkp = 20000.0\nkd = 500.0\n").unwrap();
+    std::fs::write(&cfg, "[sim]\ntimestep = 0.03\n[gait]\nkp = 20000.0\nkd = 500.0\n").unwrap();
     let mut args = SweepSpec::new("trot", "15:16:1".parse().unwrap(), 2.0).unwrap();
     args.run.config = Some(cfg);
     let report = sweep::sweep(&args, &AtomicBool::new(false), &()).unwrap();
@@ -318,7 +327,7 @@ fn sweep_plot_leaves_out_missing_values_and_marks_clipped_ones() {
     ];
     let dir = scratch("plot");
     let svg = dir.join("p.svg");
-    quadcpg::plot::sweep_plot(&svg, &rows).unwrap();
+    quadcpg::experiment::plot::sweep_plot(&svg, &rows).unwrap();
     let text = std::fs::read_to_string(&svg).unwrap();
     // Speed panel: every trial but the fall is a dot (5); cost panel: only the three on-scale
     // values (not the missing one, not the clipped one, not the fall).

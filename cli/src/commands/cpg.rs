@@ -47,7 +47,7 @@ fn preflight(what: &str, path: &Path, force: bool) -> Result<()> {
     if path.file_name().is_none() || path.is_dir() {
         return Err(Error::input(format!("{what}: not a file path: {}", path.display())));
     }
-    quadcpg::output::check_writable(what, path, force)
+    quadcpg::record::output::check_writable(what, path, force)
 }
 
 fn write_csv(path: &Path, rows: &[Sample]) -> Result<()> {
@@ -60,7 +60,7 @@ fn write_csv(path: &Path, rows: &[Sample]) -> Result<()> {
         w.write_record(fields).map_err(io)?;
     }
     let bytes = w.into_inner().map_err(|e| Error::runtime(format!("cannot write CSV ({e}): {}", path.display())))?;
-    quadcpg::output::write_atomic("CSV", path, &bytes)
+    quadcpg::record::output::write_atomic("CSV", path, &bytes)
 }
 
 /// Run `quadcpg cpg`.
@@ -87,7 +87,7 @@ pub fn execute(args: &CpgArgs) -> Result<()> {
     if let Some(p) = &args.plot {
         let samples: Vec<(f64, [f64; 3])> = rows.iter().map(|r| (r.t, r.d)).collect();
         let title = format!("{} ({} design): phase differences, seed {}", design.gait, design.method, args.seed);
-        quadcpg::plot::phase_plot(p, &title, design.target, &samples)?;
+        quadcpg::experiment::plot::phase_plot(p, &title, design.target, &samples)?;
     }
     print_summary(&design, args, &run, rows.len());
     Ok(())

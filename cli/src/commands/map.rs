@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use quadcpg::error::{Error, Result};
 use quadcpg::experiment::map::{map, to_csv, MapSpec, DEFAULT_SCAN_POINTS};
-use quadcpg::output;
+use quadcpg::record::output;
 use quadcpg::spec::{Grid, RunSpec};
 
 /// `quadcpg map` arguments.
@@ -24,9 +24,6 @@ pub struct MapArgs {
     /// ω₁ points in each gait's scan (its locked rhythm 0.5–2 × the gait's own).
     #[arg(long, value_name = "N", default_value_t = DEFAULT_SCAN_POINTS)]
     pub scan_points: usize,
-    /// Parallel trials [default: the number of available cores].
-    #[arg(long, short = 'j', value_name = "N")]
-    pub jobs: Option<usize>,
     /// Write the rows as CSV.
     #[arg(long, value_name = "PATH")]
     pub csv: Option<PathBuf>,
@@ -41,9 +38,8 @@ pub struct MapArgs {
     pub force: bool,
     #[command(flatten)]
     pub models: super::ModelFlags,
-    /// TOML run configuration (as for `run`; its gait.omega1 is ignored).
-    #[arg(long, value_name = "PATH")]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub trials: super::TrialFlags,
 }
 
 impl MapArgs {
@@ -57,20 +53,28 @@ impl MapArgs {
             }
         }
         quadcpg::error::positive("--duration", self.duration)?;
-        let run = self.models.apply(RunSpec { duration: Some(self.duration), config: self.config.clone(), ..RunSpec::default() });
-        Ok(MapSpec { gaits, speeds, run, jobs: self.jobs, scan_points: self.scan_points })
+        let run = self.trials.apply(self.models.apply(RunSpec { duration: Some(self.duration), ..RunSpec::default() }));
+        Ok(MapSpec { gaits, speeds, run, jobs: self.trials.jobs, scan_points: self.scan_points })
     }
 }
 
 /// Run `quadcpg map`.
 pub fn execute(args: &MapArgs) -> Result<()> {
     let spec = args.spec()?;
-    for p in [&args.csv, &args.plot].into_iter().flatten() {
-        output::check_writable("output", p, args.force)?;
+    if let Some(p) = &args.csv {
+        output::check_writable("--csv", p, args.force)?;
     }
     if let Some(p) = &args.plot {
-        quadcpg::plot::plot_is_svg(p)?;
+        output::not_stdout("--plot", p)?;
+        output::check_writable("--plot", p, args.force)?;
+        quadcpg::experiment::plot::plot_is_svg(p)?;
     }
+    let csv_out = args.csv.as_deref().is_some_and(output::is_stdout);
+    if csv_out && args.json {
+        return Err(Error::input("--csv - and --json both write to standard output: give --csv a file name"));
+    }
+    let outputs: Vec<(&str, &std::path::Path)> = [("--csv", &args.csv), ("--plot", &args.plot)].into_iter().filter_map(|(f, p)| p.as_deref().map(|p| (f, p))).collect();
+    output::check_distinct(&outputs)?;
     let stop = super::stop_flag();
     let bar = super::Bar::new("trials");
     let r = map(&spec, &stop, &bar);
@@ -80,7 +84,11 @@ pub fn execute(args: &MapArgs) -> Result<()> {
         output::write_atomic("--csv", p, to_csv(&r.rows).as_bytes())?;
     }
     if let Some(p) = &args.plot {
-        quadcpg::plot::map_plot(p, &r)?;
+        quadcpg::experiment::plot::map_plot(p, &r)?;
+    }
+    if csv_out {
+        // `--csv -`: the CSV is standard output's, the table stays off it.
+        return Ok(());
     }
     if args.json {
         out!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
@@ -96,7 +104,9 @@ pub fn execute(args: &MapArgs) -> Result<()> {
                 let row = r.rows.iter().find(|x| x.gait == *g && x.speed_mps == c.speed_mps);
                 match row {
                     Some(x) if x.reached => format!("{:>18}", o(x.cost_of_transport, 3)),
-                    Some(x) if x.cost_of_transport.is_some() => format!("{:>18}", format!("({})", o(x.cost_of_transport, 3))),
+                    Some(x) if x.cost_of_transport.is_some() => {
+                        format!("{:>18}", format!("({})", o(x.cost_of_transport, 3)))
+                    }
                     _ => format!("{:>18}", "–"),
                 }
             })
@@ -107,6 +117,11 @@ pub fn execute(args: &MapArgs) -> Result<()> {
         let why = if x.kind == quadcpg::experiment::map::CrossingKind::Crossing { "the cost curves cross" } else { "a speed range ends" };
         out!("cheapest gait changes: {} -> {} at {:.3} m/s (Froude {:.3}): {why}", x.from, x.to, x.speed_mps, x.froude);
     }
-    out!("cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs", r.trials, r.wall_s, r.jobs);
+    out!(
+        "cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs",
+        r.trials,
+        r.wall_s,
+        r.jobs
+    );
     Ok(())
 }

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use quadcpg::error::{Error, Result};
 use quadcpg::experiment::shard::merge;
 use quadcpg::experiment::sweep::to_csv;
-use quadcpg::output;
+use quadcpg::record::output;
 
 #[derive(Args, Debug, Clone)]
 pub struct MergeArgs {
@@ -25,8 +25,17 @@ pub struct MergeArgs {
 pub fn execute(args: &MergeArgs) -> Result<()> {
     let csv = args.csv.as_ref().ok_or_else(|| Error::input("--csv PATH is required"))?;
     output::check_writable("--csv", csv, args.force)?;
+    // The output is never one of the inputs (with --force it would overwrite the part it reads).
+    let mut outputs: Vec<(&str, &std::path::Path)> = args.parts.iter().map(|p| ("a JSONL input", p.as_path())).collect();
+    outputs.push(("--csv", csv));
+    output::check_distinct(&outputs)?;
     let rows = merge(&args.parts)?;
     output::write_atomic("CSV", csv, to_csv(&rows).as_bytes())?;
-    out!("merged {} trials from {} files: {}", rows.len(), args.parts.len(), csv.display());
+    let line = format!("merged {} trials from {} files: {}", rows.len(), args.parts.len(), csv.display());
+    if output::is_stdout(csv) {
+        eprintln!("quadcpg: {line}");
+    } else {
+        out!("{line}");
+    }
     Ok(())
 }

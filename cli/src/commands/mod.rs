@@ -33,6 +33,44 @@ macro_rules! out {
     ($($t:tt)*) => { $crate::commands::write_out(format_args!($($t)*)) };
 }
 
+/// The flag of a [`quadcpg::RunSpec`] field (`speed_ramp` → `--speed-ramp`; a field inside one,
+/// `push.period_s` or `transitions[1]`, by its head), for the library's errors, which name
+/// fields. Config keys (`gait.kp`, `sim.duration`) and names that are not spec fields stay.
+pub fn flag_of(field: &str) -> Option<String> {
+    let head_end = field.find(['.', '[']).unwrap_or(field.len());
+    let (head, rest) = field.split_at(head_end);
+    let flag = match head {
+        "gait" if rest.is_empty() => "--gait",
+        "omega1" => "--omega1",
+        "duration" => "--duration",
+        "model" => "--model",
+        "robot" => "--robot",
+        "config" => "--config",
+        "seed" => "--seed",
+        "timestep" => "--timestep",
+        "substeps" => "--substeps",
+        "omega1_ramp" => "--omega1-ramp",
+        "transitions" => "--transition",
+        "transition_tau" => "--transition-tau",
+        "speed" => "--speed",
+        "no_floor" => "--no-floor",
+        "cmd" => "--cmd",
+        "cmd_schedule" | "cmd_timeline" => "--cmd-schedule",
+        "cmd_ramp" => "--cmd-ramp",
+        "terrain" => "--terrain",
+        "push" => "--push",
+        "payload" => "--payload",
+        "friction" => "--friction",
+        "speed_ramp" => "--speed-ramp",
+        "auto_gait" => "--auto-gait",
+        "gait_map" => "--map",
+        "gait_hysteresis" => "--gait-hysteresis",
+        _ => return None,
+    };
+    // `transitions[1]` is the second `--transition`; `cmd_timeline.rows[2]` a row of the schedule.
+    Some(if rest.is_empty() { flag.to_string() } else { format!("{flag} ({})", rest.trim_start_matches('.')) })
+}
+
 pub mod bench;
 pub mod cpg;
 pub mod design;
@@ -64,6 +102,26 @@ impl ModelFlags {
     /// `spec` with these flags' model, mapping and floor choice.
     pub fn apply(&self, spec: quadcpg::spec::RunSpec) -> quadcpg::spec::RunSpec {
         quadcpg::spec::RunSpec { model: self.model.clone(), robot: self.robot.clone(), no_floor: self.no_floor, ..spec }
+    }
+}
+
+/// The flags of the commands that run many trials (`sweep`, `tune`, `map`, `robustness`): how
+/// many at once, and the run configuration every trial shares.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct TrialFlags {
+    /// Parallel trials [default: the number of available cores].
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// TOML run configuration, as for `run` (docs/configuration.md); where the command sets ω₁
+    /// (the grid of `sweep` and `map`, the scan of `tune`), its gait.omega1 is ignored.
+    #[arg(long, value_name = "PATH")]
+    pub config: Option<std::path::PathBuf>,
+}
+
+impl TrialFlags {
+    /// `spec` with this configuration file.
+    pub fn apply(&self, spec: quadcpg::spec::RunSpec) -> quadcpg::spec::RunSpec {
+        quadcpg::spec::RunSpec { config: self.config.clone(), ..spec }
     }
 }
 

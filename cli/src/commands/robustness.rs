@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use quadcpg::error::{Error, Result};
 use quadcpg::experiment::robustness::{robustness, to_csv, Condition, RobustnessSpec};
-use quadcpg::output;
+use quadcpg::record::output;
 use quadcpg::spec::{parse_gaits, RunSpec};
 
 /// The conditions run when none is given (docs/world.md, the robustness table).
@@ -31,9 +31,6 @@ pub struct RobustnessArgs {
     /// Simulated time per trial, s.
     #[arg(long, value_name = "S", default_value_t = 60.0, allow_negative_numbers = true)]
     pub duration: f64,
-    /// Parallel trials [default: the number of available cores].
-    #[arg(long, short = 'j', value_name = "N")]
-    pub jobs: Option<usize>,
     /// Write one CSV row per trial.
     #[arg(long, value_name = "PATH")]
     pub csv: Option<PathBuf>,
@@ -45,9 +42,8 @@ pub struct RobustnessArgs {
     pub force: bool,
     #[command(flatten)]
     pub models: super::ModelFlags,
-    /// TOML run configuration (as for `run`).
-    #[arg(long, value_name = "PATH")]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub trials: super::TrialFlags,
 }
 
 /// `A-B` or `S,S,…`.
@@ -78,8 +74,8 @@ impl RobustnessArgs {
         } else {
             self.condition.clone()
         };
-        let run = self.models.apply(RunSpec { duration: Some(self.duration), config: self.config.clone(), ..RunSpec::default() });
-        Ok(RobustnessSpec { gaits, conditions, seeds: parse_seeds(&self.seeds)?, run, jobs: self.jobs })
+        let run = self.trials.apply(self.models.apply(RunSpec { duration: Some(self.duration), ..RunSpec::default() }));
+        Ok(RobustnessSpec { gaits, conditions, seeds: parse_seeds(&self.seeds)?, run, jobs: self.trials.jobs })
     }
 }
 
@@ -89,6 +85,10 @@ pub fn execute(args: &RobustnessArgs) -> Result<()> {
     if let Some(p) = &args.csv {
         output::check_writable("--csv", p, args.force)?;
     }
+    let csv_out = args.csv.as_deref().is_some_and(output::is_stdout);
+    if csv_out && args.json {
+        return Err(Error::input("--csv - and --json both write to standard output: give --csv a file name"));
+    }
     let stop = super::stop_flag();
     let bar = super::Bar::new("trials");
     let r = robustness(&spec, &stop, &bar);
@@ -97,7 +97,9 @@ pub fn execute(args: &RobustnessArgs) -> Result<()> {
     if let Some(p) = &args.csv {
         output::write_atomic("--csv", p, to_csv(&r.rows).as_bytes())?;
     }
-    if args.json {
+    if csv_out {
+        // `--csv -`: the CSV is standard output's, the table stays off it.
+    } else if args.json {
         out!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
     } else {
         out!("| gait | condition | survived | earliest fall | speed along the ground | footfall error max | gait verdict ok |");

@@ -5,7 +5,7 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 
 use quadcpg::error::{Error, Result};
-use quadcpg::output;
+use quadcpg::record::output;
 use quadcpg::plan;
 use quadcpg::record::mcap::McapSink;
 use quadcpg::record::rerun::{RerunSinks, DEFAULT_CONNECT_URL};
@@ -179,6 +179,13 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     let (rerun, mcap) = (args.rerun.sinks(), args.mcap.sink());
     rerun.validate(args.force)?;
     mcap.validate(args.force)?;
+    let outputs: Vec<(&str, &Path)> = [("--summary-json", &args.summary_json), ("--rrd", &args.rerun.rrd), ("--mcap", &args.mcap.mcap)]
+        .into_iter()
+        .filter_map(|(f, p)| p.as_deref().map(|p| (f, p)))
+        .collect();
+    output::check_distinct(&outputs)?;
+    // `--summary-json -` is the JSON on standard output: the table stays off it.
+    let quiet = args.quiet || args.summary_json.as_deref().is_some_and(output::is_stdout);
     let mut spec = args.spec();
     if spec.auto_gait {
         // The map's range, the drive and the first gait's run all need the command schedule
@@ -186,7 +193,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         spec = spec.with_inputs_read()?;
     }
     if spec.auto_gait && spec.gait_map.is_none() {
-        spec.gait_map = Some(cached_map(&spec, args.quiet)?);
+        spec.gait_map = Some(cached_map(&spec, quiet)?);
     }
     let prepared = plan::prepare(&spec)?;
     for n in &prepared.notes {
@@ -205,7 +212,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         output::check_writable("recording", p, true)?;
     }
     let mut warnings = Vec::new();
-    if let (Some(log), false) = (&rerun.viewer_log, args.quiet) {
+    if let (Some(log), false) = (&rerun.viewer_log, quiet) {
         eprintln!("quadcpg: the Rerun viewer's own messages go to {} (--viewer-output to see them here)", log.display());
     }
     let sink = rerun.recorder(default_rrd.as_deref(), &mut warnings);
@@ -222,7 +229,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     for e in &recorders.errors {
         eprintln!("quadcpg: warning: {e}");
     }
-    if !args.quiet {
+    if !quiet {
         print_summary(&summary);
     }
     if !summary.gait_ok && ending != Ending::Interrupted {
@@ -232,7 +239,7 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         write_summary(p, &summary)?;
     }
     if let Some(p) = default_rrd.filter(|p| p.exists()) {
-        if !args.quiet {
+        if !quiet {
             out!("\nrecording saved; open it with:  rerun {}", p.display());
         }
     }

@@ -6,9 +6,9 @@ use clap::Args;
 use std::path::PathBuf;
 
 use quadcpg::error::{Error, Result};
+use quadcpg::experiment::plot;
 use quadcpg::experiment::sweep::{self as xsweep, monotone_ranges, to_csv, SweepReport, SweepSpec};
-use quadcpg::output;
-use quadcpg::plot;
+use quadcpg::record::output;
 use quadcpg::spec::{parse_gaits, Grid, RunSpec};
 
 /// `quadcpg sweep` arguments.
@@ -25,9 +25,6 @@ pub struct SweepArgs {
     /// Simulated time per trial, s [default: the config's, else 20].
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// Parallel trials [default: the number of available cores].
-    #[arg(long, short = 'j', value_name = "N")]
-    pub jobs: Option<usize>,
     /// Write the rows as CSV (docs/cli.md lists the columns).
     #[arg(long, value_name = "PATH")]
     pub csv: Option<PathBuf>,
@@ -56,10 +53,9 @@ pub struct SweepArgs {
     #[command(flatten)]
     pub models: super::ModelFlags,
     #[command(flatten)]
+    pub trials: super::TrialFlags,
+    #[command(flatten)]
     pub world: super::WorldFlags,
-    /// TOML run configuration (as for `run`; its gait.omega1 is ignored: the grid sets ω₁).
-    #[arg(long, value_name = "PATH")]
-    pub config: Option<PathBuf>,
 }
 
 impl SweepArgs {
@@ -67,8 +63,8 @@ impl SweepArgs {
     pub fn spec(&self) -> Result<SweepSpec> {
         let gaits = parse_gaits(&self.gait).map_err(|e| Error::input(format!("--gait: {e}")))?;
         let omega1 = self.omega1.ok_or_else(|| Error::input("--omega1 START:STOP:STEP (rad/s) is required"))?;
-        let run = self.world.apply(self.models.apply(RunSpec { duration: self.duration, config: self.config.clone(), ..RunSpec::default() }));
-        Ok(SweepSpec { gaits, omega1, run, jobs: self.jobs, allow_many: self.yes })
+        let run = self.world.apply(self.trials.apply(self.models.apply(RunSpec { duration: self.duration, ..RunSpec::default() })));
+        Ok(SweepSpec { gaits, omega1, run, jobs: self.trials.jobs, allow_many: self.yes })
     }
 }
 
@@ -78,13 +74,15 @@ pub fn check_outputs(args: &SweepArgs) -> Result<()> {
         output::check_writable("--csv", p, args.force)?;
     }
     if let Some(p) = &args.plot {
+        output::not_stdout("--plot", p)?;
         plot::plot_is_svg(p)?;
         output::check_writable("--plot", p, args.force)?;
     }
-    if let (Some(a), Some(b)) = (&args.csv, &args.plot) {
-        if a == b {
-            return Err(Error::input(format!("--csv and --plot name the same file: {}", a.display())));
-        }
+    let outputs: Vec<(&str, &std::path::Path)> =
+        [("--csv", &args.csv), ("--plot", &args.plot), ("--jsonl", &args.jsonl)].into_iter().filter_map(|(f, p)| p.as_deref().map(|p| (f, p))).collect();
+    output::check_distinct(&outputs)?;
+    if let Some(p) = &args.jsonl {
+        output::not_stdout("--jsonl", p)?;
     }
     Ok(())
 }
@@ -97,7 +95,16 @@ fn cell(v: Option<f64>, digits: usize) -> String {
 pub fn print_table(report: &SweepReport) {
     out!(
         "{:<18} {:>9} {:>7} {:>8} {:>7} {:>8} {:>6} {:>7} {:>7} {:>7}  status",
-        "gait", "ω₁ rad/s", "Ω Hz", "speed", "CoT", "stride", "duty", "Froude", "yaw°", "drift"
+        "gait",
+        "ω₁ rad/s",
+        "Ω Hz",
+        "speed",
+        "CoT",
+        "stride",
+        "duty",
+        "Froude",
+        "yaw°",
+        "drift"
     );
     for r in &report.rows {
         let status = if r.diverged {
@@ -168,7 +175,9 @@ pub fn execute(args: &SweepArgs) -> Result<()> {
         }
         None => (None, Vec::new()),
     };
-    if let (Some(s), false) = (shard, args.quiet) {
+    // `--csv -` is the CSV on standard output: the table stays off it.
+    let quiet = args.quiet || args.csv.as_deref().is_some_and(output::is_stdout);
+    if let (Some(s), false) = (shard, quiet) {
         eprintln!("quadcpg: note: shard {s}: every {}th trial of the grid from trial {}", s.count, s.index);
     }
     let stop = super::stop_flag();
@@ -177,19 +186,19 @@ pub fn execute(args: &SweepArgs) -> Result<()> {
     let report = xsweep::run_with(&plan, &stop, &bar, &opts);
     bar.finish();
     let report = report?;
-    if !args.quiet {
+    if !quiet {
         print_table(&report);
     }
     if let Some(p) = &args.csv {
         output::write_atomic("CSV", p, to_csv(&report.rows).as_bytes())?;
-        if !args.quiet {
+        if !quiet {
             out!("wrote {} rows: {}", report.rows.len(), p.display());
         }
     }
     if let Some(p) = &args.plot {
         if !report.rows.is_empty() {
             plot::sweep_plot(p, &report.rows)?;
-            if !args.quiet {
+            if !quiet {
                 out!("wrote plot: {}", p.display());
             }
         }

@@ -2,7 +2,6 @@
 //! line (or `--json`), with the command that reproduces the found ω₁.
 
 use clap::Args;
-use std::path::PathBuf;
 
 use quadcpg::error::{Error, Result};
 use quadcpg::experiment::tune::{tune, TuneSpec, DEFAULT_POINTS, DEFAULT_TOLERANCE};
@@ -32,22 +31,18 @@ pub struct TuneArgs {
     /// Stop the root finder when |v − V| ≤ this fraction of V.
     #[arg(long, value_name = "F", default_value_t = DEFAULT_TOLERANCE, allow_negative_numbers = true)]
     pub tolerance: f64,
-    /// Parallel trials in the scan [default: the number of available cores].
-    #[arg(long, short = 'j', value_name = "N")]
-    pub jobs: Option<usize>,
     #[command(flatten)]
     pub models: super::ModelFlags,
-    /// TOML run configuration (as for `run`; its gait.omega1 only sets the default range).
-    #[arg(long, value_name = "PATH")]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub trials: super::TrialFlags,
 }
 
 impl TuneArgs {
     /// The library's specification of this tuning problem.
     pub fn spec(&self) -> Result<TuneSpec> {
         let speed = self.speed.ok_or_else(|| Error::input("--speed V (m/s) is required"))?;
-        let run = self.models.apply(RunSpec { gait: self.gait, duration: self.duration, config: self.config.clone(), ..RunSpec::default() });
-        Ok(TuneSpec { speed, run, omega1_range: self.omega1_range, points: self.points, tolerance: self.tolerance, jobs: self.jobs })
+        let run = self.trials.apply(self.models.apply(RunSpec { gait: self.gait, duration: self.duration, ..RunSpec::default() }));
+        Ok(TuneSpec { speed, run, omega1_range: self.omega1_range, points: self.points, tolerance: self.tolerance, jobs: self.trials.jobs })
     }
 }
 
@@ -74,7 +69,12 @@ pub fn execute(args: &TuneArgs) -> Result<()> {
     );
     out!(
         "  monotone part used: {:.3}-{:.3} m/s over ω₁ {:.2}-{:.2} rad/s (scanned {:.2}-{:.2})",
-        r.reachable_speed_mps[0], r.reachable_speed_mps[1], r.monotone_omega1[0], r.monotone_omega1[1], r.scan_omega1[0], r.scan_omega1[1]
+        r.reachable_speed_mps[0],
+        r.reachable_speed_mps[1],
+        r.monotone_omega1[0],
+        r.monotone_omega1[1],
+        r.scan_omega1[0],
+        r.scan_omega1[1]
     );
     out!(
         "  stride {:.3} Hz, cost of transport {}, {} runs of {:.1} s ({} root-finder steps)",

@@ -34,7 +34,12 @@ struct Case {
 }
 
 fn case(args: &str, code: i32, needles: &[&str]) -> Case {
-    Case { args: args.split_whitespace().map(String::from).collect(), files: Vec::new(), code, needles: needles.iter().map(|s| s.to_string()).collect() }
+    Case {
+        args: args.split_whitespace().map(String::from).collect(),
+        files: Vec::new(),
+        code,
+        needles: needles.iter().map(|s| s.to_string()).collect(),
+    }
 }
 
 impl Case {
@@ -92,7 +97,7 @@ fn cases(dev_null: &str) -> Vec<Case> {
         case("run --no-record --transition trot", 2, &["--transition", "GAIT@W"]),
         case("run --no-record --transition nosuch@12", 2, &["unknown gait 'nosuch'"]),
         // --- A gait change that can never fire: no ramp, or W outside the ramp.
-        case("run --no-record --gait walk --transition trot@13.5", 2, &["--transition trot@13.5", "never fire", "--omega1-ramp"]),
+        case("run --no-record --gait walk --transition trot@13.5", 2, &["--transition", "trot@13.5", "never fire", "`--omega1-ramp`"]),
         case("run --no-record --gait walk --omega1-ramp 11:13 --transition trot@13.5", 2, &["--transition", "never fire", "outside the ramp 11:13"]),
         case("run --no-record --gait walk --omega1-ramp 11:15 --transition trot@11", 2, &["--transition", "never fire"]),
         case("run --no-record --speed 0.5 --omega1-ramp 10:20", 2, &["--speed", "--omega1-ramp"]),
@@ -107,8 +112,9 @@ fn cases(dev_null: &str) -> Vec<Case> {
         case("run --no-record --model q.xml --robot r.toml", 2, &["r.toml:1:1:", "unknown field `bse`"])
             .file("q.xml", quadcpg::robot::model::BUILTIN_MODEL)
             .file("r.toml", &robot_toml("LF_knee", "RH_foot").replacen("base", "bse", 1)),
-        case("run --no-record --model q.xml --robot missing.toml", 2, &["cannot read robot mapping", "missing.toml"]).file("q.xml", quadcpg::robot::model::BUILTIN_MODEL),
-        case("run --no-record --robot r.toml", 2, &["--robot needs --model"]).file("r.toml", &robot_toml("LF_knee", "RH_foot")),
+        case("run --no-record --model q.xml --robot missing.toml", 2, &["cannot read robot mapping", "missing.toml"])
+            .file("q.xml", quadcpg::robot::model::BUILTIN_MODEL),
+        case("run --no-record --robot r.toml", 2, &["--robot needs `--model`"]).file("r.toml", &robot_toml("LF_knee", "RH_foot")),
         case("run --no-record --model broken.xml", 2, &["MJCF does not load", "broken.xml"]).file("broken.xml", UNCLOSED_XML),
         case("run --no-record --model junk.xml", 2, &["MJCF does not load", "junk.xml"]).file("junk.xml", "this is not XML {"),
         // Without --robot the parts are looked for in the kinematic tree; a ball has none of them.
@@ -193,7 +199,16 @@ fn cases(dev_null: &str) -> Vec<Case> {
             v.push(Case { needles: vec![needle.to_string()], ..case(base, 2, &[]).arg(flag).arg(val) });
         }
     }
-    for (base, flag) in [("design", "--kmax"), ("design", "--frequency"), ("design", "--b"), ("cpg", "--dt"), ("cpg", "--radius"), ("bench", "--duration"), ("tune", "--speed"), ("tune --speed 1", "--tolerance")] {
+    for (base, flag) in [
+        ("design", "--kmax"),
+        ("design", "--frequency"),
+        ("design", "--b"),
+        ("cpg", "--dt"),
+        ("cpg", "--radius"),
+        ("bench", "--duration"),
+        ("tune", "--speed"),
+        ("tune --speed 1", "--tolerance"),
+    ] {
         v.push(Case { needles: vec![flag.trim_start_matches('-').to_string()], ..case(base, 2, &[]).arg(flag).arg("nan") });
     }
     v

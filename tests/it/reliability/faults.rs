@@ -2,8 +2,8 @@
 //! the recordings asked for are finalized under their names with everything up to T.
 
 use super::{assert_all_lines_ours, assert_no_panic, mcap_last_time_and_summary, quadcpg, rrd_trunk_times, scratch, tree};
-use quadcpg::{prepare, simulate, RunSpec};
 use quadcpg::record::MemoryRecorder;
+use quadcpg::{prepare, simulate, RunSpec};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
@@ -35,7 +35,10 @@ const STIFF: &str = "[gait]\nkp = 300\nkd = 5\n";
 /// `physics diverged at t = T s` → T.
 fn failure_time(stderr: &str) -> f64 {
     let line = stderr.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("");
-    let t = line.strip_prefix("quadcpg: physics diverged at t = ").and_then(|r| r.split(' ').next()).unwrap_or_else(|| panic!("no failure time in {stderr}"));
+    let t = line
+        .strip_prefix("quadcpg: physics diverged at t = ")
+        .and_then(|r| r.split(' ').next())
+        .unwrap_or_else(|| panic!("no failure time in {stderr}"));
     t.parse().unwrap()
 }
 
@@ -78,13 +81,17 @@ fn diverging_gains_end_the_run_at_a_stated_time_with_recordings_finalized() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A CPG driven far too fast for the control rate turns its targets to NaN; MuJoCo zeroes a NaN
-/// control and would carry on. That is a divergence too, reported once with its time, and
-/// MuJoCo's warning comes as one `quadcpg: warning:` line, not as `MUJOCO_LOG.TXT`.
+/// PD gains far too stiff for the timestep (an explicit PD past its stability limit) turn the
+/// controls to NaN; MuJoCo zeroes a NaN control and would carry on. That is a divergence too,
+/// reported once with its time, and MuJoCo's warning comes as one `quadcpg: warning:` line, not
+/// as `MUJOCO_LOG.TXT`. (A CPG driven far faster than the control rate, once the way to get
+/// here, is now refused by the gate.)
 #[test]
 fn nan_controls_are_a_divergence_and_mujoco_warnings_are_forwarded() {
     let dir = scratch("nanctrl");
-    let out = quadcpg(&dir, &["run", "--omega1", "2000", "--duration", "5", "--mcap", "fast.mcap"]);
+    let cfg = scratch("nanctrl-config").join("stiff.toml");
+    std::fs::write(&cfg, "[sim]\ntimestep = 0.03\n[gait]\nkp = 20000.0\nkd = 500.0\n").unwrap();
+    let out = quadcpg(&dir, &["run", "--omega1", "15", "--duration", "5", "--config", cfg.to_str().unwrap(), "--mcap", "fast.mcap"]);
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_no_panic(&stderr, "fast CPG");
     assert_all_lines_ours(&stderr, "fast CPG");

@@ -10,9 +10,12 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use crate::config::ConfigFile;
-use crate::gait::Gait;
+pub mod config;
+pub mod gate;
+
 use crate::error::{finite, Error, Result};
+use crate::gait::Gait;
+use config::ConfigFile;
 
 /// Default simulated time of a run, s.
 pub const DEFAULT_DURATION_S: f64 = 20.0;
@@ -131,11 +134,19 @@ impl RunSpec {
     /// `cmd_timeline`), if any.
     pub fn command_timeline(&self) -> Result<Option<crate::world::command::CommandTimeline>> {
         if self.cmd_ramp && self.cmd_schedule.is_none() {
-            return Err(Error::input("--cmd-ramp needs --cmd-schedule"));
+            return Err(Error::field("cmd_ramp", "needs `cmd_schedule` (the rows to ramp between)"));
         }
         let given = self.cmd.is_some() as u8 + self.cmd_schedule.is_some() as u8 + self.cmd_timeline.is_some() as u8;
         if given > 1 {
-            return Err(Error::input("--cmd and --cmd-schedule cannot be combined: give one"));
+            let names: Vec<&str> =
+                [(self.cmd.is_some(), "cmd"), (self.cmd_schedule.is_some(), "cmd_schedule"), (self.cmd_timeline.is_some(), "cmd_timeline")]
+                    .iter()
+                    .filter_map(|(g, n)| g.then_some(*n))
+                    .collect();
+            return Err(Error::field(
+                names[0],
+                format!("cannot be combined with {}: give one", names[1..].iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")),
+            ));
         }
         Ok(match (&self.cmd, &self.cmd_schedule) {
             (Some(c), _) => Some(crate::world::command::CommandTimeline::constant(*c)),
@@ -283,7 +294,11 @@ impl Grid {
         Ok((0..n)
             .map(|i| {
                 let w = self.start + i as f64 * self.step;
-                if (w - self.stop).abs() <= GRID_TOLERANCE * self.step { self.stop } else { w }
+                if (w - self.stop).abs() <= GRID_TOLERANCE * self.step {
+                    self.stop
+                } else {
+                    w
+                }
             })
             .collect())
     }

@@ -11,7 +11,7 @@ use crate::experiment::SweepRow;
 /// Draw with `draw` into a temporary file beside `path` and rename it into place.
 fn write_plot(path: &Path, draw: impl FnOnce(&Path) -> std::result::Result<(), String>) -> Result<()> {
     let mut failed = None;
-    let res = crate::output::write_atomic_with("plot", path, |tmp| {
+    let res = crate::record::output::write_atomic_with("plot", path, |tmp| {
         draw(tmp).map_err(|msg| {
             failed = Some(msg.clone());
             std::io::Error::other(msg)
@@ -314,7 +314,7 @@ where
     let mut chart = builder.build_cartesian_2d(xlo..xhi, 0.0..yhi).map_err(|e| e.to_string())?.set_secondary_coord(xlo..xhi, 0.0..yhi);
     if text {
         chart.configure_mesh().x_desc("speed (m/s)").y_desc("cost of transport Σ|τ·q̇| / (m g d)").label_style(("sans-serif", 15)).draw().map_err(|e| e.to_string())?;
-        let fr = move |v: &f64| format!("{:.2}", v * v / (crate::analysis::G * h));
+        let fr = move |v: &f64| format!("{:.2}", v * v / (crate::sim::analysis::G * h));
         chart
             .configure_secondary_axes()
             .x_desc(format!("Froude number v² / (g h), h = {h:.3} m"))

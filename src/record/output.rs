@@ -20,9 +20,58 @@ pub fn partial_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.partial"))
 }
 
+/// Whether `path` is `-`: standard output, for the outputs that write text (CSV, JSON).
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Refuse `-` for an output that is not text (a recording, a plot), naming the flag.
+pub fn not_stdout(what: &str, path: &Path) -> Result<()> {
+    if is_stdout(path) {
+        return Err(Error::input(format!("{what}: standard output (-) takes text only (CSV, JSON); give a file name")));
+    }
+    Ok(())
+}
+
+/// Refuse two outputs on one file (one would overwrite the other, or the recording would be
+/// lost under the summary): `outputs` are (flag, path) pairs; `-` (standard output) is exempt.
+/// Paths are compared as absolute paths with `.` and `..` resolved, and through the file system
+/// when both exist (a link, another spelling).
+pub fn check_distinct(outputs: &[(&str, &Path)]) -> Result<()> {
+    let key = |p: &Path| -> PathBuf {
+        let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        let mut out = PathBuf::new();
+        for c in abs.components() {
+            match c {
+                std::path::Component::CurDir => {}
+                std::path::Component::ParentDir => {
+                    out.pop();
+                }
+                c => out.push(c),
+            }
+        }
+        out
+    };
+    for (i, (wa, a)) in outputs.iter().enumerate() {
+        for (wb, b) in &outputs[..i] {
+            if is_stdout(a) || is_stdout(b) {
+                continue;
+            }
+            let same = key(a) == key(b) || matches!((fs::canonicalize(a), fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y);
+            if same {
+                return Err(Error::input(format!("{wb} and {wa} name the same file (one would overwrite the other): {}", a.display())));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Check, before a run, that `path` can be created: its folder exists and is writable, it is not
 /// a folder, and it does not exist unless `overwrite`. `what` names the flag (e.g. "--csv").
 pub fn check_writable(what: &str, path: &Path, overwrite: bool) -> Result<()> {
+    if is_stdout(path) {
+        return Ok(());
+    }
     if path.as_os_str().is_empty() {
         return Err(Error::input(format!("{what}: empty path")));
     }
@@ -54,9 +103,17 @@ pub fn check_writable(what: &str, path: &Path, overwrite: bool) -> Result<()> {
     }
 }
 
-/// Write `bytes` to `path` atomically (temporary file beside it, then rename). `what` names
-/// the output in errors.
+/// Write `bytes` to `path` atomically (temporary file beside it, then rename), or to standard
+/// output when `path` is `-`. `what` names the output in errors.
 pub fn write_atomic(what: &str, path: &Path, bytes: &[u8]) -> Result<()> {
+    if is_stdout(path) {
+        let mut out = std::io::stdout().lock();
+        // A closed pipe (`| head`) is the reader's choice, not a failure of the work.
+        return match out.write_all(bytes).and_then(|()| out.flush()) {
+            Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(Error::io(format!("cannot write {what}"), path, e)),
+            _ => Ok(()),
+        };
+    }
     write_atomic_with(what, path, |tmp| {
         let mut f = fs::OpenOptions::new().write(true).truncate(true).open(tmp)?;
         f.write_all(bytes)?;
@@ -80,6 +137,29 @@ pub fn write_atomic_with(what: &str, path: &Path, write: impl FnOnce(&Path) -> s
         .tempfile_in(&dir)
         .map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
     write(tmp.path()).map_err(|e| Error::io(format!("cannot write {what}"), path, e))?;
+    // The temporary file is private (0600); the output gets the mode of any new file here
+    // (the user's umask), as the recordings do.
+    #[cfg(unix)]
+    if let Some(mode) = new_file_mode(&dir) {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = fs::set_permissions(tmp.path(), fs::Permissions::from_mode(mode));
+    }
     tmp.persist(path).map_err(|e| Error::io(format!("cannot write {what}"), path, e.error))?;
     Ok(())
+}
+
+/// The permission bits a new file created in `dir` gets (0666 less the umask), found by
+/// creating one: the process's umask cannot be read without changing it.
+#[cfg(unix)]
+fn new_file_mode(dir: &Path) -> Option<u32> {
+    use std::os::unix::fs::PermissionsExt;
+    static MODE: std::sync::OnceLock<Option<u32>> = std::sync::OnceLock::new();
+    *MODE.get_or_init(|| {
+        let probe = dir.join(format!(".quadcpg-mode-probe-{}", std::process::id()));
+        let f = fs::OpenOptions::new().write(true).create_new(true).open(&probe).ok()?;
+        let mode = f.metadata().ok().map(|m| m.permissions().mode() & 0o777);
+        drop(f);
+        let _ = fs::remove_file(&probe);
+        mode
+    })
 }

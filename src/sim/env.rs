@@ -344,7 +344,7 @@ impl Env {
         }
         let fell = sim.analyzer.fell();
         let t = sim.time();
-        let weight = sim.robot.mass * crate::analysis::G;
+        let weight = sim.robot.mass * crate::sim::analysis::G;
         let k = n.max(1) as f64;
         let (speed, power) = (speed / k, power / k);
         let cot = power / (weight * self.cfg.target_speed_mps.max(0.1));

@@ -1,0 +1,153 @@
+//! The auto gait: the energy map (`quadcpg map --json`) read back, and a plan whose gait in
+//! force is the cheapest of the map at the speed asked for.
+
+use std::path::Path;
+
+use super::rhythm::{preset_schedule, stage_blend};
+use super::Prepared;
+use crate::control::schedule::{Blend, Schedule, Stage};
+use crate::cpg;
+use crate::error::{Error, Result};
+use crate::gait::Gait;
+use crate::spec::gate::{AutoSpeed, Checked, Drive};
+
+/// `quadcpg map --json` as read back: the rows' fields that the auto gait needs.
+#[derive(serde::Deserialize)]
+struct MapFile {
+    rows: Vec<MapFileRow>,
+}
+
+#[derive(serde::Deserialize)]
+struct MapFileRow {
+    gait: Gait,
+    #[serde(default)]
+    reached: bool,
+    speed_mps: Option<f64>,
+    omega1: Option<f64>,
+    cost_of_transport: Option<f64>,
+}
+
+/// An energy map's reached rows per gait: (speed m/s, ω₁ rad/s, cost of transport), by speed,
+/// gaits in the map's order. Read from `quadcpg map --json` output; errors name the file.
+pub fn read_gait_map(path: &std::path::Path) -> Result<Vec<(Gait, Vec<(f64, f64, f64)>)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::input(format!("cannot read the gait map {}: {e}", path.display())))?;
+    let map: MapFile = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text)).map_err(|e| {
+        let at = e.path().to_string();
+        let inner = e.into_inner();
+        if inner.is_syntax() || inner.is_eof() {
+            Error::input(format!("the gait map is not JSON (line {}): {}", inner.line(), path.display()))
+        } else if at == "." && inner.to_string().contains("missing field `rows`") {
+            Error::input(format!("the gait map has no `rows` (expected `quadcpg map --json` output): {}", path.display()))
+        } else {
+            Error::input(format!("the gait map's {at}: {inner}: {}", path.display()))
+        }
+    })?;
+    let mut out: Vec<(Gait, Vec<(f64, f64, f64)>)> = Vec::new();
+    for (i, r) in map.rows.iter().enumerate().filter(|(_, r)| r.reached) {
+        let num = |v: Option<f64>, k: &str| {
+            v.filter(|x| x.is_finite()).ok_or_else(|| Error::input(format!("the gait map's row {i} has no {k}: {}", path.display())))
+        };
+        let point = (num(r.speed_mps, "speed_mps")?, num(r.omega1, "omega1")?, num(r.cost_of_transport, "cost_of_transport")?);
+        if !(point.1 > 0.0) {
+            return Err(Error::input(format!("the gait map's row {i}: omega1 must be > 0 rad/s, got {}: {}", point.1, path.display())));
+        }
+        match out.iter_mut().find(|(g, _)| *g == r.gait) {
+            Some((_, c)) => c.push(point),
+            None => out.push((r.gait, vec![point])),
+        }
+    }
+    for (_, c) in &mut out {
+        c.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    if out.is_empty() {
+        return Err(Error::input(format!("the gait map has no reached rows: {}", path.display())));
+    }
+    Ok(out)
+}
+
+/// `--speed-ramp A:B --auto-gait --map PATH`: the run starts in the gait cheapest at A, at the
+/// map's ω₁ for it, and a speed drive ([`crate::control::schedule::SpeedDrive`]) changes gait (through the
+/// transitions' parameter relaxation) and ω₁ as the commanded speed ramps to B.
+pub(super) fn prepare_auto_gait(c: &Checked, by: &AutoSpeed, path: &Path, h: f64) -> Result<Prepared> {
+    // The speed to choose by: the ramp's, or the velocity command's planar speed.
+    let (v_start, v_end, command) = match by {
+        AutoSpeed::Ramp(r) => (r.start, r.end, None),
+        AutoSpeed::Command(t) => (0.0, 0.0, Some(t.clone())),
+    };
+    let gaits = read_gait_map(path)?;
+    let curves: Vec<Vec<(f64, f64, f64)>> = gaits.iter().map(|g| g.1.clone()).collect();
+    let probe = crate::control::schedule::SpeedDrive { v_start, v_end, ramp_s: 1.0, command: command.clone(), curves: curves.clone(), hysteresis: h };
+    // The first gait: the cheapest at the first speed, else the one whose speeds come nearest.
+    let v0 = probe.speed(0.0);
+    let first =
+        (0..curves.len()).filter_map(|s| probe.cost(s, v0).map(|c| (s, c))).min_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0).unwrap_or_else(|| {
+            let gap = |c: &[(f64, f64, f64)]| {
+                if v0 < c[0].0 {
+                    c[0].0 - v0
+                } else {
+                    v0 - c[c.len() - 1].0
+                }
+            };
+            (0..curves.len()).min_by(|&a, &b| gap(&curves[a]).total_cmp(&gap(&curves[b]))).unwrap_or(0)
+        });
+    // Stage 0 is the first gait (the controller starts in stage 0).
+    let mut order: Vec<usize> = vec![first];
+    order.extend((0..gaits.len()).filter(|&i| i != first));
+    let w0 = probe.omega1(first, v0).ok_or_else(|| Error::input(format!("the gait map has no ω₁ for {}: {}", gaits[first].0, path.display())))?;
+    let drive = match &command {
+        Some(t) => Drive::Command(t.clone()),
+        None => Drive::Fixed,
+    };
+    let mut base = super::prepare_checked(&Checked { gait: gaits[first].0, omega1: Some(w0), drive, ..c.clone() })?;
+    if command.is_some() {
+        // The drive sets ω₁ (each stage's speed anchors included): the command's own ω₁ follow
+        // (the trot's, above its nominal speed) would fight it.
+        base.plan.preset_schedule = None;
+    }
+    let cfg = &c.cfg;
+    let desc = base.plan.robot.clone();
+    // μ, kmax and the method of each stage's design: the gait's own defaults, the config's
+    // where it sets them.
+    let design_base = |g: Gait| -> Result<cpg::DesignSpec> {
+        let mut d = cpg::DesignSpec::for_gait(g);
+        if let Some(mu) = cfg.cpg.mu {
+            d.mu = mu;
+        }
+        if let Some(k) = cfg.cpg.kmax {
+            d.kmax = k;
+        }
+        if let Some(m) = &cfg.cpg.method {
+            d.method = m.parse()?;
+        }
+        Ok(d)
+    };
+    let mut stages = Vec::with_capacity(order.len());
+    for &i in &order {
+        let g = gaits[i].0;
+        let anchors = preset_schedule(&desc, g, cfg)?;
+        let blend =
+            if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, cfg, &design_base(g)?)? };
+        stages.push(Stage { gait: g, from_omega1: f64::NEG_INFINITY, blend, anchors });
+    }
+    let duration = base.plan.duration;
+    let drive = crate::control::schedule::SpeedDrive {
+        v_start,
+        v_end,
+        ramp_s: duration,
+        command,
+        curves: order.iter().map(|&i| curves[i].clone()).collect(),
+        hysteresis: h,
+    };
+    base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: c.transition_tau, stages, drive: Some(drive) });
+    base.meta.config = serde_json::to_value(&base.plan).unwrap_or_default();
+    base.notes.push(format!(
+        "auto gait: {} gaits from the map {} ({}), starting in the {} at {:.3} m/s, omega1 {:.3} rad/s",
+        gaits.len(),
+        path.display(),
+        gaits.iter().map(|g| g.0.name()).collect::<Vec<_>>().join(", "),
+        gaits[first].0,
+        v0,
+        w0
+    ));
+    Ok(base)
+}

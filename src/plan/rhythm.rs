@@ -1,0 +1,109 @@
+//! The rhythm's parts of a plan: a gait's leg mapping as a function of ω₁ (its speed anchors),
+//! the ω₁ schedule of a ramp with gait changes, a gait's parameters as a stage of a schedule,
+//! and the largest rhythm a control period can carry.
+
+use crate::control::schedule::{Blend, PresetSchedule, Schedule, Stage};
+use crate::cpg;
+use crate::error::{Error, Result};
+use crate::gait::{Gait, GaitPreset};
+use crate::robot::RobotDesc;
+use crate::spec::config::ConfigFile;
+use crate::spec::{OmegaPair, TransitionAt};
+
+/// Fewest control ticks in one stride. The legs' targets are sampled once a tick: a stride of
+/// fewer ticks leaves a swing (a quarter to a half of the stride) a handful of samples, a
+/// staircase rather than a foot path. The largest locked rhythm is 2π / (this × the control
+/// period): 314 rad/s (50 Hz) at the built-in 0.002 s, against 15.7 rad/s for the trot.
+pub const MIN_TICKS_PER_STRIDE: f64 = 10.0;
+
+/// The largest locked rhythm Ω (rad/s) that `control_period` s can carry.
+pub fn max_rhythm(control_period: f64) -> f64 {
+    std::f64::consts::TAU / (MIN_TICKS_PER_STRIDE * control_period)
+}
+
+/// Refuse a locked rhythm above [`max_rhythm`], naming the field that asked for it.
+pub(super) fn check_rhythm(field: &str, big_omega: f64, control_period: f64) -> Result<()> {
+    let max = max_rhythm(control_period);
+    if big_omega > max {
+        return Err(Error::field(
+            field,
+            format!(
+                "gives a locked rhythm of {big_omega:.4} rad/s, above the {max:.4} rad/s that a control period of {control_period} s can carry ({MIN_TICKS_PER_STRIDE} ticks per stride)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The leg mapping of `gait` as a function of ω₁ (its speed anchors for this robot, the
+/// config's values winning at every anchor, each checked); `None` for a gait without anchors or
+/// with `gait.speed_anchors = false`.
+pub(super) fn preset_schedule(desc: &RobotDesc, gait: Gait, cfg: &ConfigFile) -> Result<Option<PresetSchedule>> {
+    let Some(mut s) = desc.preset_schedule(gait).filter(|_| cfg.gait.speed_anchors != Some(false)) else {
+        return Ok(None);
+    };
+    for p in s.presets_mut() {
+        p.apply(&cfg.gait);
+        p.apply_feedback(&cfg.feedback);
+        p.validate()?;
+    }
+    Ok(Some(s))
+}
+
+/// The ω₁ schedule of a ramp from `ramp.start` to `ramp.end` over `duration` s with gait
+/// changes at `transitions` (the gate has checked that each lies inside the ramp).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn schedule(
+    ramp: OmegaPair,
+    transitions: &[TransitionAt],
+    tau_s: f64,
+    duration: f64,
+    gait: Gait,
+    design: &cpg::Design,
+    preset: &GaitPreset,
+    cfg: &ConfigFile,
+    dspec: &cpg::DesignSpec,
+    desc: &RobotDesc,
+    control_period: f64,
+) -> Result<Schedule> {
+    let (a, b) = (ramp.start, ramp.end);
+    for w in [a, b] {
+        let d = design.with_omega1(w).map_err(|e| Error::field("omega1_ramp", e.to_string()))?;
+        check_rhythm("omega1_ramp", d.locked_frequency, control_period)?;
+    }
+    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset), anchors: None }];
+    for (i, t) in transitions.iter().enumerate() {
+        let g = t.gait;
+        // A gait whose leg mapping follows ω₁ takes the mapping of the ω₁ it switches at.
+        let blend = stage_blend(desc, g, t.omega1, cfg, dspec)?;
+        check_rhythm(&format!("transitions[{i}]"), t.omega1 + blend.rhythm_offset, control_period)?;
+        stages.push(Stage { gait: g, from_omega1: t.omega1, blend, anchors: None });
+    }
+    stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
+    Ok(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s, stages, drive: None })
+}
+
+/// The parameters of gait `g` at ω₁ = `omega1` as a stage of a schedule: its leg mapping (the
+/// speed anchors' at ω₁ for a gait that has them, else the robot's preset; the config applied)
+/// and its design (with `base`'s μ, kmax and method), at the design's own locked rhythm.
+pub(super) fn stage_blend(desc: &RobotDesc, g: Gait, omega1: f64, cfg: &ConfigFile, base: &cpg::DesignSpec) -> Result<Blend> {
+    let mut p = match preset_schedule(desc, g, cfg)? {
+        Some(s) => s.at(omega1),
+        None => {
+            let mut p = desc.preset(g);
+            p.apply(&cfg.gait);
+            p.apply_feedback(&cfg.feedback);
+            p
+        }
+    };
+    p.validate()?;
+    let mut sp = cpg::DesignSpec::for_gait(g);
+    sp.mu = base.mu;
+    sp.kmax = base.kmax;
+    sp.method = base.method;
+    sp.rhythm = None;
+    sp.omega1 = omega1;
+    let d = cpg::design(&sp)?;
+    p.rhythm = d.locked_frequency;
+    Ok(Blend::new(&d, &p))
+}

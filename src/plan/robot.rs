@@ -1,0 +1,151 @@
+//! The robot of a run: the model loaded, edited (floor, terrain, payload, timestep, friction) and
+//! bound, and its description scaled against the reference robot.
+
+use mujoco_rs::prelude::MjModel;
+
+use crate::error::{Error, Result};
+use crate::robot::model::{self as model_file, ModelEdits};
+use crate::robot::{Robot, RobotDesc, RobotMap};
+use crate::spec::gate::{Checked, RobotSource};
+
+/// The robot of a run, loaded once and edited once: the model (the built-in one or the spec's
+/// MJCF, with its floor, terrain and payload built in, the timestep set, friction applied), the
+/// parts bound, the notes for the user and the ground.
+pub(super) struct LoadedRobot {
+    pub model: MjModel,
+    pub robot: Robot,
+    pub timestep: f64,
+    pub notes: Vec<String>,
+    pub ground: std::sync::Arc<crate::world::terrain::Ground>,
+}
+
+pub(super) fn load_robot(c: &Checked) -> Result<LoadedRobot> {
+    let (model_path, map_path, no_floor) = match &c.robot {
+        RobotSource::Builtin => (None, None, false),
+        RobotSource::File { model, map, no_floor } => (Some(model.as_path()), map.as_deref(), *no_floor),
+    };
+    // The robot, bound before the presets: they depend on its size.
+    let file_map = map_path.map(RobotMap::from_file).transpose()?;
+    let mut model = model_file::load_model(model_path)?;
+    // The parts: named by the mapping file, the built-in model's names, or found from the
+    // kinematic tree of another model.
+    let map = match (file_map, model_path) {
+        (Some(m), _) => m,
+        (None, None) => RobotMap::builtin(),
+        (None, Some(p)) => crate::robot::discover::discover(&model).map_err(|e| Error::input(format!("{e}: {}", p.display())))?,
+    };
+    let timestep = model_file::prepare_model(&mut model, c.timestep)?;
+    if c.timestep.is_none() && !(1e-6..=0.05).contains(&timestep) {
+        let what = model_path.map_or_else(|| "the built-in model".to_string(), |p| p.display().to_string());
+        return Err(Error::field("timestep", format!("is needed: the model's own ({timestep:?} s) is outside [1e-6, 0.05] s: {what}")));
+    }
+    let control_period = timestep * c.substeps as f64;
+    if control_period > 0.05 {
+        return Err(Error::field("substeps", format!("must keep the control period (timestep × substeps) at most 0.05 s, got {control_period} s")));
+    }
+    if c.duration < control_period {
+        return Err(Error::field("duration", format!("must be at least one control period ({control_period} s), got {} s", c.duration)));
+    }
+    if let Some(p) = &c.push {
+        p.check_against(c.duration, control_period).map_err(|m| Error::field("push", m))?;
+    }
+    let mut notes = Vec::new();
+    if model_path.is_some() {
+        notes.extend(crate::robot::bind::to_torque_motors(&mut model, &map));
+    }
+    let bind = |model: &MjModel| {
+        Robot::bind(model, &map).map_err(|e| match model_path {
+            Some(p) => Error::input(format!("{e}: {}", p.display())),
+            None => e,
+        })
+    };
+    let mut robot = bind(&model)?;
+    // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
+    // to −1.94 m", exit 0). Add a plane unless asked not to.
+    let has_ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));
+    let mut add_floor = false;
+    if let (false, Some(path)) = (has_ground, model_path) {
+        if no_floor {
+            notes.push(format!("the model has no ground and --no-floor keeps it so: the robot will fall: {}", path.display()));
+        } else {
+            add_floor = true;
+            notes.push(format!("the model has no ground; added a plane at z = 0 (--no-floor keeps the model as it is): {}", path.display()));
+        }
+    }
+    // The scene's edits: terrain and payload are built into the model; friction is
+    // set on the compiled one.
+    let ground = std::sync::Arc::new(c.terrain.ground());
+    if add_floor || !c.terrain.is_flat() || c.payload.is_some() {
+        let ipos = model.body_ipos()[robot.base_body];
+        let edits = ModelEdits { floor: add_floor, ground: &ground, payload: c.payload.map(|kg| (map.base.as_str(), ipos, kg)) };
+        model = model_file::load_model_edited(model_path, &edits)?;
+        model_file::prepare_model(&mut model, Some((timestep, "timestep")))?;
+        if model_path.is_some() {
+            crate::robot::bind::to_torque_motors(&mut model, &map);
+        }
+        robot = bind(&model)?;
+    }
+    if let Some(mu) = c.friction {
+        crate::world::disturb::set_friction(&mut model, mu);
+    }
+    Ok(LoadedRobot { model, robot, timestep, notes, ground })
+}
+
+/// The reference robot: the built-in model bound, its description, and how far its feet sink
+/// under the sink-measuring PD ([`crate::robot::desc::foot_sink`]), m. Every other robot is scaled
+/// from it; it is loaded and measured once per process (it depends on nothing but the built-in
+/// model), not once per prepared run.
+pub(crate) struct Reference {
+    pub robot: Robot,
+    pub desc: RobotDesc,
+    pub foot_sink_m: f64,
+}
+
+pub(crate) fn reference() -> Result<&'static Reference> {
+    static REFERENCE: std::sync::OnceLock<std::result::Result<Reference, String>> = std::sync::OnceLock::new();
+    REFERENCE
+        .get_or_init(|| {
+            use crate::robot::reference::{FOOT_SINK_KD, FOOT_SINK_KP};
+            let model = model_file::load_model(None).map_err(|e| e.to_string())?;
+            let robot = Robot::bind(&model, &RobotMap::builtin()).map_err(|e| e.to_string())?;
+            let desc = RobotDesc::builtin(&robot);
+            let foot_sink_m = crate::robot::desc::foot_sink(&model, &robot, FOOT_SINK_KP, FOOT_SINK_KD);
+            Ok(Reference { robot, desc, foot_sink_m })
+        })
+        .as_ref()
+        .map_err(|e| Error::runtime(format!("the built-in reference model: {e}")))
+}
+
+/// The description of the bound robot: the built-in model's own, or another model's scaled
+/// against the built-in one (bound once more here to measure it).
+pub(super) fn describe(c: &Checked, model: &MjModel, robot: &Robot) -> Result<RobotDesc> {
+    // A payload makes the built-in robot a heavier one: it is scaled like any other model
+    // (M = its mass with the payload over the built-in one's, s = 1: stiffer legs, higher
+    // contact thresholds).
+    if c.model_path().is_none() && c.payload.is_none() {
+        return Ok(RobotDesc::builtin(robot));
+    }
+    let Reference { robot: builtin_robot, desc: reference, foot_sink_m: builtin_sink } = reference()?;
+    let mut name = match c.model_path() {
+        Some(path) => path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        None => reference.name.clone(),
+    };
+    if let Some(kg) = c.payload {
+        name.push_str(&format!(" + {kg} kg payload"));
+    }
+    let mut desc = RobotDesc::scaled(&name, robot, reference);
+    if let Some(s) = desc.similarity {
+        // Another model's walks get the stiffness margin; the built-in model with a payload
+        // keeps its own rows', tuned on it (none).
+        if c.model_path().is_some() {
+            desc.walk_stiffness = crate::robot::desc::walk_stiffness(robot, builtin_robot, &s);
+            desc.trot_stiffness = crate::robot::desc::trot_stiffness(robot, builtin_robot, &s);
+        }
+        // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
+        use crate::robot::desc::foot_sink;
+        use crate::robot::reference::{FOOT_SINK_KD, FOOT_SINK_KP};
+        desc.foot_sink_m = foot_sink(model, robot, s.stiffness(FOOT_SINK_KP), s.damping(FOOT_SINK_KD));
+        desc.step_height_extra_m = (desc.foot_sink_m - s.length(*builtin_sink)).max(0.0);
+    }
+    Ok(desc)
+}

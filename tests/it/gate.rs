@@ -1,0 +1,160 @@
+//! The one gate (src/spec/gate.rs): every spec, whatever built it, is checked by the same rules
+//! before any work, and a refusal names the field as its route names it: the spec's field for
+//! the library, `eval` and Python, the flag for `run`. The cases are those once seen to crash,
+//! hang or run nonsense with exit 0 (an unbounded allocation, an index out of bounds, a stair of
+//! tread 0 that spun, a 90° slope that "ran" 3e15 m).
+
+use std::process::{Command, Output};
+
+use quadcpg::error::Error;
+use quadcpg::gait::Gait;
+use quadcpg::spec::RunSpec;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_quadcpg"))
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("quadcpg-gate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// One line on stderr, exit 2, no panic; returns the line.
+fn refused(out: &Output, case: &str) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{case}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{case}: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{case}: {stderr}");
+    lines[0].to_string()
+}
+
+/// The field the library's gate names for `spec`, or a panic if it ran.
+fn field_of(spec: &RunSpec) -> String {
+    match quadcpg::plan::prepare(spec) {
+        Err(Error::Field { field, .. }) => field,
+        Err(e) => panic!("refused without naming a field: {e}"),
+        Ok(_) => panic!("accepted: {spec:?}"),
+    }
+}
+
+fn spec_json(json: &str) -> RunSpec {
+    serde_json::from_str(json).unwrap_or_else(|e| panic!("{json}: {e}"))
+}
+
+/// Specs that once ran (or crashed) refused through the library, naming the field; each also
+/// through `eval`, whose error line names the same field (the JSON's).
+#[test]
+fn out_of_range_specs_are_refused_naming_the_field() {
+    let cases: &[(&str, &str)] = &[
+        (r#"{"push":{"period_s":0,"dv_mps":1,"duration_s":0.1}}"#, "push"),
+        (r#"{"push":{"period_s":1,"dv_mps":1000,"duration_s":0}}"#, "push"),
+        (r#"{"push":{"period_s":1,"dv_mps":1,"duration_s":2}}"#, "push"),
+        (r#"{"push":{"period_s":1e-12,"dv_mps":1,"duration_s":1e-13}}"#, "push"),
+        (r#"{"cmd_timeline":{"source":"x","ramped":false,"rows":[]}}"#, "cmd_timeline"),
+        (r#"{"cmd_timeline":{"source":"x","ramped":false,"rows":[[-5,{"vx_mps":1e300,"vy_mps":0,"yaw_rate_radps":0}]]}}"#, "cmd_timeline"),
+        (
+            r#"{"cmd_timeline":{"source":"x","ramped":false,"rows":[[2,{"vx_mps":0.3,"vy_mps":0,"yaw_rate_radps":0}],[1,{"vx_mps":0.3,"vy_mps":0,"yaw_rate_radps":0}]]}}"#,
+            "cmd_timeline",
+        ),
+        (r#"{"cmd":{"vx_mps":100,"vy_mps":0,"yaw_rate_radps":0}}"#, "cmd"),
+        (r#"{"terrain":{"kind":"slope","deg":90}}"#, "terrain"),
+        (r#"{"terrain":{"kind":"slope","deg":-89}}"#, "terrain"),
+        (r#"{"terrain":{"kind":"stairs","rise_m":10,"tread_m":0.3}}"#, "terrain"),
+        (r#"{"terrain":{"kind":"stairs","rise_m":0.1,"tread_m":0}}"#, "terrain"),
+        (r#"{"terrain":{"kind":"rough","amplitude_m":-1,"seed":1}}"#, "terrain"),
+        (r#"{"duration":-1}"#, "duration"),
+        (r#"{"duration":1e300}"#, "duration"),
+        (r#"{"omega1":1e6}"#, "omega1"),
+        (r#"{"speed":0.5,"speed_ramp":{"start":0.2,"end":1}}"#, "speed"),
+        (r#"{"speed":-1}"#, "speed"),
+        (r#"{"gait_map":"no-such-map.json"}"#, "gait_map"),
+        (r#"{"transitions":[{"gait":"trot","omega1":13}]}"#, "transitions"),
+        (r#"{"omega1_ramp":{"start":11,"end":15},"transitions":[{"gait":"trot","omega1":20}]}"#, "transitions[0]"),
+        (r#"{"payload":0}"#, "payload"),
+        (r#"{"friction":-1}"#, "friction"),
+        (r#"{"timestep":0.5}"#, "timestep"),
+        (r#"{"robot":"map.toml"}"#, "robot"),
+    ];
+    let dir = scratch("eval");
+    for (i, (json, field)) in cases.iter().enumerate() {
+        let mut spec = spec_json(json);
+        spec.duration = spec.duration.or(Some(1.0));
+        assert_eq!(field_of(&spec), *field, "{json}");
+        let path = dir.join(format!("spec{i}.json"));
+        std::fs::write(&path, serde_json::to_string(&spec).unwrap()).unwrap();
+        let out = bin().args(["eval", "--spec"]).arg(&path).output().unwrap();
+        let line = refused(&out, json);
+        let head = field.split('[').next().unwrap();
+        assert!(line.starts_with(&format!("quadcpg: {head}")), "{json}: {line}");
+        // The one JSON line on stdout carries the same error and exit code.
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["exit_code"], 2, "{json}");
+        assert!(v["error"].as_str().unwrap().starts_with(head), "{json}: {v}");
+    }
+}
+
+/// The same rules through the flags, named by the flags: the crash of `--push 1e-12:1:1e-13`
+/// (an unbounded allocation), ω₁ beyond what the control period can carry, a config's body
+/// height beyond the leg's reach, a map without the auto gait, two rhythm drives.
+#[test]
+fn flags_are_refused_naming_the_flag() {
+    let dir = scratch("flags");
+    let cfg = dir.join("tall.toml");
+    std::fs::write(&cfg, "[gait]\nbody_height = 5.0\n").unwrap();
+    let cfg = cfg.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--push", "1e-12:1:1e-13"], "--push"),
+        (&["--omega1", "1e6"], "--omega1"),
+        (&["--config", cfg], "gait.body_height"),
+        (&["--map", "tests/data/map-builtin.json"], "--map"),
+        (&["--speed", "0.5", "--speed-ramp", "0.2:1"], "--speed cannot be combined with `--speed-ramp`"),
+        (&["--speed", "0.5", "--cmd", "0.3"], "--speed cannot be combined with `--cmd`"),
+        (&["--transition", "trot@13"], "--transition"),
+        (&["--timestep", "0.05"], "--gait"),
+    ];
+    for (flags, want) in cases {
+        let out = bin().current_dir(env!("CARGO_MANIFEST_DIR")).args(["run", "--no-record", "--duration", "1"]).args(*flags).output().unwrap();
+        let line = refused(&out, &format!("{flags:?}"));
+        assert!(line.starts_with(&format!("quadcpg: {want}")), "{flags:?}: {line}");
+    }
+}
+
+/// The gate's bounds are physical, not fitted: the largest rhythm follows the control period
+/// (10 ticks a stride), so a rhythm refused at a coarse timestep runs at a fine one.
+#[test]
+fn the_rhythm_bound_follows_the_control_period() {
+    let w = 100.0; // rad/s: a stride of 63 ms
+    let mut spec = RunSpec::for_gait(Gait::Trot, 0.2).with_omega1(w);
+    spec.timestep = Some(0.01); // 6.3 ticks a stride: refused
+    assert_eq!(field_of(&spec), "omega1");
+    assert!(quadcpg::plan::max_rhythm(0.01) < w && quadcpg::plan::max_rhythm(0.002) > w);
+    spec.timestep = Some(0.002); // 31 ticks a stride
+    assert!(quadcpg::plan::prepare(&spec).is_ok());
+}
+
+/// What is in range passes: the gate refuses nothing that the presets, a command, a ramp with
+/// a transition or the auto gait ask for.
+#[test]
+fn in_range_specs_pass() {
+    for json in [
+        r#"{"gait":"walk"}"#,
+        r#"{"gait":"pronk","terrain":{"kind":"slope","deg":-30}}"#,
+        r#"{"cmd":{"vx_mps":3,"vy_mps":-2,"yaw_rate_radps":3}}"#,
+        r#"{"gait":"walk","omega1_ramp":{"start":11,"end":15.7},"transitions":[{"gait":"trot","omega1":13.5}]}"#,
+        r#"{"push":{"period_s":3,"dv_mps":10,"duration_s":0.002}}"#,
+        r#"{"terrain":{"kind":"stairs","rise_m":-0.5,"tread_m":0.05}}"#,
+        r#"{"speed_ramp":{"start":0.2,"end":1.0},"auto_gait":true,"gait_map":"tests/data/map-builtin.json"}"#,
+    ] {
+        let mut spec = spec_json(json);
+        spec.duration = Some(0.5);
+        if let Some(m) = &spec.gait_map {
+            spec.gait_map = Some(crate::support::root().join(m));
+        }
+        if let Err(e) = quadcpg::plan::prepare(&spec) {
+            panic!("{json}: {e}");
+        }
+    }
+}
