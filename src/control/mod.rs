@@ -329,6 +329,7 @@ mod tests {
             pushes: Vec::new(),
             payload_kg: None,
             friction: None,
+            warnings: Vec::new(),
         }
     }
 

@@ -70,7 +70,31 @@ impl std::str::FromStr for Condition {
                 }
             });
         }
+        // One part of each kind: two terrains (or two pushes, …) would have the last one win
+        // silently under the joined label.
+        for (i, a) in parts.iter().enumerate() {
+            if let Some(b) = parts[..i].iter().find(|b| b.kind() == a.kind()) {
+                let _ = b;
+                return Err(Error::input(format!(
+                    "condition '{text}' has two {} parts: join at most one of each kind (terrain, push, payload, friction, cmd)",
+                    a.kind()
+                )));
+            }
+        }
         Ok(Condition { name: text.to_string(), parts })
+    }
+}
+
+impl Part {
+    /// What the part sets in a run: one of each kind per condition.
+    fn kind(&self) -> &'static str {
+        match self {
+            Part::Terrain(_) | Part::RoughPerSeed(_) => "terrain",
+            Part::Push(_) => "push",
+            Part::PayloadKg(_) | Part::PayloadFraction(_) => "payload",
+            Part::Friction(_) => "friction",
+            Part::Cmd(_) => "cmd",
+        }
     }
 }
 
@@ -148,6 +172,17 @@ pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progr
     use rayon::prelude::*;
     if spec.gaits.is_empty() || spec.conditions.is_empty() || spec.seeds.is_empty() {
         return Err(Error::input("robustness needs at least one gait, one condition and one seed"));
+    }
+    // A repeated condition or seed would count one trial's outcome twice ("2/2" from one seed).
+    for (i, c) in spec.conditions.iter().enumerate() {
+        if spec.conditions[..i].iter().any(|d| d.name == c.name) {
+            return Err(Error::input(format!("--condition {} is given twice: each condition once", c.name)));
+        }
+    }
+    let mut seeds = spec.seeds.clone();
+    seeds.sort_unstable();
+    if let Some(w) = seeds.windows(2).find(|w| w[0] == w[1]) {
+        return Err(Error::input(format!("--seeds has seed {} twice: each seed once", w[0])));
     }
     // The input files read once for every trial (see `RunSpec::with_inputs_read`).
     let spec = &RobustnessSpec { run: spec.run.clone().with_inputs_read()?, ..spec.clone() };

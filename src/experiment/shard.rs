@@ -139,6 +139,12 @@ impl JsonlSink {
 /// newline, cut off by a kill, is not counted). A complete line that does not parse is an error
 /// naming the file and line.
 pub fn read_lines(path: &Path) -> Result<(Vec<JsonlRow>, u64)> {
+    let (rows, len, _) = read_lines_counting(path)?;
+    Ok((rows, len))
+}
+
+/// [`read_lines`], and whether a cut-off last line was left out.
+fn read_lines_counting(path: &Path) -> Result<(Vec<JsonlRow>, u64, bool)> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io("cannot read", path, e))?;
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
     let mut rows = Vec::new();
@@ -149,15 +155,52 @@ pub fn read_lines(path: &Path) -> Result<(Vec<JsonlRow>, u64)> {
         let r: JsonlRow = serde_json::from_str(line).map_err(|e| Error::input(format!("{}:{}: not a sweep row: {e}", path.display(), n + 1)))?;
         rows.push(r);
     }
-    Ok((rows, complete as u64))
+    let cut = !text[complete..].trim().is_empty();
+    Ok((rows, complete as u64, cut))
+}
+
+/// The rows of a merge and what the user should hear about them (one line each).
+#[derive(Clone, Debug)]
+pub struct Merged {
+    pub rows: Vec<SweepRow>,
+    /// Shards of the sweep that are not among the parts, with `allow_partial` (else an error).
+    pub missing_shards: Vec<usize>,
+    pub notes: Vec<String>,
 }
 
 /// Join the rows of several JSONL files: one per key (a key seen twice must carry the same row),
-/// sorted as a sweep sorts them (gait, then ω₁).
-pub fn merge(paths: &[PathBuf]) -> Result<Vec<SweepRow>> {
+/// sorted as a sweep sorts them (gait, then ω₁). The parts must be one sweep, whole: every row
+/// of the same number of shards, every shard present, no line cut off (a killed shard's last
+/// line); with `allow_partial` a missing shard or a cut-off line is a note instead.
+pub fn merge(paths: &[PathBuf], allow_partial: bool) -> Result<Merged> {
     let mut by_key: HashMap<String, (SweepRow, PathBuf)> = HashMap::new();
+    let mut notes = Vec::new();
+    let mut count: Option<(usize, PathBuf)> = None;
+    let mut seen = std::collections::BTreeSet::new();
     for p in paths {
-        let (rows, _) = read_lines(p)?;
+        let (rows, _, cut) = read_lines_counting(p)?;
+        if cut {
+            let msg = format!("{}: the last line is cut off (a shard killed while writing it)", p.display());
+            if !allow_partial {
+                return Err(Error::input(format!("{msg}; finish the shard with `sweep --resume`, or merge what is there with --allow-partial")));
+            }
+            notes.push(format!("{msg}: left out"));
+        }
+        for r in &rows {
+            let n = r.shard.map_or(1, |s| s.count);
+            match &count {
+                Some((c, at)) if *c != n => {
+                    return Err(Error::input(format!(
+                        "the parts are not one sweep: {} has rows of {c} shard(s), {} of {n}",
+                        at.display(),
+                        p.display()
+                    )))
+                }
+                Some(_) => {}
+                None => count = Some((n, p.clone())),
+            }
+            seen.insert(r.shard.map_or(0, |s| s.index));
+        }
         for r in rows {
             match by_key.get(&r.key) {
                 Some((old, where_)) if *old != r.row => {
@@ -172,7 +215,19 @@ pub fn merge(paths: &[PathBuf]) -> Result<Vec<SweepRow>> {
     }
     let mut rows: Vec<SweepRow> = by_key.into_values().map(|(r, _)| r).collect();
     rows.sort_by(|a, b| a.gait.cmp(&b.gait).then(a.omega1.total_cmp(&b.omega1)));
-    Ok(rows)
+    let n = count.map_or(0, |c| c.0);
+    let missing_shards: Vec<usize> = (0..n).filter(|i| !seen.contains(i)).collect();
+    if !missing_shards.is_empty() {
+        let list = missing_shards.iter().map(|i| format!("{i}/{n}")).collect::<Vec<_>>().join(", ");
+        if !allow_partial {
+            return Err(Error::input(format!("shard(s) {list} of the sweep are missing from the parts: give every part, or merge what is there with --allow-partial")));
+        }
+        notes.push(format!("shard(s) {list} are missing: the CSV holds part of the sweep"));
+    }
+    if rows.is_empty() {
+        return Err(Error::input("the parts hold no trials"));
+    }
+    Ok(Merged { rows, missing_shards, notes })
 }
 
 #[cfg(test)]

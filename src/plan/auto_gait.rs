@@ -129,6 +129,16 @@ pub(super) fn prepare_auto_gait(c: &Checked, by: &AutoSpeed, path: &Path, h: f64
             if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, cfg, &design_base(g)?)? };
         stages.push(Stage { gait: g, from_omega1: f64::NEG_INFINITY, blend, anchors });
     }
+    // A speed beyond every gait of the map: the drive holds the fastest the map has.
+    let fastest = curves.iter().flat_map(|c| c.iter().map(|p| p.0)).fold(f64::NEG_INFINITY, f64::max);
+    let asked = match by {
+        AutoSpeed::Ramp(r) => r.start.max(r.end),
+        AutoSpeed::Command(t) => t.rows.iter().map(|(_, c)| c.vx_mps.hypot(c.vy_mps)).fold(0.0, f64::max),
+    };
+    if asked > fastest * 1.05 {
+        let what = if matches!(by, AutoSpeed::Ramp(_)) { "speed_ramp" } else { "the velocity command" };
+        base.plan.warnings.push(format!("{what} asks up to {asked} m/s, beyond the map's fastest gait ({fastest:.3} m/s): the run goes at most that fast ({})", path.display()));
+    }
     let duration = base.plan.duration;
     let drive = crate::control::schedule::SpeedDrive {
         v_start,

@@ -95,6 +95,9 @@ pub struct RunPlan {
     /// `--payload` and `--friction`, as applied to the model (for the summary).
     pub payload_kg: Option<f64>,
     pub friction: Option<f64>,
+    /// What the plan asks that it cannot do (a speed beyond the energy map's fastest gait):
+    /// the summary repeats them in `request_warnings`.
+    pub warnings: Vec<String>,
 }
 
 fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::world::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -250,6 +253,7 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         pushes,
         payload_kg: c.payload,
         friction: c.friction,
+        warnings: Vec::new(),
     };
     let model_path = c.model_path().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {

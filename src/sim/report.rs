@@ -49,6 +49,9 @@ pub struct Summary {
     pub gait_ok: bool,
     /// Why not, one clause each (empty when `gait_ok`).
     pub gait_warnings: Vec<String>,
+    /// What the run was asked and did not do, beyond the gait (a speed not reached, one beyond
+    /// the energy map's fastest gait), one line each; empty when it did what was asked.
+    pub request_warnings: Vec<String>,
     /// Measured over the window in the robot's heading frame, stride by stride (LF touchdown to
     /// LF touchdown): forward and sideways speed (m/s), yaw rate (rad/s).
     pub forward_speed_heading_mps: f64,
@@ -183,7 +186,18 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
                 _ => (f64::NAN, f64::NAN),
             }
         };
+        let mut request_warnings = self.plan.warnings.clone();
+        if let Some(ctl) = self.plan.speed.filter(|c| c.ramp.is_none()) {
+            let v = metrics.mean_forward_speed_mps;
+            // The speed loop's integral settles on the target: a mean further off than a tenth
+            // of it (or 5 cm/s) over the window is a speed the gait did not reach.
+            if !(v.is_finite() && (v - ctl.target_mps).abs() <= (0.1 * ctl.target_mps).max(0.05)) {
+                let at_top = if self.controller.omega1() >= ctl.omega1_max - 1e-9 { format!(", ω₁ at the top of its band ({:.2} rad/s)", ctl.omega1_max) } else { String::new() };
+                request_warnings.push(format!("speed {} m/s was not reached: {v:.3} m/s over the analysis window{at_top}", ctl.target_mps));
+            }
+        }
         Summary {
+            request_warnings,
             forward_speed_heading_mps: motion.forward,
             lateral_speed_mps: motion.lateral,
             yaw_rate_radps: motion.yaw_rate,
@@ -280,13 +294,24 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
         let mut start = Boundary { t: w.t, base_pos: w.base_pos };
         let mut gait = self.plan.gait;
         let trs = self.controller.transitions();
+        // A segment holds the part of the window between its gait's start (the window's start,
+        // or the lock of the change into it) and the next change; a gait that ran only before
+        // the window (or between a change and the next) has no segment: never an empty or
+        // inverted interval with NaN numbers.
         for (i, tr) in trs.iter().enumerate() {
             let Some(&switch) = self.switches.get(i) else { break };
-            out.push(self.segment(gait, target_of(gait), start, switch, end));
+            if switch.t.min(end) > start.t {
+                out.push(self.segment(gait, target_of(gait), start, switch, end));
+            }
             gait = tr.to;
-            start = self.locks.get(i).copied().flatten().unwrap_or(switch);
+            let next = self.locks.get(i).copied().flatten().unwrap_or(switch);
+            if next.t > start.t {
+                start = next;
+            }
         }
-        out.push(self.segment(gait, target_of(gait), start, Boundary { t: end, base_pos: end_pos }, end));
+        if end > start.t {
+            out.push(self.segment(gait, target_of(gait), start, Boundary { t: end, base_pos: end_pos }, end));
+        }
         out
     }
 

@@ -158,3 +158,72 @@ fn in_range_specs_pass() {
         }
     }
 }
+
+/// Outputs: two on one path are refused before any work (the recording was once lost under the
+/// summary); `-` is standard output for text; a refused run leaves nothing; files get the
+/// umask's mode like the recordings.
+#[test]
+fn outputs_on_one_path_are_refused_and_dash_is_stdout() {
+    let dir = scratch("outputs");
+    let run = |args: &[&str]| bin().current_dir(&dir).args(["run", "--duration", "0.5", "-q"]).args(args).output().unwrap();
+    for (a, b) in [("--summary-json", "--mcap"), ("--summary-json", "--rrd"), ("--mcap", "--rrd")] {
+        let out = run(&[a, "x.out", b, "./x.out"]);
+        let line = refused(&out, &format!("{a} {b}"));
+        assert!(line.contains("name the same file"), "{line}");
+    }
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "a refused run left a file");
+    let out = run(&["--no-record", "--summary-json", "-"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is the summary JSON alone");
+    assert_eq!(v["gait"], "trot");
+    assert!(!dir.join("-").exists());
+    refused(&run(&["--mcap", "-"]), "--mcap -");
+    // The summary file's mode is the one a new file gets here (0666 less the umask).
+    let out = bin().current_dir(&dir).args(["run", "--duration", "0.5", "-q", "--no-record", "--summary-json", "s.json"]).output().unwrap();
+    assert!(out.status.success());
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::write(dir.join("probe"), b"").unwrap();
+        let want = std::fs::metadata(dir.join("probe")).unwrap().permissions().mode() & 0o777;
+        assert_eq!(std::fs::metadata(dir.join("s.json")).unwrap().permissions().mode() & 0o777, want);
+    }
+}
+
+/// Robustness: a condition joining two parts of one kind (the last silently won), a condition
+/// or a seed given twice (one trial counted twice) are refused, naming what repeats.
+#[test]
+fn repeated_conditions_and_seeds_are_refused() {
+    let rob = |args: &[&str]| bin().args(["robustness", "--gait", "trot", "--duration", "1"]).args(args).output().unwrap();
+    for (args, want) in [
+        (&["--condition", "slope:10+slope:-10"][..], "two terrain parts"),
+        (&["--condition", "push:2:0.5+push:3:0.5"][..], "two push parts"),
+        (&["--condition", "payload:1+payload:10%"][..], "two payload parts"),
+        (&["--condition", "flat", "--condition", "flat"][..], "given twice"),
+        (&["--seeds", "1,1"][..], "seed 1 twice"),
+        (&["--seeds", "1-100000"][..], "at most 10000"),
+        (&["--seeds", "-1"][..], "--seeds"),
+    ] {
+        let line = refused(&rob(args), &format!("{args:?}"));
+        assert!(line.contains(want), "{args:?}: {line}");
+    }
+}
+
+/// A run that cannot do what was asked says so in the summary (`request_warnings`), not only a
+/// speed that is silently lower: a speed no gait of the built-in robot reaches, and an auto-gait
+/// ramp beyond the energy map's fastest gait.
+#[test]
+fn a_speed_out_of_reach_is_a_request_warning() {
+    let mut spec = RunSpec::for_gait(Gait::Trot, 6.0);
+    spec.speed = Some(100.0);
+    let p = quadcpg::plan::prepare(&spec).unwrap();
+    let (s, _) = p.simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    assert!(s.metrics.mean_forward_speed_mps < 10.0);
+    assert!(s.request_warnings.iter().any(|w| w.contains("speed 100 m/s was not reached")), "{:?}", s.request_warnings);
+    let mut auto = RunSpec::for_gait(Gait::Trot, 5.0);
+    auto.auto_gait = true;
+    auto.speed_ramp = Some(quadcpg::spec::OmegaPair { start: 0.2, end: 9.0 });
+    auto.gait_map = Some(crate::support::root().join("tests/data/map-builtin.json"));
+    let p = quadcpg::plan::prepare(&auto).unwrap();
+    assert!(p.plan.warnings.iter().any(|w| w.contains("beyond the map's fastest gait")), "{:?}", p.plan.warnings);
+}

@@ -47,6 +47,23 @@ fn shards_merge_and_a_resumed_sweep_give_the_whole_sweeps_csv() {
     let mut f = std::fs::OpenOptions::new().append(true).open(d.join("c.jsonl")).unwrap();
     std::io::Write::write_all(&mut f, b"{\"key\":\"0123").unwrap();
     drop(f);
+    // The parts must be the whole sweep: a shard missing, a line cut off, parts of two sweeps,
+    // and the CSV onto an input are refused (one line, exit 2); --allow-partial merges what is
+    // there and says what is missing.
+    let merge = |args: &[&str]| Command::new(BIN).arg("merge").args(args).current_dir(&d).output().unwrap();
+    let refused = |out: &std::process::Output, want: &str| {
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{e}");
+        assert!(e.lines().count() == 1 && e.contains(want), "{want}: {e}");
+    };
+    refused(&merge(&["a.jsonl", "--csv", "part.csv"]), "shard(s) 1/2");
+    refused(&merge(&["c.jsonl", "b.jsonl", "--csv", "part.csv"]), "cut off");
+    refused(&merge(&["a.jsonl", "b.jsonl", "--csv", "a.jsonl", "--force"]), "name the same file");
+    sweep(&d, &["--shard", "0/3", "--jsonl", "third.jsonl"], &[]);
+    refused(&merge(&["a.jsonl", "third.jsonl", "--csv", "part.csv"]), "not one sweep");
+    let partial = merge(&["a.jsonl", "--csv", "part.csv", "--allow-partial"]);
+    assert!(partial.status.success() && String::from_utf8_lossy(&partial.stderr).contains("1/2 are missing"));
+    assert_eq!(std::fs::read_to_string(d.join("part.csv")).unwrap().lines().count(), 1 + 4);
     sweep(&d, &["--jsonl", "c.jsonl", "--resume", "--csv", "resumed.csv"], &[]);
     assert!(std::fs::read(d.join("resumed.csv")).unwrap() == full, "resumed.csv differs from full.csv");
     assert_eq!(lines("c.jsonl"), 8, "each trial once, the cut-off line gone");

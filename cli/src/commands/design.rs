@@ -57,7 +57,7 @@ pub struct DesignArgs {
     /// Random starts of the basin check: the full network is integrated from each (|z| <= 2)
     /// and must end on the target; with automatic gains, the best-margin gains that pass are
     /// chosen. 0 skips the check.
-    #[arg(long, default_value_t = cpg::design::DEFAULT_CERTIFY_STARTS, value_name = "N")]
+    #[arg(long, default_value_t = cpg::design::DEFAULT_CERTIFY_STARTS, value_name = "N", allow_negative_numbers = true)]
     pub starts: usize,
 }
 

@@ -20,6 +20,10 @@ pub struct MergeArgs {
     /// Overwrite an existing CSV.
     #[arg(long)]
     pub force: bool,
+    /// Merge parts that do not make the whole sweep (shards missing, a last line cut off by a
+    /// kill), saying what is missing [default: refused].
+    #[arg(long)]
+    pub allow_partial: bool,
 }
 
 pub fn execute(args: &MergeArgs) -> Result<()> {
@@ -29,9 +33,13 @@ pub fn execute(args: &MergeArgs) -> Result<()> {
     let mut outputs: Vec<(&str, &std::path::Path)> = args.parts.iter().map(|p| ("a JSONL input", p.as_path())).collect();
     outputs.push(("--csv", csv));
     output::check_distinct(&outputs)?;
-    let rows = merge(&args.parts)?;
-    output::write_atomic("CSV", csv, to_csv(&rows).as_bytes())?;
-    let line = format!("merged {} trials from {} files: {}", rows.len(), args.parts.len(), csv.display());
+    let m = merge(&args.parts, args.allow_partial)?;
+    for n in &m.notes {
+        eprintln!("quadcpg: warning: {n}");
+    }
+    output::write_atomic("CSV", csv, to_csv(&m.rows).as_bytes())?;
+    let whole = if m.missing_shards.is_empty() { "" } else { " (part of the sweep)" };
+    let line = format!("merged {} trials{whole} from {} files: {}", m.rows.len(), args.parts.len(), csv.display());
     if output::is_stdout(csv) {
         eprintln!("quadcpg: {line}");
     } else {

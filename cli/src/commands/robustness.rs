@@ -26,7 +26,7 @@ pub struct RobustnessArgs {
     #[arg(long, value_name = "COND", allow_hyphen_values = true, value_parser = clap::value_parser!(Condition))]
     pub condition: Vec<Condition>,
     /// Seeds: A-B or a comma-separated list.
-    #[arg(long, value_name = "A-B|S,S…", default_value = "1-5")]
+    #[arg(long, value_name = "A-B|S,S…", default_value = "1-5", allow_hyphen_values = true)]
     pub seeds: String,
     /// Simulated time per trial, s.
     #[arg(long, value_name = "S", default_value_t = 60.0, allow_negative_numbers = true)]
@@ -47,13 +47,19 @@ pub struct RobustnessArgs {
 }
 
 /// `A-B` or `S,S,…`.
+/// Most seeds one table runs.
+const MAX_SEEDS: u64 = 10_000;
+
 pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
     let bad = || Error::input(format!("--seeds expects A-B or a comma-separated list of non-negative integers, got '{text}'"));
     let seeds: Vec<u64> = match text.split_once('-') {
         Some((a, b)) => {
             let (a, b): (u64, u64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
-            if b < a || b - a >= 10_000 {
-                return Err(bad());
+            if b < a {
+                return Err(Error::input(format!("--seeds {text}: the range ends before it starts")));
+            }
+            if b - a >= MAX_SEEDS {
+                return Err(Error::input(format!("--seeds {text} gives {} seeds: at most {MAX_SEEDS}", (b - a).saturating_add(1))));
             }
             (a..=b).collect()
         }

@@ -235,6 +235,9 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     if !summary.gait_ok && ending != Ending::Interrupted {
         eprintln!("quadcpg: warning: {}", verdict_line(&summary));
     }
+    for w in &summary.request_warnings {
+        eprintln!("quadcpg: warning: {w}");
+    }
     if let Some(p) = &args.summary_json {
         write_summary(p, &summary)?;
     }

@@ -36,7 +36,7 @@ pub struct SweepArgs {
     pub yes: bool,
     /// Run part I of N interleaved parts of the grid [default: from SLURM_ARRAY_TASK_ID and
     /// SLURM_ARRAY_TASK_COUNT (minus SLURM_ARRAY_TASK_MIN) when set, else the whole grid].
-    #[arg(long, value_name = "I/N", value_parser = clap::value_parser!(quadcpg::experiment::shard::Shard))]
+    #[arg(long, value_name = "I/N", allow_hyphen_values = true, value_parser = clap::value_parser!(quadcpg::experiment::shard::Shard))]
     pub shard: Option<quadcpg::experiment::shard::Shard>,
     /// Append one JSON line per finished trial (key, seed, shard and the row) to PATH.
     #[arg(long, value_name = "PATH")]
@@ -168,6 +168,12 @@ pub fn execute(args: &SweepArgs) -> Result<()> {
         Some(s) => Some(s),
         None => quadcpg::experiment::shard::Shard::from_env(|k| std::env::var(k).ok())?,
     };
+    if let Some(s) = shard {
+        let n = plan.trials();
+        if !(0..n).any(|k| s.owns(k)) {
+            eprintln!("quadcpg: note: shard {s} holds no trial of this {n}-trial grid: nothing to run");
+        }
+    }
     let (sink, done) = match &args.jsonl {
         Some(p) => {
             let (s, d) = quadcpg::experiment::shard::JsonlSink::open(p, args.resume, args.force)?;

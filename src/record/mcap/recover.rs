@@ -146,6 +146,13 @@ pub fn recover(input: &Path, output: &Path, force: bool) -> Result<Recovered> {
     });
     let finish = |res: Result<Option<String>>, w: Option<::mcap::Writer<BufWriter<File>>>, r: &mut Recovered| -> Result<()> {
         r.stopped = res?;
+        if r.channels == 0 && r.messages == 0 && r.metadata == 0 && r.attachments == 0 {
+            return Err(Error::input(format!(
+                "nothing to recover: no channel, message or metadata in the file{}: {}",
+                r.stopped.as_ref().map_or(String::new(), |s| format!(" ({s})")),
+                input.display()
+            )));
+        }
         let mut w = match w {
             Some(w) => w,
             None => open("")?,
