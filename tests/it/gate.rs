@@ -227,3 +227,105 @@ fn a_speed_out_of_reach_is_a_request_warning() {
     let p = quadcpg::plan::prepare(&auto).unwrap();
     assert!(p.plan.warnings.iter().any(|w| w.contains("beyond the map's fastest gait")), "{:?}", p.plan.warnings);
 }
+
+/// The gate against an independent statement of its bounds (written here from docs/cli.md,
+/// "The gate", not read from the code): random specs with each field in or out of range. Never
+/// a panic; a spec with a field out of range is refused naming one of those fields; a spec with
+/// every field in range prepares and runs (a diverging run is an error, not a panic).
+mod random_specs {
+    use super::*;
+    use proptest::prelude::*;
+    use quadcpg::world::command::{Command, CommandTimeline};
+    use quadcpg::world::disturb::PushSpec;
+    use quadcpg::world::terrain::Terrain;
+
+    /// The built-in model's control period, s.
+    const DT: f64 = 0.002;
+
+    fn terrain() -> impl Strategy<Value = (Terrain, bool)> {
+        prop_oneof![
+            Just((Terrain::Flat, true)),
+            prop_oneof![-30.0..30.0f64, -95.0..95.0f64].prop_map(|deg| (Terrain::Slope { deg }, deg.abs() <= 30.0)),
+            (prop_oneof![0.001..0.5f64, -0.2..0.7f64], 0u64..5).prop_map(|(a, seed)| (Terrain::Rough { amplitude_m: a, seed }, a > 0.0 && a <= 0.5)),
+            (prop_oneof![-0.5..0.5f64, Just(0.0), -1.0..1.0f64], prop_oneof![0.05..5.0f64, Just(0.0), -0.1..6.0f64])
+                .prop_map(|(rise, tread)| (Terrain::Stairs { rise_m: rise, tread_m: tread }, rise != 0.0 && rise.abs() <= 0.5 && (0.05..=5.0).contains(&tread))),
+        ]
+    }
+
+    /// A push and whether its own values are in range (the count of pushes, which depends on
+    /// the run's duration, is checked by the test).
+    fn push() -> impl Strategy<Value = Option<(PushSpec, bool)>> {
+        let one = (prop_oneof![3 => 0.05..5.0f64, 1 => 1e-9..1e-3f64, 1 => Just(-1.0)], prop_oneof![3 => 0.0..10.0f64, 1 => -2.0..1000.0f64], prop_oneof![3 => 0.002..0.05f64, 1 => 0.0..0.01f64, 1 => 0.0..6.0f64])
+            .prop_map(|(period_s, dv_mps, duration_s)| {
+                let ok = period_s > 0.0 && (0.0..=10.0).contains(&dv_mps) && duration_s > 0.0 && duration_s < period_s && duration_s >= DT;
+                (PushSpec { period_s, dv_mps, duration_s }, ok)
+            });
+        prop::option::of(one)
+    }
+
+    fn command() -> impl Strategy<Value = Option<(CommandTimeline, bool)>> {
+        let c = (prop_oneof![3 => -3.0..3.0f64, 1 => -4.0..4.0f64], prop_oneof![3 => -2.0..2.0f64, 1 => -3.0..3.0f64], prop_oneof![3 => -3.0..3.0f64, 1 => -4.0..4.0f64])
+            .prop_map(|(vx, vy, w)| (Command { vx_mps: vx, vy_mps: vy, yaw_rate_radps: w }, vx.abs() <= 3.0 && vy.abs() <= 2.0 && w.abs() <= 3.0));
+        let rows = prop::collection::vec((prop_oneof![6 => 0.0..5.0f64, 1 => -1.0..0.0f64, 1 => Just(f64::NAN)], c), 0..4).prop_map(|mut rows| {
+            // Mostly in time order (a timeline as written), sometimes as drawn.
+            if rows.len() % 2 == 1 {
+                rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
+            let mut ok = !rows.is_empty();
+            let mut prev = f64::NEG_INFINITY;
+            for (t, (_, c_ok)) in &rows {
+                ok &= t.is_finite() && *t >= 0.0 && *t > prev && *c_ok;
+                prev = *t;
+            }
+            (CommandTimeline { source: "random".into(), ramped: false, rows: rows.into_iter().map(|(t, (c, _))| (t, c)).collect() }, ok)
+        });
+        prop::option::of(rows)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+        #[test]
+        fn the_gate_refuses_exactly_what_is_out_of_range(
+            duration in prop_oneof![6 => 0.01..0.12f64, 1 => Just(-1.0), 1 => Just(0.0), 1 => Just(0.001), 1 => Just(2e6), 1 => Just(f64::NAN)],
+            (terrain, terrain_ok) in terrain(),
+            push in push(),
+            payload in prop::option::of(prop_oneof![3 => 0.1..1000.0f64, 1 => -1.0..1200.0f64, 1 => Just(0.0)]),
+            friction in prop::option::of(prop_oneof![3 => 0.05..5.0f64, 1 => -1.0..6.0f64]),
+            cmd in command(),
+            omega1 in prop::option::of(prop_oneof![4 => 5.0..60.0f64, 1 => -1.0..400.0f64, 1 => Just(0.0), 1 => Just(1e6)]),
+        ) {
+            let mut spec = RunSpec::for_gait(Gait::Trot, duration);
+            spec.terrain = terrain;
+            spec.push = push.map(|p| p.0);
+            spec.payload = payload;
+            spec.friction = friction;
+            spec.cmd_timeline = cmd.as_ref().map(|c| c.0.clone());
+            spec.omega1 = omega1;
+            let push_ok = push.is_none_or(|p| p.1 && (duration / p.0.period_s).floor() <= 100_000.0);
+            let mut bad: Vec<&str> = Vec::new();
+            if !(duration > 0.0 && duration <= 1e6 && duration >= DT) { bad.push("duration"); }
+            if !terrain_ok { bad.push("terrain"); }
+            if !push_ok { bad.push("push"); }
+            if payload.is_some_and(|kg| !(kg > 0.0 && kg <= 1000.0)) { bad.push("payload"); }
+            if friction.is_some_and(|mu| !(mu > 0.0 && mu <= 5.0)) { bad.push("friction"); }
+            if cmd.as_ref().is_some_and(|c| !c.1) { bad.push("cmd_timeline"); }
+            // The trot's locked rhythm is ω₁ (the design keeps Ω = ω₁): at most 2π/(10·DT).
+            if omega1.is_some_and(|w| !(w > 0.0 && w <= std::f64::consts::TAU / (10.0 * DT))) { bad.push("omega1"); }
+            let result = std::panic::catch_unwind(|| quadcpg::plan::prepare(&spec));
+            let result = result.map_err(|_| TestCaseError::fail(format!("prepare panicked on {spec:?}")))?;
+            match result {
+                Err(Error::Field { field, msg }) => prop_assert!(bad.contains(&field.as_str()), "refused {field} ({msg}) though only {bad:?} are out of range: {spec:?}"),
+                Err(e) => prop_assert!(false, "refused without naming a field: {e}: {spec:?}"),
+                Ok(p) => {
+                    prop_assert!(bad.is_empty(), "accepted with {bad:?} out of range: {spec:?}");
+                    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.simulate(&mut (), &std::sync::atomic::AtomicBool::new(false))));
+                    match run {
+                        Err(_) => prop_assert!(false, "the run panicked: {spec:?}"),
+                        Ok(Ok(_)) | Ok(Err(Error::Physics { .. })) => {}
+                        Ok(Err(e)) => prop_assert!(false, "the run failed: {e}: {spec:?}"),
+                    }
+                }
+            }
+        }
+    }
+}
