@@ -183,6 +183,13 @@ impl DesignSpec {
         if let Some(w) = self.rhythm {
             positive("locked frequency Ω", w)?;
         }
+        // The certificate integrates with a step of 0.05 / (the fastest rate): its cost grows
+        // with ω, without bound as ω does (ω₁ = 1e308 once never ended).
+        for (name, w) in [("omega1", Some(self.omega1)), ("locked frequency Ω", self.rhythm)] {
+            if let Some(w) = w.filter(|w| w.abs() > MAX_RATE) {
+                return Err(Error::field(name, format!("must be within ±{MAX_RATE} rad/s (1.6 kHz, beyond any stride), got {w}")));
+            }
+        }
         if let Some(k) = self.k {
             for (e, v) in k.iter().enumerate() {
                 finite(&format!("k{}", e + 1), *v)?;
@@ -272,6 +279,11 @@ pub struct Basin {
     /// Integration time per start (s).
     pub duration_s: f64,
 }
+
+/// Largest |ω₁| and |Ω| a design takes, rad/s: 1.6 kHz, far beyond any stride (a trot steps at
+/// 2.5 Hz) and beyond what a control loop samples (the run's rhythm bound at a 1e-6 s timestep
+/// is 6.3e5 rad/s / 10); it keeps the certificate's integration bounded.
+pub const MAX_RATE: f64 = 1.0e4;
 
 /// A start counts as locked when its final phase error is below this (rad).
 pub const BASIN_TOL: f64 = 1e-3;

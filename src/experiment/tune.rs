@@ -166,7 +166,9 @@ pub fn tune(args: &TuneSpec, stop: &AtomicBool, progress: &dyn Progress) -> Resu
             [lo, DEFAULT_RANGE[1] * w]
         }
     };
-    p.plan_with_omega1(range[0]).map_err(|e| Error::input(format!("--omega1-range {}:{}: {e}", range[0], range[1])))?;
+    for w in range {
+        p.plan_with_omega1(w).map_err(|e| Error::input(format!("--omega1-range {}:{}: {e}", range[0], range[1])))?;
+    }
 
     // 1. Coarse scan, in parallel through the sweep machinery.
     let n = args.points;

@@ -42,6 +42,8 @@ impl Prepared {
     pub fn plan_with_omega1(&self, omega1: f64) -> Result<RunPlan> {
         let mut plan = self.plan.clone();
         plan.design = plan.design.with_omega1(omega1)?;
+        // The same bound as the gate's: at least 10 control ticks a stride.
+        rhythm::check_rhythm("omega1", plan.design.locked_frequency, plan.timestep * plan.substeps as f64)?;
         if let Some(s) = &plan.preset_schedule {
             // A gait whose leg mapping follows ω₁ (the trot's speed anchors).
             plan.preset = s.at(omega1);

@@ -14,6 +14,7 @@
 mod catalogue;
 mod determinism;
 mod faults;
+mod hostile;
 mod long_run;
 mod signals;
 
