@@ -50,6 +50,14 @@ pub(super) fn load_robot(c: &Checked) -> Result<LoadedRobot> {
         p.check_against(c.duration, control_period).map_err(|m| Error::field("push", m))?;
     }
     let mut notes = Vec::new();
+    // Leg joints without an actuator get torque motors, built into the model.
+    let (motors, motors_note) = if model_path.is_some() { crate::robot::bind::missing_motors(&model, &map) } else { (Vec::new(), None) };
+    let flat = crate::world::terrain::Terrain::Flat.ground();
+    if !motors.is_empty() {
+        model = model_file::load_model_edited(model_path, &ModelEdits { floor: false, ground: &flat, payload: None, motors: &motors })?;
+        model_file::prepare_model(&mut model, Some((timestep, "timestep")))?;
+    }
+    notes.extend(motors_note);
     if model_path.is_some() {
         notes.extend(crate::robot::bind::to_torque_motors(&mut model, &map));
     }
@@ -77,7 +85,7 @@ pub(super) fn load_robot(c: &Checked) -> Result<LoadedRobot> {
     let ground = std::sync::Arc::new(c.terrain.ground());
     if add_floor || !c.terrain.is_flat() || c.payload.is_some() {
         let ipos = model.body_ipos()[robot.base_body];
-        let edits = ModelEdits { floor: add_floor, ground: &ground, payload: c.payload.map(|kg| (map.base.as_str(), ipos, kg)) };
+        let edits = ModelEdits { floor: add_floor, ground: &ground, payload: c.payload.map(|kg| (map.base.as_str(), ipos, kg)), motors: &motors };
         model = model_file::load_model_edited(model_path, &edits)?;
         model_file::prepare_model(&mut model, Some((timestep, "timestep")))?;
         if model_path.is_some() {

@@ -143,6 +143,58 @@ fn actuator_on(model: &MjModel, joint: usize) -> Option<usize> {
     (0..model.nu() as usize).find(|&a| trntype[a] == mjtTrn::mjTRN_JOINT && trn[a][0] as usize == joint)
 }
 
+/// The leg joints of `map` that have no actuator, with the torque limit a motor on each gets
+/// (N·m): the joint's `actuatorfrcrange` when the model limits it, else the torque that holds
+/// the whole robot's weight at the joint's distance from the foot (m g r at the model's
+/// initial pose: for a Go1-class robot 26 N·m at the knee against its motors' 35.5), and one
+/// line for the user saying which and what was assumed. Learning frameworks ship models with no
+/// actuators at all (they add their own).
+pub fn missing_motors(model: &MjModel, map: &RobotMap) -> (Vec<(String, f64)>, Option<String>) {
+    let mut data = MjData::new(model);
+    data.forward();
+    let mass: f64 = model.body_mass().iter().sum();
+    let (mut motors, mut assumed) = (Vec::new(), Vec::new());
+    for names in map.legs() {
+        let foot = model
+            .name_to_id(MjtObjBase::mjOBJ_GEOM, &names.foot)
+            .map(|g| data.geom_xpos()[g])
+            .or_else(|| model.name_to_id(MjtObjBase::mjOBJ_BODY, &names.foot).map(|b| data.xpos()[b]));
+        for j in 0..3 {
+            let Some(joint) = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &names.joints[j]) else { continue };
+            let has = match &names.actuators {
+                Some(acts) => model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, &acts[j]).is_some(),
+                None => actuator_on(model, joint).is_some(),
+            };
+            if has {
+                continue;
+            }
+            let limit = if model.jnt_actfrclimited()[joint] {
+                let r = model.jnt_actfrcrange()[joint];
+                r[0].abs().max(r[1].abs())
+            } else {
+                let a = data.xanchor()[joint];
+                let r = foot.map_or(0.0, |f| ((f[0] - a[0]).powi(2) + (f[1] - a[1]).powi(2) + (f[2] - a[2]).powi(2)).sqrt());
+                assumed.push(names.joints[j].clone());
+                mass * 9.81 * r
+            };
+            if limit.is_finite() && limit > 0.0 {
+                motors.push((names.joints[j].clone(), limit));
+            }
+        }
+    }
+    if motors.is_empty() {
+        return (motors, None);
+    }
+    let mut note = format!("{} leg joints have no actuator: added torque motors", motors.len());
+    if !assumed.is_empty() {
+        note.push_str(&format!(
+            " (limits from actuatorfrcrange where set; assumed m g r, the robot's weight at the joint's distance from the foot, for {})",
+            if assumed.len() == motors.len() { "all".to_string() } else { assumed.join(", ") }
+        ));
+    }
+    (motors, Some(note))
+}
+
 /// Whether geom `g` can touch anything (a visual-only geom has contype = conaffinity = 0).
 pub fn geom_collides(model: &MjModel, g: usize) -> bool {
     model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0

@@ -138,6 +138,11 @@ pub fn discover(model: &MjModel) -> Result<RobotMap> {
     let [Some(lf), Some(rf), Some(lh), Some(rh)] = slots else {
         return Err(Error::input("cannot tell the legs apart by where they sit; name the parts with --robot MAP"));
     };
-    let home_key = model.name_to_id(MjtObjBase::mjOBJ_KEY, "home").map(|_| "home".to_string());
+    // The keyframe to start from: `home`, else the model's only keyframe (named: the mapping
+    // names it), else none (the runner stands the robot on its feet at the stance pose).
+    let home_key = model.name_to_id(MjtObjBase::mjOBJ_KEY, "home").map(|_| "home".to_string()).or_else(|| match model.nkey() {
+        1 => model.id_to_name(MjtObjBase::mjOBJ_KEY, 0).filter(|n| !n.is_empty()).map(str::to_string),
+        _ => None,
+    });
     Ok(RobotMap { base: base_name, home_key, lf, rf, lh, rh })
 }

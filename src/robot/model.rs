@@ -31,7 +31,12 @@ pub struct ModelEdits<'a> {
     pub ground: &'a crate::world::terrain::Ground,
     /// (base body, its centre of mass in its frame, kg).
     pub payload: Option<(&'a str, [f64; 3], f64)>,
+    /// Torque motors to add: (joint, torque limit N·m), for leg joints without an actuator.
+    pub motors: &'a [(String, f64)],
 }
+
+/// Name prefix of the torque motors quadcpg adds to leg joints that have no actuator.
+pub const ADDED_MOTOR: &str = "quadcpg_motor_";
 
 /// Load the MJCF at `path` (the built-in model when `None`) through MuJoCo's model editing,
 /// with `edits` applied.
@@ -49,6 +54,15 @@ pub fn load_model_edited(path: Option<&std::path::Path>, edits: &ModelEdits<'_>)
     let floor_off = edits.ground.build(&mut spec)?;
     if let Some((base, ipos, kg)) = edits.payload {
         crate::world::disturb::add_payload(&mut spec, base, ipos, kg)?;
+    }
+    for (joint, limit) in edits.motors {
+        let a = spec.add_actuator().with_trntype(MjtTrn::mjTRN_JOINT).with_name(&format!("{ADDED_MOTOR}{joint}"));
+        a.set_target(joint);
+        a.set_to_motor();
+        // Torques in N·m, unscaled: no control range (a default class may set ctrllimited).
+        a.set_ctrllimited(mujoco_rs::mujoco_c::mjtLimited::mjLIMITED_FALSE);
+        a.set_forcelimited(mujoco_rs::mujoco_c::mjtLimited::mjLIMITED_TRUE);
+        *a.forcerange_mut() = [-limit, *limit];
     }
     let mut model = spec.compile().map_err(|e| fail(e.to_string()))?;
     if floor_off {

@@ -158,6 +158,20 @@ impl<M: ModelType> Sim<M> {
             data.qpos_mut()[robot.qpos_adr[i]] = robot.sign[i] * first.q_des[i] + robot.offset[i];
         }
         data.forward();
+        if robot.home_key.is_none() {
+            // No keyframe to start from: stand the robot on its feet at the stance pose (the
+            // lowest foot on the ground), not wherever the file put its base.
+            let lowest = (0..4)
+                .map(|l| {
+                    let p = data.geom_xpos()[robot.foot_geom[l]];
+                    p[2] - robot.foot_radius[l] - plan.ground.height(p[0], p[1])
+                })
+                .fold(f64::INFINITY, f64::min);
+            if lowest.is_finite() {
+                data.qpos_mut()[robot.base_qpos + 2] -= lowest;
+                data.forward();
+            }
+        }
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
         let weight = robot.mass * crate::sim::analysis::G;
         let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);

@@ -274,3 +274,41 @@ fn torque_limited_ticks_are_counted_from_the_applied_torques() {
     let (stiff, _) = simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap();
     assert!(stiff.torque_limited_fraction > s.torque_limited_fraction + 0.1, "{} vs {}", stiff.torque_limited_fraction, s.torque_limited_fraction);
 }
+
+/// Model intake (the built-in model edited as the models people download differ from it): no
+/// actuators at all (a learning framework's model) gets torque motors and walks; actuators
+/// listed in another order than the joints run bit for bit as the original; a keyframe named
+/// otherwise (the only one) is the start; no keyframe at all starts standing on the feet.
+#[test]
+fn models_without_actuators_reordered_or_without_home_key_run() {
+    let builtin = quadcpg::robot::model::BUILTIN_MODEL;
+    let start = builtin.find("  <actuator>").unwrap();
+    let end = builtin.find("  </actuator>").unwrap() + "  </actuator>".len();
+    let (head, motors, tail) = (&builtin[..start], &builtin[start..end], &builtin[end..]);
+    let run = |name: &str, text: &str| {
+        let mut spec = run_args("trot", 6.0);
+        spec.model = Some(model_file("intake", name, text));
+        let p = prepare(&spec).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+        (p.notes.clone(), s)
+    };
+    let (_, original) = run("copy.xml", builtin);
+    // No actuators: motors added, said in one note, and the trot stands and goes forward.
+    let (notes, bare) = run("bare.xml", &format!("{head}{tail}"));
+    assert!(notes.iter().any(|n| n.contains("12 leg joints have no actuator")), "{notes:?}");
+    assert!(!bare.metrics.fell && bare.metrics.mean_forward_speed_mps > 0.2, "{:?}", bare.metrics);
+    // Actuators in reverse order: the same run.
+    let mut lines: Vec<&str> = motors.lines().collect();
+    let n = lines.len();
+    lines[1..n - 1].reverse();
+    let (_, reordered) = run("reordered.xml", &format!("{head}{}{tail}", lines.join("\n")));
+    assert_eq!(serde_json::to_value(&reordered.metrics).unwrap(), serde_json::to_value(&original.metrics).unwrap());
+    // The only keyframe, named `standing`: the same start, the same run.
+    let (_, standing) = run("standing.xml", &builtin.replace("key name=\"home\"", "key name=\"standing\""));
+    assert_eq!(serde_json::to_value(&standing.metrics).unwrap(), serde_json::to_value(&original.metrics).unwrap());
+    // No keyframe: the base of the file sits where the body is declared; the run starts on its feet.
+    let k0 = builtin.find("  <keyframe>").unwrap();
+    let k1 = builtin.find("  </keyframe>").unwrap() + "  </keyframe>".len();
+    let (_, nokey) = run("nokey.xml", &format!("{}{}", &builtin[..k0], &builtin[k1..]));
+    assert!(!nokey.metrics.fell && nokey.metrics.mean_forward_speed_mps > 0.2, "{:?}", nokey.metrics);
+}
