@@ -168,9 +168,13 @@ pub fn missing_motors(model: &MjModel, map: &RobotMap) -> (Vec<(String, f64)>, O
             if has {
                 continue;
             }
-            let limit = if model.jnt_actfrclimited()[joint] {
+            let given = model.jnt_actfrclimited()[joint].then(|| {
                 let r = model.jnt_actfrcrange()[joint];
                 r[0].abs().max(r[1].abs())
+            });
+            // A URDF's `effort="0"` (no limit given) arrives as a zero range.
+            let limit = if let Some(l) = given.filter(|l| *l > 0.0) {
+                l
             } else {
                 let a = data.xanchor()[joint];
                 let r = foot.map_or(0.0, |f| ((f[0] - a[0]).powi(2) + (f[1] - a[1]).powi(2) + (f[2] - a[2]).powi(2)).sqrt());

@@ -312,3 +312,75 @@ fn models_without_actuators_reordered_or_without_home_key_run() {
     let (_, nokey) = run("nokey.xml", &format!("{}{}", &builtin[..k0], &builtin[k1..]));
     assert!(!nokey.metrics.fell && nokey.metrics.mean_forward_speed_mps > 0.2, "{:?}", nokey.metrics);
 }
+
+/// A Go1-sized quadruped written as a URDF the way simulator packages ship them: a root link
+/// fixed to the world (no floating joint), no actuators (effort limits on the joints), fixed
+/// foot links, meshes by a relative path and by `package://`, a COLLADA mesh MuJoCo cannot
+/// read, and a massless frame link. It loads, gets a free joint, motors at the efforts, a
+/// floor, its feet found on the foot links, and trots.
+#[test]
+fn a_urdf_as_packages_ship_it_loads_and_trots() {
+    let dir = std::env::temp_dir().join(format!("quadcpg-urdf-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("urdf")).unwrap();
+    std::fs::create_dir_all(dir.join("meshes")).unwrap();
+    // A box mesh 0.04 × 0.04 × 0.213 m hanging from its origin (OBJ), and a "COLLADA" file.
+    let (a, h) = (0.02, 0.213);
+    let mut obj = String::new();
+    for x in [-a, a] {
+        for y in [-a, a] {
+            for z in [0.0, -h] {
+                obj.push_str(&format!("v {x} {y} {z}\n"));
+            }
+        }
+    }
+    for f in ["1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "1 5 7 3", "2 4 8 6"] {
+        obj.push_str(&format!("f {f}\n"));
+    }
+    std::fs::write(dir.join("meshes/thigh.obj"), obj).unwrap();
+    std::fs::write(dir.join("meshes/shell.dae"), "<COLLADA/>").unwrap();
+    let inertial = |m: f64, i: f64| format!("<inertial><origin xyz=\"0 0 0\"/><mass value=\"{m}\"/><inertia ixx=\"{i}\" ixy=\"0\" ixz=\"0\" iyy=\"{i}\" iyz=\"0\" izz=\"{i}\"/></inertial>");
+    let mut urdf = String::from("<?xml version=\"1.0\"?>\n<robot name=\"testbot\">\n");
+    urdf.push_str(&format!(
+        "<link name=\"base\">{}<collision><geometry><box size=\"0.376 0.0935 0.114\"/></geometry></collision>\
+         <collision><geometry><mesh filename=\"package://testbot/meshes/shell.dae\"/></geometry></collision></link>\n",
+        inertial(5.2, 0.02)
+    ));
+    urdf.push_str("<link name=\"imu\"/>\n<joint name=\"imu_joint\" type=\"fixed\"><parent link=\"base\"/><child link=\"imu\"/></joint>\n");
+    for (i, (leg, x, y)) in [("FL", 0.1881f64, 0.04675f64), ("FR", 0.1881, -0.04675), ("RL", -0.1881, 0.04675), ("RR", -0.1881, -0.04675)].into_iter().enumerate() {
+        let side = y.signum() * 0.08;
+        let thigh_mesh = if i % 2 == 0 { "../meshes/thigh.obj".to_string() } else { "package://testbot/meshes/thigh.obj".to_string() };
+        urdf.push_str(&format!(
+            "<link name=\"{leg}_hip\">{}<collision><origin xyz=\"0 {} 0\" rpy=\"1.5708 0 0\"/><geometry><cylinder radius=\"0.046\" length=\"0.04\"/></geometry></collision></link>\n\
+             <joint name=\"{leg}_hip_joint\" type=\"revolute\"><origin xyz=\"{x} {y} 0\"/><parent link=\"base\"/><child link=\"{leg}_hip\"/><axis xyz=\"1 0 0\"/><limit lower=\"-0.863\" upper=\"0.863\" effort=\"23.7\" velocity=\"30\"/></joint>\n\
+             <link name=\"{leg}_thigh\">{}<collision><geometry><mesh filename=\"{thigh_mesh}\"/></geometry></collision></link>\n\
+             <joint name=\"{leg}_thigh_joint\" type=\"revolute\"><origin xyz=\"0 {side} 0\"/><parent link=\"{leg}_hip\"/><child link=\"{leg}_thigh\"/><axis xyz=\"0 1 0\"/><limit lower=\"-0.686\" upper=\"4.501\" effort=\"23.7\" velocity=\"30\"/></joint>\n\
+             <link name=\"{leg}_calf\">{}<collision><origin xyz=\"0 0 -0.1065\"/><geometry><box size=\"0.016 0.016 0.213\"/></geometry></collision></link>\n\
+             <joint name=\"{leg}_calf_joint\" type=\"revolute\"><origin xyz=\"0 0 -0.213\"/><parent link=\"{leg}_thigh\"/><child link=\"{leg}_calf\"/><axis xyz=\"0 1 0\"/><limit lower=\"-2.818\" upper=\"-0.888\" effort=\"35.55\" velocity=\"20\"/></joint>\n\
+             <link name=\"{leg}_foot\">{}<collision><geometry><sphere radius=\"0.023\"/></geometry></collision></link>\n\
+             <joint name=\"{leg}_foot_fixed\" type=\"fixed\"><origin xyz=\"0 0 -0.213\"/><parent link=\"{leg}_calf\"/><child link=\"{leg}_foot\"/></joint>\n",
+            inertial(0.68, 1e-3),
+            y.signum() * 0.055,
+            inertial(1.0, 5e-3),
+            inertial(0.2, 1e-3),
+            inertial(0.03, 1e-5),
+        ));
+    }
+    urdf.push_str("</robot>\n");
+    let path = dir.join("urdf/testbot.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    let mut spec = run_args("trot", 6.0);
+    spec.model = Some(path.clone());
+    let p = prepare(&spec).unwrap_or_else(|e| panic!("{e}"));
+    assert!(p.notes.iter().any(|n| n.contains("12 leg joints have no actuator")), "{:?}", p.notes);
+    assert!(p.notes.iter().any(|n| n.contains("no ground")), "{:?}", p.notes);
+    // Motors at the URDF's efforts; the feet on the foot links (fused into the calves).
+    assert_eq!(p.robot.torque_range[2], [-35.55, 35.55]);
+    for l in 0..4 {
+        let name = p.model.id_to_name(MjtObjBase::mjOBJ_GEOM, p.robot.foot_geom[l]).unwrap_or("?").to_string();
+        assert!(name.ends_with("_foot_geom1"), "leg {l}: foot {name}");
+    }
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell && s.metrics.mean_forward_speed_mps > 0.2, "{:?} {:?}", s.metrics, s.gait_warnings);
+    let _ = std::fs::remove_dir_all(&dir);
+}
