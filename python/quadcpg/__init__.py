@@ -52,6 +52,23 @@ _preload_mujoco()
 
 from ._core import __version__, design, run, sweep, tune  # noqa: E402
 
+
+def _register_with_gymnasium():
+    # `import quadcpg; gymnasium.make("quadcpg/Cpg-v0")` (and make_vec_env-style helpers) work
+    # without touching quadcpg.env first: register the id when gymnasium is installed. The entry
+    # point is a string, so the environment module (and numpy) load only when an env is made.
+    import importlib.util
+
+    if importlib.util.find_spec("gymnasium") is None:
+        return
+    import gymnasium
+
+    if "quadcpg/Cpg-v0" not in gymnasium.registry:
+        gymnasium.register(id="quadcpg/Cpg-v0", entry_point="quadcpg.env:CpgEnv")
+
+
+_register_with_gymnasium()
+
 __all__ = ["design", "run", "sweep", "tune", "CpgEnv", "CpgVecEnv", "__version__"]
 
 

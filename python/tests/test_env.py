@@ -138,3 +138,14 @@ def test_episodes_are_recorded(tmp_path):
         data = open(f, "rb").read()
         # A finished MCAP file starts and ends with the magic.
         assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n", f
+
+
+def test_import_quadcpg_registers_the_env_in_a_fresh_interpreter():
+    # `import quadcpg` alone (not quadcpg.env) makes "quadcpg/Cpg-v0" known to gymnasium.
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym, quadcpg; e = gym.make('quadcpg/Cpg-v0', duration=1); print(type(e.unwrapped).__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "CpgEnv"
