@@ -128,6 +128,18 @@ impl TwoLink {
     /// [`TwoLink::inverse`] and [`TwoLink::joint_rates`] in one, sharing the trigonometry (the
     /// hot path of the control tick): joint angles for foot (x, z), their rates for foot velocity
     /// (vx, vz), and whether the target was out of reach.
+    /// [`TwoLink::inverse_with_rates`] for a knee that bends backward (`forward` false: q2 < 0)
+    /// or forward (q2 > 0; the hind knees of HyQ and ANYmal's X configuration): the forward
+    /// branch is the backward one of the leg mirrored fore and aft, FK(−q) at (x, z) being
+    /// FK(q) at (−x, z).
+    pub fn inverse_dir(&self, x: f64, z: f64, vx: f64, vz: f64, forward: bool) -> ([f64; 2], [f64; 2], bool) {
+        if !forward {
+            return self.inverse_with_rates(x, z, vx, vz);
+        }
+        let (q, r, c) = self.inverse_with_rates(-x, z, -vx, vz);
+        ([-q[0], -q[1]], [-r[0], -r[1]], c)
+    }
+
     pub fn inverse_with_rates(&self, x: f64, z: f64, vx: f64, vz: f64) -> ([f64; 2], [f64; 2], bool) {
         let (l1, l2) = (self.thigh, self.calf);
         let d = (x * x + z * z).sqrt();

@@ -103,7 +103,7 @@ impl LegMapping {
                             (x, -y.hypot(z), y.atan2(-z))
                         }
                     };
-                    let (q, rates, clamped) = leg.inverse_with_rates(x, z, f.dx * omega, f.dz * omega);
+                    let (q, rates, clamped) = leg.inverse_dir(x, z, f.dx * omega, f.dz * omega, self.geometry.knee_forward[l]);
                     self.ik_clamped += clamped as u64;
                     set_leg(&mut self.out, l, [abd, q[0], q[1]], [0.0, rates[0], rates[1]]);
                 }
@@ -148,7 +148,7 @@ impl LegMapping {
                     let dlen = (yf * dy + zf * dz) / s;
                     let dabd = (yf * dz - zf * dy) / r2.max(1e-12) + oy * dlen / r2.max(1e-12);
                     let (z_leg, dz_leg) = (-len, -dlen);
-                    let (q, rates, clamped) = leg.inverse_with_rates(x, z_leg, dx * omega, dz_leg * omega);
+                    let (q, rates, clamped) = leg.inverse_dir(x, z_leg, dx * omega, dz_leg * omega, self.geometry.knee_forward[l]);
                     self.ik_clamped += clamped as u64;
                     set_leg(&mut self.out, l, [abd, q[0], q[1]], [dabd * omega, rates[0], rates[1]]);
                 }

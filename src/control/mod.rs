@@ -85,6 +85,9 @@ pub struct LegGeometry {
     /// offset and the hip joint's height from the abduction joint, m (the commanded path's
     /// abduction IK).
     pub abd: [[f64; 2]; 4],
+    /// Per leg, whether the knee bends forward (q2 > 0 in the controller's convention; read
+    /// from the knee's joint range), which picks the IK's branch.
+    pub knee_forward: [bool; 4],
 }
 
 /// Twelve joint commands, binding order (per leg: abduction, hip, knee).
@@ -339,6 +342,7 @@ mod tests {
             foot_radius: [0.023; 4],
             hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]],
             abd: [[0.08, 0.0], [-0.08, 0.0], [0.08, 0.0], [-0.08, 0.0]],
+            knee_forward: [false; 4],
         }
     }
 

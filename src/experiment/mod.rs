@@ -32,10 +32,16 @@ pub trait Progress: Sync {
 
 impl Progress for () {}
 
-/// Worker threads for `jobs` (`None`: the number of available cores); 0 is an error.
+/// Most worker threads a pool takes: each holds a simulation and a thread stack; a million
+/// (`--jobs 1000000`) once aborted the process for want of address space.
+pub const MAX_JOBS: usize = 1024;
+
+/// Worker threads for `jobs` (`None`: the number of available cores); 0 or more than
+/// [`MAX_JOBS`] is an error.
 pub fn resolve_jobs(jobs: Option<usize>) -> Result<usize> {
     match jobs {
         Some(0) => Err(Error::input("--jobs must be at least 1")),
+        Some(n) if n > MAX_JOBS => Err(Error::input(format!("--jobs must be at most {MAX_JOBS}, got {n}"))),
         Some(n) => Ok(n),
         None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
     }

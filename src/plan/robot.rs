@@ -68,6 +68,17 @@ pub(super) fn load_robot(c: &Checked) -> Result<LoadedRobot> {
         })
     };
     let mut robot = bind(&model)?;
+    if !robot.offsets_from_chain.is_empty() {
+        let legs: Vec<String> = (0..4)
+            .filter(|&l| robot.offsets_from_chain.iter().any(|n| n == crate::robot::LEGS[l]))
+            .map(|l| format!("{} hip {:+.3}, knee {:+.3} rad", crate::robot::LEGS[l], robot.offset[3 * l + 1], robot.offset[3 * l + 2]))
+            .collect();
+        notes.push(format!("legs bent at the model's zero: zero offsets computed from the kinematic chain ({})", legs.join("; ")));
+    }
+    if robot.knee_forward.iter().any(|&f| f) {
+        let legs: Vec<&str> = (0..4).filter(|&l| robot.knee_forward[l]).map(|l| crate::robot::LEGS[l]).collect();
+        notes.push(format!("knees that bend forward (from their joint ranges): {}", legs.join(", ")));
+    }
     // A model without ground: the robot would fall through nothing (once seen: "fell at 0.17 s
     // to −1.94 m", exit 0). Add a plane unless asked not to.
     let has_ground = (0..model.ngeom() as usize).any(|g| !robot.owns_geom(&model, g));

@@ -116,6 +116,12 @@ pub struct Robot {
     pub foot_radius: [f64; 4],
     /// Planar leg geometry per leg, m.
     pub leg: [TwoLink; 4],
+    /// Per leg, whether the knee bends forward in the controller's convention (its joint range
+    /// lies above zero): the IK takes that branch.
+    pub knee_forward: [bool; 4],
+    /// The legs whose zero offsets were computed from the chain (bent at their zero, no
+    /// mapping's `offsets`).
+    pub offsets_from_chain: Vec<String>,
     /// Hip (thigh joint) position in the base frame, m.
     pub hip_pos: [[f64; 3]; 4],
     /// Per leg, in the base frame's y–z plane, the straight leg's line relative to the abduction
@@ -383,6 +389,7 @@ impl Robot {
                 }
             }
         }
+        let mut auto_offsets: Vec<&str> = Vec::new();
         let root_body = model.body_rootid()[base_body] as usize;
         let mass = model.body_subtreemass()[root_body];
 
@@ -416,7 +423,21 @@ impl Robot {
             let abd_axis = data.xaxis()[joint_id[3 * l]];
             let hip_axis = data.xaxis()[joint_id[3 * l + 1]];
             let knee_axis = data.xaxis()[joint_id[3 * l + 2]];
-            if !straight || hip_axis[1].abs() < 0.9 || knee_axis[1].abs() < 0.9 || abd_axis[0].abs() < 0.9 {
+            let axes_ok = hip_axis[1].abs() >= 0.9 && knee_axis[1].abs() >= 0.9 && abd_axis[0].abs() >= 0.9;
+            let given = map.legs()[l].offsets.is_some();
+            // A leg bent at its zero (ANYmal's, Laikago's): the offsets come from the chain. In
+            // the controller's convention a hip angle q1 points the thigh at (−sin q1, −cos q1)
+            // and the calf at q1 + q2; the model's zero is where the thigh and calf point now,
+            // and the model's angle is sign × the controller's + offset.
+            let bent = !straight && axes_ok && !given && t[2] < 0.0;
+            if bent {
+                let (th, ca) = ((-t[0]).atan2(-t[2]), (-c[0]).atan2(-c[2]));
+                let (sh, sk) = (sign_given[3 * l + 1].unwrap_or(hip_axis[1].signum()), sign_given[3 * l + 2].unwrap_or(knee_axis[1].signum()));
+                offset[3 * l + 1] = -sh * th;
+                offset[3 * l + 2] = -sk * (ca - th);
+                auto_offsets.push(LEGS[l]);
+            }
+            if !(straight || bent) || !axes_ok {
                 return Err(Error::input(format!(
                     "the model cannot be used: {} leg does not follow the convention (zero angles = straight leg pointing down, \
                      abduction axis along ±x, hip and knee axes along ±y; a mapping's `offsets` can say where its zero is)",
@@ -433,6 +454,13 @@ impl Robot {
                 torque_range[i] = [-torque_range[i][1], -torque_range[i][0]];
             }
         }
+        // The knee's direction: its range in the controller's convention, (q − offset) / sign.
+        let knee_forward = std::array::from_fn(|l| {
+            let i = 3 * l + 2;
+            let [lo, hi] = joint_range[i];
+            let mid = if lo.is_finite() && hi.is_finite() { 0.5 * (lo + hi) } else { return false };
+            (mid - offset[i]) * sign[i] > 0.0
+        });
         let home_key = match &map.home_key {
             None => None,
             Some(k) => Some(
@@ -456,6 +484,8 @@ impl Robot {
             foot_geom,
             foot_radius,
             leg,
+            knee_forward,
+            offsets_from_chain: auto_offsets.iter().map(|s| s.to_string()).collect(),
             hip_pos,
             abd_offset,
             mass,

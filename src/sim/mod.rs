@@ -143,7 +143,7 @@ impl<M: ModelType> Sim<M> {
         // Start from the mapping's own stance pose so that the first tick does not jerk.
         data.forward();
         let yaw0 = rpy(observe::base_pose(&data, &robot).1)[2];
-        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset };
+        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset, knee_forward: robot.knee_forward };
         let mut controller = Controller::new(&plan, geometry, yaw0);
         let gain = std::array::from_fn(|i| {
             let a = robot.actuator[i];

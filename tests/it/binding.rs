@@ -115,10 +115,11 @@ fn a_model_without_ground_gets_a_floor() {
 /// A model whose hip and knee axes point along −y (Mini Cheetah style) and whose abduction axes
 /// point along −x is the same robot with its joint angles negated: quadcpg reads the signs from
 /// the axes, and the run matches the built-in model's (same physics, up to rounding).
-/// Joint zero offsets from the mapping: the built-in model with every knee's zero
-/// moved by 0.5 rad (MuJoCo's joint `ref`: the XML pose is now at knee angle 0.5, so at angle 0
-/// the leg is bent) is rejected without a mapping, and with `offsets = [0, 0, 0.5]` per leg it is
-/// the built-in robot again: the same speed and footfalls, targets recorded in the model's angles.
+/// Joint zero offsets: the built-in model with every knee's zero moved by 0.5 rad (MuJoCo's
+/// joint `ref`: the XML pose is now at knee angle 0.5, so at angle 0 the leg is bent) gets its
+/// offsets from the kinematic chain without a mapping, and with `offsets = [0, 0, 0.5]` per leg
+/// it is the built-in robot again: the same speed and footfalls, targets recorded in the model's
+/// angles.
 #[test]
 fn joint_zero_offsets_from_the_mapping_give_the_same_robot() {
     let xml = quadcpg::robot::model::BUILTIN_MODEL
@@ -128,8 +129,13 @@ fn joint_zero_offsets_from_the_mapping_give_the_same_robot() {
     let path = model_file("offsets", "offsets.xml", &xml);
     let mut a = run_args("trot", 6.0);
     a.model = Some(path.clone());
-    let err = prepare(&a).err().expect("a bent zero pose must be rejected").to_string();
-    assert!(err.contains("does not follow the convention") && err.contains("offsets"), "{err}");
+    // Without a mapping the offsets come from the chain: the knee's zero is 0.5 rad from the
+    // straight leg (to rounding), said in a note.
+    let auto = prepare(&a).unwrap();
+    for l in 0..4 {
+        assert!(auto.robot.offset[3 * l + 1].abs() < 1e-9 && (auto.robot.offset[3 * l + 2] - 0.5).abs() < 1e-9, "{:?}", auto.robot.offset);
+    }
+    assert!(auto.notes.iter().any(|n| n.contains("zero offsets computed from the kinematic chain")), "{:?}", auto.notes);
     let mut toml = String::from("base = \"trunk\"\nhome_key = \"home\"\n");
     for l in ["LF", "RF", "LH", "RH"] {
         toml += &format!("[{l}]\njoints = [\"{l}_abd\", \"{l}_hip\", \"{l}_knee\"]\nfoot = \"{l}_foot\"\noffsets = [0.0, 0.0, 0.5]\n");
@@ -383,4 +389,27 @@ fn a_urdf_as_packages_ship_it_loads_and_trots() {
     let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
     assert!(!s.metrics.fell && s.metrics.mean_forward_speed_mps > 0.2, "{:?} {:?}", s.metrics, s.gait_warnings);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Knees that bend forward (HyQ's hind legs, ANYmal's X configuration), read from the knee's
+/// joint range: the built-in model with its hind knees' ranges mirrored to positive angles
+/// binds them as forward knees, stands on them (the IK's other branch: the hind knee angles of
+/// the first targets are positive) and trots.
+#[test]
+fn forward_knees_are_read_from_the_joint_range() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL
+        .replace(r#"<joint name="LH_knee" class="knee"/>"#, r#"<joint name="LH_knee" class="knee" range="0.888 2.818"/>"#)
+        .replace(r#"<joint name="RH_knee" class="knee"/>"#, r#"<joint name="RH_knee" class="knee" range="0.888 2.818"/>"#)
+        .replace("0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8 0 0.9 -1.8", "0 0.9 -1.8 0 0.9 -1.8 0 -0.9 1.8 0 -0.9 1.8");
+    assert_eq!(xml.matches(r#"range="0.888 2.818""#).count(), 2, "the test's edits did not apply");
+    let mut a = run_args("trot", 6.0);
+    a.model = Some(model_file("knees", "knees.xml", &xml));
+    let p = prepare(&a).unwrap();
+    assert_eq!(p.robot.knee_forward, [false, false, true, true]);
+    assert!(p.notes.iter().any(|n| n.contains("knees that bend forward") && n.contains("LH, RH")), "{:?}", p.notes);
+    let mut mem = quadcpg::record::MemoryRecorder::default();
+    let (s, _) = simulate(&p, &mut mem, &AtomicBool::new(false)).unwrap();
+    let q = &mem.frames[1].q_des;
+    assert!(q[2] < 0.0 && q[5] < 0.0 && q[8] > 0.0 && q[11] > 0.0, "knee targets {q:?}");
+    assert!(!s.metrics.fell && s.metrics.mean_forward_speed_mps > 0.2, "{:?}", s.metrics);
 }
