@@ -242,12 +242,58 @@ fn run_spec(func: &str, kwargs: Option<&Bound<'_, PyDict>>, skip: &[&str]) -> Py
 #[pyo3(signature = (**kwargs))]
 fn run(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
     let spec = run_spec("run", kwargs, &[])?;
-    let summary = py.allow_threads(|| {
+    let summary = interruptible(py, |stop| {
         let p = quadcpg::prepare(&spec)?;
-        let (s, _) = p.simulate(&mut (), &AtomicBool::new(false))?;
+        let (s, _) = p.simulate(&mut (), stop)?;
         serde_json::to_value(&s).map_err(|e| quadcpg::Error::runtime(e.to_string()))
-    });
-    to_py(py, &summary.map_err(err)?)
+    })?;
+    to_py(py, &summary)
+}
+
+/// Refuse NaN and infinite actions (a policy's NaN once became the zero action silently); finite
+/// values outside [-1, 1] are clipped, as the action space documents.
+fn finite_actions(a: Vec<f64>, what: &str) -> PyResult<Vec<f64>> {
+    if let Some(i) = a.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{what}: element {i} is {} (actions must be finite; values outside [-1, 1] are clipped)", a[i])));
+    }
+    Ok(a)
+}
+
+/// Run `work` on a worker thread, the GIL released, while this thread polls for signals every
+/// 20 ms: Ctrl-C (SIGINT) sets the work's stop flag, waits for it to stop (a run stops at the
+/// next control tick, a sweep or tune after its running trials) and raises `KeyboardInterrupt`.
+/// Python runs signal handlers only on the main thread, between bytecodes: without the polling
+/// a 135-trial sweep went on for 22.6 s after SIGINT.
+fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> quadcpg::Result<T> + Send) -> PyResult<T> {
+    use std::sync::atomic::Ordering;
+    let (stop, done) = (AtomicBool::new(false), AtomicBool::new(false));
+    std::thread::scope(|s| {
+        let worker = s.spawn(|| {
+            let out = work(&stop);
+            done.store(true, Ordering::Release);
+            out
+        });
+        let mut interrupted = None;
+        while !done.load(Ordering::Acquire) {
+            py.allow_threads(|| {
+                let t0 = std::time::Instant::now();
+                while !done.load(Ordering::Acquire) && t0.elapsed() < std::time::Duration::from_millis(20) {
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+            });
+            if interrupted.is_none() {
+                if let Err(e) = py.check_signals() {
+                    stop.store(true, Ordering::Relaxed);
+                    interrupted = Some(e);
+                }
+            }
+        }
+        let out = worker.join().map_err(|_| PyRuntimeError::new_err("quadcpg: the worker thread panicked"))?;
+        match interrupted {
+            Some(e) => Err(e),
+            None => out.map_err(err),
+        }
+    })
 }
 
 /// `sweep(gait="trot", omega1="14:22:1", duration=…, jobs=…, **keywords) -> list[dict]`: one
@@ -272,11 +318,11 @@ fn sweep(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObjec
     })?;
     let omega1 = omega1.ok_or_else(|| PyValueError::new_err("omega1: START:STOP:STEP (rad/s) is required"))?;
     let spec = SweepSpec { gaits, omega1, run, jobs, allow_many: yes };
-    let report = py.allow_threads(|| {
-        let r = quadcpg::sweep(&spec, &AtomicBool::new(false), &())?;
+    let report = interruptible(py, |stop| {
+        let r = quadcpg::sweep(&spec, stop, &())?;
         serde_json::to_value(&r.rows).map_err(|e| quadcpg::Error::runtime(e.to_string()))
-    });
-    to_py(py, &report.map_err(err)?)
+    })?;
+    to_py(py, &report)
 }
 
 /// `tune(gait="trot", speed=1.0, duration=…, omega1_range=…, points=…, tolerance=…, jobs=…,
@@ -301,11 +347,11 @@ fn tune(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject
         Ok(true)
     })?;
     spec.speed = speed.ok_or_else(|| PyValueError::new_err("speed: the wanted speed V (m/s) is required"))?;
-    let report = py.allow_threads(|| {
-        let r = quadcpg::tune(&spec, &AtomicBool::new(false), &())?;
+    let report = interruptible(py, |stop| {
+        let r = quadcpg::tune(&spec, stop, &())?;
         serde_json::to_value(&r).map_err(|e| quadcpg::Error::runtime(e.to_string()))
-    });
-    to_py(py, &report.map_err(err)?)
+    })?;
+    to_py(py, &report)
 }
 
 /// `design(gait="trot" | target="pi,pi/2,pi", k=…, omega1=…, frequency=…, kmax=…, mu=…, b=…,
@@ -405,7 +451,7 @@ impl Env {
 
     /// One control period: (obs, reward, terminated, truncated, info).
     fn step<'py>(&mut self, py: Python<'py>, action: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let a = f64_vec(action, "action")?;
+        let a = finite_actions(f64_vec(action, "action")?, "action")?;
         let a: [f64; ACTION_DIM] = a.try_into().map_err(|a: Vec<f64>| PyValueError::new_err(format!("action: expected {ACTION_DIM} numbers, got {}", a.len())))?;
         let inner = &mut self.inner;
         let (obs, st) = py.allow_threads(|| inner.step(&a)).map_err(err)?;
@@ -493,7 +539,7 @@ impl VecEnv {
     /// speeds float64), NumPy arrays.
     #[allow(clippy::type_complexity)]
     fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let a = f64_vec(actions, "actions")?;
+        let a = finite_actions(f64_vec(actions, "actions")?, "actions")?;
         let inner = &mut self.inner;
         let n = inner.len();
         let out = py.allow_threads(|| inner.step(&a)).map_err(err)?;

@@ -149,3 +149,15 @@ def test_import_quadcpg_registers_the_env_in_a_fresh_interpreter():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "CpgEnv"
+
+
+def test_nan_or_infinite_actions_are_refused():
+    env = quadcpg.CpgEnv(gait="trot", duration=1)
+    env.reset(seed=0)
+    for bad in (np.nan, np.inf):
+        a = np.zeros(8)
+        a[3] = bad
+        with pytest.raises(ValueError, match="element 3"):
+            env.step(a)
+    env.step(np.full(8, 5.0))  # finite but out of range: clipped, as documented
+    env.close()

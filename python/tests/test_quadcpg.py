@@ -86,3 +86,31 @@ def test_sweep_tune_design():
     assert "other_locks" in d
     t = quadcpg.tune(gait="trot", speed=0.8, duration=8, points=7)
     assert abs(t["achieved_speed_mps"] - 0.8) <= 0.05 * 0.8
+
+
+def test_ctrl_c_during_a_sweep_raises_keyboard_interrupt_promptly():
+    # A subprocess sent SIGINT a second into a long sweep: KeyboardInterrupt within 0.5 s.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = (
+        "import time, quadcpg\n"
+        "print('start', flush=True)\n"
+        "t = None\n"
+        "try:\n"
+        "    quadcpg.sweep(gait='trot', omega1='10:40:0.25', duration=20, jobs=1)\n"
+        "    print('finished')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    elapsed = time.monotonic() - t0
+    assert "interrupted" in out, (out, err)
+    assert elapsed < 0.5 + 0.3, f"{elapsed:.2f} s from SIGINT to exit"  # 0.5 s, plus the interpreter's exit
