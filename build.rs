@@ -26,7 +26,10 @@ fn main() {
     let lib = libdir.join(format!("libmujoco.so.{VERSION}"));
     println!("cargo::rerun-if-changed={}", lib.display());
     if !lib.is_file() {
-        if let Err(msg) = fetch_wheel(&prefix) {
+        // First the `mujoco==3.17.0` package where Python has it installed (a build
+        // requirement of the Python package: pip's isolated build environment, in which `pip`
+        // itself may be missing, holds it); else the wheel, fetched with pip.
+        if let Err(msg) = copy_installed(&prefix).or_else(|why| fetch_wheel(&prefix).map_err(|e| format!("{e} (and no installed mujoco {VERSION}: {why})"))) {
             // A build script's panic is how cargo reports a failed build; keep it to one clear message.
             panic!("\n\nquadcpg: could not set up MuJoCo {VERSION}: {msg}\n\n");
         }
@@ -37,6 +40,35 @@ fn main() {
             .expect("symlink libmujoco.so");
     }
     println!("cargo::rustc-link-arg=-Wl,-rpath,{}", libdir.display());
+}
+
+/// Copy `libmujoco.so.3.17.0` and the headers from the `mujoco` package that `python3` finds
+/// installed, found without importing it (its bindings need more than the library).
+fn copy_installed(prefix: &Path) -> Result<(), String> {
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = r#"
+import importlib.util, os, shutil, sys
+out, ver = sys.argv[1], sys.argv[2]
+spec = importlib.util.find_spec("mujoco")
+if spec is None or not spec.submodule_search_locations: sys.exit("no mujoco package")
+pkg = list(spec.submodule_search_locations)[0]
+lib = os.path.join(pkg, "libmujoco.so." + ver)
+inc = os.path.join(pkg, "include")
+if not os.path.isfile(lib) or not os.path.isfile(os.path.join(inc, "mujoco", "mujoco.h")):
+    sys.exit("the installed mujoco package at " + pkg + " is not " + ver + " with headers")
+os.makedirs(os.path.join(out, "lib"))
+shutil.copyfile(lib, os.path.join(out, "lib", "libmujoco.so." + ver))
+shutil.copytree(inc, os.path.join(out, "include"))
+"#;
+    let staging = prefix.with_extension("staging");
+    let _ = std::fs::remove_dir_all(&staging);
+    let out = Command::new(&python).arg("-c").arg(script).arg(&staging).arg(VERSION).output().map_err(|e| format!("run {python}: {e}"))?;
+    if !out.status.success() {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(String::from_utf8_lossy(&out.stderr).trim().to_string());
+    }
+    let _ = std::fs::remove_dir_all(prefix);
+    std::fs::rename(&staging, prefix).map_err(|e| format!("rename into {}: {e}", prefix.display()))
 }
 
 fn fetch_wheel(prefix: &Path) -> Result<(), String> {
