@@ -99,37 +99,37 @@ impl GaitPreset {
         use crate::error::{finite, positive};
         positive("rhythm", self.rhythm)?;
         if !(self.duty_factor > 0.0 && self.duty_factor < 1.0) {
-            return Err(Error::input(format!("gait.duty_factor must be in (0, 1), got {}", self.duty_factor)));
+            return Err(Error::field("gait.duty_factor", format!("must be in (0, 1), got {}", self.duty_factor)));
         }
         if !(self.step_length.is_finite() && self.step_length >= 0.0 && self.step_length < 0.6) {
-            return Err(Error::input(format!("gait.step_length must be in [0, 0.6) m, got {}", self.step_length)));
+            return Err(Error::field("gait.step_length", format!("must be in [0, 0.6) m, got {}", self.step_length)));
         }
         if !(self.step_height.is_finite() && self.step_height >= 0.0 && self.step_height < 0.3) {
-            return Err(Error::input(format!("gait.step_height must be in [0, 0.3) m, got {}", self.step_height)));
+            return Err(Error::field("gait.step_height", format!("must be in [0, 0.3) m, got {}", self.step_height)));
         }
         positive("gait.body_height", self.body_height)?;
         finite("gait.foot_x_offset", self.foot_x_offset)?;
         positive("gait.kp", self.kp)?;
         if !(self.kd.is_finite() && self.kd >= 0.0) {
-            return Err(Error::input(format!("gait.kd must be a finite number >= 0, got {}", self.kd)));
+            return Err(Error::field("gait.kd", format!("must be a finite number >= 0, got {}", self.kd)));
         }
         if !(self.footfall_gain.is_finite() && self.footfall_gain >= 0.0 && self.footfall_gain < 1.0) {
-            return Err(Error::input(format!("gait.footfall_gain must be in [0, 1), got {}", self.footfall_gain)));
+            return Err(Error::field("gait.footfall_gain", format!("must be in [0, 1), got {}", self.footfall_gain)));
         }
         if !(self.sway.is_finite() && self.sway >= 0.0 && self.sway < 0.1) {
-            return Err(Error::input(format!("gait.sway must be in [0, 0.1) m, got {}", self.sway)));
+            return Err(Error::field("gait.sway", format!("must be in [0, 0.1) m, got {}", self.sway)));
         }
         if !(self.posture_gain.is_finite() && (0.0..=1.0).contains(&self.posture_gain)) {
-            return Err(Error::input(format!("gait.posture_gain must be in [0, 1], got {}", self.posture_gain)));
+            return Err(Error::field("gait.posture_gain", format!("must be in [0, 1], got {}", self.posture_gain)));
         }
         if !(self.placement_gain.is_finite() && self.placement_gain >= 0.0 && self.placement_gain <= 5.0) {
-            return Err(Error::input(format!("gait.placement_gain must be in [0, 5], got {}", self.placement_gain)));
+            return Err(Error::field("gait.placement_gain", format!("must be in [0, 5], got {}", self.placement_gain)));
         }
         if !(self.load_gain.is_finite() && (0.0..=10.0).contains(&self.load_gain)) {
-            return Err(Error::input(format!("feedback.load_gain must be in [0, 10], got {}", self.load_gain)));
+            return Err(Error::field("feedback.load_gain", format!("must be in [0, 10], got {}", self.load_gain)));
         }
         if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
-            return Err(Error::input(format!("gait.heading_gain must be a finite number >= 0, got {}", self.heading_gain)));
+            return Err(Error::field("gait.heading_gain", format!("must be a finite number >= 0, got {}", self.heading_gain)));
         }
         Ok(())
     }

@@ -109,7 +109,10 @@ fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::world::terrain::Gr
 /// Pass the spec through the gate, merge it with its config and the presets, load and bind the
 /// model. No simulation yet.
 pub fn prepare(spec: &RunSpec) -> Result<Prepared> {
-    prepare_checked(&spec.check()?)
+    spec.check().and_then(|c| prepare_checked(&c)).map_err(|e| match &spec.config {
+        Some(path) => crate::spec::config::locate_in(e, path),
+        None => e,
+    })
 }
 
 /// [`prepare`] for a spec that passed the gate.
@@ -130,10 +133,10 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
     preset.validate()?;
     // The hip stands at most a straight leg above the foot.
     if preset.body_height >= desc.leg_length_m {
-        return Err(Error::input(format!(
-            "gait.body_height ({} m) must be below the leg's reach ({:.4} m, thigh + shank): {}",
-            preset.body_height, desc.leg_length_m, desc.name
-        )));
+        return Err(Error::field(
+            "gait.body_height",
+            format!("must be below the leg's reach ({:.4} m, thigh + shank), got {} m: {}", desc.leg_length_m, preset.body_height, desc.name),
+        ));
     }
     let mut preset_schedule = rhythm::preset_schedule(&desc, gait, cfg)?;
     // Terrain with steps or relief (stairs, rough ground): the swing clears twice its height

@@ -157,6 +157,34 @@ pub struct RecordSection {
     pub rate_hz: Option<f64>,
 }
 
+
+/// `e` with its field located in the config file at `path` when the field is a config key the
+/// file sets (`c.toml:4: gait.kp must be …`), else `e`: a range checked after parsing names the
+/// line as a parse error does.
+pub fn locate_in(e: crate::error::Error, path: &std::path::Path) -> crate::error::Error {
+    let crate::error::Error::Field { field, msg } = e else { return e };
+    let Some((section, key)) = field.split_once('.') else { return crate::error::Error::Field { field, msg } };
+    if !["sim", "gait", "cpg", "record", "feedback"].contains(&section) {
+        return crate::error::Error::Field { field, msg };
+    }
+    let line = std::fs::read_to_string(path).ok().and_then(|text| {
+        let mut current = "";
+        for (n, raw) in text.lines().enumerate() {
+            let l = raw.split('#').next().unwrap_or("").trim().trim_start_matches('\u{feff}');
+            if let Some(name) = l.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
+                current = name.trim();
+            } else if current == section && l.split('=').next().is_some_and(|k| k.trim() == key) && l.contains('=') {
+                return Some(n + 1);
+            }
+        }
+        None
+    });
+    match line {
+        Some(n) => crate::error::Error::Field { field: format!("{}:{n}: {field}", path.display()), msg },
+        None => crate::error::Error::Field { field, msg },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -132,7 +132,7 @@ impl RunSpec {
         // ω₁ itself, when the user gives it (the spec wins over the config file).
         let omega1 = match (self.omega1, cfg.gait.omega1) {
             (Some(w), _) => Some(positive("omega1", w)?),
-            (None, Some(w)) => Some(positive("gait.omega1", w).map_err(|e| Error::input(e.to_string()))?),
+            (None, Some(w)) => Some(positive("gait.omega1", w)?),
             (None, None) => None,
         };
         let (duration, duration_name) = match (self.duration, cfg.sim.duration) {

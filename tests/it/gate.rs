@@ -105,10 +105,12 @@ fn flags_are_refused_naming_the_flag() {
     let cfg = dir.join("tall.toml");
     std::fs::write(&cfg, "[gait]\nbody_height = 5.0\n").unwrap();
     let cfg = cfg.to_str().unwrap();
+    // A config's range error names the file and line, as its parse errors do.
+    let tall = format!("{cfg}:2: gait.body_height must be below the leg's reach");
     let cases: &[(&[&str], &str)] = &[
         (&["--push", "1e-12:1:1e-13"], "--push"),
         (&["--omega1", "1e6"], "--omega1"),
-        (&["--config", cfg], "gait.body_height"),
+        (&["--config", cfg], tall.as_str()),
         (&["--map", "tests/data/map-builtin.json"], "--map"),
         (&["--speed", "0.5", "--speed-ramp", "0.2:1"], "--speed cannot be combined with `--speed-ramp`"),
         (&["--speed", "0.5", "--cmd", "0.3"], "--speed cannot be combined with `--cmd`"),
