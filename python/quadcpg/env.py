@@ -146,8 +146,18 @@ class CpgVecEnv(VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, ACTION_DIM):
             raise ValueError(f"actions: expected shape ({self.num_envs}, {ACTION_DIM}), got {a.shape}")
-        obs, rew, term, trunc, speed = self._env.step(a)
-        infos = {"forward_speed_mps": speed, "_forward_speed_mps": np.ones(self.num_envs, dtype=bool)}
+        obs, rew, term, trunc, raw = self._env.step(a)
+        # Gymnasium's vector convention: each key an array over the copies, with its "_key" mask
+        # of the copies that have it (physics_error only where a copy's physics diverged).
+        infos = {}
+        every = np.ones(self.num_envs, dtype=bool)
+        for k in ("t", "forward_speed_mps", "power_w", "cost_of_transport", "fell"):
+            infos[k] = raw[k]
+            infos["_" + k] = every
+        errors = raw["physics_error"]
+        if any(e is not None for e in errors):
+            infos["physics_error"] = np.array(errors, dtype=object)
+            infos["_physics_error"] = np.array([e is not None for e in errors])
         return obs, rew, term, trunc, infos
 
 

@@ -535,8 +535,9 @@ impl VecEnv {
     }
 
     /// Step every copy with its row of `actions` (`num_envs × action_dim` numbers): (obs
-    /// float32 `num_envs × obs_dim`, rewards float64, terminated bool, truncated bool, forward
-    /// speeds float64), NumPy arrays.
+    /// float32 `num_envs × obs_dim`, rewards float64, terminated bool, truncated bool, infos: a
+    /// dict of `CpgEnv`'s info keys, each an array over the copies (`physics_error` a list of
+    /// str or None)).
     #[allow(clippy::type_complexity)]
     fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let a = finite_actions(f64_vec(actions, "actions")?, "actions")?;
@@ -545,7 +546,15 @@ impl VecEnv {
         let out = py.allow_threads(|| inner.step(&a)).map_err(err)?;
         let f64s = |x: &[f64]| numpy::PyArray1::from_slice(py, x).into_any();
         let bools = |x: &[bool]| numpy::PyArray1::from_slice(py, x).into_any();
-        Ok((f32_array(py, &out.obs, Some(n))?, f64s(&out.reward), bools(&out.terminated), bools(&out.truncated), f64s(&out.forward_speed_mps)))
+        let infos = PyDict::new(py);
+        let col = |f: fn(&quadcpg::sim::env::StepInfo) -> f64| out.info.iter().map(f).collect::<Vec<f64>>();
+        infos.set_item("t", f64s(&col(|i| i.t)))?;
+        infos.set_item("forward_speed_mps", f64s(&out.forward_speed_mps))?;
+        infos.set_item("power_w", f64s(&col(|i| i.power_w)))?;
+        infos.set_item("cost_of_transport", f64s(&col(|i| i.cost_of_transport)))?;
+        infos.set_item("fell", bools(&out.info.iter().map(|i| i.fell).collect::<Vec<bool>>()))?;
+        infos.set_item("physics_error", out.info.iter().map(|i| i.physics_error.clone()).collect::<Vec<Option<String>>>())?;
+        Ok((f32_array(py, &out.obs, Some(n))?, f64s(&out.reward), bools(&out.terminated), bools(&out.truncated), infos.into_any()))
     }
 
     #[getter]

@@ -100,8 +100,11 @@ def test_the_vector_env_is_single_envs_side_by_side():
                 done[i] = False
                 autoresets += 1
             else:
-                o, r, t1, t2, _ = e.step(acts[i])
+                o, r, t1, t2, info = e.step(acts[i])
                 assert (t1, t2) == (term[i], trunc[i])
+                # The vector's infos carry every key of the single env's, copy by copy.
+                for k, v in info.items():
+                    assert infos["_" + k][i] and infos[k][i] == v, (k, infos[k][i], v)
                 done[i] = t1 or t2
             assert np.array_equal(obs[i], o) and rew[i] == r
     assert autoresets >= n

@@ -439,6 +439,9 @@ pub struct VecStep {
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
     pub forward_speed_mps: Vec<f64>,
+    /// Each copy's step information, as [`Env::step`] gives it (a copy that was reset this step:
+    /// the default, t = 0).
+    pub info: Vec<StepInfo>,
 }
 
 impl VecEnv {
@@ -506,6 +509,7 @@ impl VecEnv {
             out.terminated.push(s.terminated);
             out.truncated.push(s.truncated);
             out.forward_speed_mps.push(s.info.forward_speed_mps);
+            out.info.push(s.info);
         }
         Ok(out)
     }
