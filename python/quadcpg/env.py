@@ -89,6 +89,12 @@ class CpgEnv(gym.Env):
     def __init__(self, **kwargs: Any):
         self._kwargs = dict(kwargs)
         self._env = _core.Env(**kwargs)
+        # What makes this env's state, for pickling and deep copies: the resets since the last
+        # one with an explicit seed (each later seed comes from that one) and the current
+        # episode's actions. A copy is rebuilt from the configuration and replays them: the
+        # simulation is deterministic, so its next steps equal the original's bit for bit.
+        self._resets: list[int | None] = []
+        self._actions: list[np.ndarray] = []
         self.observation_space = _OBS_SPACE
         self.action_space = _ACT_SPACE
         self.control_dt: float = self._env.control_dt
@@ -97,7 +103,24 @@ class CpgEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        return self._env.reset(_seed_of(seed)), {}
+        obs = self._env.reset(_seed_of(seed))
+        if seed is not None:
+            self._resets = []
+        self._resets.append(seed)
+        self._actions = []
+        return obs, {}
+
+    def __getstate__(self):
+        return {"kwargs": self._kwargs, "resets": list(self._resets), "actions": [a.copy() for a in self._actions]}
+
+    def __setstate__(self, state):
+        # A copy records nothing: two environments writing one `record_dir` would clash.
+        kwargs = {k: v for k, v in state["kwargs"].items() if k != "record_dir"}
+        self.__init__(**kwargs)
+        for s in state["resets"]:
+            self.reset(seed=s)
+        for a in state["actions"]:
+            self.step(a)
 
     @property
     def recordings(self) -> list[str]:
@@ -112,6 +135,7 @@ class CpgEnv(gym.Env):
         if a.shape != (ACTION_DIM,):
             raise ValueError(f"action: expected {ACTION_DIM} numbers, got shape {np.shape(action)}")
         obs, reward, terminated, truncated, info = self._env.step(a)
+        self._actions.append(a.copy())
         return obs, float(reward), bool(terminated), bool(truncated), info
 
 

@@ -164,3 +164,22 @@ def test_nan_or_infinite_actions_are_refused():
             env.step(a)
     env.step(np.full(8, 5.0))  # finite but out of range: clipped, as documented
     env.close()
+
+
+def test_a_pickled_or_copied_env_steps_as_the_original():
+    import copy
+    import pickle
+
+    env = quadcpg.CpgEnv(gait="trot", duration=2)
+    env.reset(seed=3)
+    env.reset()  # a second episode, its seed drawn from the first's
+    rng = np.random.default_rng(7)
+    for _ in range(15):
+        env.step(rng.uniform(-1, 1, 8))
+    copies = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    for _ in range(10):
+        a = rng.uniform(-1, 1, 8)
+        o, r, t1, t2, _ = env.step(a)
+        for c in copies:
+            oc, rc, c1, c2, _ = c.step(a)
+            assert np.array_equal(o, oc) and r == rc and (t1, t2) == (c1, c2)
