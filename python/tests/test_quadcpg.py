@@ -114,3 +114,25 @@ def test_ctrl_c_during_a_sweep_raises_keyboard_interrupt_promptly():
     elapsed = time.monotonic() - t0
     assert "interrupted" in out, (out, err)
     assert elapsed < 0.5 + 0.3, f"{elapsed:.2f} s from SIGINT to exit"  # 0.5 s, plus the interpreter's exit
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"push": "1e-12:1:1e-13"}, "push"),  # once an unbounded allocation
+        ({"push": "0.5:1:0.4", "duration": 1e6}, "push"),  # 2e6 pushes
+        ({"terrain": "stairs:0.1:0"}, "terrain"),  # once a hang
+        ({"terrain": "slope:90"}, "terrain"),
+        ({"cmd": (100, 0, 0)}, "cmd"),
+        ({"omega1": 1e6}, "omega1"),
+        ({"speed": 0.5, "cmd": (0.3, 0, 0)}, "speed"),
+        ({"payload": -1}, "payload"),
+        ({"config": {"gait": {"body_height": 5.0}}}, "gait.body_height"),
+    ],
+)
+def test_the_gate_refuses_through_python_naming_the_keyword(kwargs, field):
+    # The same rules as the flags' and eval's (tests/it/gate.rs), named as the keyword.
+    with pytest.raises(ValueError) as e:
+        quadcpg.run(gait="trot", **{"duration": 1, **kwargs})
+    msg = str(e.value)
+    assert msg.startswith(field) or f"{field}:" in msg, msg
