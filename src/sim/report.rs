@@ -187,6 +187,14 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
             }
         };
         let mut request_warnings = self.plan.warnings.clone();
+        if let Some((_, end, _)) = self.plan.speed.and_then(|c| c.ramp) {
+            // A ramp's speed changes all along: what can be said is that ω₁ ended at the top of
+            // its band, so the speed asked at the end was out of reach.
+            let top = self.plan.speed.map_or(f64::INFINITY, |c| c.omega1_max);
+            if self.controller.omega1() >= top - 1e-9 {
+                request_warnings.push(format!("speed_ramp asked up to {end} m/s, but ω₁ ended at the top of its band ({top:.2} rad/s): the speed was capped below that"));
+            }
+        }
         if let Some(ctl) = self.plan.speed.filter(|c| c.ramp.is_none()) {
             let v = metrics.mean_forward_speed_mps;
             // The speed loop's integral settles on the target: a mean further off than a tenth

@@ -222,6 +222,10 @@ fn a_speed_out_of_reach_is_a_request_warning() {
     let (s, _) = p.simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
     assert!(s.metrics.mean_forward_speed_mps < 10.0);
     assert!(s.request_warnings.iter().any(|w| w.contains("speed 100 m/s was not reached")), "{:?}", s.request_warnings);
+    let mut ramp = RunSpec::for_gait(Gait::Trot, 6.0);
+    ramp.speed_ramp = Some(quadcpg::spec::OmegaPair { start: 0.2, end: 100.0 });
+    let (s, _) = quadcpg::plan::prepare(&ramp).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    assert!(s.request_warnings.iter().any(|w| w.contains("speed_ramp asked up to 100 m/s")), "{:?}", s.request_warnings);
     let mut auto = RunSpec::for_gait(Gait::Trot, 5.0);
     auto.auto_gait = true;
     auto.speed_ramp = Some(quadcpg::spec::OmegaPair { start: 0.2, end: 9.0 });
