@@ -3,10 +3,9 @@
 
 use std::path::Path;
 
-use super::rhythm::{preset_schedule, stage_blend};
+use super::rhythm::{design_spec, preset_schedule, stage_blend};
 use super::Prepared;
 use crate::control::schedule::{Blend, Schedule, Stage};
-use crate::cpg;
 use crate::error::{Error, Result};
 use crate::gait::Gait;
 use crate::spec::gate::{AutoSpeed, Checked, Drive};
@@ -106,27 +105,12 @@ pub(super) fn prepare_auto_gait(c: &Checked, by: &AutoSpeed, path: &Path, h: f64
     }
     let cfg = &c.cfg;
     let desc = base.plan.robot.clone();
-    // μ, kmax and the method of each stage's design: the gait's own defaults, the config's
-    // where it sets them.
-    let design_base = |g: Gait| -> Result<cpg::DesignSpec> {
-        let mut d = cpg::DesignSpec::for_gait(g);
-        if let Some(mu) = cfg.cpg.mu {
-            d.mu = mu;
-        }
-        if let Some(k) = cfg.cpg.kmax {
-            d.kmax = k;
-        }
-        if let Some(m) = &cfg.cpg.method {
-            d.method = m.parse()?;
-        }
-        Ok(d)
-    };
     let mut stages = Vec::with_capacity(order.len());
     for &i in &order {
         let g = gaits[i].0;
         let anchors = preset_schedule(&desc, g, cfg)?;
         let blend =
-            if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, cfg, &design_base(g)?)? };
+            if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, cfg, &design_spec(g, cfg)?)? };
         stages.push(Stage { gait: g, from_omega1: f64::NEG_INFINITY, blend, anchors });
     }
     // A speed beyond every gait of the map: the drive holds the fastest the map has.

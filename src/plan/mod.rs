@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::control::schedule::{omega1_band, Schedule, SpeedControl, SPEED_START_HOLD_S};
 use crate::cpg;
 use crate::cpg::Design;
-use crate::error::{positive, Error, Result};
+use crate::error::{Error, Result};
 use crate::gait::{Gait, GaitPreset};
 use crate::record::RunMeta;
 use crate::robot::{Robot, RobotDesc};
@@ -150,7 +150,7 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
             }
         }
     }
-    let mut dspec = cpg::DesignSpec::for_gait(gait);
+    let mut dspec = rhythm::design_spec(gait, cfg)?;
     // Under --speed, a gait whose leg mapping follows ω₁ starts where its nominal speed (stance
     // stroke / stance time) is the one asked for; speed control then trims ω₁. Starting at the
     // preset's ω₁ instead, the integrator sweeps ω₁ through the anchors in a few seconds, and
@@ -178,15 +178,6 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         }
         // Preset: step at the preset's rhythm (Ω = ω₁ except for the gallops, where Ω − ω₁ ≠ 0).
         None => dspec.rhythm = Some(preset.rhythm),
-    }
-    if let Some(mu) = cfg.cpg.mu {
-        dspec.mu = positive("cpg.mu", mu)?;
-    }
-    if let Some(k) = cfg.cpg.kmax {
-        dspec.kmax = positive("cpg.kmax", k)?;
-    }
-    if let Some(m) = &cfg.cpg.method {
-        dspec.method = m.parse()?;
     }
     // The presets at the default μ, kmax and method pass the basin check (tests, 200 starts);
     // a changed [cpg] section gets it here (and the best gains that pass it).

@@ -35,6 +35,22 @@ pub(super) fn check_rhythm(field: &str, big_omega: f64, control_period: f64) -> 
     Ok(())
 }
 
+/// The design spec of `gait` with the config's μ, kmax and method where it sets them (each
+/// checked); the gait's own defaults elsewhere.
+pub(super) fn design_spec(gait: Gait, cfg: &ConfigFile) -> Result<cpg::DesignSpec> {
+    let mut d = cpg::DesignSpec::for_gait(gait);
+    if let Some(mu) = cfg.cpg.mu {
+        d.mu = crate::error::positive("cpg.mu", mu)?;
+    }
+    if let Some(k) = cfg.cpg.kmax {
+        d.kmax = crate::error::positive("cpg.kmax", k)?;
+    }
+    if let Some(m) = &cfg.cpg.method {
+        d.method = m.parse()?;
+    }
+    Ok(d)
+}
+
 /// The leg mapping of `gait` as a function of ω₁ (its speed anchors for this robot, the
 /// config's values winning at every anchor, each checked); `None` for a gait without anchors or
 /// with `gait.speed_anchors = false`.

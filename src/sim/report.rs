@@ -187,21 +187,25 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
             }
         };
         let mut request_warnings = self.plan.warnings.clone();
-        if let Some((_, end, _)) = self.plan.speed.and_then(|c| c.ramp) {
-            // A ramp's speed changes all along: what can be said is that ω₁ ended at the top of
-            // its band, so the speed asked at the end was out of reach.
-            let top = self.plan.speed.map_or(f64::INFINITY, |c| c.omega1_max);
-            if self.controller.omega1() >= top - 1e-9 {
-                request_warnings.push(format!("speed_ramp asked up to {end} m/s, but ω₁ ended at the top of its band ({top:.2} rad/s): the speed was capped below that"));
-            }
-        }
-        if let Some(ctl) = self.plan.speed.filter(|c| c.ramp.is_none()) {
-            let v = metrics.mean_forward_speed_mps;
-            // The speed loop's integral settles on the target: a mean further off than a tenth
-            // of it (or 5 cm/s) over the window is a speed the gait did not reach.
-            if !(v.is_finite() && (v - ctl.target_mps).abs() <= (0.1 * ctl.target_mps).max(0.05)) {
-                let at_top = if self.controller.omega1() >= ctl.omega1_max - 1e-9 { format!(", ω₁ at the top of its band ({:.2} rad/s)", ctl.omega1_max) } else { String::new() };
-                request_warnings.push(format!("speed {} m/s was not reached: {v:.3} m/s over the analysis window{at_top}", ctl.target_mps));
+        if let Some(ctl) = self.plan.speed {
+            let at_top = self.controller.omega1() >= ctl.omega1_max - 1e-9;
+            match ctl.ramp {
+                // A ramp's speed changes all along: what can be said is that ω₁ ended at the
+                // top of its band, so the speed asked at the end was out of reach.
+                Some((_, end, _)) if at_top => request_warnings.push(format!(
+                    "speed_ramp asked up to {end} m/s, but ω₁ ended at the top of its band ({:.2} rad/s): the speed was capped below that",
+                    ctl.omega1_max
+                )),
+                Some(_) => {}
+                None => {
+                    let v = metrics.mean_forward_speed_mps;
+                    // The speed loop's integral settles on the target: a mean further off than a
+                    // tenth of it (or 5 cm/s) over the window is a speed the gait did not reach.
+                    if !(v.is_finite() && (v - ctl.target_mps).abs() <= (0.1 * ctl.target_mps).max(0.05)) {
+                        let top = if at_top { format!(", ω₁ at the top of its band ({:.2} rad/s)", ctl.omega1_max) } else { String::new() };
+                        request_warnings.push(format!("speed {} m/s was not reached: {v:.3} m/s over the analysis window{top}", ctl.target_mps));
+                    }
+                }
             }
         }
         Summary {

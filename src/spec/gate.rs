@@ -223,15 +223,15 @@ impl RunSpec {
     /// The one [`Drive`] of the spec's rhythm fields, each checked.
     fn drive(&self, omega1: Option<f64>) -> Result<Drive> {
         let command = self.command_timeline()?;
+        let command_field = if self.cmd.is_some() {
+            "cmd"
+        } else if self.cmd_timeline.is_some() {
+            "cmd_timeline"
+        } else {
+            "cmd_schedule"
+        };
         if let Some(c) = &command {
-            let name = if self.cmd.is_some() {
-                "cmd"
-            } else if self.cmd_timeline.is_some() {
-                "cmd_timeline"
-            } else {
-                "cmd_schedule"
-            };
-            c.check().map_err(|m| field(name, m))?;
+            c.check().map_err(|m| field(command_field, m))?;
         }
         let pair = |name: &str, r: OmegaPair| -> Result<OmegaPair> {
             positive(name, r.start)?;
@@ -267,16 +267,7 @@ impl RunSpec {
             (self.speed.is_some(), "speed"),
             (self.speed_ramp.is_some(), "speed_ramp"),
             (ramp, if self.omega1_ramp.is_some() { "omega1_ramp" } else { "transitions" }),
-            (
-                command.is_some(),
-                if self.cmd.is_some() {
-                    "cmd"
-                } else if self.cmd_timeline.is_some() {
-                    "cmd_timeline"
-                } else {
-                    "cmd_schedule"
-                },
-            ),
+            (command.is_some(), command_field),
         ]
         .iter()
         .filter_map(|(g, n)| g.then_some(*n))
