@@ -1,8 +1,7 @@
 //! The `quadcpg` binary: parse, call the library, print one line per error, return an exit code.
 
 use clap::{Parser, Subcommand};
-#[macro_use]
-mod commands;
+use quadcpg_cli::commands;
 
 #[derive(Parser)]
 #[command(name = "quadcpg", version, about = "Quadruped locomotion driven by a Stuart–Landau CPG, simulated in MuJoCo")]

@@ -50,7 +50,45 @@ def _preload_mujoco():
 
 _preload_mujoco()
 
-from ._core import __version__, design, run, sweep, tune  # noqa: E402
+from . import _core  # noqa: E402
+from ._core import __version__, keywords  # noqa: E402
+
+
+def _signature(func: str):
+    """The signature of ``func`` from the extension's keyword table (the stubs' types and
+    defaults), and the docstring's parameter list (the CLI flags' own help texts)."""
+    import ast
+    import inspect
+
+    params, lines = [], []
+    for name, ty, default, doc in keywords(func):
+        value = ast.literal_eval(default) if default else inspect.Parameter.empty
+        params.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=value, annotation=ty))
+        shown = f" = {default}" if default else " (required)"
+        lines.append(f"{name} : {ty}{shown}\n    " + " ".join(doc.split()))
+    return inspect.Signature(params), "\n".join(lines)
+
+
+def _documented(func: str, returns: str):
+    import functools
+
+    core = getattr(_core, func)
+    sig, params = _signature(func)
+
+    @functools.wraps(core)
+    def wrapper(**kwargs):
+        return core(**kwargs)
+
+    wrapper.__signature__ = sig.replace(return_annotation=returns)
+    wrapper.__doc__ = (core.__doc__ or "").strip() + "\n\nParameters\n----------\n" + params + "\n"
+    wrapper.__module__ = __name__
+    return wrapper
+
+
+run = _documented("run", "dict[str, Any]")
+sweep = _documented("sweep", "list[dict[str, Any]]")
+tune = _documented("tune", "dict[str, Any]")
+design = _documented("design", "dict[str, Any]")
 
 
 def _register_with_gymnasium():
@@ -69,7 +107,7 @@ def _register_with_gymnasium():
 
 _register_with_gymnasium()
 
-__all__ = ["design", "run", "sweep", "tune", "CpgEnv", "CpgVecEnv", "__version__"]
+__all__ = ["design", "run", "sweep", "tune", "keywords", "CpgEnv", "CpgVecEnv", "__version__"]
 
 
 def __getattr__(name):

@@ -7,7 +7,8 @@ from ._core import design as design
 from ._core import run as run
 from ._core import sweep as sweep
 from ._core import tune as tune
+from ._core import keywords as keywords
 from .env import CpgEnv as CpgEnv
 from .env import CpgVecEnv as CpgVecEnv
 
-__all__ = ["design", "run", "sweep", "tune", "CpgEnv", "CpgVecEnv", "__version__"]
+__all__ = ["design", "run", "sweep", "tune", "keywords", "CpgEnv", "CpgVecEnv", "__version__"]

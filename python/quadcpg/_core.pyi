@@ -42,6 +42,9 @@ def run(
     push: str | None = None,
     payload: _Num | None = None,
     friction: _Num | None = None,
+    summary_json: _Path | None = None,
+    mcap: _Path | None = None,
+    force: bool = False,
 ) -> dict[str, Any]:
     """One run; the fields of ``quadcpg run --summary-json``."""
 
@@ -63,6 +66,9 @@ def sweep(
     push: str | None = None,
     payload: _Num | None = None,
     friction: _Num | None = None,
+    csv: _Path | None = None,
+    plot: _Path | None = None,
+    force: bool = False,
 ) -> list[dict[str, Any]]:
     """A gait (or several) over a grid of ω₁; one row per trial (``quadcpg sweep --csv``)."""
 
@@ -96,6 +102,10 @@ def design(
     starts: int | None = None,
 ) -> dict[str, Any]:
     """CPG gains and frequencies for a gait or a target (``quadcpg design --json``)."""
+
+def keywords(func: str) -> list[tuple[str, str, str, str]]:
+    """The keyword arguments of ``run``, ``sweep``, ``tune``, ``design`` or ``CpgEnv``: (name,
+    type, default, documentation); an empty default means required."""
 
 class Env:
     def __init__(self, **kwargs: Any) -> None: ...

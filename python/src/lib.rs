@@ -121,17 +121,207 @@ impl Kw<'_, '_> {
     }
 }
 
-/// The keyword arguments of `kwargs` except those in `skip`, each handed to `f`, which says
-/// whether it took it; one it did not take is a `TypeError` naming it, as Python's own.
-fn each_kw<'py>(func: &str, kwargs: Option<&Bound<'py, PyDict>>, skip: &[&str], mut f: impl FnMut(&Kw<'_, 'py>) -> PyResult<bool>) -> PyResult<()> {
+/// Where a keyword's documentation comes from: the CLI flag of the same name (`omega1_ramp` is
+/// `--omega1-ramp`, its help text read from the CLI's own clap definitions, so the two cannot
+/// drift), or a text of its own where the keyword means something Python-specific.
+#[derive(Clone, Copy)]
+enum Doc {
+    Cli,
+    Own(&'static str),
+}
+
+/// One keyword argument of a function: its name, its type and default as the stubs write them
+/// (`python/quadcpg/_core.pyi`; a test compares the two; an empty default: required), and its
+/// documentation.
+#[derive(Clone, Copy)]
+struct Keyword {
+    name: &'static str,
+    ty: &'static str,
+    default: &'static str,
+    doc: Doc,
+}
+
+const fn cli(name: &'static str, ty: &'static str, default: &'static str) -> Keyword {
+    Keyword { name, ty, default, doc: Doc::Cli }
+}
+
+const fn own(name: &'static str, ty: &'static str, default: &'static str, doc: &'static str) -> Keyword {
+    Keyword { name, ty, default, doc: Doc::Own(doc) }
+}
+
+const CONFIG_DOC: &str = "Config-file fields as a dict (`{\"gait\": {\"kp\": 150}}`), or the path of a TOML file (docs/cli.md lists the fields).";
+
+/// The model's keywords, as every function that runs takes them.
+const MODEL_KW: [Keyword; 4] = [
+    cli("model", "_Path | None", "None"),
+    cli("robot", "_Path | None", "None"),
+    cli("no_floor", "bool", "False"),
+    own("config", "dict[str, Any] | _Path | None", "None", CONFIG_DOC),
+];
+
+/// The world's keywords (`run`, `sweep`, the environments).
+const WORLD_KW: [Keyword; 7] = [
+    own("cmd", "_Text3 | None", "None", "A constant body-velocity command VX,VY,YAW_RATE (m/s, m/s, rad/s): three numbers, or their text `\"0.5,0,0.2\"`."),
+    cli("cmd_schedule", "_Path | None", "None"),
+    cli("cmd_ramp", "bool", "False"),
+    cli("terrain", "str | None", "None"),
+    cli("push", "str | None", "None"),
+    cli("payload", "_Num | None", "None"),
+    cli("friction", "_Num | None", "None"),
+];
+
+/// The run's own keywords (`run` and the environments).
+const RUN_OWN_KW: [Keyword; 14] = [
+    cli("gait", "str", "'trot'"),
+    cli("omega1", "_Num | None", "None"),
+    cli("duration", "_Num | None", "None"),
+    cli("seed", "int | None", "None"),
+    cli("timestep", "_Num | None", "None"),
+    cli("substeps", "int | None", "None"),
+    own("omega1_ramp", "_Pair | None", "None", "Ramp ω₁ linearly from A to B rad/s over the run: `\"A:B\"` or a pair of numbers (A, B)."),
+    own("transition", "str | Sequence[str] | None", "None", "Gait change(s) during an ω₁ ramp: `\"GAIT@W\"` (when ω₁ passes W rad/s) or a list of them."),
+    cli("transition_tau", "_Num | None", "None"),
+    cli("speed", "_Num | None", "None"),
+    own("speed_ramp", "_Pair | None", "None", "Ramp the speed target from A to B m/s over the run: `\"A:B\"` or a pair of numbers (A, B)."),
+    cli("auto_gait", "bool", "False"),
+    cli("map", "_Path | None", "None"),
+    cli("gait_hysteresis", "_Num | None", "None"),
+];
+
+/// The outputs of `run`.
+const RUN_OUT_KW: [Keyword; 3] = [
+    own("summary_json", "_Path | None", "None", "Also write the summary (the returned dict) as JSON to this file."),
+    own("mcap", "_Path | None", "None", "Record the run as MCAP (Foxglove schemas; open it in Foxglove, or `quadcpg replay FILE --rrd OUT.rrd` for Rerun). The recording is finished even when the run is interrupted (KeyboardInterrupt)."),
+    own("force", "bool", "False", "Overwrite existing output files."),
+];
+
+/// The environments' own keywords.
+const ENV_OWN_KW: [Keyword; 7] = [
+    own("control_dt", "_Num", "0.02", "How long an action holds, s (rounded to whole control ticks of the run, 2 ms by default)."),
+    own("target_speed", "_Num", "0.5", "The reward's wanted forward speed, m/s."),
+    own("speed_tolerance", "_Num", "0.25", "The reward's speed scale, m/s: exp(-((v - target_speed) / speed_tolerance)**2)."),
+    own("energy_weight", "_Num", "0.1", "The weight of the step's cost of transport subtracted from the reward."),
+    own("amplitude_range", "_Num", "0.5", "The action's reach on each oscillator's amplitude: 1 + amplitude_range * a times the designed value."),
+    own("frequency_range", "_Num", "0.3", "The action's reach on each oscillator's natural frequency, times the gait's locked rhythm."),
+    own("record_dir", "_Path | None", "None", "Record every episode as an MCAP file in this folder (`episode-NNNNN-seed-S.mcap`, 50 Hz); a vector env gives copy i the folder `copy-II`."),
+];
+
+/// Keywords of the CLI's Rerun sink, which this package is built without: their `TypeError`
+/// says what to use instead.
+const RERUN_ONLY: [&str; 4] = ["rrd", "spawn", "connect", "recording_id"];
+
+/// Every keyword `func` takes, in the order of its signature.
+fn keywords(func: &str) -> Option<Vec<Keyword>> {
+    let mut v = Vec::new();
+    match func {
+        "run" => {
+            v.extend(RUN_OWN_KW);
+            v.extend(MODEL_KW);
+            v.extend(WORLD_KW);
+            v.extend(RUN_OUT_KW);
+        }
+        "CpgEnv" => {
+            v.extend(RUN_OWN_KW);
+            v.extend(MODEL_KW);
+            v.extend(WORLD_KW);
+            v.extend(ENV_OWN_KW);
+        }
+        "sweep" => {
+            v.push(own("omega1", "str | tuple[float, float, float]", "", "The grid of ω₁ (rad/s): `\"START:STOP:STEP\"` (STOP included) or three numbers; required."));
+            v.push(own("gait", "str | Sequence[str]", "'trot'", "Gait preset(s): one name, several comma-separated, or a list."));
+            v.push(cli("duration", "_Num | None", "None"));
+            v.push(cli("jobs", "int | None", "None"));
+            v.push(cli("yes", "bool", "False"));
+            v.extend(MODEL_KW);
+            v.extend(WORLD_KW);
+            v.push(own("csv", "_Path | None", "None", "Also write the rows as CSV (the columns of `quadcpg sweep --csv`, docs/cli.md). Written with the rows finished so far when the sweep is interrupted."));
+            v.push(cli("plot", "_Path | None", "None"));
+            v.push(own("force", "bool", "False", "Overwrite existing output files."));
+        }
+        "tune" => {
+            v.push(own("speed", "_Num", "", "The wanted forward speed V, m/s; required."));
+            v.push(cli("gait", "str", "'trot'"));
+            v.push(cli("duration", "_Num | None", "None"));
+            v.push(own("omega1_range", "_Pair | None", "None", "The ω₁ interval to search, rad/s: `\"A:B\"` or a pair of numbers [default: the gait's band]."));
+            v.push(cli("points", "int | None", "None"));
+            v.push(cli("tolerance", "_Num | None", "None"));
+            v.push(cli("jobs", "int | None", "None"));
+            v.extend(MODEL_KW);
+        }
+        "design" => {
+            v.push(cli("gait", "str | None", "None"));
+            v.push(own("target", "_Text3 | None", "None", "Target phase differences (ψ₂, ψ₃, ψ₄), rad: three numbers or text with multiples of π (`\"pi,pi/2,pi\"`)."));
+            v.push(own("k", "_Text3 | None", "None", "Coupling gains (k₂, k₃, k₄), 1/s: three numbers or their text."));
+            for n in ["omega1", "frequency", "kmax", "mu", "b"] {
+                v.push(cli(n, "_Num | None", "None"));
+            }
+            v.push(cli("method", "str", "'exact'"));
+            v.push(cli("starts", "int | None", "None"));
+        }
+        _ => return None,
+    }
+    Some(v)
+}
+
+/// The clap definition of the CLI command whose flags document `func`'s keywords.
+fn cli_command(func: &str) -> clap::Command {
+    use clap::Args;
+    use quadcpg_cli::commands;
+    let c = clap::Command::new("quadcpg");
+    match func {
+        "sweep" => commands::sweep::SweepArgs::augment_args(c),
+        "tune" => commands::tune::TuneArgs::augment_args(c),
+        "design" => commands::design::DesignArgs::augment_args(c),
+        _ => commands::run::RunArgs::augment_args(c),
+    }
+}
+
+/// `keywords(func) -> list[(name, type, default, doc)]`: the keyword arguments of `run`, `sweep`,
+/// `tune`, `design` or `CpgEnv`, with the types and defaults of the stubs and the documentation
+/// (the CLI flag's help text where the keyword is a flag). `quadcpg` builds each function's
+/// signature and docstring from it.
+#[pyfunction]
+#[pyo3(name = "keywords")]
+fn keywords_py(func: &str) -> PyResult<Vec<(String, String, String, String)>> {
+    let kws = keywords(func).ok_or_else(|| PyValueError::new_err(format!("keywords: no function {func:?} (run, sweep, tune, design, CpgEnv)")))?;
+    let cmd = cli_command(func);
+    kws.iter()
+        .map(|k| {
+            let doc = match k.doc {
+                Doc::Own(t) => t.to_string(),
+                Doc::Cli => {
+                    let flag = k.name.replace('_', "-");
+                    let arg = cmd.get_arguments().find(|a| a.get_long() == Some(flag.as_str()));
+                    let help = arg.and_then(|a| a.get_help()).map(|h| h.to_string());
+                    help.ok_or_else(|| PyRuntimeError::new_err(format!("internal: `{func}`'s keyword {} has no CLI flag --{flag}", k.name)))?
+                }
+            };
+            Ok((k.name.to_string(), k.ty.to_string(), k.default.to_string(), doc))
+        })
+        .collect()
+}
+
+/// The keyword arguments of `kwargs` (`None` values are left at their defaults), each handed to
+/// `f`. A keyword not in `func`'s table is a `TypeError` naming it, as Python's own; one in the
+/// table that `f` does not take is an internal error (the table and the code disagree).
+fn each_kw<'py>(func: &str, kwargs: Option<&Bound<'py, PyDict>>, mut f: impl FnMut(&Kw<'_, 'py>) -> PyResult<bool>) -> PyResult<()> {
     let Some(kw) = kwargs else { return Ok(()) };
+    let table = keywords(func).unwrap_or_default();
     for (k, v) in kw.iter() {
         let key: String = k.extract()?;
-        if skip.contains(&key.as_str()) || v.is_none() {
+        if !table.iter().any(|t| t.name == key) {
+            let hint = if RERUN_ONLY.contains(&key.as_str()) {
+                " (this package is built without the Rerun sink: record with mcap=PATH and convert with `quadcpg replay FILE --rrd OUT.rrd`)"
+            } else {
+                ""
+            };
+            return Err(PyTypeError::new_err(format!("{func}() got an unexpected keyword argument '{key}'{hint}")));
+        }
+        if v.is_none() {
             continue;
         }
         if !f(&Kw { key: &key, v: &v })? {
-            return Err(PyTypeError::new_err(format!("{func}() got an unexpected keyword argument '{key}'")));
+            return Err(PyRuntimeError::new_err(format!("internal: {func}() lists the keyword '{key}' but does not take it")));
         }
     }
     Ok(())
@@ -188,7 +378,7 @@ fn run_kw(spec: &mut RunSpec, k: &Kw<'_, '_>) -> PyResult<bool> {
         "timestep" => spec.timestep = Some(k.f64()?),
         "substeps" => spec.substeps = Some(k.int()?),
         "omega1_ramp" => spec.omega1_ramp = Some(pair(k)?),
-        "transition" | "transitions" => {
+        "transition" => {
             spec.transitions = match k.v.downcast::<PyString>() {
                 Ok(s) => vec![parse_as::<TransitionAt>(k.key, &s.to_string())?],
                 Err(_) => k.v.try_iter().map_err(|_| k.bad("GAIT@W or a list of them"))?.map(|x| parse_as::<TransitionAt>(k.key, &x?.str()?.to_string())).collect::<PyResult<_>>()?,
@@ -198,7 +388,7 @@ fn run_kw(spec: &mut RunSpec, k: &Kw<'_, '_>) -> PyResult<bool> {
         "speed" => spec.speed = Some(k.f64()?),
         "speed_ramp" => spec.speed_ramp = Some(pair(k)?),
         "auto_gait" => spec.auto_gait = k.bool()?,
-        "map" | "gait_map" => spec.gait_map = Some(k.path()?),
+        "map" => spec.gait_map = Some(k.path()?),
         "gait_hysteresis" => spec.gait_hysteresis = k.f64()?,
         _ => return Ok(false),
     }
@@ -225,26 +415,73 @@ fn grid(k: &Kw<'_, '_>) -> PyResult<Grid> {
     parse_as(k.key, &k.v.str()?.to_string())
 }
 
-/// The run of `run(**kwargs)` (leaving out the keys in `skip`).
-fn run_spec(func: &str, kwargs: Option<&Bound<'_, PyDict>>, skip: &[&str]) -> PyResult<RunSpec> {
-    let mut spec = RunSpec::default();
-    each_kw(func, kwargs, skip, |k| run_kw(&mut spec, k))?;
-    Ok(spec)
+/// Where `run` writes, besides returning the summary.
+#[derive(Default)]
+struct RunOutputs {
+    summary_json: Option<PathBuf>,
+    mcap: Option<PathBuf>,
+    force: bool,
+}
+
+impl RunOutputs {
+    fn take(&mut self, k: &Kw<'_, '_>) -> PyResult<bool> {
+        match k.key {
+            "summary_json" => self.summary_json = Some(k.path()?),
+            "mcap" => self.mcap = Some(k.path()?),
+            "force" => self.force = k.bool()?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// Check the paths before anything runs, as the CLI does (the keyword named in errors).
+    fn check(&self) -> quadcpg::Result<()> {
+        use quadcpg::record::output;
+        let named: Vec<(&str, &std::path::Path)> =
+            [("summary_json", &self.summary_json), ("mcap", &self.mcap)].into_iter().filter_map(|(k, p)| p.as_deref().map(|p| (k, p))).collect();
+        for (k, p) in &named {
+            output::not_stdout(k, p)?;
+        }
+        if let Some(p) = &self.summary_json {
+            output::check_writable("summary_json", p, self.force)?;
+        }
+        quadcpg::record::mcap::McapSink { mcap: self.mcap.clone() }.validate_as("mcap", self.force)?;
+        output::check_distinct(&named)
+    }
+}
+
+/// Errors about outputs name Python's `force=True`, not the flag.
+fn py_hint(e: quadcpg::Error) -> quadcpg::Error {
+    match e {
+        quadcpg::Error::Input(m) => quadcpg::Error::Input(m.replace("--force", "force=True")),
+        e => e,
+    }
 }
 
 /// `run(gait="trot", duration=20, **keywords) -> dict`: the run summary (the fields of
-/// `quadcpg run --summary-json`). Nothing is recorded. Keywords: the run's (`omega1`, `duration`,
-/// `seed`, `timestep`, `substeps`, `omega1_ramp`, `transition`, `transition_tau`, `speed`,
-/// `speed_ramp`, `auto_gait`, `map`, `gait_hysteresis`), the model's (`model`, `robot`,
-/// `no_floor`, `config`) and the world's (`cmd`, `cmd_schedule`, `cmd_ramp`, `terrain`, `push`,
-/// `payload`, `friction`).
+/// `quadcpg run --summary-json`); `summary_json=PATH` also writes it, `mcap=PATH` records the run.
+/// The keywords: `keywords("run")` (`help(quadcpg.run)` lists them).
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn run(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
-    let spec = run_spec("run", kwargs, &[])?;
+    let (mut spec, mut outs) = (RunSpec::default(), RunOutputs::default());
+    each_kw("run", kwargs, |k| Ok(outs.take(k)? || run_kw(&mut spec, k)?))?;
     let summary = interruptible(py, |stop| {
+        outs.check().map_err(py_hint)?;
         let p = quadcpg::prepare(&spec)?;
-        let (s, _) = p.simulate(&mut (), stop)?;
+        let mut recorders = quadcpg::record::Recorders::new();
+        let sink = quadcpg::record::mcap::McapSink { mcap: outs.mcap.clone() };
+        if let Some(r) = sink.recorder(outs.force)? {
+            recorders.push("mcap", r);
+        }
+        // A signal stops the run at the next control tick; the recording is finished either way.
+        let (s, _) = p.simulate(&mut recorders, stop)?;
+        if let Some(e) = recorders.errors.first() {
+            return Err(quadcpg::Error::runtime(format!("mcap: {e}")));
+        }
+        if let Some(path) = &outs.summary_json {
+            quadcpg_cli::commands::run::write_summary(path, &s)?;
+        }
         serde_json::to_value(&s).map_err(|e| quadcpg::Error::runtime(e.to_string()))
     })?;
     to_py(py, &summary)
@@ -297,21 +534,25 @@ fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> quad
 }
 
 /// `sweep(gait="trot", omega1="14:22:1", duration=…, jobs=…, **keywords) -> list[dict]`: one
-/// row per trial, the fields of `quadcpg sweep --csv`, sorted by (gait, ω₁). `gait` may name
-/// several (`"trot,walk"` or a list); `yes=True` allows more than 10,000 trials; the model's and
-/// the world's keywords as for `run`.
+/// row per trial, the fields of `quadcpg sweep --csv`, sorted by (gait, ω₁); `csv=` and `plot=`
+/// also write them. The keywords: `keywords("sweep")` (`help(quadcpg.sweep)` lists them).
 #[pyfunction]
 #[pyo3(signature = (**kwargs))]
 fn sweep(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
+    use quadcpg::record::output;
     let (mut gaits, mut omega1, mut jobs, mut yes) = (vec![Gait::Trot], None, None, false);
+    let (mut csv, mut plot, mut force) = (None::<PathBuf>, None::<PathBuf>, false);
     let mut run = RunSpec::default();
-    each_kw("sweep", kwargs, &[], |k| {
+    each_kw("sweep", kwargs, |k| {
         match k.key {
             "gait" => gaits = quadcpg::spec::parse_gaits(&k.text()?).map_err(|e| PyValueError::new_err(format!("gait: {e}")))?,
             "omega1" => omega1 = Some(grid(k)?),
             "duration" => run.duration = Some(k.f64()?),
             "jobs" => jobs = Some(k.int()?),
             "yes" => yes = k.bool()?,
+            "csv" => csv = Some(k.path()?),
+            "plot" => plot = Some(k.path()?),
+            "force" => force = k.bool()?,
             _ => return Ok(model_kw(&mut run, k)? || world_kw(&mut run, k)?),
         }
         Ok(true)
@@ -319,7 +560,23 @@ fn sweep(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObjec
     let omega1 = omega1.ok_or_else(|| PyValueError::new_err("omega1: START:STOP:STEP (rad/s) is required"))?;
     let spec = SweepSpec { gaits, omega1, run, jobs, allow_many: yes };
     let report = interruptible(py, |stop| {
-        let r = quadcpg::sweep(&spec, stop, &())?;
+        let plan = quadcpg::experiment::sweep::plan(&spec)?;
+        let named: Vec<(&str, &std::path::Path)> = [("csv", &csv), ("plot", &plot)].into_iter().filter_map(|(k, p)| p.as_deref().map(|p| (k, p))).collect();
+        for (k, p) in &named {
+            output::not_stdout(k, p).and_then(|()| output::check_writable(k, p, force)).map_err(py_hint)?;
+        }
+        if let Some(p) = &plot {
+            quadcpg::experiment::plot::plot_is_svg(p)?;
+        }
+        output::check_distinct(&named)?;
+        let r = quadcpg::experiment::sweep::run(&plan, stop, &())?;
+        // Written with the rows finished so far, interrupted or not.
+        if let Some(p) = &csv {
+            output::write_atomic("CSV", p, quadcpg::experiment::sweep::to_csv(&r.rows).as_bytes())?;
+        }
+        if let (Some(p), false) = (&plot, r.rows.is_empty()) {
+            quadcpg::experiment::plot::sweep_plot(p, &r.rows)?;
+        }
         serde_json::to_value(&r.rows).map_err(|e| quadcpg::Error::runtime(e.to_string()))
     })?;
     to_py(py, &report)
@@ -333,7 +590,7 @@ fn tune(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject
     use quadcpg::experiment::tune::{DEFAULT_POINTS, DEFAULT_TOLERANCE};
     let mut spec = TuneSpec { speed: f64::NAN, run: RunSpec::default(), omega1_range: None, points: DEFAULT_POINTS, tolerance: DEFAULT_TOLERANCE, jobs: None };
     let mut speed = None;
-    each_kw("tune", kwargs, &[], |k| {
+    each_kw("tune", kwargs, |k| {
         match k.key {
             "gait" => spec.run.gait = k.parse()?,
             "speed" => speed = Some(k.f64()?),
@@ -360,7 +617,7 @@ fn tune(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject
 #[pyo3(signature = (**kwargs))]
 fn design(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObject> {
     let mut r = DesignRequest::default();
-    each_kw("design", kwargs, &[], |k| {
+    each_kw("design", kwargs, |k| {
         match k.key {
             "gait" => r.gait = Some(k.parse()?),
             "target" => r.target = Some(k.triple("rad")?),
@@ -380,14 +637,10 @@ fn design(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<PyObje
     to_py(py, &v.map_err(err)?)
 }
 
-/// The environment's own keyword arguments (the rest are `run`'s).
-const ENV_KEYS: [&str; 8] = ["control_dt", "target_speed", "speed_tolerance", "energy_weight", "amplitude_range", "frequency_range", "num_envs", "record_dir"];
-
 /// The run specification and environment settings of `Env(**kwargs)` / `VecEnv(**kwargs)`.
 fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(RunSpec, EnvConfig)> {
-    let spec = run_spec("CpgEnv", kwargs, &ENV_KEYS)?;
-    let mut cfg = EnvConfig::default();
-    each_kw("CpgEnv", kwargs, &[], |k| {
+    let (mut spec, mut cfg) = (RunSpec::default(), EnvConfig::default());
+    each_kw("CpgEnv", kwargs, |k| {
         match k.key {
             "control_dt" => cfg.control_dt = k.f64()?,
             "target_speed" => cfg.target_speed_mps = k.f64()?,
@@ -396,7 +649,7 @@ fn env_spec(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<(RunSpec, EnvConfig)
             "amplitude_range" => cfg.amplitude_range = k.f64()?,
             "frequency_range" => cfg.frequency_range = k.f64()?,
             "record_dir" => cfg.record_dir = Some(k.path()?),
-            _ => {}
+            _ => return run_kw(&mut spec, k),
         }
         Ok(true)
     })?;
@@ -507,6 +760,36 @@ impl Env {
     fn rhythm_radps(&self) -> f64 {
         self.inner.prepared().plan.preset.rhythm
     }
+
+    /// (low, high) of each observation entry: see `quadcpg.env` (±inf where nothing bounds it).
+    fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let (lo, hi) = self.inner.observation_bounds();
+        (lo.to_vec(), hi.to_vec())
+    }
+
+    /// The compiled model as MuJoCo's binary format (MJB), meshes and terrain included: what
+    /// `render()` loads into the `mujoco` bindings' renderer (`MjModel.from_binary_path`).
+    fn model_mjb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        mjb(py, &self.inner.prepared().model)
+    }
+
+    /// The simulation's `qpos` now (None before the first reset), for rendering.
+    #[getter]
+    fn qpos(&self) -> Option<Vec<f64>> {
+        self.inner.sim().map(|s| s.data.qpos().to_vec())
+    }
+
+    /// The id of the robot's base body in the model (the camera tracks it).
+    #[getter]
+    fn base_body(&self) -> usize {
+        self.inner.prepared().robot.base_body
+    }
+}
+
+fn mjb<'py>(py: Python<'py>, model: &mujoco_rs::prelude::MjModel) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+    let mut buf = vec![0u8; model.size()];
+    model.save_to_buffer(&mut buf).map_err(|e| PyRuntimeError::new_err(format!("model_mjb: {e}")))?;
+    Ok(pyo3::types::PyBytes::new(py, &buf))
 }
 
 /// The core of `quadcpg.CpgVecEnv`: `VecEnv(num_envs, **Env's keyword arguments)`, every copy
@@ -571,6 +854,39 @@ impl VecEnv {
     fn max_steps(&self) -> u64 {
         self.inner.envs()[0].max_steps()
     }
+
+    /// (low, high) of each observation entry (the copies share them).
+    fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let (lo, hi) = self.inner.envs()[0].observation_bounds();
+        (lo.to_vec(), hi.to_vec())
+    }
+
+    /// The compiled model (MJB), shared by every copy; see `Env.model_mjb`.
+    fn model_mjb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        mjb(py, &self.inner.envs()[0].prepared().model)
+    }
+
+    /// Copy `i`'s `qpos` now (None before the first reset).
+    fn qpos(&self, i: usize) -> PyResult<Option<Vec<f64>>> {
+        let e = self.inner.envs().get(i).ok_or_else(|| PyValueError::new_err(format!("qpos: copy {i} of {}", self.inner.len())))?;
+        Ok(e.sim().map(|s| s.data.qpos().to_vec()))
+    }
+
+    #[getter]
+    fn base_body(&self) -> usize {
+        self.inner.envs()[0].prepared().robot.base_body
+    }
+
+    /// The MCAP files of the episodes finished so far, per copy (with `record_dir`).
+    #[getter]
+    fn recordings(&self) -> Vec<Vec<String>> {
+        self.inner.envs().iter().map(|e| e.recordings().iter().map(|p| p.display().to_string()).collect()).collect()
+    }
+
+    /// Finish every copy's recording now.
+    fn close(&mut self) {
+        self.inner.close();
+    }
 }
 
 #[pymodule]
@@ -580,6 +896,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(design, m)?)?;
+    m.add_function(wrap_pyfunction!(keywords_py, m)?)?;
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
     m.add("OBS_DIM", OBS_DIM)?;

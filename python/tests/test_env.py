@@ -183,3 +183,100 @@ def test_a_pickled_or_copied_env_steps_as_the_original():
         for c in copies:
             oc, rc, c1, c2, _ = c.step(a)
             assert np.array_equal(o, oc) and r == rc and (t1, t2) == (c1, c2)
+
+
+def _renderable(env):
+    """The env's first frame, or a skip naming what is missing where no GL backend exists."""
+    try:
+        return env.render()
+    except RuntimeError as e:
+        if "could not create" in str(e):
+            pytest.skip(f"no OpenGL backend on this machine: {e}")
+        raise
+
+
+def test_render_rgb_array_shows_the_robot_moving():
+    env = quadcpg.CpgEnv(gait="trot", duration=2, render_mode="rgb_array", render_width=160, render_height=120)
+    assert "rgb_array" in env.metadata["render_modes"] and env.metadata["render_fps"] == 50
+    env.reset(seed=0)
+    first = _renderable(env)
+    assert first.shape == (120, 160, 3) and first.dtype == np.uint8
+    # Not a blank image: the scene has more than one colour.
+    assert first.reshape(-1, 3).std(axis=0).max() > 5
+    for _ in range(10):
+        env.step(np.zeros(8))
+    later = env.render()
+    # The legs moved (the camera follows the base, so the background barely changes): the
+    # frames differ in a good number of pixels.
+    changed = np.any(first != later, axis=2).mean()
+    assert changed > 0.005, changed
+    env.close()
+
+
+def test_record_video_writes_a_file(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = gym.make("quadcpg/Cpg-v0", gait="trot", duration=0.5, render_mode="rgb_array", render_width=160, render_height=120)
+    env = RecordVideo(env, str(tmp_path), episode_trigger=lambda i: True, disable_logger=True)
+    env.reset(seed=0)
+    _renderable(env.unwrapped)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.zeros(8))
+        done = term or trunc
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000, videos
+
+
+def test_the_vector_env_renders_records_and_pickles(tmp_path):
+    import pickle
+
+    venv = quadcpg.CpgVecEnv(2, gait="trot", duration=0.3, render_mode="rgb_array", render_width=80, render_height=60, record_dir=str(tmp_path))
+    venv.reset(seed=5)
+    frames = _renderable(venv)
+    assert len(frames) == 2 and all(f.shape == (60, 80, 3) for f in frames)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        venv.step(rng.uniform(-1, 1, (2, 8)))
+    # 0.3 s episodes of 15 steps: each copy finished one by now.
+    rec = venv.recordings
+    assert len(rec) == 2 and all(len(r) >= 1 and r[0].endswith(".mcap") for r in rec), rec
+    copy = pickle.loads(pickle.dumps(venv))
+    for _ in range(10):
+        a = rng.uniform(-1, 1, (2, 8))
+        o, r, t1, t2, _ = venv.step(a)
+        oc, rc, c1, c2, _ = copy.step(a)
+        assert np.array_equal(o, oc) and np.array_equal(r, rc) and np.array_equal(t1, c1) and np.array_equal(t2, c2)
+    venv.close()
+    copy.close()
+
+
+def test_observation_bounds_hold_under_random_actions():
+    # The bounds are finite where the physics bounds an entry; random actions at full reach,
+    # through whole episodes with falls, never leave them.
+    env = quadcpg.CpgEnv(gait="walk", duration=4, amplitude_range=0.9, frequency_range=0.5)
+    lo, hi = env.observation_space.low, env.observation_space.high
+    names = quadcpg.env.OBS_NAMES
+    finite = {n for n, a, b in zip(names, lo, hi) if np.isfinite(a) and np.isfinite(b)}
+    assert {"gravity_z", "q_LF_knee", "contact_RH", "cos_phase_LH", "cmd_forward_speed"} <= finite
+    assert "vel_forward" not in finite and "qd_LF_hip" not in finite
+    env.action_space.seed(1)
+    env.reset(seed=1)
+    for _ in range(600):
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        bad = [n for n, x, a, b in zip(names, obs, lo, hi) if not a <= x <= b]
+        assert not bad, (bad, obs)
+        if term or trunc:
+            env.reset()
+
+
+def test_render_without_a_mode_and_a_bad_mode():
+    with pytest.raises(ValueError, match="render_mode"):
+        quadcpg.CpgEnv(render_mode="video")
+    env = quadcpg.CpgEnv(duration=1)
+    env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert env.render() is None

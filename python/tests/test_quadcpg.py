@@ -68,8 +68,8 @@ def test_bad_input_names_the_keyword():
         quadcpg.run(gait="gallopp")
     with pytest.raises(TypeError, match="durration"):
         quadcpg.run(gait="trot", durration=3)
-    with pytest.raises(TypeError, match="summary_json"):
-        quadcpg.run(gait="trot", summary_json="s.json")
+    with pytest.raises(TypeError, match="rrd"):
+        quadcpg.run(gait="trot", rrd="s.rrd")
     with pytest.raises(ValueError, match="duration"):
         quadcpg.run(gait="trot", duration=False)
     with pytest.raises(ValueError, match="config"):
@@ -136,3 +136,40 @@ def test_the_gate_refuses_through_python_naming_the_keyword(kwargs, field):
         quadcpg.run(gait="trot", **{"duration": 1, **kwargs})
     msg = str(e.value)
     assert msg.startswith(field) or f"{field}:" in msg, msg
+
+
+def test_output_keywords_write_their_files(tmp_path):
+    summary, mcap = tmp_path / "s.json", tmp_path / "run.mcap"
+    s = quadcpg.run(gait="trot", duration=1, summary_json=summary, mcap=str(mcap))
+    assert json.loads(summary.read_text()) == json.loads(json.dumps(s))
+    # A finished MCAP file: the magic at both ends, and the CLI reads it back.
+    data = mcap.read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n"
+    out = subprocess.run([cli(), "inspect", str(mcap)], capture_output=True, text=True, check=True).stdout
+    assert "/joint_states" in out or "joint" in out
+    # An existing file is kept unless force=True; the message says so in Python's words.
+    with pytest.raises(ValueError, match="summary_json: file exists.*force=True"):
+        quadcpg.run(gait="trot", duration=1, summary_json=summary)
+    quadcpg.run(gait="trot", duration=1, summary_json=summary, force=True)
+    with pytest.raises(ValueError, match="name the same file"):
+        quadcpg.run(duration=1, summary_json=tmp_path / "x", mcap=tmp_path / "x")
+
+
+def test_sweep_csv_has_the_rows(tmp_path):
+    import csv as csvmod
+
+    path = tmp_path / "rows.csv"
+    rows = quadcpg.sweep(gait="trot", omega1="16:18:2", duration=2, csv=path)
+    with open(path, newline="") as f:
+        table = list(csvmod.DictReader(f))
+    assert len(table) == len(rows) == 2
+    assert [float(r["omega1"]) for r in table] == [r["omega1"] for r in rows]
+
+
+def test_booleans_and_unknown_keywords():
+    with pytest.raises(ValueError, match="duration: expected a number"):
+        quadcpg.run(duration=False)
+    with pytest.raises(TypeError, match="'help'"):
+        quadcpg.run(help=True)
+    with pytest.raises(TypeError, match="'durration'"):
+        quadcpg.run(durration=3)

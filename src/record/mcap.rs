@@ -77,17 +77,22 @@ pub struct McapSink {
 impl McapSink {
     /// Check the path before the simulation starts (`force`: overwrite an existing file).
     pub fn validate(&self, force: bool) -> Result<()> {
+        self.validate_as("--mcap", force)
+    }
+
+    /// [`McapSink::validate`] with the output named `what` in errors (the Python keyword `mcap`).
+    pub fn validate_as(&self, what: &str, force: bool) -> Result<()> {
         let Some(path) = &self.mcap else { return Ok(()) };
-        output::not_stdout("--mcap", path)?;
+        output::not_stdout(what, path)?;
         let partial = output::partial_path(path);
         if !force && partial.is_file() {
             return Err(Error::input(format!(
-                "--mcap: an unfinished recording is in the way (repair it with `quadcpg recover {}`, which then removes it, or use --force to discard it): {}",
+                "{what}: an unfinished recording is in the way (repair it with `quadcpg recover {}`, which then removes it, or use --force to discard it): {}",
                 partial.display(),
                 partial.display()
             )));
         }
-        output::check_writable("--mcap", path, force)
+        output::check_writable(what, path, force)
     }
 
     /// The sink for a path that is set, as one that can move between threads (the learning

@@ -49,6 +49,13 @@ pub const ACTION_DIM: usize = 8;
 pub const OBS_DIM: usize = 50;
 
 /// The observation's entries, in order.
+/// How far an observed joint angle may pass its joint's range, rad, in
+/// [`Env::observation_bounds`]: MuJoCo's joint limits are soft constraints (a joint driven into
+/// its limit penetrates it by an amount set by the constraint's stiffness and the torque). A
+/// test drives random actions through whole episodes and checks every observation against the
+/// bounds.
+pub const JOINT_LIMIT_MARGIN: f64 = 0.2;
+
 pub const OBS_NAMES: [&str; OBS_DIM] = [
     "gravity_x", "gravity_y", "gravity_z",
     "vel_forward", "vel_left", "vel_up",
@@ -366,6 +373,44 @@ impl Env {
         Ok((self.last_obs, Step { reward, terminated, truncated, info }))
     }
 
+    /// Bounds of each observation entry (low, high): gravity's direction and the phases' cos
+    /// and sin in [−1, 1], contacts in [0, 1], amplitude ratios ≥ 0, the commanded speed v
+    /// within ±|v|, and the joint angles of joints with limits within their range (in the
+    /// controller's convention) widened by [`JOINT_LIMIT_MARGIN`]. Velocities, rates, angles
+    /// of unlimited joints and the amplitude ratios' tops are unbounded (±∞): nothing in the
+    /// physics bounds them.
+    pub fn observation_bounds(&self) -> ([f64; OBS_DIM], [f64; OBS_DIM]) {
+        let (mut lo, mut hi) = ([f64::NEG_INFINITY; OBS_DIM], [f64::INFINITY; OBS_DIM]);
+        let mut set = |i: usize, a: f64, b: f64| {
+            lo[i] = a;
+            hi[i] = b;
+        };
+        for i in 0..3 {
+            set(i, -1.0, 1.0);
+        }
+        let robot = &self.prepared.robot;
+        for i in 0..12 {
+            let [a, b] = robot.joint_range[i];
+            if a.is_finite() && b.is_finite() {
+                let (a, b) = (robot.sign[i] * (a - robot.offset[i]), robot.sign[i] * (b - robot.offset[i]));
+                set(9 + i, a.min(b) - JOINT_LIMIT_MARGIN, a.max(b) + JOINT_LIMIT_MARGIN);
+            }
+        }
+        for l in 0..4 {
+            set(33 + l, 0.0, 1.0);
+            set(37 + l, 0.0, f64::INFINITY);
+        }
+        for i in 41..49 {
+            set(i, -1.0, 1.0);
+        }
+        // The commanded speed is a constant; a box whose low equals its high makes Gymnasium
+        // warn, so it is bounded by ±|v| (or ±1 at 0), which holds it.
+        let v = self.cfg.target_speed_mps.abs();
+        let v = if v > 0.0 { v } else { 1.0 };
+        set(49, -v, v);
+        (lo, hi)
+    }
+
     /// The observation of the current state (see the module's documentation).
     pub fn observe(&self) -> [f64; OBS_DIM] {
         let mut o = [0.0; OBS_DIM];
@@ -470,6 +515,11 @@ impl VecEnv {
 
     pub fn envs(&self) -> &[Env] {
         &self.envs
+    }
+
+    /// Finish every copy's recording (see [`Env::close`]).
+    pub fn close(&mut self) {
+        self.envs.iter_mut().for_each(Env::close);
     }
 
     /// Reset every copy; copy i gets `seed + i` (its own sequence when `None`).
