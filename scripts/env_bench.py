@@ -68,6 +68,30 @@ def bench_vec(n, steps, acts):
     return len(batch) * n / (time.perf_counter() - t0)
 
 
+def _process_worker(steps, start, out):
+    acts = actions(steps + 64, seed=1)
+    start.wait()
+    out.put(bench_quadcpg(steps, acts))
+
+
+def bench_processes(k, steps):
+    """k independent processes, each stepping one CpgEnv, started together: their summed rate
+    is what this machine gives k parallel copies with nothing shared (the vector env's ceiling)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    start, out = ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_process_worker, args=(steps, start, out)) for _ in range(k)]
+    for p in procs:
+        p.start()
+    time.sleep(1.0)  # every process imported quadcpg and built its env
+    start.set()
+    rates = [out.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return sum(rates)
+
+
 class PythonLoop:
     """The control loop in Python over the official bindings."""
 
@@ -305,7 +329,8 @@ def main():
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--python-steps", type=int, default=1000)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--vec", default="2,4,8")
+    ap.add_argument("--vec", default="1,2,4,8")
+    ap.add_argument("--processes", default="2", help="also k independent processes of one env each, summed (comma-separated k; empty: none)")
     ap.add_argument("--json", type=pathlib.Path)
     args = ap.parse_args()
     acts = actions(max(args.steps, args.python_steps) + 64)
@@ -314,6 +339,9 @@ def main():
     vec_ns = [int(x) for x in args.vec.split(",") if x]
     for n in vec_ns:
         rows[f"quadcpg_vec_{n}"] = []
+    proc_ns = [int(x) for x in args.processes.split(",") if x]
+    for k in proc_ns:
+        rows[f"processes_{k}_summed"] = []
     python_check = None
     for r in range(args.repeat):
         # Interleaved, so that neither side always runs on a quieter machine.
@@ -323,12 +351,17 @@ def main():
         python_check = {"episodes_ended": resets, "distance_m": dist}
         for n in vec_ns:
             rows[f"quadcpg_vec_{n}"].append(bench_vec(n, args.steps, acts))
+        for k in proc_ns:
+            rows[f"processes_{k}_summed"].append(bench_processes(k, args.steps))
         print(f"repeat {r + 1}/{args.repeat}: " + ", ".join(f"{k} {v[-1]:.0f}" for k, v in rows.items()), file=sys.stderr)
     med = {k: statistics.median(v) for k, v in rows.items()}
     out = {
         "steps_per_s_median": med,
         "samples": rows,
         "single_over_python": med["quadcpg_single"] / med["python_mujoco_loop"],
+        # Each vector size's rate over one copy's (vec_1), and over k free processes' where run.
+        "vec_scaling": {k: v / med[f"quadcpg_vec_{vec_ns[0]}"] for k, v in med.items() if k.startswith("quadcpg_vec_")} if vec_ns else {},
+        "processes_scaling": {k: v / med["quadcpg_single"] for k, v in med.items() if k.startswith("processes_")},
         "python_loop_last_run": python_check,
         "cpus": os.cpu_count(),
         "load_average": os.getloadavg(),

@@ -36,14 +36,16 @@ def _preload_mujoco():
     import importlib.util
     import os
 
-    name = "libmujoco.so.3.17.0"
-    dirs = [os.environ.get("MUJOCO_DYNAMIC_LINK_DIR", "")]
+    # MUJOCO_DYNAMIC_LINK_DIR: a folder holding the versioned file (as the wheel's folder does)
+    # or the plain libmujoco.so, or the library file itself.
+    names = ["libmujoco.so.3.17.0", "libmujoco.so"]
+    given = os.environ.get("MUJOCO_DYNAMIC_LINK_DIR", "")
+    candidates = [given] if os.path.isfile(given) else [os.path.join(given, n) for n in names] if given else []
     spec = importlib.util.find_spec("mujoco")
     if spec is not None and spec.submodule_search_locations:
-        dirs += list(spec.submodule_search_locations)
-    for d in dirs:
-        path = os.path.join(d, name)
-        if d and os.path.exists(path):
+        candidates += [os.path.join(d, names[0]) for d in spec.submodule_search_locations]
+    for path in candidates:
+        if os.path.exists(path):
             ctypes.CDLL(path, mode=ctypes.RTLD_GLOBAL)
             return
 

@@ -855,6 +855,15 @@ impl VecEnv {
         self.inner.envs()[0].max_steps()
     }
 
+    /// Reset now the copies whose episodes ended: (their indices, their first observations as a
+    /// `k × obs_dim` float32 array). Same-step autoreset, for `quadcpg.sb3`.
+    fn reset_done<'py>(&mut self, py: Python<'py>) -> PyResult<(Vec<usize>, Bound<'py, PyAny>)> {
+        let inner = &mut self.inner;
+        let (idx, obs) = py.allow_threads(|| inner.reset_done()).map_err(err)?;
+        let k = idx.len();
+        Ok((idx, f32_array(py, &obs, Some(k))?))
+    }
+
     /// (low, high) of each observation entry (the copies share them).
     fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let (lo, hi) = self.inner.envs()[0].observation_bounds();

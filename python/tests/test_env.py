@@ -280,3 +280,45 @@ def test_render_without_a_mode_and_a_bad_mode():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert env.render() is None
+
+
+def test_the_sb3_adapter_resets_in_the_same_step():
+    # stable-baselines3's convention over the Rust copies: a copy that ended returns the new
+    # episode's first observation in the same step, the last one in terminal_observation; the
+    # trajectory otherwise equals CpgVecEnv's (which resets on the next step).
+    from quadcpg.sb3 import Sb3VecEnv
+
+    n = 2
+    sb = Sb3VecEnv(n, gait="trot", duration=0.2)
+    ref = quadcpg.CpgVecEnv(n, gait="trot", duration=0.2)
+    sb.seed(4)
+    obs = sb.reset()
+    obs_ref, _ = ref.reset(seed=4)
+    assert np.array_equal(obs, obs_ref) and obs.shape == (n, quadcpg.env.OBS_DIM)
+    rng = np.random.default_rng(3)
+    ends = 0
+    for _ in range(25):
+        a = rng.uniform(-1, 1, (n, 8))
+        obs, rew, dones, infos = sb.step(a)
+        o_ref, r_ref, t_ref, tr_ref, _ = ref.step(a)
+        assert len(infos) == n and all("forward_speed_mps" in i and "fell" in i for i in infos)
+        assert np.array_equal(dones, t_ref | tr_ref)
+        if dones.any():
+            ends += 1
+            # The reference resets on its next step: give it any action, compare first rows.
+            o_next, r0, *_ = ref.step(np.zeros((n, 8)))
+            for i in np.flatnonzero(dones):
+                assert np.array_equal(infos[i]["terminal_observation"], o_ref[i])
+                assert infos[i]["TimeLimit.truncated"] == bool(tr_ref[i] and not t_ref[i])
+                assert np.array_equal(obs[i], o_next[i])
+            # Copies that did not end stepped once more in the reference: re-sync both.
+            sb.seed(100 + ends)
+            obs = sb.reset()
+            ref.reset(seed=100 + ends)
+        else:
+            assert np.array_equal(obs, o_ref)
+    assert ends >= 2
+    for name in ("step_async", "step_wait", "get_attr", "set_attr", "env_method", "env_is_wrapped", "seed", "close"):
+        assert callable(getattr(sb, name))
+    sb.close()
+    ref.close()

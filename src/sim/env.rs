@@ -529,6 +529,21 @@ impl VecEnv {
         Ok(obs?.concat())
     }
 
+    /// Reset now the copies whose episodes ended (each from its own seed sequence, as the next
+    /// step would): their indices and first observations (`k × OBS_DIM`). For same-step
+    /// autoreset on top of this type's next-step one (stable-baselines3's `VecEnv`).
+    pub fn reset_done(&mut self) -> Result<(Vec<usize>, Vec<f64>)> {
+        let (mut idx, mut obs) = (Vec::new(), Vec::new());
+        for (i, (env, reset)) in self.envs.iter_mut().zip(self.needs_reset.iter_mut()).enumerate() {
+            if *reset {
+                obs.extend_from_slice(&env.reset(None)?);
+                *reset = false;
+                idx.push(i);
+            }
+        }
+        Ok((idx, obs))
+    }
+
     /// Step every copy with its row of `actions` (`n × ACTION_DIM`).
     pub fn step(&mut self, actions: &[f64]) -> Result<VecStep> {
         let n = self.envs.len();
