@@ -262,8 +262,11 @@ class CpgVecEnv(VectorEnv):
     returns the new episode's first observation with reward 0. ``reset(seed=s)`` gives copy i
     the seed ``s + i``. ``infos`` has ``CpgEnv``'s info keys, each an array over the copies with
     its ``_key`` mask. ``render()`` (``render_mode="rgb_array"``) returns one image per copy;
-    ``recordings`` lists each copy's MCAP files (with ``record_dir``). Pickling rebuilds the
-    vector from its configuration and replays its resets and actions, as ``CpgEnv`` does.
+    ``recordings`` lists each copy's MCAP files (with ``record_dir``). Pickling recreates the
+    vector from its configuration and its last ``reset(seed=...)``: the copy starts where the
+    original's episodes started, not where they are now (replaying every step since would grow
+    without bound under autoreset; subprocess vector envs pickle an env factory, not a running
+    vector). ``CpgEnv`` pickles its exact state.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -277,8 +280,7 @@ class CpgVecEnv(VectorEnv):
         self.render_mode = render_mode
         self._render_size = (int(render_width), int(render_height))
         self._view: _View | None = None
-        self._resets: list[int | None] = []
-        self._actions: list[np.ndarray] = []
+        self._last_seed: int | None = None
         self._env = _core.VecEnv(int(num_envs), **kwargs)
         self.num_envs = int(num_envs)
         self.single_observation_space = _obs_space(self._env)
@@ -292,9 +294,7 @@ class CpgVecEnv(VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(seed)
-            self._resets = []
-        self._resets.append(seed)
-        self._actions = []
+            self._last_seed = seed
         return self._env.reset(_seed_of(seed)), {}
 
     def step(self, actions):
@@ -302,7 +302,6 @@ class CpgVecEnv(VectorEnv):
         if a.shape != (self.num_envs, ACTION_DIM):
             raise ValueError(f"actions: expected shape ({self.num_envs}, {ACTION_DIM}), got {a.shape}")
         obs, rew, term, trunc, raw = self._env.step(a)
-        self._actions.append(a.copy())
         # Gymnasium's vector convention: each key an array over the copies, with its "_key" mask
         # of the copies that have it (physics_error only where a copy's physics diverged).
         infos = {}
@@ -337,15 +336,13 @@ class CpgVecEnv(VectorEnv):
             self._view = None
 
     def __getstate__(self):
-        return {"num_envs": self.num_envs, "kwargs": self._kwargs, "resets": list(self._resets), "actions": [a.copy() for a in self._actions]}
+        return {"num_envs": self.num_envs, "kwargs": self._kwargs, "seed": self._last_seed}
 
     def __setstate__(self, state):
         kwargs = {k: v for k, v in state["kwargs"].items() if k != "record_dir"}
         self.__init__(state["num_envs"], **kwargs)
-        for s in state["resets"]:
-            self.reset(seed=s)
-        for a in state["actions"]:
-            self.step(a)
+        if state["seed"] is not None:
+            self.reset(seed=state["seed"])
 
 
 # `gymnasium.make("quadcpg/Cpg-v0", gait="walk", ...)`.

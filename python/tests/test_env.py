@@ -243,14 +243,18 @@ def test_the_vector_env_renders_records_and_pickles(tmp_path):
     # 0.3 s episodes of 15 steps: each copy finished one by now.
     rec = venv.recordings
     assert len(rec) == 2 and all(len(r) >= 1 and r[0].endswith(".mcap") for r in rec), rec
+    # A pickled vector is recreated from its configuration at its last seeded reset: its next
+    # steps equal a fresh vector's reset with that seed.
     copy = pickle.loads(pickle.dumps(venv))
+    fresh = quadcpg.CpgVecEnv(2, gait="trot", duration=0.3)
+    fresh.reset(seed=5)
     for _ in range(10):
         a = rng.uniform(-1, 1, (2, 8))
-        o, r, t1, t2, _ = venv.step(a)
+        o, r, t1, t2, _ = fresh.step(a)
         oc, rc, c1, c2, _ = copy.step(a)
         assert np.array_equal(o, oc) and np.array_equal(r, rc) and np.array_equal(t1, c1) and np.array_equal(t2, c2)
-    venv.close()
-    copy.close()
+    for e in (venv, copy, fresh):
+        e.close()
 
 
 def test_observation_bounds_hold_under_random_actions():
