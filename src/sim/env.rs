@@ -36,6 +36,8 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::sim::workers::Worker;
+
 use crate::control::Modulation;
 use crate::error::{Error, Result};
 use crate::sim::observe;
@@ -471,8 +473,36 @@ impl Drop for Env {
 /// end are reset on the next step (Gymnasium's "next step" autoreset): that step returns the new
 /// episode's first observation, reward 0, and neither terminated nor truncated.
 pub struct VecEnv {
-    envs: Vec<Env>,
+    /// Boxed: a step moves groups of copies to the workers and back, a pointer each.
+    envs: Vec<Box<Env>>,
     needs_reset: Vec<bool>,
+    /// One worker per group of copies but the first, which the calling thread steps itself
+    /// (see [`crate::sim::workers`]): as many groups as the machine has cores, at most `n`.
+    workers: Vec<Worker<Group>>,
+    /// A worker's step panicked and its copies are gone: every later step is refused.
+    broken: bool,
+}
+
+/// A group of copies on its way to a worker and back: the copies, their reset flags, their
+/// actions, and their results.
+type Group = (Vec<Box<Env>>, Vec<bool>, Vec<f64>, Vec<Result<([f64; OBS_DIM], Step)>>);
+
+/// Step (or, where flagged, reset) each copy of a group with its row of actions.
+fn step_group((mut envs, mut resets, actions, mut out): Group) -> Group {
+    out.clear();
+    for ((env, reset), a) in envs.iter_mut().zip(resets.iter_mut()).zip(actions.chunks(ACTION_DIM)) {
+        out.push(if *reset {
+            *reset = false;
+            env.reset(None).map(|o| (o, Step::default()))
+        } else {
+            let a: [f64; ACTION_DIM] = a.try_into().expect("chunks of ACTION_DIM");
+            env.step(&a).map(|(o, s)| {
+                *reset = s.terminated || s.truncated;
+                (o, s)
+            })
+        });
+    }
+    (envs, resets, actions, out)
 }
 
 /// The results of one step of every copy.
@@ -498,11 +528,15 @@ impl VecEnv {
         let cfg_of = |i: usize| EnvConfig { record_dir: cfg.record_dir.as_ref().map(|d| d.join(format!("copy-{i:02}"))), ..cfg.clone() };
         let first = Env::new(spec, cfg_of(0))?;
         let prepared = first.prepared.clone();
-        let mut envs = vec![first];
+        let mut envs = vec![Box::new(first)];
         for i in 1..n {
-            envs.push(Env::with_prepared(prepared.clone(), cfg_of(i))?);
+            envs.push(Box::new(Env::with_prepared(prepared.clone(), cfg_of(i))?));
         }
-        Ok(VecEnv { needs_reset: vec![true; n], envs })
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let workers = (1..cores.min(n))
+            .map(|g| Worker::new(format!("quadcpg-vecenv-{g}")).map_err(|e| Error::runtime(format!("cannot start a worker thread: {e}"))))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(VecEnv { needs_reset: vec![true; n], envs, workers, broken: false })
     }
 
     pub fn len(&self) -> usize {
@@ -513,13 +547,13 @@ impl VecEnv {
         self.envs.is_empty()
     }
 
-    pub fn envs(&self) -> &[Env] {
+    pub fn envs(&self) -> &[Box<Env>] {
         &self.envs
     }
 
     /// Finish every copy's recording (see [`Env::close`]).
     pub fn close(&mut self) {
-        self.envs.iter_mut().for_each(Env::close);
+        self.envs.iter_mut().for_each(|e| e.close());
     }
 
     /// Reset every copy; copy i gets `seed + i` (its own sequence when `None`).
@@ -550,22 +584,44 @@ impl VecEnv {
         if actions.len() != n * ACTION_DIM {
             return Err(Error::input(format!("actions: expected {n} × {ACTION_DIM} = {} numbers, got {}", n * ACTION_DIM, actions.len())));
         }
-        let results: Vec<Result<([f64; OBS_DIM], Step)>> = self
-            .envs
-            .par_iter_mut()
-            .zip(self.needs_reset.par_iter_mut())
-            .zip(actions.par_chunks(ACTION_DIM))
-            .map(|((env, reset), a)| {
-                if *reset {
-                    *reset = false;
-                    return env.reset(None).map(|o| (o, Step::default()));
+        if self.broken {
+            return Err(Error::runtime("this vector environment lost copies to a panic in an earlier step; make a new one"));
+        }
+        // Groups 1.. go to the workers (split off the end), group 0 is stepped here meanwhile;
+        // then every group comes back and the copies are joined again in order.
+        let size = n.div_ceil(self.workers.len() + 1);
+        let (mut envs, mut resets) = (std::mem::take(&mut self.envs), std::mem::take(&mut self.needs_reset));
+        let mut started = Vec::new();
+        for g in (1..=self.workers.len()).rev() {
+            let start = g * size;
+            if start >= n {
+                continue;
+            }
+            let (e, r) = (envs.split_off(start), resets.split_off(start));
+            let a = actions[start * ACTION_DIM..(start + e.len()) * ACTION_DIM].to_vec();
+            self.workers[g - 1].start((e, r, a, Vec::new()), step_group);
+            started.push(g);
+        }
+        let k = envs.len();
+        let (e0, r0, _, mut results) = step_group((envs, resets, actions[..k * ACTION_DIM].to_vec(), Vec::with_capacity(n)));
+        let (mut envs, mut resets) = (e0, r0);
+        let mut lost = false;
+        for &g in started.iter().rev() {
+            match self.workers[g - 1].wait() {
+                Ok((e, r, _, out)) => {
+                    envs.extend(e);
+                    resets.extend(r);
+                    results.extend(out);
                 }
-                let a: [f64; ACTION_DIM] = a.try_into().expect("chunks of ACTION_DIM");
-                let (o, s) = env.step(&a)?;
-                *reset = s.terminated || s.truncated;
-                Ok((o, s))
-            })
-            .collect();
+                Err(_) => lost = true,
+            }
+        }
+        self.envs = envs;
+        self.needs_reset = resets;
+        if lost {
+            self.broken = true;
+            return Err(Error::runtime("internal: a copy's step panicked on a worker thread"));
+        }
         let mut out = VecStep { obs: Vec::with_capacity(n * OBS_DIM), ..Default::default() };
         for r in results {
             let (o, s) = r?;

@@ -21,6 +21,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub mod observe;
 pub mod analysis;
 pub mod env;
+pub mod workers;
 mod report;
 
 pub use report::{CmdReport, CmdTracking, FallAfterPush, Segment, Summary};
