@@ -123,14 +123,25 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
     let cfg = &c.cfg;
     let gait = c.gait;
     let (duration, substeps, seed, rate, initial_amplitude) = (c.duration, c.substeps, c.seed, c.rate_hz, c.initial_amplitude);
-    let robot::LoadedRobot { model, robot, timestep, notes, ground } = robot::load_robot(c)?;
-    let control_period = timestep * substeps as f64;
+    let robot::LoadedRobot { mut model, robot, timestep, mut notes, ground } = robot::load_robot(c)?;
     let desc = robot::describe(c, &model, &robot)?;
 
     let mut preset = desc.preset(gait);
     preset.apply(&cfg.gait);
     preset.apply_feedback(&cfg.feedback);
     preset.validate()?;
+    // The model's own timestep, unless the gait's gains are past what an explicit PD holds at
+    // it and nobody chose the timestep: then a fraction of it that holds them.
+    let timestep = match (c.timestep, robot::pd_timestep(&robot, &preset, timestep, substeps)) {
+        (None, Some((h, note))) => {
+            model.opt_mut().timestep = h;
+            notes.push(note);
+            h
+        }
+        _ => timestep,
+    };
+    let control_period = timestep * substeps as f64;
+    notes.extend(robot::pd_limit_note(&robot, &preset, control_period));
     // The hip stands at most a straight leg above the foot.
     if preset.body_height >= desc.leg_length_m {
         return Err(Error::field(

@@ -168,3 +168,75 @@ pub(super) fn describe(c: &Checked, model: &MjModel, robot: &Robot) -> Result<Ro
     }
     Ok(desc)
 }
+
+/// The largest divisor of the model's timestep [`pd_timestep`] may take: the simulation then
+/// costs up to this many times as much per simulated second.
+pub const MAX_TIMESTEP_DIVISOR: u32 = 8;
+
+/// The gait's gains on joint `i` (its row's kp and kd with the joint class's stiffness factor).
+fn preset_gains(preset: &crate::gait::GaitPreset, i: usize) -> (f64, f64) {
+    let k = preset.stiffness_scale[i % 3];
+    (preset.kp * k, preset.kd * k.sqrt())
+}
+
+/// When the gait's gains are past what an explicit PD holds at the model's timestep `h` on some
+/// joint ([`crate::control::pd::PdLimit`]): the largest h / k (k ≤ [`MAX_TIMESTEP_DIVISOR`]) at
+/// which every joint holds them, with the line that says so. `None` when they hold at `h`, or when
+/// no such fraction does (the gains are then scaled down, [`pd_limit_note`]).
+pub(super) fn pd_timestep(robot: &Robot, preset: &crate::gait::GaitPreset, h: f64, substeps: u32) -> Option<(f64, String)> {
+    let past = |h: f64| -> Vec<usize> {
+        let limits = robot.pd_limits(h * substeps as f64);
+        (0..12).filter(|&i| {
+            let (kp, kd) = preset_gains(preset, i);
+            limits[i].limits(kp, kd)
+        }).collect()
+    };
+    let joints = past(h);
+    if joints.is_empty() {
+        return None;
+    }
+    let k = (2..=MAX_TIMESTEP_DIVISOR).find(|&k| past(h / k as f64).is_empty())?;
+    let i = joints[0];
+    let (kp, kd) = preset_gains(preset, i);
+    let names: Vec<&str> = joints.iter().map(|&j| robot.joint_names[j].as_str()).collect();
+    Some((
+        h / k as f64,
+        format!(
+            "timestep {:.4} ms → {:.4} ms (1/{k}): the gait's gains are past what an explicit PD holds at the model's on {} (e.g. {}: kp {kp:.3}, kd {kd:.4}, inertia {:.2e} kg·m²; kp + 2 kd / h ≤ 3 I / h²); --timestep keeps a timestep of your choice (the gains are then scaled down)",
+            h * 1e3,
+            h * 1e3 / k as f64,
+            names.join(", "),
+            robot.joint_names[i],
+            robot.inertia[i]
+        ),
+    ))
+}
+
+/// One line when the gait's gains are past what an explicit PD at the control period can hold on
+/// some joints (see [`crate::control::pd::PdLimit`]): which joints, the gains asked for and the
+/// gains used, and the inertia that bounds them. Nothing when every joint is within its limit.
+pub(super) fn pd_limit_note(robot: &Robot, preset: &crate::gait::GaitPreset, control_period: f64) -> Option<String> {
+    use crate::control::pd::JointCommand;
+    let limits = robot.pd_limits(control_period);
+    let mut parts = Vec::new();
+    for (i, lim) in limits.iter().enumerate() {
+        let (kp, kd) = preset_gains(preset, i);
+        let asked = JointCommand { kp, kd, ..Default::default() };
+        if lim.limits(asked.kp, asked.kd) {
+            let used = lim.apply(asked);
+            parts.push(format!(
+                "{} (inertia {:.2e} kg·m²): kp {:.3} → {:.3}, kd {:.4} → {:.4}",
+                robot.joint_names[i], robot.inertia[i], asked.kp, used.kp, asked.kd, used.kd
+            ));
+        }
+    }
+    if parts.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "the gait's joint gains are past what an explicit PD at the {:.4} s control period holds on {} joint(s) (kp + 2 kd / h ≤ 3 I / h², from each joint's inertia in the mass matrix): scaled down, damping ratio kept: {}",
+        control_period,
+        parts.len(),
+        parts.join("; ")
+    ))
+}

@@ -129,6 +129,12 @@ pub struct Robot {
     pub abd_offset: [[f64; 2]; 4],
     /// Total mass, kg.
     pub mass: f64,
+    /// Per joint, the effective inertia the joint sees at the start pose (the home keyframe,
+    /// else the model's zero), kg·m²: 1 / (M⁻¹)ᵢᵢ of the joint-space mass matrix (armature
+    /// included), the inertia of the joint's motion with every other degree of freedom free,
+    /// the base's too: the smallest it can be, what bounds the gains of an explicit PD
+    /// ([`crate::control::pd::PdLimit`]). Infinite where it could not be computed.
+    pub inertia: [f64; 12],
     /// Root body id of the robot's kinematic tree (geoms of other roots are ground).
     pub root_body: usize,
     pub home_key: Option<usize>,
@@ -469,7 +475,9 @@ impl Robot {
                     .ok_or_else(|| Error::input(format!("the model cannot be used: missing keyframe '{k}'")))?,
             ),
         };
+        let inertia = effective_inertia(model, home_key, &dof_adr);
         Ok(Robot {
+            inertia,
             base_body,
             base_qpos,
             base_dof,
@@ -495,8 +503,40 @@ impl Robot {
         })
     }
 
+    /// The twelve leg joints' PD limits at control period `h` (s), from their inertia.
+    pub fn pd_limits(&self, h: f64) -> [crate::control::pd::PdLimit; 12] {
+        std::array::from_fn(|i| if self.inertia[i].is_finite() { crate::control::pd::PdLimit::new(self.inertia[i], h) } else { crate::control::pd::PdLimit::NONE })
+    }
+
     /// Whether geom `g` belongs to the robot (anything else that touches a foot is ground).
     pub fn owns_geom(&self, model: &MjModel, g: usize) -> bool {
         model.body_rootid()[model.geom_bodyid()[g] as usize] as usize == self.root_body
+    }
+}
+
+/// [`Robot::inertia`]: 1 / (M⁻¹)ᵢᵢ at the home keyframe (else the model's zero) for the dofs
+/// `dof_adr`; infinite where the mass matrix cannot be inverted.
+fn effective_inertia(model: &MjModel, home_key: Option<usize>, dof_adr: &[usize; 12]) -> [f64; 12] {
+    let mut data = MjData::new(model);
+    match home_key {
+        Some(k) if data.reset_keyframe(k).is_ok() => {}
+        _ => data.reset(),
+    }
+    data.forward();
+    let nv = model.nv() as usize;
+    let mut m = vec![0.0; nv * nv];
+    if data.full_m(&mut m).is_err() {
+        return [f64::INFINITY; 12];
+    }
+    let m = nalgebra::DMatrix::from_row_slice(nv, nv, &m);
+    match m.cholesky() {
+        Some(c) => {
+            let inv = c.inverse();
+            std::array::from_fn(|i| {
+                let x = inv[(dof_adr[i], dof_adr[i])];
+                if x > 0.0 && x.is_finite() { 1.0 / x } else { f64::INFINITY }
+            })
+        }
+        None => [f64::INFINITY; 12],
     }
 }

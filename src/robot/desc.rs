@@ -167,13 +167,17 @@ pub fn foot_sink(model: &mujoco_rs::prelude::MjModel, robot: &Robot, kp: f64, kd
     });
     let dt = model.opt().timestep;
     let n = (1.0 / dt).round() as usize;
+    // Within what an explicit PD holds at this step (light legs would diverge otherwise, and
+    // the sink read as 0).
+    let limits = robot.pd_limits(dt);
     let (mut sum, mut count) = (0.0, 0usize);
     for step in 0..n {
         for i in 0..12 {
             let (q, qd) = (data.qpos()[robot.qpos_adr[i]], data.qvel()[robot.dof_adr[i]]);
             // In the model's own angles: the PD holds q0 whatever the axis direction.
             let [lo, hi] = robot.torque_range[i].map(|x| robot.sign[i] * x);
-            let tau = (kp * (q0[i] - q) - kd * qd).clamp(lo.min(hi), lo.max(hi));
+            let c = limits[i].apply(crate::control::pd::JointCommand { kp, kd, ..Default::default() });
+            let tau = (c.kp * (q0[i] - q) - c.kd * qd).clamp(lo.min(hi), lo.max(hi));
             data.ctrl_mut()[robot.actuator[i]] = tau / gain[i];
         }
         data.step();

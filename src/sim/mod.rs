@@ -49,7 +49,22 @@ pub fn forward_mujoco_log() {
             _ => return,
         };
         let text = m.subject().split_whitespace().collect::<Vec<_>>().join(" ");
-        eprintln!("quadcpg: {level}: mujoco: {text}");
+        // A warning MuJoCo repeats every step (one diverging run printed "Linesearch objective
+        // is not convex" hundreds of times) is shown three times, then said to go on: keyed by
+        // its text without digits (times and indices differ between repeats).
+        static SEEN: std::sync::Mutex<Option<std::collections::HashMap<String, u32>>> = std::sync::Mutex::new(None);
+        let key: String = text.chars().filter(|c| !c.is_ascii_digit()).collect();
+        let count = {
+            let mut seen = SEEN.lock().unwrap_or_else(|e| e.into_inner());
+            let n = seen.get_or_insert_with(Default::default).entry(key).or_insert(0);
+            *n += 1;
+            *n
+        };
+        match count {
+            1..=3 => eprintln!("quadcpg: {level}: mujoco: {text}"),
+            4 => eprintln!("quadcpg: {level}: mujoco: {text} (repeated; further ones not shown)"),
+            _ => {}
+        }
     }
     // SAFETY: called first thing in `main`, before any other thread exists or MuJoCo is used.
     unsafe { mujoco_rs::prelude::set_log_handler(handler) };
@@ -78,6 +93,9 @@ pub struct Sim<M: ModelType> {
     pub controller: Controller,
     /// Actuator gain (ctrl → torque) per joint.
     gain: [f64; 12],
+    /// Per joint, the gains an explicit PD at the control period can take (from the joint's
+    /// inertia: [`crate::control::pd::PdLimit`]).
+    pd_limit: [crate::control::pd::PdLimit; 12],
     pub analyzer: Analyzer,
     pub tau: [f64; 12],
     feet: [FootFrame; 4],
@@ -176,12 +194,14 @@ impl<M: ModelType> Sim<M> {
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
         let weight = robot.mass * crate::sim::analysis::G;
         let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
+        let pd_limit = robot.pd_limits(plan.timestep * plan.substeps as f64);
         Ok(Sim {
             data,
             robot,
             plan,
             controller,
             gain,
+            pd_limit,
             analyzer,
             tau: [0.0; 12],
             feet: [FootFrame::default(); 4],
@@ -238,7 +258,7 @@ impl<M: ModelType> Sim<M> {
                 let q = sg * (qpos[self.robot.qpos_adr[i]] - self.robot.offset[i]);
                 let qd = sg * qvel[self.robot.dof_adr[i]];
                 let range = self.robot.torque_range[i];
-                let t = cmd.joint(i).torque(q, qd, range);
+                let t = self.pd_limit[i].apply(cmd.joint(i)).torque(q, qd, range);
                 limited |= t <= range[0] || t >= range[1];
                 self.tau[i] = sg * t;
             }

@@ -413,3 +413,79 @@ fn forward_knees_are_read_from_the_joint_range() {
     assert!(q[2] < 0.0 && q[5] < 0.0 && q[8] > 0.0 && q[11] > 0.0, "knee targets {q:?}");
     assert!(!s.metrics.fell && s.metrics.mean_forward_speed_mps > 0.2, "{:?}", s.metrics);
 }
+
+/// Each leg joint's effective inertia, 1 / (M⁻¹)ᵢᵢ, measured another way: with gravity, contacts
+/// and passive forces off and the robot at rest in its start pose, a unit torque on the joint
+/// alone gives it an acceleration of (M⁻¹)ᵢᵢ (MuJoCo's forward dynamics).
+#[test]
+fn the_joint_inertia_is_the_inverse_mass_matrix_diagonal() {
+    let p = prepare(&run_args("trot", 1.0)).unwrap();
+    let mut model = quadcpg::robot::model::load_model(None).unwrap();
+    let opt = model.opt_mut();
+    opt.disableflags |= (MjtDisableBit::mjDSBL_GRAVITY as i32) | (MjtDisableBit::mjDSBL_CONTACT as i32) | (MjtDisableBit::mjDSBL_SPRING as i32) | (MjtDisableBit::mjDSBL_DAMPER as i32);
+    for i in 0..12 {
+        let mut data = MjData::new(&model);
+        data.reset_keyframe(p.robot.home_key.unwrap()).unwrap();
+        let dof = p.robot.dof_adr[i];
+        data.qfrc_applied_mut()[dof] = 1.0;
+        data.forward();
+        let measured = 1.0 / data.qacc()[dof];
+        let rel = (measured - p.robot.inertia[i]).abs() / measured;
+        assert!(rel < 1e-9, "{}: {measured} vs {}", p.robot.joint_names[i], p.robot.inertia[i]);
+        // Armature included: the knee's is at least its 0.01 kg·m².
+        assert!(p.robot.inertia[i] > 0.01);
+    }
+}
+
+/// The built-in robot without its armature: the knees' inertia falls from 0.013 to 0.003 kg·m²,
+/// and the trot's kd 3 at the 2 ms step is past the one-joint stability bound itself
+/// (h kd / I = 2.03 > 2). The run halves the model's timestep (the largest fraction at which
+/// kp + 2 kd / h ≤ 3 I / h² holds on every joint), says so in one line, and trots as designed; a
+/// timestep given on the command line is kept.
+#[test]
+fn a_timestep_too_long_for_the_gains_is_divided_and_said() {
+    let xml = quadcpg::robot::model::BUILTIN_MODEL.replace(r#"<joint armature="0.01" damping="0.1"/>"#, r#"<joint armature="0" damping="0.1"/>"#);
+    assert_ne!(xml, quadcpg::robot::model::BUILTIN_MODEL);
+    let mut spec = run_args("trot", 12.0);
+    spec.model = Some(model_file("pd-timestep", "no-armature.xml", &xml));
+    let p = prepare(&spec).unwrap();
+    assert_eq!(p.plan.timestep, 0.001);
+    assert!(p.notes.iter().any(|n| n.contains("timestep 2.0000 ms → 1.0000 ms (1/2)") && n.contains("LF_knee")), "{:?}", p.notes);
+    assert!(!p.notes.iter().any(|n| n.contains("scaled down, damping ratio kept")), "{:?}", p.notes);
+    let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+    assert!(s.gait_ok && !s.metrics.fell, "{:?}", s.gait_warnings);
+    spec.timestep = Some(0.002);
+    let kept = prepare(&spec).unwrap();
+    assert_eq!(kept.plan.timestep, 0.002);
+    assert!(kept.notes.iter().any(|n| n.contains("scaled down, damping ratio kept")), "{:?}", kept.notes);
+}
+
+/// Light lower legs without armature and the gains scaled from the built-in robot: an explicit PD
+/// is past its stability limit on the knees even at 1/8 of the 2 ms step (kp + 2 kd / h ≫ 3 I / h²).
+/// The run says so in one note, with the gains it used instead (scaled down, the damping ratio
+/// kept), and does not diverge (it may fall: the knees are soft). The built-in model with nothing
+/// changed: no note.
+#[test]
+fn gains_past_the_explicit_pd_limit_are_scaled_and_said() {
+    let light = quadcpg::robot::model::BUILTIN_MODEL
+        .replace(r#"<joint armature="0.01" damping="0.1"/>"#, r#"<joint armature="0" damping="0.1"/>"#)
+        .replace(r#"fromto="0 0 0 0 0 -0.19" mass="0.166""#, r#"fromto="0 0 0 0 0 -0.19" mass="0.02""#)
+        .replace(r#"pos="0 0 -0.213" mass="0.03""#, r#"pos="0 0 -0.213" mass="0.005""#);
+    assert_ne!(light, quadcpg::robot::model::BUILTIN_MODEL);
+    let mut spec = run_args("trot", 3.0);
+    spec.model = Some(model_file("pd-limit", "light-legs.xml", &light));
+    let p = prepare(&spec).unwrap();
+    let note = p.notes.iter().find(|n| n.contains("explicit PD")).unwrap_or_else(|| panic!("{:?}", p.notes));
+    assert!(note.contains("LF_knee") && note.contains("RH_knee"), "{note}");
+    let h = p.plan.timestep * p.plan.substeps as f64;
+    for i in [2, 5, 8, 11] {
+        let lim = quadcpg::control::pd::PdLimit::new(p.robot.inertia[i], h);
+        assert!(lim.limits(p.plan.preset.kp, p.plan.preset.kd), "{}", p.robot.joint_names[i]);
+    }
+    // Stable: the run ends without a physics error (it may fall: the knees are soft now).
+    let out = simulate(&p, &mut (), &AtomicBool::new(false));
+    assert!(out.is_ok(), "{:?}", out.err());
+    // The built-in model: every joint within its limit, no note.
+    let b = prepare(&run_args("trot", 1.0)).unwrap();
+    assert!(!b.notes.iter().any(|n| n.contains("explicit PD")), "{:?}", b.notes);
+}
