@@ -173,3 +173,34 @@ def test_booleans_and_unknown_keywords():
         quadcpg.run(help=True)
     with pytest.raises(TypeError, match="'durration'"):
         quadcpg.run(durration=3)
+
+
+def test_ctrl_c_during_a_recorded_run_leaves_a_finished_recording(tmp_path):
+    # SIGINT into a long run that records MCAP: KeyboardInterrupt promptly, and the file is
+    # complete (the magic at both ends; the CLI reads it back), not a .partial.
+    import signal
+    import sys
+    import time
+
+    mcap = tmp_path / "long.mcap"
+    code = (
+        "import quadcpg, sys\n"
+        "print('start', flush=True)\n"
+        "try:\n"
+        f"    quadcpg.run(gait='trot', duration=600, mcap={str(mcap)!r})\n"
+        "    print('finished')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "start"
+    time.sleep(1.5)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert "interrupted" in out, (out, err)
+    assert time.monotonic() - t0 < 2.0
+    data = mcap.read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n"
+    assert not list(tmp_path.glob("*.partial"))
+    subprocess.run([cli(), "inspect", str(mcap)], capture_output=True, text=True, check=True)
