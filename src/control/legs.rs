@@ -90,6 +90,7 @@ impl LegMapping {
                         x_offset: preset.foot_x_offset,
                     };
                     let f = traj.foot(phi, a * side);
+                    self.out.stance[l] = f.stance;
                     let (x, z, abd) = match &balance {
                         None => (f.x, f.z, abduction),
                         Some(b) => {
@@ -119,6 +120,7 @@ impl LegMapping {
                         x_offset: 0.0,
                     };
                     let f = traj.foot(phi, a);
+                    self.out.stance[l] = f.stance;
                     // The hip at (x_h, y_h) moves at (vx − r y_h, vy + r x_h): the foot sweeps
                     // that × the stance time backwards (and sideways) under it.
                     let (sx, sy) = ((vx - r * hip[1]) * t_stance, (vy + r * hip[0]) * t_stance);
@@ -157,6 +159,7 @@ impl LegMapping {
         self.out.kp = preset.kp;
         self.out.kd = preset.kd;
         self.out.scale = preset.stiffness_scale;
+        self.out.weight_feedforward = preset.weight_feedforward;
     }
 }
 

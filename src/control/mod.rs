@@ -104,6 +104,10 @@ pub struct JointTargets {
     /// Per joint class (abduction, hip, knee), the factor on `kp` (its square root on `kd`):
     /// [`GaitPreset::stiffness_scale`].
     pub scale: [f64; 3],
+    /// Per leg, whether its foot path is in stance (by the CPG's phase).
+    pub stance: [bool; 4],
+    /// [`GaitPreset::weight_feedforward`].
+    pub weight_feedforward: f64,
 }
 
 impl JointTargets {

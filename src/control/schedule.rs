@@ -94,6 +94,7 @@ impl Blend {
         for j in 0..3 {
             mix(&mut p.stiffness_scale[j], q.stiffness_scale[j]);
         }
+        mix(&mut p.weight_feedforward, q.weight_feedforward);
         p.load_gain += (q.load_gain - p.load_gain) * a_feedback;
     }
 

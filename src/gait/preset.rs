@@ -48,6 +48,11 @@ pub struct GaitPreset {
     /// trot's headroom ([`crate::robot::RobotDesc::walk_stiffness`],
     /// [`crate::robot::RobotDesc::trot_stiffness`]). A config's `kp` or `kd` sets it back to 1.
     pub stiffness_scale: [f64; 3],
+    /// Weight feed-forward: each stance leg (by the CPG's phase) adds the joint torques that hold
+    /// this fraction of the robot's weight shared over the stance legs, τ = −Jᵀ (0, 0, w m g / n)
+    /// with J the foot's Jacobian, so that the PD's stiffness is not spent holding the robot up.
+    /// In [0, 1.5]; 0: off.
+    pub weight_feedforward: f64,
 }
 
 impl GaitPreset {
@@ -71,6 +76,7 @@ impl GaitPreset {
             placement_gain: m(self.placement_gain, other.placement_gain),
             load_gain: m(self.load_gain, other.load_gain),
             stiffness_scale: std::array::from_fn(|j| m(self.stiffness_scale[j], other.stiffness_scale[j])),
+            weight_feedforward: m(self.weight_feedforward, other.weight_feedforward),
         }
     }
 
@@ -80,7 +86,7 @@ impl GaitPreset {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain);
+        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward);
         // The config's gains are the gains, on every joint.
         if s.kp.is_some() || s.kd.is_some() {
             self.stiffness_scale = [1.0; 3];
@@ -127,6 +133,9 @@ impl GaitPreset {
         }
         if !(self.load_gain.is_finite() && (0.0..=10.0).contains(&self.load_gain)) {
             return Err(Error::field("feedback.load_gain", format!("must be in [0, 10], got {}", self.load_gain)));
+        }
+        if !(self.weight_feedforward.is_finite() && (0.0..=1.5).contains(&self.weight_feedforward)) {
+            return Err(Error::field("gait.weight_feedforward", format!("must be in [0, 1.5], got {}", self.weight_feedforward)));
         }
         if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
             return Err(Error::field("gait.heading_gain", format!("must be a finite number >= 0, got {}", self.heading_gain)));

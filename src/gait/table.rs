@@ -95,6 +95,7 @@ const BASE: GaitPreset = GaitPreset {
     placement_gain: 0.0,
     load_gain: 0.0,
     stiffness_scale: [1.0; 3],
+    weight_feedforward: 0.0,
 };
 
 /// The walk: soft legs and a sway over the support triangle (the open-loop prototype walked at

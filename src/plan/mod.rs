@@ -132,6 +132,9 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
     preset.validate()?;
     // The model's own timestep, unless the gait's gains are past what an explicit PD holds at
     // it and nobody chose the timestep: then a fraction of it that holds them.
+    // The rhythm's bound (ticks per stride) stays the one of the timestep the user sees (the
+    // model's or the one given): the gate's rule, whatever the gains then need.
+    let rhythm_period = timestep * substeps as f64;
     let timestep = match (c.timestep, robot::pd_timestep(&robot, &preset, timestep, substeps)) {
         (None, Some((h, note))) => {
             model.opt_mut().timestep = h;
@@ -207,7 +210,7 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         }
         (None, None) => "gait",
     };
-    rhythm::check_rhythm(rhythm_field, design.locked_frequency, control_period)?;
+    rhythm::check_rhythm(rhythm_field, design.locked_frequency, rhythm_period)?;
     if let Some(s) = &preset_schedule {
         preset = s.at(design.omega1);
     }
@@ -215,7 +218,7 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
     preset.rhythm = design.locked_frequency;
     let schedule = match &c.drive {
         Drive::Ramp { ramp, transitions } => {
-            Some(rhythm::schedule(*ramp, transitions, c.transition_tau, duration, gait, &design, &preset, cfg, &dspec, &desc, control_period)?)
+            Some(rhythm::schedule(*ramp, transitions, c.transition_tau, duration, gait, &design, &preset, cfg, &dspec, &desc, rhythm_period)?)
         }
         _ => None,
     };

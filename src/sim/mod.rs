@@ -96,6 +96,8 @@ pub struct Sim<M: ModelType> {
     /// Per joint, the gains an explicit PD at the control period can take (from the joint's
     /// inertia: [`crate::control::pd::PdLimit`]).
     pd_limit: [crate::control::pd::PdLimit; 12],
+    /// The foot Jacobian's buffer (3 × nv, row-major) for the weight feed-forward.
+    jacp: Vec<f64>,
     pub analyzer: Analyzer,
     pub tau: [f64; 12],
     feet: [FootFrame; 4],
@@ -195,6 +197,7 @@ impl<M: ModelType> Sim<M> {
         let weight = robot.mass * crate::sim::analysis::G;
         let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
         let pd_limit = robot.pd_limits(plan.timestep * plan.substeps as f64);
+        let nv = data.model().nv() as usize;
         Ok(Sim {
             data,
             robot,
@@ -202,6 +205,7 @@ impl<M: ModelType> Sim<M> {
             controller,
             gain,
             pd_limit,
+            jacp: vec![0.0; 3 * nv],
             analyzer,
             tau: [0.0; 12],
             feet: [FootFrame::default(); 4],
@@ -246,6 +250,29 @@ impl<M: ModelType> Sim<M> {
         };
         let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
         let cmd = self.controller.tick(&obs, dt_ctrl);
+        // Weight feed-forward: each stance leg's share of the weight through its foot's
+        // Jacobian, τ = −Jᵀ (0, 0, w m g / n) (MuJoCo's kinematics of the step's start).
+        let mut ff = [0.0f64; 12];
+        if cmd.weight_feedforward > 0.0 {
+            let n = cmd.stance.iter().filter(|&&s| s).count();
+            if n > 0 {
+                let fz = cmd.weight_feedforward * self.weight / n as f64;
+                let nv = self.data.model().nv() as usize;
+                for l in (0..4).filter(|&l| cmd.stance[l]) {
+                    let g = self.robot.foot_geom[l];
+                    let point = self.data.geom_xpos()[g];
+                    let body = self.data.model().geom_bodyid()[g];
+                    // SAFETY: `jacp` holds 3 × nv numbers; `point` and the model and data are valid.
+                    unsafe {
+                        mujoco_rs::mujoco_c::mj_jac(self.data.model().ffi(), self.data.ffi(), self.jacp.as_mut_ptr(), std::ptr::null_mut(), &point, body)
+                    };
+                    for j in 0..3 {
+                        let i = 3 * l + j;
+                        ff[i] = -self.robot.sign[i] * self.jacp[2 * nv + self.robot.dof_adr[i]] * fz;
+                    }
+                }
+            }
+        }
         // 2. PD, clamped to the actuator limits.
         {
             let qpos = self.data.qpos();
@@ -258,7 +285,9 @@ impl<M: ModelType> Sim<M> {
                 let q = sg * (qpos[self.robot.qpos_adr[i]] - self.robot.offset[i]);
                 let qd = sg * qvel[self.robot.dof_adr[i]];
                 let range = self.robot.torque_range[i];
-                let t = self.pd_limit[i].apply(cmd.joint(i)).torque(q, qd, range);
+                let mut c = self.pd_limit[i].apply(cmd.joint(i));
+                c.tau_ff = ff[i];
+                let t = c.torque(q, qd, range);
                 limited |= t <= range[0] || t >= range[1];
                 self.tau[i] = sg * t;
             }

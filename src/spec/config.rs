@@ -66,7 +66,7 @@ impl ConfigFile {
             ($sec:ident: $($f:ident),*) => { $( if over.$sec.$f.is_some() { self.$sec.$f.clone_from(&over.$sec.$f); } )* };
         }
         take!(sim: timestep, substeps, duration, seed);
-        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, speed_anchors);
+        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward, speed_anchors);
         take!(feedback: load_gain);
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
@@ -120,6 +120,10 @@ pub struct GaitSection {
     pub posture_gain: Option<f64>,
     /// Raibert foot placement gain, dimensionless, [0, 5] (0 = off).
     pub placement_gain: Option<f64>,
+    /// Weight feed-forward: the fraction of the robot's weight, shared over the stance legs,
+    /// whose joint torques (through each foot's Jacobian) are added to the PD's, [0, 1.5]
+    /// (0 = off).
+    pub weight_feedforward: Option<f64>,
     /// Whether a gait whose leg mapping follows ω₁ (the trot's speed anchors) does so
     /// (default true; false: the preset's one mapping at every ω₁, as the first presets did).
     pub speed_anchors: Option<bool>,

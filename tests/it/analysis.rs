@@ -374,10 +374,12 @@ fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
     std::fs::write(&model, xml).unwrap();
     let mut spec = quadcpg::RunSpec::for_gait(quadcpg::Gait::Walk, 20.0);
     spec.model = Some(model);
-    // The built-in walk row's own gains (a config's, so without another model's stiffness
-    // margin: at × 3 the legs land faster and few landings load slowly).
+    // The built-in walk row's own gains and no feed-forward (a config's, so without another
+    // model's stiffness margin: at × 3, or with the weight fed forward, the legs land faster and
+    // few landings load slowly).
     let row = quadcpg::Gait::Walk.preset();
     (spec.overrides.gait.kp, spec.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
+    spec.overrides.gait.weight_feedforward = Some(row.weight_feedforward);
     let (summary, robot, frames) = run_500hz("soft-walk", spec);
     let (steps, _, slow) = offline_steps(&frames, &robot);
     let total: usize = steps.iter().map(Vec::len).sum();

@@ -71,3 +71,27 @@ fn inverse_kinematics_lands_the_foot_in_mujoco() {
     }
     assert!(n > 200);
 }
+
+/// The weight feed-forward holds the robot up instead of the PD's deflection: on the built-in
+/// model the trot's and the walk's hips sag below their commanded height under the PD alone
+/// (the joints need an angle error to carry the weight); with the stance legs' share of the
+/// weight fed forward through the foot Jacobians (w = 1), the sag shrinks to under a third, and
+/// w = 0.5 lies in between.
+#[test]
+fn the_weight_feed_forward_takes_the_sag_out_of_the_stance() {
+    use quadcpg::{prepare, simulate};
+    use std::sync::atomic::AtomicBool;
+    for gait in ["trot", "walk"] {
+        let sag = |w: f64| {
+            let mut spec = super::support::run_args(gait, 10.0);
+            spec.overrides.gait.weight_feedforward = Some(w);
+            let p = prepare(&spec).unwrap();
+            let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
+            assert!(!s.metrics.fell, "{gait} w = {w}");
+            p.plan.preset.body_height - s.metrics.mean_hip_height_m
+        };
+        let (s0, s5, s1) = (sag(0.0), sag(0.5), sag(1.0));
+        assert!(s0 > 0.005, "{gait}: the PD alone sags {s0} m");
+        assert!(s1.abs() < s0 / 3.0 && s5 < s0 && s5 > s1, "{gait}: sag {s0} / {s5} / {s1} m at w = 0 / 0.5 / 1");
+    }
+}

@@ -122,10 +122,11 @@ fn soft_feet_are_measured_and_the_swing_clears_them() {
                     let mut a = run_args(gait, 20.0);
                     a.model = Some(path);
                     a.overrides.gait.step_height = h;
-                    // The built-in rows' gains, without another model's walk margin (stiffer, the
+                    // The built-in rows' gains and no feed-forward, without another model's walk margin (stiffer, the
                     // walk lifts its hind feet clear without the raise too: measured).
                     let row = gait.parse::<quadcpg::Gait>().unwrap().preset();
                     (a.overrides.gait.kp, a.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
+                    a.overrides.gait.weight_feedforward = Some(row.weight_feedforward);
                     let p = prepare(&a).unwrap();
                     let sink = p.plan.robot.foot_sink_m;
                     assert!((p.plan.robot.step_height_extra_m - (sink - 0.001)).abs() < 5e-4, "{:?}", p.plan.robot);
