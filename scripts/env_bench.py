@@ -39,6 +39,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 TAU = 2 * math.pi
 
 
+# Steps run before each timed stretch, on every side (first-touch page faults, a vector env's
+# worker threads starting): 50 steps, 1 s of simulated time.
+WARMUP = 50
+
+
 def actions(n, seed=0):
     return np.random.default_rng(seed).uniform(-1.0, 1.0, (n, 8))
 
@@ -48,6 +53,8 @@ def bench_quadcpg(steps, acts):
 
     env = quadcpg.CpgEnv(gait="trot")
     env.reset(seed=0)
+    for k in range(WARMUP):
+        env.step(acts[k])
     t0 = time.perf_counter()
     for k in range(steps):
         _, _, term, trunc, _ = env.step(acts[k])
@@ -62,6 +69,8 @@ def bench_vec(n, steps, acts):
     env = quadcpg.CpgVecEnv(n, gait="trot")
     env.reset(seed=0)
     batch = [acts[(k * n) % (len(acts) - n) : (k * n) % (len(acts) - n) + n] for k in range(steps // n)]
+    for a in batch[: max(1, WARMUP // n)]:
+        env.step(a)
     t0 = time.perf_counter()
     for a in batch:
         env.step(a)
@@ -311,6 +320,9 @@ class PythonLoop:
         return np.asarray(obs, np.float32), reward, self.fell, self.t >= 20.0
 
     def run(self, steps, acts):
+        self.reset(0)
+        for k in range(WARMUP):
+            self.step(acts[k])
         self.reset(0)
         dist0 = float(self.d.qpos[0])
         resets = 0
