@@ -195,7 +195,8 @@ impl<M: ModelType> Sim<M> {
         }
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
         let weight = robot.mass * crate::sim::analysis::G;
-        let strides = Vec::with_capacity((plan.duration * 12.0) as usize + 16);
+        // At most ten minutes' worth up front (a run until stopped asks for 1e6 s).
+        let strides = Vec::with_capacity((plan.duration.min(600.0) * 12.0) as usize + 16);
         let pd_limit = robot.pd_limits(plan.timestep * plan.substeps as f64);
         let nv = data.model().nv() as usize;
         Ok(Sim {

@@ -190,3 +190,48 @@ fn robot_report_says_what_was_bound() {
     assert!(v["description"]["similarity"].is_null());
     assert_eq!(v["base"], "trunk");
 }
+
+/// `run --realtime`: a 3 s run at 10 × real time takes at least 0.3 s of wall clock (measured
+/// here, not by the run), and its pacing line reports the sim clock with the wall clock; a run
+/// until stopped (no --duration) ends on SIGINT with exit 0 and a summary of what it ran;
+/// `--rate` alone and a bad rate are refused; a machine too slow for the rate says so.
+#[test]
+fn realtime_runs_follow_the_wall_clock() {
+    let t0 = std::time::Instant::now();
+    let out = Command::new(BIN).args(["run", "--realtime", "--rate", "10", "--duration", "3", "--no-record"]).output().unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(wall >= 0.3 && wall < 3.0, "wall {wall} s");
+    let err = String::from_utf8_lossy(&out.stderr);
+    let line = err.lines().find(|l| l.contains("paced at 10× real time")).unwrap_or_else(|| panic!("{err}"));
+    let drift: f64 = line.split("drift ").nth(1).unwrap().split(" ms").next().unwrap().parse().unwrap();
+    // A correctness bound (the schedule is absolute, so no drift accumulates); the accuracy on
+    // an idle machine is a benchmark (BENCHMARKS.md, `run --realtime`), not a timed test.
+    assert!(drift.abs() < 100.0, "{line}");
+
+    let d = scratch("realtime");
+    let json = d.join("s.json");
+    let mut child = Command::new(BIN)
+        .args(["run", "--realtime", "--rate", "4", "--no-record", "--summary-json"])
+        .arg(&json)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let status = child.wait().unwrap();
+    assert!(status.success(), "until stopped, SIGINT is the end of the run: {status:?}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let t = s["duration_s"].as_f64().unwrap();
+    // 1.5 s of wall clock at 4 × (minus the set-up): a few seconds of sim, far from the 1e6 s bound.
+    assert!(t > 2.0 && t < 8.0, "{t}");
+
+    for bad in [vec!["run", "--rate", "2", "--duration", "1"], vec!["run", "--realtime", "--rate", "0", "--duration", "1"]] {
+        let out = Command::new(BIN).args(&bad).arg("--no-record").output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+    }
+    let out = Command::new(BIN).args(["run", "--realtime", "--rate", "1000", "--duration", "30", "--no-record"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cannot keep 1000× real time") && err.contains("kept only"), "{err}");
+}

@@ -77,6 +77,7 @@ pub mod design;
 pub mod eval;
 pub mod map;
 pub mod mcap_tools;
+pub mod pace;
 pub mod merge;
 pub mod robot;
 pub mod robustness;

@@ -78,6 +78,13 @@ pub struct RunArgs {
     /// Do not save the default recording under runs/ when no sink is given.
     #[arg(long)]
     pub no_record: bool,
+    /// Pace the run to the wall clock, so that the viewer shows it as it happens; without
+    /// --duration (or with --duration inf), run until stopped (Ctrl-C ends it, finishing the files).
+    #[arg(long)]
+    pub realtime: bool,
+    /// With --realtime: X times real time [default: 1].
+    #[arg(long, value_name = "X", requires = "realtime", allow_negative_numbers = true)]
+    pub rate: Option<f64>,
     #[command(flatten)]
     pub rerun: RerunFlags,
     #[command(flatten)]
@@ -187,6 +194,15 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     // `--summary-json -` is the JSON on standard output: the table stays off it.
     let quiet = args.quiet || args.summary_json.as_deref().is_some_and(output::is_stdout);
     let mut spec = args.spec();
+    // --realtime without a duration, or with an infinite one: until stopped.
+    let until_stopped = args.realtime && spec.duration.is_none_or(f64::is_infinite) && spec.config.is_none();
+    if until_stopped {
+        spec.duration = Some(super::pace::UNTIL_STOPPED_S);
+    }
+    let rate = args.rate.unwrap_or(1.0);
+    if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
+        return Err(Error::input(format!("--rate must be in (0, 1000] × real time, got {rate}")));
+    }
     if spec.auto_gait {
         // The map's range, the drive and the first gait's run all need the command schedule
         // and the config: read each once.
@@ -200,6 +216,11 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         eprintln!("quadcpg: note: {n}");
     }
     let mut recorders = Recorders::new();
+    // The pacer goes first: each frame waits for its time before the other sinks get it.
+    let pacer = args.realtime.then(|| std::rc::Rc::new(std::cell::RefCell::new(super::pace::Pacer::new(rate, quiet))));
+    if let Some(p) = &pacer {
+        recorders.push("pace", Box::new(super::pace::Paced(p.clone())));
+    }
     // With no sink at all, the main job saves a Rerun recording under runs/ (a build without the
     // Rerun sink says that it records nothing).
     let no_sink = !rerun.any() && mcap.mcap.is_none() && !args.no_record;
@@ -238,6 +259,11 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     for w in &summary.request_warnings {
         eprintln!("quadcpg: warning: {w}");
     }
+    if let Some(line) = pacer.as_ref().and_then(|p| p.borrow().report()) {
+        if !quiet {
+            eprintln!("quadcpg: {line}");
+        }
+    }
     if let Some(p) = &args.summary_json {
         write_summary(p, &summary)?;
     }
@@ -247,6 +273,13 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         }
     }
     if ending == Ending::Interrupted {
+        // A run until stopped ends this way: its summary is the run's, not a partial one.
+        if until_stopped {
+            if !quiet {
+                out!("stopped at t = {:.3} s", summary.duration_s);
+            }
+            return Ok(());
+        }
         return Err(Error::runtime(format!("interrupted at t = {:.3} s (partial summary above)", summary.duration_s)));
     }
     Ok(())
