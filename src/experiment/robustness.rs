@@ -379,3 +379,127 @@ mod tests {
         }
     }
 }
+
+/// The largest kick each gait survives, per seed: `quadcpg robustness --max-kick`.
+#[derive(Clone, Debug)]
+pub struct KickSpec {
+    pub gaits: Vec<Gait>,
+    pub seeds: Vec<u64>,
+    /// The base run (model, duration, config).
+    pub run: RunSpec,
+    /// Kicks every `period_s` lasting `duration_s`, s (the push condition's).
+    pub period_s: f64,
+    pub duration_s: f64,
+    /// The range searched, m/s: (0, `max_mps`].
+    pub max_mps: f64,
+    /// Bisection steps after the bracket (each halves the interval).
+    pub steps: u32,
+    pub jobs: Option<usize>,
+}
+
+/// One gait and seed: the largest kick it survived and the smallest it fell under (the bracket
+/// the bisection ended with), m/s.
+#[derive(Clone, Debug, Serialize)]
+pub struct KickRow {
+    pub gait: Gait,
+    pub seed: u64,
+    /// The largest velocity change survived; 0 when it fell under every kick tried.
+    pub survived_mps: f64,
+    /// The smallest that made it fall; `None` when it survived the top of the range.
+    pub fell_mps: Option<f64>,
+    /// Trials run.
+    pub trials: u32,
+    pub error: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct KickReport {
+    pub rows: Vec<KickRow>,
+    pub period_s: f64,
+    pub duration_s: f64,
+    pub max_mps: f64,
+    pub interrupted: bool,
+    pub wall_s: f64,
+}
+
+/// Bisect, per gait and seed, the kick (m/s of velocity change, every `period_s`) between one the
+/// robot survives and one it falls under. It assumes one boundary: a robot that survives a kick
+/// survives every smaller one (not checked; a seed where that fails reports one of its bounds).
+pub fn max_kick(spec: &KickSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result<KickReport> {
+    use rayon::prelude::*;
+    if spec.gaits.is_empty() || spec.seeds.is_empty() {
+        return Err(Error::input("--max-kick needs at least one gait and one seed"));
+    }
+    if !(spec.max_mps.is_finite() && spec.max_mps > 0.0 && spec.max_mps <= 20.0) {
+        return Err(Error::input(format!("--max-kick: the range's top must be in (0, 20] m/s, got {}", spec.max_mps)));
+    }
+    let run = spec.run.clone().with_inputs_read()?;
+    // Every gait and the push at the top of the range checked once, before the work.
+    let push_at = |dv: f64| crate::world::disturb::PushSpec { period_s: spec.period_s, dv_mps: dv, duration_s: spec.duration_s };
+    for g in &spec.gaits {
+        crate::plan::prepare(&RunSpec { gait: *g, push: Some(push_at(spec.max_mps)), ..run.clone() })?;
+    }
+    let jobs = super::resolve_jobs(spec.jobs)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .thread_name(|i| format!("kick-{i}"))
+        .build()
+        .map_err(|e| Error::runtime(format!("cannot start {jobs} worker threads: {e}")))?;
+    let tasks: Vec<(Gait, u64)> = spec.gaits.iter().flat_map(|g| spec.seeds.iter().map(move |s| (*g, *s))).collect();
+    progress.start(tasks.len() as u64);
+    let wall = std::time::Instant::now();
+    let rows: Vec<Option<KickRow>> = pool.install(|| {
+        tasks
+            .par_iter()
+            .map(|&(gait, seed)| {
+                // Ok(Some(survived)), Ok(None) when interrupted.
+                let survives = |dv: f64| -> Result<Option<bool>> {
+                    let r = RunSpec { gait, seed: Some(seed), push: Some(push_at(dv)), ..run.clone() };
+                    let (s, ending) = crate::plan::prepare(&r)?.simulate(&mut (), stop)?;
+                    Ok((ending != crate::sim::Ending::Interrupted).then_some(!s.metrics.fell))
+                };
+                let mut row = KickRow { gait, seed, survived_mps: 0.0, fell_mps: None, trials: 0, error: None };
+                let (mut lo, mut hi) = (0.0, spec.max_mps);
+                let result = (|| -> Result<Option<()>> {
+                    row.trials += 1;
+                    match survives(hi)? {
+                        None => return Ok(None),
+                        Some(true) => {
+                            row.survived_mps = hi;
+                            return Ok(Some(()));
+                        }
+                        Some(false) => row.fell_mps = Some(hi),
+                    }
+                    for _ in 0..spec.steps {
+                        let mid = 0.5 * (lo + hi);
+                        row.trials += 1;
+                        match survives(mid)? {
+                            None => return Ok(None),
+                            Some(true) => lo = mid,
+                            Some(false) => hi = mid,
+                        }
+                    }
+                    row.survived_mps = lo;
+                    row.fell_mps = Some(hi);
+                    Ok(Some(()))
+                })();
+                match result {
+                    Ok(None) => return None,
+                    Ok(Some(())) => {}
+                    Err(e) => row.error = Some(e.to_string()),
+                }
+                progress.advance(1);
+                Some(row)
+            })
+            .collect()
+    });
+    let interrupted = rows.iter().any(Option::is_none);
+    Ok(KickReport {
+        rows: rows.into_iter().flatten().collect(),
+        period_s: spec.period_s,
+        duration_s: spec.duration_s,
+        max_mps: spec.max_mps,
+        interrupted,
+        wall_s: wall.elapsed().as_secs_f64(),
+    })
+}

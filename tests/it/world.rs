@@ -280,3 +280,31 @@ fn robustness_cells_summarise_their_rows() {
     let pushed: Vec<_> = rows.iter().filter(|r| r["condition"] == "push:1:0.3").collect();
     assert!(pushed.iter().all(|r| r["pushes_applied"] == 2), "{pushed:?}");
 }
+
+/// `robustness --max-kick`'s bisection against runs made here: for the trot on two seeds, the kick
+/// it reports as survived is survived and the one it reports as a fall is a fall (each re-run
+/// through the library), and the bracket is as narrow as the steps make it.
+#[test]
+fn the_largest_kick_is_bracketed_by_a_survival_and_a_fall() {
+    use quadcpg::experiment::robustness::{max_kick, KickSpec};
+    use quadcpg::world::disturb::PushSpec;
+    let base = RunSpec::for_gait(quadcpg::Gait::Trot, 8.0);
+    let spec = KickSpec { gaits: vec![quadcpg::Gait::Trot], seeds: vec![1, 2], run: base.clone(), period_s: 2.0, duration_s: 0.1, max_mps: 4.0, steps: 4, jobs: Some(2) };
+    let r = max_kick(&spec, &AtomicBool::new(false), &()).unwrap();
+    assert_eq!(r.rows.len(), 2);
+    let fell = |seed: u64, dv: f64| {
+        let run = RunSpec { seed: Some(seed), push: Some(PushSpec { period_s: 2.0, dv_mps: dv, duration_s: 0.1 }), ..base.clone() };
+        let (s, _) = prepare(&run).unwrap().simulate(&mut (), &AtomicBool::new(false)).unwrap();
+        s.metrics.fell
+    };
+    for row in &r.rows {
+        assert!(row.error.is_none(), "{row:?}");
+        let top = row.fell_mps.expect("the trot falls under a 4 m/s kick");
+        assert!(fell(row.seed, top), "{row:?}: reported a fall at {top}");
+        if row.survived_mps > 0.0 {
+            assert!(!fell(row.seed, row.survived_mps), "{row:?}: reported survived at {}", row.survived_mps);
+        }
+        assert!((top - row.survived_mps - 4.0 / 16.0).abs() < 1e-9, "{row:?}: the bracket after 4 steps is 4/16 m/s");
+        assert_eq!(row.trials, 5);
+    }
+}

@@ -40,6 +40,22 @@ pub struct RobustnessArgs {
     /// Overwrite existing output files.
     #[arg(long)]
     pub force: bool,
+    /// Instead of the table: bisect, per gait and seed, the largest kick (velocity change, m/s,
+    /// every --kick-period s for --kick-duration s) the robot survives for --duration s.
+    #[arg(long)]
+    pub max_kick: bool,
+    /// With --max-kick: seconds between kicks.
+    #[arg(long, value_name = "S", default_value_t = 3.0, requires = "max_kick", allow_negative_numbers = true)]
+    pub kick_period: f64,
+    /// With --max-kick: how long each kick pushes, s.
+    #[arg(long, value_name = "S", default_value_t = 0.1, requires = "max_kick", allow_negative_numbers = true)]
+    pub kick_duration: f64,
+    /// With --max-kick: the top of the range searched, m/s.
+    #[arg(long, value_name = "DV", default_value_t = 4.0, requires = "max_kick", allow_negative_numbers = true)]
+    pub kick_max: f64,
+    /// With --max-kick: bisection steps after the top (each halves the bracket).
+    #[arg(long, value_name = "N", default_value_t = 6, requires = "max_kick")]
+    pub kick_steps: u32,
     #[command(flatten)]
     pub models: super::ModelFlags,
     #[command(flatten)]
@@ -85,8 +101,70 @@ impl RobustnessArgs {
     }
 }
 
+/// `quadcpg robustness --max-kick`: the largest kick per gait and seed.
+fn execute_max_kick(args: &RobustnessArgs) -> Result<()> {
+    use quadcpg::experiment::robustness::{max_kick, KickSpec};
+    let spec = args.spec()?;
+    if args.csv.is_some() || !args.condition.is_empty() {
+        return Err(Error::input("--max-kick runs its own kicks: it takes no --condition or --csv (use --json)"));
+    }
+    if args.kick_steps > 20 {
+        return Err(Error::input(format!("--kick-steps must be at most 20, got {}", args.kick_steps)));
+    }
+    let k = KickSpec {
+        gaits: spec.gaits,
+        seeds: spec.seeds,
+        run: spec.run,
+        period_s: args.kick_period,
+        duration_s: args.kick_duration,
+        max_mps: args.kick_max,
+        steps: args.kick_steps,
+        jobs: spec.jobs,
+    };
+    let stop = super::stop_flag();
+    let bar = super::Bar::new("gait × seed");
+    let r = max_kick(&k, &stop, &bar);
+    bar.finish();
+    let r = r?;
+    if args.json {
+        out!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
+    } else {
+        out!(
+            "largest kick survived, m/s (a {:.2} s push every {:.2} s, {} s per trial, searched up to {} m/s, bracket ±{:.3})",
+            r.duration_s,
+            r.period_s,
+            args.duration,
+            r.max_mps,
+            r.max_mps / f64::from(1u32 << args.kick_steps.min(20))
+        );
+        out!("| gait | per seed | smallest | median |");
+        out!("|---|---|---|---|");
+        for g in &k.gaits {
+            let rows: Vec<_> = r.rows.iter().filter(|x| x.gait == *g && x.error.is_none()).collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let mut v: Vec<f64> = rows.iter().map(|x| x.survived_mps).collect();
+            let per = rows.iter().map(|x| format!("{}: {:.2}", x.seed, x.survived_mps)).collect::<Vec<_>>().join(", ");
+            v.sort_by(f64::total_cmp);
+            out!("| {g} | {per} | {:.2} | {:.2} |", v[0], v[v.len() / 2]);
+        }
+        for row in r.rows.iter().filter(|x| x.error.is_some()) {
+            out!("{} seed {}: {}", row.gait, row.seed, row.error.as_deref().unwrap_or(""));
+        }
+        out!("{} trials in {:.1} s", r.rows.iter().map(|x| x.trials).sum::<u32>(), r.wall_s);
+    }
+    if r.interrupted {
+        return Err(Error::runtime("interrupted: the table holds the gaits and seeds finished so far"));
+    }
+    Ok(())
+}
+
 /// Run `quadcpg robustness`.
 pub fn execute(args: &RobustnessArgs) -> Result<()> {
+    if args.max_kick {
+        return execute_max_kick(args);
+    }
     let spec = args.spec()?;
     if let Some(p) = &args.csv {
         output::check_writable("--csv", p, args.force)?;
