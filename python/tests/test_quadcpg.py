@@ -88,31 +88,36 @@ def test_sweep_tune_design():
     assert abs(t["achieved_speed_mps"] - 0.8) <= 0.05 * 0.8
 
 
-def test_ctrl_c_during_a_sweep_raises_keyboard_interrupt_promptly():
-    # A subprocess sent SIGINT a second into a long sweep: KeyboardInterrupt within 0.5 s.
+def interrupted_after(call, delay):
+    """Run `call` (Python source) in a fresh interpreter, send it SIGINT `delay` s after it
+    started, and return (whether it raised KeyboardInterrupt, seconds from SIGINT to exit,
+    stdout, stderr)."""
     import signal
-    import subprocess
     import sys
     import time
 
     code = (
-        "import time, quadcpg\n"
+        "import quadcpg\n"
         "print('start', flush=True)\n"
-        "t = None\n"
         "try:\n"
-        "    quadcpg.sweep(gait='trot', omega1='10:40:0.25', duration=20, jobs=1)\n"
+        f"    {call}\n"
         "    print('finished')\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted', flush=True)\n"
     )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "start"
-    time.sleep(1.0)
+    time.sleep(delay)
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
-    elapsed = time.monotonic() - t0
-    assert "interrupted" in out, (out, err)
+    out, err = p.communicate(timeout=60)
+    return "interrupted" in out, time.monotonic() - t0, out, err
+
+
+def test_ctrl_c_during_a_sweep_raises_keyboard_interrupt_promptly():
+    # A subprocess sent SIGINT a second into a long sweep: KeyboardInterrupt within 0.5 s.
+    raised, elapsed, out, err = interrupted_after("quadcpg.sweep(gait='trot', omega1='10:40:0.25', duration=20, jobs=1)", 1.0)
+    assert raised, (out, err)
     assert elapsed < 0.5 + 0.3, f"{elapsed:.2f} s from SIGINT to exit"  # 0.5 s, plus the interpreter's exit
 
 
@@ -178,28 +183,10 @@ def test_booleans_and_unknown_keywords():
 def test_ctrl_c_during_a_recorded_run_leaves_a_finished_recording(tmp_path):
     # SIGINT into a long run that records MCAP: KeyboardInterrupt promptly, and the file is
     # complete (the magic at both ends; the CLI reads it back), not a .partial.
-    import signal
-    import sys
-    import time
-
     mcap = tmp_path / "long.mcap"
-    code = (
-        "import quadcpg, sys\n"
-        "print('start', flush=True)\n"
-        "try:\n"
-        f"    quadcpg.run(gait='trot', duration=600, mcap={str(mcap)!r})\n"
-        "    print('finished')\n"
-        "except KeyboardInterrupt:\n"
-        "    print('interrupted', flush=True)\n"
-    )
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "start"
-    time.sleep(1.5)
-    t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    assert "interrupted" in out, (out, err)
-    assert time.monotonic() - t0 < 2.0
+    raised, elapsed, out, err = interrupted_after(f"quadcpg.run(gait='trot', duration=600, mcap={str(mcap)!r})", 1.5)
+    assert raised, (out, err)
+    assert elapsed < 2.0
     data = mcap.read_bytes()
     assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n"
     assert not list(tmp_path.glob("*.partial"))

@@ -459,33 +459,9 @@ pub fn max_kick(spec: &KickSpec, stop: &AtomicBool, progress: &dyn Progress) -> 
                     Ok((ending != crate::sim::Ending::Interrupted).then_some(!s.metrics.fell))
                 };
                 let mut row = KickRow { gait, seed, survived_mps: 0.0, fell_mps: None, trials: 0, error: None };
-                let (mut lo, mut hi) = (0.0, spec.max_mps);
-                let result = (|| -> Result<Option<()>> {
-                    row.trials += 1;
-                    match survives(hi)? {
-                        None => return Ok(None),
-                        Some(true) => {
-                            row.survived_mps = hi;
-                            return Ok(Some(()));
-                        }
-                        Some(false) => row.fell_mps = Some(hi),
-                    }
-                    for _ in 0..spec.steps {
-                        let mid = 0.5 * (lo + hi);
-                        row.trials += 1;
-                        match survives(mid)? {
-                            None => return Ok(None),
-                            Some(true) => lo = mid,
-                            Some(false) => hi = mid,
-                        }
-                    }
-                    row.survived_mps = lo;
-                    row.fell_mps = Some(hi);
-                    Ok(Some(()))
-                })();
-                match result {
-                    Ok(None) => return None,
-                    Ok(Some(())) => {}
+                match bisect_kick(&survives, spec.max_mps, spec.steps, &mut row) {
+                    Ok(false) => return None,
+                    Ok(true) => {}
                     Err(e) => row.error = Some(e.to_string()),
                 }
                 progress.advance(1);
@@ -502,4 +478,34 @@ pub fn max_kick(spec: &KickSpec, stop: &AtomicBool, progress: &dyn Progress) -> 
         interrupted,
         wall_s: wall.elapsed().as_secs_f64(),
     })
+}
+
+/// The bisection of [`max_kick`] for one gait and seed, into `row`: the top of the range first,
+/// then `steps` halvings of the bracket. `survives(dv)` runs one trial (`None`: interrupted).
+/// Returns whether it finished (false: interrupted).
+fn bisect_kick(survives: &dyn Fn(f64) -> Result<Option<bool>>, max_mps: f64, steps: u32, row: &mut KickRow) -> Result<bool> {
+    let trial = |dv: f64, row: &mut KickRow| {
+        row.trials += 1;
+        survives(dv)
+    };
+    match trial(max_mps, row)? {
+        None => return Ok(false),
+        Some(true) => {
+            row.survived_mps = max_mps;
+            return Ok(true);
+        }
+        Some(false) => {}
+    }
+    let (mut lo, mut hi) = (0.0, max_mps);
+    for _ in 0..steps {
+        let mid = 0.5 * (lo + hi);
+        match trial(mid, row)? {
+            None => return Ok(false),
+            Some(true) => lo = mid,
+            Some(false) => hi = mid,
+        }
+    }
+    row.survived_mps = lo;
+    row.fell_mps = Some(hi);
+    Ok(true)
 }

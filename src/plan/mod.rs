@@ -135,8 +135,9 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
     // The rhythm's bound (ticks per stride) stays the one of the timestep the user sees (the
     // model's or the one given): the gate's rule, whatever the gains then need.
     let rhythm_period = timestep * substeps as f64;
-    let timestep = match (c.timestep, robot::pd_timestep(&robot, &preset, timestep, substeps)) {
-        (None, Some((h, note))) => {
+    let divided = if c.timestep.is_none() { robot::pd_timestep(&robot, &preset, timestep, substeps) } else { None };
+    let timestep = match divided {
+        Some((h, note)) => {
             model.opt_mut().timestep = h;
             notes.push(note);
             h

@@ -180,23 +180,29 @@ fn preset_gains(preset: &crate::gait::GaitPreset, i: usize) -> (f64, f64) {
     (preset.kp * k, preset.kd * k.sqrt())
 }
 
-/// When the gait's gains are past what an explicit PD holds at the model's timestep `h` on some
-/// joint ([`crate::control::pd::PdLimit`]): the largest h / k (k ≤ [`MAX_TIMESTEP_DIVISOR`]) at
-/// which every joint holds them, with the line that says so. `None` when they hold at `h`, or when
-/// no such fraction does (the gains are then scaled down, [`pd_limit_note`]).
-pub(super) fn pd_timestep(robot: &Robot, preset: &crate::gait::GaitPreset, h: f64, substeps: u32) -> Option<(f64, String)> {
-    let past = |h: f64| -> Vec<usize> {
-        let limits = robot.pd_limits(h * substeps as f64);
-        (0..12).filter(|&i| {
+/// The joints on which the gait's gains are past what an explicit PD holds at control period
+/// `h` ([`crate::control::pd::PdLimit`]), in binding order.
+fn joints_past(robot: &Robot, preset: &crate::gait::GaitPreset, h: f64) -> Vec<usize> {
+    let limits = robot.pd_limits(h);
+    (0..12)
+        .filter(|&i| {
             let (kp, kd) = preset_gains(preset, i);
             limits[i].limits(kp, kd)
-        }).collect()
-    };
-    let joints = past(h);
+        })
+        .collect()
+}
+
+/// When the gait's gains are past what an explicit PD holds at the model's timestep `h` on some
+/// joint: the largest h / k (k ≤ [`MAX_TIMESTEP_DIVISOR`]) at which every joint holds them, with
+/// the line that says so. `None` when they hold at `h`, or when no such fraction does (the gains
+/// are then scaled down, [`pd_limit_note`]).
+pub(super) fn pd_timestep(robot: &Robot, preset: &crate::gait::GaitPreset, h: f64, substeps: u32) -> Option<(f64, String)> {
+    let period = |h: f64| h * substeps as f64;
+    let joints = joints_past(robot, preset, period(h));
     if joints.is_empty() {
         return None;
     }
-    let k = (2..=MAX_TIMESTEP_DIVISOR).find(|&k| past(h / k as f64).is_empty())?;
+    let k = (2..=MAX_TIMESTEP_DIVISOR).find(|&k| joints_past(robot, preset, period(h / k as f64)).is_empty())?;
     let i = joints[0];
     let (kp, kd) = preset_gains(preset, i);
     let names: Vec<&str> = joints.iter().map(|&j| robot.joint_names[j].as_str()).collect();
@@ -219,18 +225,14 @@ pub(super) fn pd_timestep(robot: &Robot, preset: &crate::gait::GaitPreset, h: f6
 pub(super) fn pd_limit_note(robot: &Robot, preset: &crate::gait::GaitPreset, control_period: f64) -> Option<String> {
     use crate::control::pd::JointCommand;
     let limits = robot.pd_limits(control_period);
-    let mut parts = Vec::new();
-    for (i, lim) in limits.iter().enumerate() {
-        let (kp, kd) = preset_gains(preset, i);
-        let asked = JointCommand { kp, kd, ..Default::default() };
-        if lim.limits(asked.kp, asked.kd) {
-            let used = lim.apply(asked);
-            parts.push(format!(
-                "{} (inertia {:.2e} kg·m²): kp {:.3} → {:.3}, kd {:.4} → {:.4}",
-                robot.joint_names[i], robot.inertia[i], asked.kp, used.kp, asked.kd, used.kd
-            ));
-        }
-    }
+    let parts: Vec<String> = joints_past(robot, preset, control_period)
+        .into_iter()
+        .map(|i| {
+            let (kp, kd) = preset_gains(preset, i);
+            let used = limits[i].apply(JointCommand { kp, kd, ..Default::default() });
+            format!("{} (inertia {:.2e} kg·m²): kp {kp:.3} → {:.3}, kd {kd:.4} → {:.4}", robot.joint_names[i], robot.inertia[i], used.kp, used.kd)
+        })
+        .collect();
     if parts.is_empty() {
         return None;
     }

@@ -36,11 +36,10 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::sim::workers::Worker;
-
 use crate::control::Modulation;
 use crate::error::{Error, Result};
 use crate::sim::observe;
+use crate::sim::workers::Worker;
 use crate::plan::Prepared;
 use crate::sim::Sim;
 use crate::spec::RunSpec;
@@ -50,7 +49,6 @@ pub const ACTION_DIM: usize = 8;
 /// Numbers in an observation.
 pub const OBS_DIM: usize = 50;
 
-/// The observation's entries, in order.
 /// How far an observed joint angle may pass its joint's range, rad, in
 /// [`Env::observation_bounds`]: MuJoCo's joint limits are soft constraints (a joint driven into
 /// its limit penetrates it by an amount set by the constraint's stiffness and the torque). A
@@ -58,6 +56,7 @@ pub const OBS_DIM: usize = 50;
 /// bounds.
 pub const JOINT_LIMIT_MARGIN: f64 = 0.2;
 
+/// The observation's entries, in order.
 pub const OBS_NAMES: [&str; OBS_DIM] = [
     "gravity_x", "gravity_y", "gravity_z",
     "vel_forward", "vel_left", "vel_up",

@@ -258,7 +258,7 @@ impl<M: ModelType> Sim<M> {
             let n = cmd.stance.iter().filter(|&&s| s).count();
             if n > 0 {
                 let fz = cmd.weight_feedforward * self.weight / n as f64;
-                let nv = self.data.model().nv() as usize;
+                let nv = self.jacp.len() / 3;
                 for l in (0..4).filter(|&l| cmd.stance[l]) {
                     let g = self.robot.foot_geom[l];
                     let point = self.data.geom_xpos()[g];
