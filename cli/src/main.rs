@@ -18,6 +18,8 @@ enum Command {
     Cpg(commands::cpg::CpgArgs),
     /// Simulate the quadruped in MuJoCo with a CPG gait and report how it moved.
     Run(commands::run::RunArgs),
+    /// Drive the robot from the keyboard in real time (the timeline it writes replays the drive).
+    Drive(commands::drive::DriveArgs),
     /// Show a run recorded with `run --mcap` in Rerun, as if live (default: --spawn).
     Replay(commands::mcap_tools::ReplayArgs),
     /// Print an MCAP file's channels, message counts, duration and stored config and design.
@@ -84,6 +86,7 @@ fn main() {
         Command::Design(args) => commands::design::execute(args),
         Command::Cpg(args) => commands::cpg::execute(args),
         Command::Run(args) => commands::run::execute(args),
+        Command::Drive(args) => commands::drive::execute(args),
         Command::Bench(args) => commands::bench::execute(args),
         Command::Sweep(args) => commands::sweep::execute(args),
         Command::Robot(args) => commands::robot::execute(args),

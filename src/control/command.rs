@@ -44,6 +44,11 @@ impl CommandFollower {
         CommandFollower { now: timeline.at(0.0), timeline, yaw_ref: yaw0, trim: [0.0; 2], omega_base: omega1, v_base: step_length * rhythm / (TAU * duty_factor) }
     }
 
+    /// The timeline followed (a drive adds its rows as it goes).
+    pub fn timeline_mut(&mut self) -> &mut CommandTimeline {
+        &mut self.timeline
+    }
+
     /// The command in force at `obs.t`, the heading it integrates to, the speed trims, and ω₁
     /// (with the mapping there) for a gait whose mapping follows it.
     pub fn step(&mut self, obs: &Observation<'_>, dt: f64, rhythm: &mut RhythmDriver, net: &mut Network, mu: f64, b: f64) {

@@ -236,6 +236,24 @@ impl Controller {
         self.legs.map(&self.net, &r.blend, r.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), yaw, balance);
     }
 
+    /// A drive's row at sim time `t` (s, at the start of the tick about to run): command `c`
+    /// and gait `gait` from now on (a change of gait goes through the designed transition to
+    /// that gait's stage of the drive's schedule). The same as a timeline holding the row from
+    /// the start. Errors (as text) when the controller follows no drive.
+    pub fn drive_row(&mut self, t: f64, c: Command, gait: Gait) -> std::result::Result<(), String> {
+        let follower = self.command.as_mut().ok_or("no velocity command to drive")?;
+        let tl = follower.timeline_mut();
+        let before = tl.drive.as_ref().and_then(|d| d.gaits.last().copied()).ok_or("not a drive's timeline")?;
+        let sch = self.rhythm.schedule.as_mut().ok_or("no drive schedule")?;
+        let stage = sch.stages.iter().position(|s| s.gait == gait).ok_or_else(|| format!("the {gait} is not a gait of this drive"))?;
+        let events = sch.events.as_mut().ok_or("no drive schedule")?;
+        tl.push_row(t, c, gait, None);
+        if gait != before {
+            events.at.push((t, stage));
+        }
+        Ok(())
+    }
+
     /// Set (or clear, with `None`) the per-leg modulation of the oscillators, from the next tick.
     pub fn set_modulation(&mut self, m: Option<Modulation>) {
         self.modulation = m;

@@ -50,10 +50,12 @@ impl RhythmDriver {
         let t = obs.t;
         if let Some(sch) = &self.schedule {
             let (w, stage) = sch.target(t, self.stage);
-            match sch.drive {
-                // The speed drive's ω₁ jumps with the gait: it relaxes like the other parameters.
-                Some(_) => self.omega1 += (w - self.omega1) * (dt / sch.tau_s).min(1.0),
-                None => self.omega1 = w,
+            if sch.drive.is_some() || sch.events.is_some() {
+                // The speed drive's and a drive's ω₁ jump with the gait: they relax like the
+                // other parameters.
+                self.omega1 += (w - self.omega1) * (dt / sch.tau_s).min(1.0);
+            } else {
+                self.omega1 = w;
             }
             if stage != self.stage && self.transitions.len() < self.transitions.capacity() {
                 self.lock.restart();

@@ -194,6 +194,27 @@ pub struct Schedule {
     pub stages: Vec<Stage>,
     /// The speed drive (`--speed-ramp --auto-gait`) instead of the ω₁ ramp.
     pub drive: Option<SpeedDrive>,
+    /// A drive's gait changes (`quadcpg drive`, or its timeline replayed) instead of the ω₁
+    /// ramp.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub events: Option<GaitEvents>,
+}
+
+/// Gait changes at given times: from each (t, stage) on, that stage is in force, at its own ω₁
+/// (ω₁ and the parameters relax to it as in any transition).
+#[derive(Clone, Debug, Serialize)]
+pub struct GaitEvents {
+    /// (t s, stage index), in time order; before the first, stage 0.
+    pub at: Vec<(f64, usize)>,
+    /// Per stage, its ω₁, rad/s.
+    pub omega1: Vec<f64>,
+}
+
+impl GaitEvents {
+    /// The stage in force at `t`.
+    pub fn stage(&self, t: f64) -> usize {
+        self.at.iter().rev().find(|e| e.0 <= t).map_or(0, |e| e.1)
+    }
 }
 
 impl Schedule {
@@ -206,6 +227,10 @@ impl Schedule {
     /// The ω₁ and the stage wanted at sim time t with stage `current` in force: the ω₁ ramp's
     /// and its threshold's, or the speed drive's choice and its ω₁.
     pub fn target(&self, t: f64, current: usize) -> (f64, usize) {
+        if let Some(e) = &self.events {
+            let s = e.stage(t);
+            return (e.omega1[s], s);
+        }
         match &self.drive {
             None => {
                 let w = self.omega1(t);
@@ -359,6 +384,7 @@ mod tests {
                 Stage { gait: Gait::Trot, from_omega1: 14.0, blend: blend(Gait::Trot), anchors: None },
             ],
             drive: None,
+            events: None,
         };
         assert_eq!(s.omega1(5.0), 15.0);
         assert_eq!(s.omega1(50.0), 20.0);

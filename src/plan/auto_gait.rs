@@ -132,7 +132,7 @@ pub(super) fn prepare_auto_gait(c: &Checked, by: &AutoSpeed, path: &Path, h: f64
         curves: order.iter().map(|&i| curves[i].clone()).collect(),
         hysteresis: h,
     };
-    base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: c.transition_tau, stages, drive: Some(drive) });
+    base.plan.schedule = Some(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s: c.transition_tau, stages, drive: Some(drive), events: None });
     base.meta.config = serde_json::to_value(&base.plan).unwrap_or_default();
     base.notes.push(format!(
         "auto gait: {} gaits from the map {} ({}), starting in the {} at {:.3} m/s, omega1 {:.3} rad/s",

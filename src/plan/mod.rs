@@ -22,7 +22,7 @@ mod rhythm;
 mod robot;
 
 pub use auto_gait::read_gait_map;
-pub use rhythm::{max_rhythm, MIN_TICKS_PER_STRIDE};
+pub use rhythm::{drive_gaits, max_rhythm, MIN_TICKS_PER_STRIDE};
 
 /// A validated plan with its loaded model and bound robot; one model can serve many runs.
 pub struct Prepared {
@@ -221,6 +221,12 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         Drive::Ramp { ramp, transitions } => {
             Some(rhythm::schedule(*ramp, transitions, c.transition_tau, duration, gait, &design, &preset, cfg, &dspec, &desc, rhythm_period)?)
         }
+        // A drive's timeline (`quadcpg drive`, or its file replayed): gait changes at its rows.
+        Drive::Command(t) if t.drive.is_some() => {
+            // The drive's schedule sets ω₁: the trot's mapping does not follow the command's speed.
+            preset_schedule = None;
+            Some(rhythm::drive_schedule(t, c.transition_tau, duration, gait, &design, &preset, cfg, &dspec, &desc, rhythm_period)?)
+        }
         _ => None,
     };
     let speed = speed_target.map(|target| {
@@ -242,7 +248,10 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         Drive::Command(t) => Some(t.clone()),
         _ => None,
     };
-    let pushes = c.push.map_or_else(Vec::new, |p| p.pushes(duration, seed));
+    let pushes = match (&command, c.push) {
+        (Some(t), _) if t.drive.is_some() => t.drive.as_ref().map_or_else(Vec::new, |d| d.pushes.clone()),
+        (_, p) => p.map_or_else(Vec::new, |p| p.pushes(duration, seed)),
+    };
     let settle_s = crate::sim::analysis::settle_s(duration, speed.is_some());
     let plan = RunPlan {
         gait,

@@ -96,7 +96,57 @@ pub(super) fn schedule(
         stages.push(Stage { gait: g, from_omega1: t.omega1, blend, anchors: None });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
-    Ok(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s, stages, drive: None })
+    Ok(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s, stages, drive: None, events: None })
+}
+
+/// The gaits a drive can change to (number keys 1-8 of `quadcpg drive`, in this order): every
+/// preset but the paper's.
+pub fn drive_gaits() -> impl Iterator<Item = Gait> {
+    Gait::all().iter().copied().filter(|g| *g != Gait::Paper)
+}
+
+/// A drive's schedule: stage 0 the run's gait at its design, then every other gait of
+/// [`drive_gaits`] at its own preset rhythm; the gait changes of `timeline` (each row whose
+/// gait differs from the row before) as events. ω₁ and the parameters relax to each gait's
+/// over `tau_s`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn drive_schedule(
+    timeline: &crate::world::command::CommandTimeline,
+    tau_s: f64,
+    duration: f64,
+    gait: Gait,
+    design: &cpg::Design,
+    preset: &GaitPreset,
+    cfg: &ConfigFile,
+    dspec: &cpg::DesignSpec,
+    desc: &RobotDesc,
+    control_period: f64,
+) -> Result<Schedule> {
+    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(design, preset), anchors: None }];
+    let mut omega1 = vec![design.omega1];
+    for g in drive_gaits().filter(|g| *g != gait) {
+        let mut sp = cpg::DesignSpec::for_gait(g);
+        sp.mu = dspec.mu;
+        sp.kmax = dspec.kmax;
+        sp.method = dspec.method;
+        sp.rhythm = Some(desc.preset(g).rhythm);
+        let w = cpg::design(&sp)?.omega1;
+        let blend = stage_blend(desc, g, w, cfg, dspec)?;
+        check_rhythm(&format!("cmd_schedule ({g})"), w + blend.rhythm_offset, control_period)?;
+        stages.push(Stage { gait: g, from_omega1: f64::INFINITY, blend, anchors: None });
+        omega1.push(w);
+    }
+    let mut at = Vec::new();
+    if let Some(d) = &timeline.drive {
+        for (i, w) in d.gaits.windows(2).enumerate() {
+            if w[1] != w[0] {
+                let s = stages.iter().position(|s| s.gait == w[1]).ok_or_else(|| Error::field("cmd_schedule", format!("the {} is not a gait to drive", w[1])))?;
+                at.push((timeline.rows[i + 1].0, s));
+            }
+        }
+    }
+    let w0 = design.omega1;
+    Ok(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s, stages, drive: None, events: Some(crate::control::schedule::GaitEvents { at, omega1 }) })
 }
 
 /// The parameters of gait `g` at ω₁ = `omega1` as a stage of a schedule: its leg mapping (the

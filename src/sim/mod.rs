@@ -76,6 +76,37 @@ pub enum Ending {
     Completed,
     Fell,
     Interrupted,
+    /// At a drive's end (its timeline's `end` row, or [`LiveEvent::End`]).
+    Ended,
+}
+
+/// What a live input (a drive's keyboard, a live client) asks at the start of a control tick.
+/// [`Sim::apply_live`] turns each into a row of the drive's timeline, stamped with the tick's
+/// time, so that the timeline replays the run bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LiveEvent {
+    /// The velocity command from now on.
+    Command(crate::world::command::Command),
+    /// Change to this gait (through the designed transition).
+    Gait(crate::gait::Gait),
+    /// A push on the base now: velocity change (m/s), direction in the world frame
+    /// (degrees counter-clockwise from +x), duration (s).
+    Push { dv_mps: f64, direction_deg: f64, duration_s: f64 },
+    /// End the run here.
+    End,
+}
+
+/// A source of [`LiveEvent`]s, asked at the start of every control tick.
+pub trait LiveInput {
+    /// The next event to apply at sim time `t` (s), the robot heading `yaw` (rad), if any
+    /// (called until it gives `None`).
+    fn poll(&mut self, t: f64, yaw: f64) -> Option<LiveEvent>;
+    /// Whether [`LiveInput::summary`] is wanted now (asked after every recorded frame).
+    fn wants_summary(&mut self) -> bool {
+        false
+    }
+    /// The summary so far (when [`LiveInput::wants_summary`] said so).
+    fn summary(&mut self, _summary: &Summary) {}
 }
 
 /// A hook called before every physics step with the ctrl vector about to be applied (the
@@ -345,6 +376,41 @@ impl<M: ModelType> Sim<M> {
         x[1] = f[1];
     }
 
+    /// Apply a live event now, at the start of the next tick: a row of the drive's timeline at
+    /// this time (the plan's, which the summary reports, and the controller's). Returns whether
+    /// the run is to end. Errors when the plan is not a drive's (its command timeline has no
+    /// gait column: [`crate::world::command::CommandTimeline::drive_start`]).
+    pub fn apply_live(&mut self, ev: LiveEvent) -> Result<bool> {
+        let t = self.data.time();
+        let tl = self.plan.command.as_mut().filter(|tl| tl.drive.is_some()).ok_or_else(|| Error::runtime("internal: a live event for a run that is not a drive"))?;
+        let (mut c, mut g) = (tl.rows.last().map(|r| r.1).unwrap_or_default(), tl.first_gait().unwrap_or(self.plan.gait));
+        if let Some(last) = tl.drive.as_ref().and_then(|d| d.gaits.last()) {
+            g = *last;
+        }
+        let mut push = None;
+        if ev == LiveEvent::End {
+            if let Some(d) = &mut tl.drive {
+                d.end_s = Some(t);
+            }
+            return Ok(true);
+        }
+        match ev {
+            LiveEvent::Command(x) => {
+                x.check().map_err(Error::input)?;
+                c = x;
+            }
+            LiveEvent::Gait(x) => g = x,
+            LiveEvent::Push { dv_mps, direction_deg, duration_s } => push = Some(crate::world::disturb::Push { t_s: t, dv_mps, direction_deg, duration_s }),
+            LiveEvent::End => {}
+        }
+        let pushed = tl.push_row(t, c, g, push);
+        self.controller.drive_row(t, c, g).map_err(Error::runtime)?;
+        if let (true, Some(p)) = (pushed, push) {
+            self.plan.pushes.push(p);
+        }
+        Ok(false)
+    }
+
     /// Foot forces, body contact, posture and power, fed to the analyzer.
     fn observe(&mut self) {
         let (normal, body_contact) = observe::foot_contacts(self.data.model(), &self.data, &self.robot, &mut self.feet);
@@ -421,7 +487,17 @@ impl<M: ModelType> Sim<M> {
     }
 
     /// [`Sim::run`] with a hook called before every physics step.
-    pub fn run_with(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool, mut hook: Option<StepHook<'_, '_>>) -> Result<(Summary, Ending)> {
+    pub fn run_with(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool, hook: Option<StepHook<'_, '_>>) -> Result<(Summary, Ending)> {
+        self.run_loop(rec, meta, stop, hook, None)
+    }
+
+    /// [`Sim::run`] with a live input asked at the start of every tick (a drive: the plan's
+    /// command timeline is a drive's, [`crate::world::command::CommandTimeline::drive_start`]).
+    pub fn run_live(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool, live: &mut dyn LiveInput) -> Result<(Summary, Ending)> {
+        self.run_loop(rec, meta, stop, None, Some(live))
+    }
+
+    fn run_loop(&mut self, rec: &mut dyn Recorder, meta: &RunMeta, stop: &AtomicBool, mut hook: Option<StepHook<'_, '_>>, mut live: Option<&mut dyn LiveInput>) -> Result<(Summary, Ending)> {
         let recording = rec.active();
         if recording {
             rec.begin(&Scene::from_model(self.data.model(), &self.robot), meta)?;
@@ -439,12 +515,32 @@ impl<M: ModelType> Sim<M> {
             result = self.record(rec);
             self.next_record = period;
         }
-        for tick in 0..n_ticks {
+        // A drive's timeline replayed ends at its `end` row.
+        let end_at = if live.is_none() { self.plan.command.as_ref().and_then(|c| c.drive.as_ref()).and_then(|d| d.end_s) } else { None };
+        'ticks: for tick in 0..n_ticks {
             if result.is_err() {
                 break;
             }
             if stop.load(Ordering::Relaxed) {
                 ending = Ending::Interrupted;
+                break;
+            }
+            if let Some(live) = live.as_deref_mut() {
+                while let Some(ev) = live.poll(self.data.time(), self.analyzer.yaw()) {
+                    match self.apply_live(ev) {
+                        Ok(false) => {}
+                        Ok(true) => {
+                            ending = Ending::Ended;
+                            break 'ticks;
+                        }
+                        Err(e) => {
+                            result = Err(e);
+                            break 'ticks;
+                        }
+                    }
+                }
+            } else if end_at.is_some_and(|e| self.data.time() >= e) {
+                ending = Ending::Ended;
                 break;
             }
             if let Err(e) = self.tick_with(hook.as_deref_mut()) {
@@ -454,6 +550,11 @@ impl<M: ModelType> Sim<M> {
             if recording && self.data.time() + 1e-9 >= self.next_record {
                 result = self.record(rec);
                 self.next_record += period;
+                if let Some(live) = live.as_deref_mut() {
+                    if live.wants_summary() {
+                        live.summary(&self.summary(wall.elapsed().as_secs_f64(), false));
+                    }
+                }
             }
             // Keep going half a second after a fall so that recordings show it, then stop.
             if self.analyzer.fell() {
@@ -465,7 +566,7 @@ impl<M: ModelType> Sim<M> {
             }
         }
         if self.analyzer.fell() {
-            ending = if ending == Ending::Interrupted { ending } else { Ending::Fell };
+            ending = if matches!(ending, Ending::Interrupted | Ending::Ended) { ending } else { Ending::Fell };
         }
         let summary = self.summary(wall.elapsed().as_secs_f64(), ending == Ending::Interrupted);
         let json = serde_json::to_value(&summary).unwrap_or_default();

@@ -182,6 +182,28 @@ impl RunSpec {
         let friction = self.friction.map(crate::world::disturb::check_friction).transpose()?;
 
         let drive = self.drive(omega1)?;
+        let mut duration = duration;
+        if let Drive::Command(t) = &drive {
+            if let Some(d) = &t.drive {
+                let name = if self.cmd_timeline.is_some() { "cmd_timeline" } else { "cmd_schedule" };
+                if let Some(g) = t.first_gait().filter(|g| *g != self.gait) {
+                    return Err(field(name, format!("{}: the drive starts in the {g}, but the gait asked is the {}: give gait {g} (--gait {g})", t.source, self.gait)));
+                }
+                if self.push.is_some() {
+                    return Err(field("push", format!("cannot be combined with a drive's timeline ({}), which holds its own pushes", t.source)));
+                }
+                // A drive ran until stopped: replayed, it runs to its end row (the same duration
+                // as the drive's own, so that every figure is the drive's).
+                if let Some(e) = d.end_s {
+                    if duration_name == "duration" && self.duration.is_none() {
+                        duration = MAX_DURATION_S;
+                    }
+                    if e > duration {
+                        return Err(field(duration_name, format!("{duration} s ends before the drive's end row ({e} s)")));
+                    }
+                }
+            }
+        }
         Ok(Checked {
             gait: self.gait,
             omega1,

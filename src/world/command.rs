@@ -2,6 +2,12 @@
 //! (`run --cmd VX[,VY[,YAW_RATE]]`) or a timeline of them (`run --cmd-schedule PATH`, CSV rows
 //! `t,vx,vy,yaw_rate`, each held until the next row, or ramped linearly with `--cmd-ramp`).
 //!
+//! A drive's timeline (`quadcpg drive` writes one next to its recording) has two more columns,
+//! `t,vx,vy,yaw_rate,gait,event`: the gait in force from the row on (a change goes through the
+//! designed transition, as `--transition`), and an event of that instant, empty, a push
+//! `push:DV_MPS:DIRECTION_DEG:DURATION_S` (direction in the world frame, counter-clockwise from
+//! +x) or `end` (the run stops there). `run --cmd-schedule` replays it bit for bit.
+//!
 //! Units: vx forward and vy to the left in the robot's heading frame, m/s; yaw rate
 //! counter-clockwise seen from above, rad/s. How the controller follows a command is in
 //! [`crate::control`] (the foot strokes and the yaw-rate tracking).
@@ -11,6 +17,8 @@ use std::path::Path;
 use std::str::FromStr;
 
 use crate::error::{Error, Result};
+use crate::gait::Gait;
+use crate::world::disturb::Push;
 
 /// Largest commanded |vx|, |vy| (m/s) and |yaw rate| (rad/s) accepted: beyond any gait of a
 /// Go1-class robot and well beyond MuJoCo Playground's Go1 joystick ranges (±1.5, ±0.8, ±1.2).
@@ -76,18 +84,123 @@ pub struct CommandTimeline {
     pub ramped: bool,
     /// (t s, command).
     pub rows: Vec<(f64, Command)>,
+    /// A drive's gait changes, pushes and end (the two extra columns); `None` for a plain
+    /// schedule.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive: Option<DriveEvents>,
+}
+
+/// What a drive's timeline holds beside the velocity commands.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DriveEvents {
+    /// The gait in force from each row on, one per row of [`CommandTimeline::rows`].
+    pub gaits: Vec<Gait>,
+    /// The pushes, in time order (each starts at its row's time).
+    pub pushes: Vec<Push>,
+    /// The run ends at this time, s (the start of the tick it was stopped at); not a row.
+    pub end_s: Option<f64>,
+}
+
+/// The header of a drive's timeline.
+pub const DRIVE_HEADER: &str = "t,vx,vy,yaw_rate,gait,event";
+
+/// `push:DV:DIR:DURATION`.
+fn parse_push(t: f64, cell: &str) -> std::result::Result<Push, String> {
+    let bad = || format!("a push is push:DV_MPS:DIRECTION_DEG:DURATION_S, got '{cell}'");
+    let parts: Vec<&str> = cell.split(':').collect();
+    if parts.len() != 4 || parts[0] != "push" {
+        return Err(bad());
+    }
+    let v: Vec<f64> = parts[1..].iter().map(|x| x.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| bad())?;
+    let p = Push { t_s: t, dv_mps: v[0], direction_deg: v[1], duration_s: v[2] };
+    if !(p.dv_mps.is_finite() && (0.0..=10.0).contains(&p.dv_mps)) {
+        return Err(format!("a push's DV_MPS must be in [0, 10] m/s, got {}", p.dv_mps));
+    }
+    if !p.direction_deg.is_finite() {
+        return Err(format!("a push's DIRECTION_DEG must be finite, got {}", p.direction_deg));
+    }
+    if !(p.duration_s.is_finite() && p.duration_s > 0.0 && p.duration_s <= 10.0) {
+        return Err(format!("a push's DURATION_S must be in (0, 10] s, got {}", p.duration_s));
+    }
+    Ok(p)
 }
 
 impl CommandTimeline {
     /// One command for the whole run.
     pub fn constant(c: Command) -> Self {
-        CommandTimeline { source: "--cmd".into(), ramped: false, rows: vec![(0.0, c)] }
+        CommandTimeline { source: "--cmd".into(), ramped: false, rows: vec![(0.0, c)], drive: None }
+    }
+
+    /// A drive's timeline that starts with command `c` in `gait` (rows are added as it goes:
+    /// [`CommandTimeline::push_row`]).
+    pub fn drive_start(source: &str, c: Command, gait: Gait) -> Self {
+        CommandTimeline { source: source.into(), ramped: false, rows: vec![(0.0, c)], drive: Some(DriveEvents { gaits: vec![gait], ..Default::default() }) }
+    }
+
+    /// Add a drive's row at `t` (s, not before the last row; a row at the last row's time
+    /// replaces it): command `c` in `gait`, with a push. Returns whether the push was taken (one
+    /// push per instant).
+    pub fn push_row(&mut self, t: f64, c: Command, gait: Gait, push: Option<Push>) -> bool {
+        let d = self.drive.get_or_insert_with(Default::default);
+        let same = self.rows.last().is_some_and(|r| r.0 == t);
+        if same {
+            self.rows.pop();
+            d.gaits.pop();
+        }
+        self.rows.push((t, c));
+        d.gaits.push(gait);
+        match push {
+            Some(p) if !d.pushes.last().is_some_and(|q| q.t_s == t) => {
+                d.pushes.push(Push { t_s: t, ..p });
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// The gait a drive's timeline starts in.
+    pub fn first_gait(&self) -> Option<Gait> {
+        self.drive.as_ref().and_then(|d| d.gaits.first().copied())
+    }
+
+    /// The timeline as the CSV that [`CommandTimeline::parse`] reads back exactly (numbers in
+    /// their shortest form that parses to the same bits): a drive's with its two extra
+    /// columns. `comment` lines go first, each after `# `.
+    pub fn to_csv(&self, comment: &[String]) -> String {
+        let mut out = String::new();
+        for c in comment {
+            out.push_str(&format!("# {c}\n"));
+        }
+        match &self.drive {
+            None => {
+                out.push_str("t,vx,vy,yaw_rate\n");
+                for (t, c) in &self.rows {
+                    out.push_str(&format!("{t},{},{},{}\n", c.vx_mps, c.vy_mps, c.yaw_rate_radps));
+                }
+            }
+            Some(d) => {
+                out.push_str(DRIVE_HEADER);
+                out.push('\n');
+                for (i, (t, c)) in self.rows.iter().enumerate() {
+                    let event = match d.pushes.iter().find(|p| p.t_s == *t) {
+                        Some(p) => format!("push:{}:{}:{}", p.dv_mps, p.direction_deg, p.duration_s),
+                        None => String::new(),
+                    };
+                    out.push_str(&format!("{t},{},{},{},{},{event}\n", c.vx_mps, c.vy_mps, c.yaw_rate_radps, d.gaits[i]));
+                }
+                if let (Some(e), Some((_, c)), Some(g)) = (d.end_s, self.rows.last(), d.gaits.last()) {
+                    out.push_str(&format!("{e},{},{},{},{g},end\n", c.vx_mps, c.vy_mps, c.yaw_rate_radps));
+                }
+            }
+        }
+        out
     }
 
     /// Parse a schedule: CSV `t,vx,vy,yaw_rate` (s, m/s, m/s, rad/s), an optional header line
     /// starting with `t`, `#` comments and blank lines allowed. Errors name `name:line`.
     pub fn parse(text: &str, name: &str, ramped: bool) -> Result<Self> {
         let mut rows: Vec<(f64, Command)> = Vec::new();
+        let mut drive: Option<DriveEvents> = None;
         // A spreadsheet's UTF-8 byte-order mark is not part of the header.
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         for (i, line) in text.lines().enumerate() {
@@ -96,12 +209,43 @@ impl CommandTimeline {
             if line.is_empty() {
                 continue;
             }
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            if rows.is_empty() && cells.first().is_some_and(|c| c.eq_ignore_ascii_case("t")) {
-                if cells != ["t", "vx", "vy", "yaw_rate"] {
-                    return Err(at(format!("the header must be 't,vx,vy,yaw_rate', got '{line}'")));
+            let mut cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            if rows.is_empty() && drive.is_none() && cells.first().is_some_and(|c| c.eq_ignore_ascii_case("t")) {
+                if cells == DRIVE_HEADER.split(',').collect::<Vec<_>>() {
+                    if ramped {
+                        return Err(at("a drive's timeline (gait and event columns) holds each row: it cannot be ramped".into()));
+                    }
+                    drive = Some(DriveEvents::default());
+                } else if cells != ["t", "vx", "vy", "yaw_rate"] {
+                    return Err(at(format!("the header must be 't,vx,vy,yaw_rate' (or '{DRIVE_HEADER}'), got '{line}'")));
                 }
                 continue;
+            }
+            if let Some(d) = &mut drive {
+                if cells.len() != 6 {
+                    return Err(at(format!("expected six cells {DRIVE_HEADER}, got {} in '{line}'", cells.len())));
+                }
+                if d.end_s.is_some() {
+                    return Err(at("no row may follow the `end` row".into()));
+                }
+                let event = cells.pop().unwrap_or_default();
+                let gait = cells.pop().unwrap_or_default();
+                let gait = gait.parse::<Gait>().map_err(|e| at(format!("gait: {e}")))?;
+                let t: f64 = cells[0].parse().map_err(|_| at(format!("t must be a number, got '{}'", cells[0])))?;
+                match event {
+                    "" => {}
+                    // The end marks a time, not a command: the row's other cells repeat the
+                    // last row's.
+                    "end" => {
+                        if !(t.is_finite() && rows.last().is_some_and(|r| t >= r.0)) {
+                            return Err(at(format!("the end must be a finite time not before the last row's, got {t}")));
+                        }
+                        d.end_s = Some(t);
+                        continue;
+                    }
+                    e => d.pushes.push(parse_push(t, e).map_err(at)?),
+                }
+                d.gaits.push(gait);
             }
             let v: Vec<f64> = cells
                 .iter()
@@ -125,7 +269,7 @@ impl CommandTimeline {
         if rows.is_empty() {
             return Err(Error::input(format!("{name}: no command rows (expected CSV t,vx,vy,yaw_rate)")));
         }
-        Ok(CommandTimeline { source: name.into(), ramped, rows })
+        Ok(CommandTimeline { source: name.into(), ramped, rows, drive })
     }
 
     /// Whether the rows are a timeline, however it was given (a file, a spec's JSON, Python):
@@ -145,6 +289,29 @@ impl CommandTimeline {
             }
             prev = *t;
             c.check().map_err(|m| format!("rows[{i}]: {m}"))?;
+        }
+        if let Some(d) = &self.drive {
+            if self.ramped {
+                return Err("drive: a drive's timeline cannot be ramped".into());
+            }
+            if d.gaits.len() != self.rows.len() {
+                return Err(format!("drive.gaits: one gait per row is needed, got {} for {} rows", d.gaits.len(), self.rows.len()));
+            }
+            if let Some(g) = d.gaits.iter().find(|g| **g == Gait::Paper) {
+                return Err(format!("drive.gaits: the {g} is not a gait to drive"));
+            }
+            let mut prev = f64::NEG_INFINITY;
+            for (i, p) in d.pushes.iter().enumerate() {
+                if !self.rows.iter().any(|r| r.0 == p.t_s) || p.t_s <= prev {
+                    return Err(format!("drive.pushes[{i}]: each push starts at a row's time, in time order (t = {})", p.t_s));
+                }
+                prev = p.t_s;
+            }
+            if let Some(e) = d.end_s {
+                if !(e.is_finite() && e >= self.rows.last().map_or(0.0, |r| r.0)) {
+                    return Err(format!("drive.end_s: the end ({e} s) must be finite and not before the last row"));
+                }
+            }
         }
         Ok(())
     }

@@ -283,7 +283,7 @@ mod random_specs {
                 ok &= t.is_finite() && *t >= 0.0 && *t > prev && *c_ok;
                 prev = *t;
             }
-            (CommandTimeline { source: "random".into(), ramped: false, rows: rows.into_iter().map(|(t, (c, _))| (t, c)).collect() }, ok)
+            (CommandTimeline { source: "random".into(), ramped: false, rows: rows.into_iter().map(|(t, (c, _))| (t, c)).collect(), drive: None }, ok)
         });
         prop::option::of(rows)
     }

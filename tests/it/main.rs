@@ -4,6 +4,7 @@ mod analysis;
 mod binding;
 mod cli;
 mod cpg;
+mod drive;
 mod energy;
 mod env;
 mod gate;

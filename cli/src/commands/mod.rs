@@ -74,6 +74,7 @@ pub fn flag_of(field: &str) -> Option<String> {
 pub mod bench;
 pub mod cpg;
 pub mod design;
+pub mod drive;
 pub mod eval;
 pub mod map;
 pub mod mcap_tools;

@@ -272,6 +272,9 @@ pub fn execute(args: &RunArgs) -> Result<()> {
             out!("\nrecording saved; open it with:  rerun {}", p.display());
         }
     }
+    if ending == Ending::Ended && !quiet {
+        out!("ended at the drive's end, t = {:.3} s (its timeline's end row)", summary.duration_s);
+    }
     if ending == Ending::Interrupted {
         // A run until stopped ends this way: its summary is the run's, not a partial one.
         if until_stopped {
