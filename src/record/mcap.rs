@@ -238,29 +238,189 @@ fn mcap_err(what: &str, path: &Path, e: ::mcap::McapError) -> Error {
     }
 }
 
-struct Channels {
-    tf: u16,
-    robot: u16,
-    contacts: u16,
-    joints: u16,
-    targets: u16,
-    cpg: u16,
-    feet: u16,
-    base: u16,
+/// The recording's channels, in the order the file declares them (and the live server
+/// advertises them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Topic {
+    Tf,
+    Robot,
+    Contacts,
+    JointStates,
+    JointTargets,
+    Cpg,
+    Feet,
+    Base,
 }
 
-struct Open {
-    w: McapWriter,
-    ch: Channels,
-    seq: u32,
-    last_flush_t: f64,
-    /// Encoded `/robot` update, written with the first frame's time.
-    robot: Option<Vec<u8>>,
+/// One channel: its topic, schema (name, encoding, data) and message encoding.
+pub struct ChannelDef {
+    pub topic: &'static str,
+    pub schema_name: String,
+    pub schema_encoding: String,
+    pub schema: Vec<u8>,
+    pub message_encoding: String,
+}
+
+fn proto_def<T: Encode>(topic: &'static str) -> std::io::Result<ChannelDef> {
+    let schema = T::get_schema().ok_or_else(|| std::io::Error::other(format!("no schema for {topic}")))?;
+    Ok(ChannelDef { topic, schema_name: schema.name, schema_encoding: schema.encoding, schema: schema.data.into_owned(), message_encoding: T::get_message_encoding() })
+}
+
+fn json_def(topic: &'static str, name: &str, schema: String) -> ChannelDef {
+    ChannelDef { topic, schema_name: name.into(), schema_encoding: "jsonschema".into(), schema: schema.into_bytes(), message_encoding: "json".into() }
+}
+
+/// Every channel, in [`Topic`] order.
+pub fn channel_defs() -> std::io::Result<Vec<ChannelDef>> {
+    Ok(vec![
+        proto_def::<FrameTransforms>(TOPIC_TF)?,
+        proto_def::<SceneUpdate>(TOPIC_ROBOT)?,
+        proto_def::<SceneUpdate>(TOPIC_CONTACTS)?,
+        proto_def::<JointStates>(TOPIC_JOINT_STATES)?,
+        proto_def::<JointStates>(TOPIC_JOINT_TARGETS)?,
+        json_def(TOPIC_CPG, "quadcpg.CpgState", json_schema::<CpgMsg>()),
+        json_def(TOPIC_FEET, "quadcpg.FeetState", json_schema::<FeetMsg>()),
+        json_def(TOPIC_BASE, "quadcpg.BaseState", json_schema::<BaseMsg>()),
+    ])
+}
+
+/// Turns frames into the channels' messages (the MCAP file's and the live server's): the
+/// robot's geometry with the first frame (again after [`FrameEncoder::resend_robot`]), then
+/// each frame's poses, joints, targets, contacts, CPG, feet and base.
+pub struct FrameEncoder {
+    robot: Vec<u8>,
+    robot_due: bool,
     tf: FrameTransforms,
     joints: JointStates,
     targets: JointStates,
     buf: Vec<u8>,
     base_body: usize,
+}
+
+impl FrameEncoder {
+    pub fn new(scene: &Scene) -> std::io::Result<Self> {
+        let tf = FrameTransforms {
+            transforms: scene
+                .bodies
+                .iter()
+                .skip(1)
+                .map(|b| FrameTransform {
+                    timestamp: None,
+                    parent_frame_id: WORLD_FRAME.into(),
+                    child_frame_id: b.name.clone(),
+                    translation: Some(Vector3::default()),
+                    rotation: Some(Quaternion { w: 1.0, ..Default::default() }),
+                })
+                .collect(),
+        };
+        let joints = JointStates {
+            timestamp: None,
+            joints: (0..12)
+                .map(|i| JointState {
+                    name: scene.joint_names.get(i).cloned().unwrap_or_else(|| format!("joint{i}")),
+                    ..Default::default()
+                })
+                .collect(),
+        };
+        let mut robot = Vec::new();
+        scene_update::robot(scene).encode(&mut robot).map_err(|e| std::io::Error::other(e.to_string()))?;
+        Ok(FrameEncoder { robot, robot_due: true, tf, targets: joints.clone(), joints, buf: Vec::with_capacity(4096), base_body: scene.base_body })
+    }
+
+    /// Send the robot's geometry again with the next frame (a viewer that joined late).
+    pub fn resend_robot(&mut self) {
+        self.robot_due = true;
+    }
+
+    fn proto<E: From<std::io::Error>>(&mut self, topic: Topic, ns: u64, msg: &impl Encode, put: &mut impl FnMut(Topic, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
+        self.buf.clear();
+        msg.encode(&mut self.buf).map_err(|e| std::io::Error::other(e.to_string()))?;
+        put(topic, ns, &self.buf)
+    }
+
+    fn json<E: From<std::io::Error>>(&mut self, topic: Topic, ns: u64, msg: &impl Serialize, put: &mut impl FnMut(Topic, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(std::io::Error::other)?;
+        put(topic, ns, &self.buf)
+    }
+
+    /// Frame `f`'s messages, each handed to `put` (topic, log time in ns, payload).
+    pub fn frame<E: From<std::io::Error>>(&mut self, f: &Frame<'_>, put: &mut impl FnMut(Topic, u64, &[u8]) -> std::result::Result<(), E>) -> std::result::Result<(), E> {
+        let ns = to_nanos(f.t);
+        let ts = Some(stamp(ns));
+        if self.robot_due {
+            self.robot_due = false;
+            put(Topic::Robot, ns, &self.robot)?;
+        }
+        let mut tf = std::mem::take(&mut self.tf);
+        for (i, tr) in tf.transforms.iter_mut().enumerate() {
+            let b = i + 1;
+            let (Some(p), Some(q)) = (f.body_pos.get(b), f.body_quat.get(b)) else { continue };
+            tr.timestamp = ts;
+            tr.translation = Some(Vector3 { x: p[0], y: p[1], z: p[2] });
+            tr.rotation = Some(Quaternion { w: q[0], x: q[1], y: q[2], z: q[3] });
+        }
+        let r = self.proto(Topic::Tf, ns, &tf, put);
+        self.tf = tf;
+        r?;
+
+        let mut js = std::mem::take(&mut self.joints);
+        js.timestamp = ts;
+        for (i, j) in js.joints.iter_mut().enumerate() {
+            j.position = Some(f.q[i]);
+            j.velocity = Some(f.qd[i]);
+            j.effort = Some(f.tau[i]);
+        }
+        let r = self.proto(Topic::JointStates, ns, &js, put);
+        self.joints = js;
+        r?;
+        let mut js = std::mem::take(&mut self.targets);
+        js.timestamp = ts;
+        for (i, j) in js.joints.iter_mut().enumerate() {
+            j.position = Some(f.q_des[i]);
+        }
+        let r = self.proto(Topic::JointTargets, ns, &js, put);
+        self.targets = js;
+        r?;
+
+        let contacts = scene_update::contacts(&f.feet, ts);
+        self.proto(Topic::Contacts, ns, &contacts, put)?;
+
+        let cpg = CpgMsg {
+            t: f.t,
+            phases: f.phases,
+            phase_diffs: f.phase_diffs,
+            target_diffs: f.target_diffs,
+            osc: f.osc,
+            omega1: f.omega1,
+            gait: f.gait.name().into(),
+            feedback: f.feedback,
+            measured_phase: f.measured_phase.map(|p| Some(p).filter(|p| p.is_finite())),
+        };
+        self.json(Topic::Cpg, ns, &cpg, put)?;
+        let feet = FeetMsg { feet: f.feet.iter().zip(LEGS).map(|(ft, leg)| FootMsg { leg: leg.into(), contact: ft.contact, pos: ft.pos, force: ft.force }).collect() };
+        self.json(Topic::Feet, ns, &feet, put)?;
+        let b = self.base_body;
+        let base = BaseMsg {
+            forward_speed: f.forward_speed,
+            lateral_speed: f.lateral_speed,
+            yaw_rate: f.yaw_rate,
+            cmd: f.cmd[0].is_finite().then_some(f.cmd),
+            push_force: f.push_force,
+            position: f.body_pos.get(b).copied().unwrap_or_default(),
+            orientation: f.body_quat.get(b).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]),
+        };
+        self.json(Topic::Base, ns, &base, put)
+    }
+}
+
+struct Open {
+    w: McapWriter,
+    /// Channel ids in [`Topic`] order.
+    ch: [u16; 8],
+    seq: u32,
+    last_flush_t: f64,
+    enc: FrameEncoder,
 }
 
 /// The MCAP [`Recorder`]. Opens `.NAME.partial` in `begin`, renames it to NAME in `finish`.
@@ -314,159 +474,26 @@ impl McapRecorder {
             w.write_metadata(&::mcap::records::Metadata { name: name.into(), metadata: m })?;
         }
 
-        let ch = Channels {
-            tf: proto_channel::<FrameTransforms>(&mut w, TOPIC_TF)?,
-            robot: proto_channel::<SceneUpdate>(&mut w, TOPIC_ROBOT)?,
-            contacts: proto_channel::<SceneUpdate>(&mut w, TOPIC_CONTACTS)?,
-            joints: proto_channel::<JointStates>(&mut w, TOPIC_JOINT_STATES)?,
-            targets: proto_channel::<JointStates>(&mut w, TOPIC_JOINT_TARGETS)?,
-            cpg: json_channel(&mut w, TOPIC_CPG, "quadcpg.CpgState", &json_schema::<CpgMsg>())?,
-            feet: json_channel(&mut w, TOPIC_FEET, "quadcpg.FeetState", &json_schema::<FeetMsg>())?,
-            base: json_channel(&mut w, TOPIC_BASE, "quadcpg.BaseState", &json_schema::<BaseMsg>())?,
-        };
+        let mut ch = [0u16; 8];
+        for (i, d) in channel_defs()?.iter().enumerate() {
+            let id = w.add_schema(&d.schema_name, &d.schema_encoding, &d.schema)?;
+            ch[i] = w.add_channel(id, d.topic, &d.message_encoding, &BTreeMap::new())?;
+        }
         w.flush()?;
-
-        let tf = FrameTransforms {
-            transforms: scene
-                .bodies
-                .iter()
-                .skip(1)
-                .map(|b| FrameTransform {
-                    timestamp: None,
-                    parent_frame_id: WORLD_FRAME.into(),
-                    child_frame_id: b.name.clone(),
-                    translation: Some(Vector3::default()),
-                    rotation: Some(Quaternion { w: 1.0, ..Default::default() }),
-                })
-                .collect(),
-        };
-        let joints = JointStates {
-            timestamp: None,
-            joints: (0..12)
-                .map(|i| JointState {
-                    name: scene.joint_names.get(i).cloned().unwrap_or_else(|| format!("joint{i}")),
-                    ..Default::default()
-                })
-                .collect(),
-        };
-        let mut robot = Vec::new();
-        scene_update::robot(scene).encode(&mut robot).map_err(|e| std::io::Error::other(e.to_string()))?;
-        Ok(Open {
-            w,
-            ch,
-            seq: 0,
-            last_flush_t: 0.0,
-            robot: Some(robot),
-            tf,
-            targets: joints.clone(),
-            joints,
-            buf: Vec::with_capacity(4096),
-            base_body: scene.base_body,
-        })
+        Ok(Open { w, ch, seq: 0, last_flush_t: 0.0, enc: FrameEncoder::new(scene)? })
     }
 }
 
 type McapWriter = ::mcap::Writer<BufWriter<File>>;
 
-/// A protobuf channel with `T`'s well-known Foxglove schema embedded.
-fn proto_channel<T: Encode>(w: &mut McapWriter, topic: &str) -> std::result::Result<u16, ::mcap::McapError> {
-    let schema = T::get_schema().ok_or_else(|| std::io::Error::other(format!("no schema for {topic}")))?;
-    let id = w.add_schema(&schema.name, &schema.encoding, &schema.data)?;
-    w.add_channel(id, topic, &T::get_message_encoding(), &BTreeMap::new())
-}
-
-/// A JSON channel with its JSON schema embedded.
-fn json_channel(w: &mut McapWriter, topic: &str, name: &str, schema: &str) -> std::result::Result<u16, ::mcap::McapError> {
-    let id = w.add_schema(name, "jsonschema", schema.as_bytes())?;
-    w.add_channel(id, topic, "json", &BTreeMap::new())
-}
-
 impl Open {
-    fn put(&mut self, channel: u16, ns: u64) -> std::result::Result<(), ::mcap::McapError> {
-        self.seq += 1;
-        let header = ::mcap::records::MessageHeader { channel_id: channel, sequence: self.seq, log_time: ns, publish_time: ns };
-        self.w.write_to_known_channel(&header, &self.buf)
-    }
-
-    fn proto(&mut self, channel: u16, ns: u64, msg: &impl Encode) -> std::result::Result<(), ::mcap::McapError> {
-        self.buf.clear();
-        msg.encode(&mut self.buf).map_err(|e| std::io::Error::other(e.to_string()))?;
-        self.put(channel, ns)
-    }
-
-    fn json(&mut self, channel: u16, ns: u64, msg: &impl Serialize) -> std::result::Result<(), ::mcap::McapError> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(std::io::Error::other)?;
-        self.put(channel, ns)
-    }
-
     fn frame(&mut self, f: &Frame<'_>) -> std::result::Result<(), ::mcap::McapError> {
-        let ns = to_nanos(f.t);
-        let ts = Some(stamp(ns));
-        if let Some(robot) = self.robot.take() {
-            self.buf = robot;
-            self.put(self.ch.robot, ns)?;
-        }
-        let mut tf = std::mem::take(&mut self.tf);
-        for (i, tr) in tf.transforms.iter_mut().enumerate() {
-            let b = i + 1;
-            let (Some(p), Some(q)) = (f.body_pos.get(b), f.body_quat.get(b)) else { continue };
-            tr.timestamp = ts;
-            tr.translation = Some(Vector3 { x: p[0], y: p[1], z: p[2] });
-            tr.rotation = Some(Quaternion { w: q[0], x: q[1], y: q[2], z: q[3] });
-        }
-        let r = self.proto(self.ch.tf, ns, &tf);
-        self.tf = tf;
-        r?;
-
-        let mut js = std::mem::take(&mut self.joints);
-        js.timestamp = ts;
-        for (i, j) in js.joints.iter_mut().enumerate() {
-            j.position = Some(f.q[i]);
-            j.velocity = Some(f.qd[i]);
-            j.effort = Some(f.tau[i]);
-        }
-        let r = self.proto(self.ch.joints, ns, &js);
-        self.joints = js;
-        r?;
-        let mut js = std::mem::take(&mut self.targets);
-        js.timestamp = ts;
-        for (i, j) in js.joints.iter_mut().enumerate() {
-            j.position = Some(f.q_des[i]);
-        }
-        let r = self.proto(self.ch.targets, ns, &js);
-        self.targets = js;
-        r?;
-
-        let contacts = scene_update::contacts(&f.feet, ts);
-        self.proto(self.ch.contacts, ns, &contacts)?;
-
-        let cpg = CpgMsg {
-            t: f.t,
-            phases: f.phases,
-            phase_diffs: f.phase_diffs,
-            target_diffs: f.target_diffs,
-            osc: f.osc,
-            omega1: f.omega1,
-            gait: f.gait.name().into(),
-            feedback: f.feedback,
-            measured_phase: f.measured_phase.map(|p| Some(p).filter(|p| p.is_finite())),
-        };
-        self.json(self.ch.cpg, ns, &cpg)?;
-        let feet = FeetMsg { feet: f.feet.iter().zip(LEGS).map(|(ft, leg)| FootMsg { leg: leg.into(), contact: ft.contact, pos: ft.pos, force: ft.force }).collect() };
-        self.json(self.ch.feet, ns, &feet)?;
-        let b = self.base_body;
-        let base = BaseMsg {
-            forward_speed: f.forward_speed,
-            lateral_speed: f.lateral_speed,
-            yaw_rate: f.yaw_rate,
-            cmd: f.cmd[0].is_finite().then_some(f.cmd),
-            push_force: f.push_force,
-            position: f.body_pos.get(b).copied().unwrap_or_default(),
-            orientation: f.body_quat.get(b).copied().unwrap_or([1.0, 0.0, 0.0, 0.0]),
-        };
-        self.json(self.ch.base, ns, &base)?;
-
+        let (w, ch, seq) = (&mut self.w, &self.ch, &mut self.seq);
+        self.enc.frame(f, &mut |topic: Topic, ns: u64, data: &[u8]| {
+            *seq += 1;
+            let header = ::mcap::records::MessageHeader { channel_id: ch[topic as usize], sequence: *seq, log_time: ns, publish_time: ns };
+            w.write_to_known_channel(&header, data)
+        })?;
         // End the chunk at least every FLUSH_INTERVAL_S of sim time: what a kill can lose.
         if f.t - self.last_flush_t >= FLUSH_INTERVAL_S - 1e-9 {
             self.w.flush()?;

@@ -6,6 +6,8 @@
 //! files are finalized with what was recorded. Recorders never touch MuJoCo.
 
 pub mod mcap;
+#[cfg(feature = "live")]
+pub mod live;
 pub mod memory;
 pub mod output;
 #[cfg(feature = "rerun")]

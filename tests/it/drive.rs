@@ -167,3 +167,132 @@ fn a_drive_in_a_terminal_restores_it() {
     let s = json(&s);
     assert!((s["duration_s"].as_f64().unwrap() - r.last().unwrap().0).abs() < 1e-9);
 }
+
+/// A Foxglove WebSocket client on 127.0.0.1 (the `foxglove.sdk.v1` protocol): it subscribes to
+/// `/base` and receives it at the recording rate (50 Hz of sim time, paced to the wall clock),
+/// publishes a malformed message (reported once, ignored) and then a Twist with angular
+/// z = 0.5, and sees the measured yaw rate (the `/base` messages' own, averaged over a second)
+/// within 10 % of it within 5 s; a second client connects and leaves without disturbing the run;
+/// SIGINT ends the drive with its files complete and the command in its timeline. A port in use
+/// is one line and exit 2.
+#[test]
+fn a_foxglove_client_watches_and_drives_a_run() {
+    use std::io::{BufRead, BufReader};
+    use tungstenite::client::IntoClientRequest;
+    use tungstenite::Message;
+    let d = scratch("foxglove");
+    let (tl, s) = (d.join("t.csv"), d.join("s.json"));
+    let mut child = Command::new(BIN)
+        .args(["drive", "--no-record", "--foxglove", "127.0.0.1:0", "--timeline"])
+        .arg(&tl)
+        .arg("--summary-json")
+        .arg(&s)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut url = String::new();
+    let mut line = String::new();
+    while url.is_empty() {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "the drive ended before its server started");
+        if let Some(rest) = line.split("Foxglove live at ").nth(1) {
+            url = rest.split_whitespace().next().unwrap().to_string();
+        }
+    }
+    // The rest of stderr, for the end.
+    let rest = std::thread::spawn(move || {
+        let mut all = String::new();
+        let _ = std::io::Read::read_to_string(&mut err, &mut all);
+        all
+    });
+    let connect = || {
+        let mut req = url.as_str().into_client_request().unwrap();
+        req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        let (ws, _) = tungstenite::connect(req).unwrap();
+        ws
+    };
+    let mut ws = connect();
+    if let tungstenite::stream::MaybeTlsStream::Plain(t) = ws.get_ref() {
+        t.set_read_timeout(Some(std::time::Duration::from_secs(10))).unwrap();
+    }
+    // The advertised channels: /base's id.
+    let mut base = None;
+    while base.is_none() {
+        if let Message::Text(t) = ws.read().unwrap() {
+            let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+            if v["op"] == "advertise" {
+                for c in v["channels"].as_array().unwrap() {
+                    if c["topic"] == "/base" {
+                        assert_eq!(c["schemaName"], "quadcpg.BaseState");
+                        base = c["id"].as_u64();
+                    }
+                }
+            }
+        }
+    }
+    ws.send(Message::text(serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": base.unwrap()}]}).to_string())).unwrap();
+    // (wall s, sim s, yaw rate) of each /base message.
+    let t0 = std::time::Instant::now();
+    let mut got: Vec<(f64, f64, f64)> = Vec::new();
+    let read_for = |ws: &mut tungstenite::WebSocket<_>, secs: f64, got: &mut Vec<(f64, f64, f64)>| {
+        let start = t0.elapsed().as_secs_f64();
+        while t0.elapsed().as_secs_f64() - start < secs {
+            if let Message::Binary(b) = ws.read().unwrap() {
+                // opcode 1, subscription id (u32 LE), log time (u64 LE ns), payload.
+                if b[0] == 1 && u32::from_le_bytes(b[1..5].try_into().unwrap()) == 7 {
+                    let ns = u64::from_le_bytes(b[5..13].try_into().unwrap());
+                    let v: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
+                    got.push((t0.elapsed().as_secs_f64(), ns as f64 * 1e-9, v["yaw_rate"].as_f64().unwrap()));
+                }
+            }
+        }
+    };
+    read_for(&mut ws, 3.0, &mut got);
+    let (w, t) = (got.last().unwrap().0 - got[0].0, got.last().unwrap().1 - got[0].1);
+    let rate = (got.len() - 1) as f64 / w;
+    assert!((rate - 50.0).abs() < 10.0, "{rate} messages/s over {w} s");
+    assert!((t - w).abs() < 0.3, "sim {t} s against wall {w} s: not real time");
+    // A second client comes and goes.
+    drop(connect());
+    // Publish: a malformed message, then the Twist.
+    ws.send(Message::text(serde_json::json!({"op": "advertise", "channels": [{"id": 3, "topic": "/cmd_vel", "encoding": "json", "schemaName": "geometry_msgs/Twist"}]}).to_string())).unwrap();
+    let publish = |ws: &mut tungstenite::WebSocket<_>, payload: &[u8]| {
+        let mut m = vec![1u8];
+        m.extend_from_slice(&3u32.to_le_bytes());
+        m.extend_from_slice(payload);
+        ws.send(Message::binary(m)).unwrap();
+    };
+    publish(&mut ws, b"{\"linear\": 1");
+    publish(&mut ws, b"{\"linear\": \"x\"}");
+    publish(&mut ws, br#"{"linear":{"x":0,"y":0,"z":0},"angular":{"x":0,"y":0,"z":0.5}}"#);
+    let sent = t0.elapsed().as_secs_f64();
+    got.clear();
+    read_for(&mut ws, 5.0, &mut got);
+    // The yaw rate's mean over the last second of the five.
+    let last: Vec<f64> = got.iter().filter(|g| g.0 > sent + 4.0).map(|g| g.2).collect();
+    let mean = last.iter().sum::<f64>() / last.len() as f64;
+    eprintln!("foxglove: /base at {rate:.1} messages/s; yaw rate {mean:.3} rad/s 4-5 s after the Twist (0.5)");
+    assert!((mean - 0.5).abs() <= 0.05, "yaw rate {mean} rad/s over {} messages, 4-5 s after the command", last.len());
+    drop(ws);
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    assert!(child.wait().unwrap().success());
+    let stderr = rest.join().unwrap();
+    assert_eq!(stderr.matches("malformed /cmd_vel").count(), 1, "{stderr}");
+    let text = std::fs::read_to_string(&tl).unwrap();
+    let r = rows(&text);
+    assert!(r.iter().any(|row| row.1 == [0.0, 0.0, 0.5]), "{text}");
+    assert_eq!(r.last().unwrap().3, "end");
+    assert!(json(&s)["duration_s"].as_f64().unwrap() > 8.0);
+
+    // A port in use: one line, exit 2.
+    let busy = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = busy.local_addr().unwrap().port();
+    let out = Command::new(BIN).args(["drive", "--no-record", "--foxglove", &format!("127.0.0.1:{port}")]).stdin(Stdio::null()).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert!(e.contains(&format!("--foxglove: cannot listen on 127.0.0.1:{port}")), "{e}");
+}

@@ -105,6 +105,11 @@ pub struct DriveArgs {
     /// Write the drive's command timeline here [default: next to the recording, NAME.timeline.csv].
     #[arg(long, value_name = "PATH")]
     pub timeline: Option<PathBuf>,
+    /// Serve the run live to Foxglove (WebSocket) at ADDR [default: 127.0.0.1:8765]: the
+    /// recording's channels, and /cmd_vel (geometry_msgs/Twist, JSON) and the parameter `gait`
+    /// to drive it (with --foxglove, no terminal is needed).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
     /// Read the keys from a file instead of the terminal: one `T KEY` per line (sim time in s;
     /// w a s d q e up down left right space 1-8 p r esc).
     #[arg(long, value_name = "PATH")]
@@ -254,6 +259,8 @@ impl Driver {
 
 /// Where keys come from: the terminal (a reader thread) or a key file (by sim time).
 enum KeySource {
+    /// No keyboard (a drive from Foxglove alone).
+    None,
     Terminal(mpsc::Receiver<Key>),
     Script { keys: Vec<(f64, Key)>, next: usize },
 }
@@ -291,11 +298,34 @@ struct Input {
     ended: bool,
     status: Status,
     last_verdict: Option<Instant>,
+    /// What Foxglove clients ask (`--foxglove`).
+    inbox: Option<Arc<dyn Inbox>>,
+}
+
+/// A live server's requests, as the drive reads them.
+pub trait Inbox {
+    fn pop(&self) -> Option<LiveEvent>;
+    fn set_gait(&self, g: Gait);
+    fn take_warnings(&self) -> Vec<String>;
+}
+
+#[cfg(feature = "live")]
+impl Inbox for quadcpg::record::live::Inbox {
+    fn pop(&self) -> Option<LiveEvent> {
+        quadcpg::record::live::Inbox::pop(self)
+    }
+    fn set_gait(&self, g: Gait) {
+        quadcpg::record::live::Inbox::set_gait(self, g)
+    }
+    fn take_warnings(&self) -> Vec<String> {
+        quadcpg::record::live::Inbox::take_warnings(self)
+    }
 }
 
 impl Input {
     fn next_key(&mut self, t: f64) -> Option<Key> {
         match &mut self.source {
+            KeySource::None => None,
             KeySource::Terminal(rx) => rx.try_recv().ok(),
             KeySource::Script { keys, next } => {
                 let k = keys.get(*next).filter(|(tk, _)| *tk <= t)?.1;
@@ -328,10 +358,32 @@ impl LiveInput for Input {
                 Outcome::Nothing => {}
             }
         }
+        // Then what the live clients asked (the keyboard's state follows it).
+        while let Some(ev) = self.inbox.as_ref().and_then(|i| i.pop()) {
+            match ev {
+                LiveEvent::Command(c) if c != self.driver.cmd => {
+                    self.driver.cmd = c;
+                    return Some(ev);
+                }
+                LiveEvent::Gait(g) if g != self.driver.gait => {
+                    self.driver.gait = g;
+                    return Some(ev);
+                }
+                _ => {}
+            }
+        }
         None
     }
 
     fn wants_summary(&mut self) -> bool {
+        if let Some(i) = &self.inbox {
+            i.set_gait(self.driver.gait);
+            for w in i.take_warnings() {
+                // The terminal may be in raw mode: lines end with CR LF.
+                let mut err = std::io::stderr().lock();
+                let _ = write!(err, "\r\x1b[2Kquadcpg: warning: {w}\r\n");
+            }
+        }
         let due = self.last_verdict.is_none_or(|w| w.elapsed().as_secs_f64() >= VERDICT_PERIOD_S);
         if due {
             self.last_verdict = Some(Instant::now());
@@ -518,6 +570,12 @@ impl DriveArgs {
                 i += if inline { 1 } else { 2 };
                 continue;
             }
+            if name == "--foxglove" {
+                // Its address is optional.
+                let value_follows = !inline && a.get(i + 1).is_some_and(|v| !v.starts_with('-'));
+                i += if value_follows { 2 } else { 1 };
+                continue;
+            }
             if ["--spawn", "--no-record", "--force", "-f", "--viewer-output", "--log-wall-time", "--rrd-no-footer"].contains(&name) {
                 i += 1;
                 continue;
@@ -536,9 +594,11 @@ pub fn execute(args: &DriveArgs) -> Result<()> {
     let signal = super::stop_flag();
     let _ = signal_hook::flag::register(signal_hook::consts::SIGHUP, Arc::clone(&signal));
     let script = args.keys.as_deref().map(read_keys).transpose()?;
-    if script.is_none() && !std::io::stdin().is_terminal() {
-        return Err(Error::input("drive reads its keys from a terminal, and standard input is not one (give --keys FILE to read them from a file)"));
+    let keyboard = script.is_none() && std::io::stdin().is_terminal();
+    if script.is_none() && !keyboard && args.foxglove.is_none() {
+        return Err(Error::input("drive reads its keys from a terminal, and standard input is not one (give --keys FILE to read them from a file, or --foxglove to drive it from Foxglove)"));
     }
+    let server = start_foxglove(args)?;
     if !(args.push_dv.is_finite() && (0.0..=10.0).contains(&args.push_dv)) {
         return Err(Error::input(format!("--push-dv must be in [0, 10] m/s, got {}", args.push_dv)));
     }
@@ -546,7 +606,7 @@ pub fn execute(args: &DriveArgs) -> Result<()> {
     if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
         return Err(Error::input(format!("--rate must be in (0, 1000] × real time, got {rate}")));
     }
-    let tty = script.is_none();
+    let tty = keyboard;
     let mut rx = None;
     let mut raw = None;
     if tty {
@@ -557,13 +617,12 @@ pub fn execute(args: &DriveArgs) -> Result<()> {
     loop {
         let source = match (&script, tty) {
             (Some(k), _) => KeySource::Script { keys: k.clone(), next: 0 },
-            (None, _) => {
-                // One reader for the whole drive (its keys go to the run in force).
-                KeySource::Terminal(rx.take().unwrap_or_else(spawn_key_reader))
-            }
+            // One reader for the whole drive (its keys go to the run in force).
+            (None, true) => KeySource::Terminal(rx.take().unwrap_or_else(spawn_key_reader)),
+            (None, false) => KeySource::None,
         };
         let status = Status { shared: Default::default(), tty, run };
-        let (again, back) = drive_one(args, run, source, Arc::clone(&signal), status, &mut raw)?;
+        let (again, back) = drive_one(args, run, source, Arc::clone(&signal), status, &mut raw, server.as_ref())?;
         if let Some(KeySource::Terminal(r)) = back {
             rx = Some(r);
         }
@@ -577,7 +636,15 @@ pub fn execute(args: &DriveArgs) -> Result<()> {
 }
 
 /// One run of the drive; returns whether a new run is asked for, and the key source back.
-fn drive_one(args: &DriveArgs, run: usize, source: KeySource, signal: Arc<AtomicBool>, status: Status, raw: &mut Option<RawTerminal>) -> Result<(bool, Option<KeySource>)> {
+fn drive_one(
+    args: &DriveArgs,
+    run: usize,
+    source: KeySource,
+    signal: Arc<AtomicBool>,
+    status: Status,
+    raw: &mut Option<RawTerminal>,
+    server: Option<&Server>,
+) -> Result<(bool, Option<KeySource>)> {
     let ra = args.run_args();
     let (rerun, mcap) = (ra.rerun.sinks(), ra.mcap.sink());
     let numbered_opt = |p: &Option<PathBuf>| p.as_deref().map(|p| numbered(p, run));
@@ -631,10 +698,14 @@ fn drive_one(args: &DriveArgs, run: usize, source: KeySource, signal: Arc<Atomic
     if let Some(r) = mcap.recorder(args.force)? {
         recorders.push("mcap", r);
     }
+    let inbox = server.map(|s| {
+        recorders.push("foxglove", s.recorder());
+        s.inbox()
+    });
     if status.tty && raw.is_none() {
         *raw = Some(RawTerminal::enter()?);
     }
-    let mut input = Input { source, driver: Driver::new(args.gait, args.push_dv), signal, reset: false, ended: false, status: status.clone(), last_verdict: None };
+    let mut input = Input { source, driver: Driver::new(args.gait, args.push_dv), signal, reset: false, ended: false, status: status.clone(), last_verdict: None, inbox };
     let mut sim = Sim::new(&prepared.model, prepared.robot.clone(), prepared.plan.clone())?;
     // The drive's own end (Esc, R, a signal) is an event of the timeline: the run loop's stop
     // flag stays down, so that the replay ends where the drive did.
@@ -697,6 +768,63 @@ fn drive_one(args: &DriveArgs, run: usize, source: KeySource, signal: Arc<Atomic
         }
     }
     Ok((restart, back))
+}
+
+/// The Foxglove server of a drive (`--foxglove`), shared by its runs.
+#[cfg(feature = "live")]
+pub struct Server(std::rc::Rc<std::cell::RefCell<quadcpg::record::live::FoxgloveLive>>);
+
+#[cfg(feature = "live")]
+impl Server {
+    fn recorder(&self) -> Box<dyn Recorder> {
+        struct Shared(std::rc::Rc<std::cell::RefCell<quadcpg::record::live::FoxgloveLive>>);
+        impl Recorder for Shared {
+            fn begin(&mut self, scene: &quadcpg::record::Scene, meta: &quadcpg::record::RunMeta) -> Result<()> {
+                self.0.borrow_mut().begin(scene, meta)
+            }
+            fn record(&mut self, f: &Frame<'_>) -> Result<()> {
+                self.0.borrow_mut().record(f)
+            }
+        }
+        Box::new(Shared(self.0.clone()))
+    }
+
+    fn inbox(&self) -> Arc<dyn Inbox> {
+        self.0.borrow().inbox()
+    }
+}
+
+#[cfg(feature = "live")]
+fn start_foxglove(args: &DriveArgs) -> Result<Option<Server>> {
+    let Some(addr) = &args.foxglove else { return Ok(None) };
+    let live = quadcpg::record::live::FoxgloveLive::start(addr, true, args.gait)?;
+    eprintln!(
+        "quadcpg: Foxglove live at {} (Foxglove: Open connection → Foxglove WebSocket); /cmd_vel (geometry_msgs/Twist, JSON) and the parameter `gait` drive it",
+        live.url()
+    );
+    Ok(Some(Server(std::rc::Rc::new(std::cell::RefCell::new(live)))))
+}
+
+/// No server without the live feature: no value of this type exists.
+#[cfg(not(feature = "live"))]
+pub enum Server {}
+
+#[cfg(not(feature = "live"))]
+impl Server {
+    fn recorder(&self) -> Box<dyn Recorder> {
+        match *self {}
+    }
+    fn inbox(&self) -> Arc<dyn Inbox> {
+        match *self {}
+    }
+}
+
+#[cfg(not(feature = "live"))]
+fn start_foxglove(args: &DriveArgs) -> Result<Option<Server>> {
+    match &args.foxglove {
+        None => Ok(None),
+        Some(_) => Err(Error::input("--foxglove: this build has no Foxglove server (built without the `live` feature)")),
+    }
 }
 
 #[cfg(test)]
