@@ -173,8 +173,8 @@ fn a_drive_in_a_terminal_restores_it() {
 /// publishes a malformed message (reported once, ignored) and then a Twist with angular
 /// z = 0.5, and sees the measured yaw rate (the `/base` messages' own, averaged over a second)
 /// within 10 % of it within 5 s; a second client connects and leaves without disturbing the run;
-/// SIGINT ends the drive with its files complete and the command in its timeline. A port in use
-/// is one line and exit 2.
+/// setting the parameter `gait` changes the gait; SIGINT ends the drive with its files complete
+/// and the command and the gait in its timeline. A port in use is one line and exit 2.
 #[test]
 fn a_foxglove_client_watches_and_drives_a_run() {
     use std::io::{BufRead, BufReader};
@@ -276,6 +276,10 @@ fn a_foxglove_client_watches_and_drives_a_run() {
     let mean = last.iter().sum::<f64>() / last.len() as f64;
     eprintln!("foxglove: /base at {rate:.1} messages/s; yaw rate {mean:.3} rad/s 4-5 s after the Twist (0.5)");
     assert!((mean - 0.5).abs() <= 0.05, "yaw rate {mean} rad/s over {} messages, 4-5 s after the command", last.len());
+    // The gait parameter: the walk.
+    ws.send(Message::text(serde_json::json!({"op": "setParameters", "parameters": [{"name": "gait", "value": "walk"}], "id": "g"}).to_string())).unwrap();
+    got.clear();
+    read_for(&mut ws, 1.0, &mut got);
     drop(ws);
     let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
     assert!(child.wait().unwrap().success());
@@ -284,6 +288,7 @@ fn a_foxglove_client_watches_and_drives_a_run() {
     let text = std::fs::read_to_string(&tl).unwrap();
     let r = rows(&text);
     assert!(r.iter().any(|row| row.1 == [0.0, 0.0, 0.5]), "{text}");
+    assert!(r.iter().any(|row| row.2 == "walk" && row.1 == [0.0, 0.0, 0.5]), "the gait parameter: {text}");
     assert_eq!(r.last().unwrap().3, "end");
     assert!(json(&s)["duration_s"].as_f64().unwrap() > 8.0);
 
@@ -295,4 +300,16 @@ fn a_foxglove_client_watches_and_drives_a_run() {
     assert_eq!(out.status.code(), Some(2), "{e}");
     assert_eq!(e.lines().count(), 1, "{e}");
     assert!(e.contains(&format!("--foxglove: cannot listen on 127.0.0.1:{port}")), "{e}");
+}
+
+/// Pacing is for runs and drives: the batch commands refuse `--realtime` (one line, exit 2).
+#[test]
+fn batch_commands_refuse_realtime() {
+    for cmd in [vec!["sweep", "--gait", "trot", "--omega1", "10:12:1"], vec!["robustness"]] {
+        let out = Command::new(BIN).args(&cmd).arg("--realtime").output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{cmd:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("--realtime"), "{err}");
+    }
 }
