@@ -38,6 +38,8 @@ enum Command {
     Robustness(commands::robustness::RobustnessArgs),
     /// Each gait's cost of transport against speed, the cheapest gait per speed, and where they cross.
     Map(commands::map::MapArgs),
+    /// A gait's cheapest form at one speed: CMA-ES over its parameters, reported on held-out seeds.
+    Optimize(commands::optimize::OptimizeArgs),
     /// Join the JSONL parts of a sharded sweep into the CSV of the whole sweep.
     Merge(commands::merge::MergeArgs),
     /// One run from a JSON specification (file or -), one JSON line of its summary out.
@@ -93,6 +95,7 @@ fn main() {
         Command::Tune(args) => commands::tune::execute(args),
         Command::Robustness(args) => commands::robustness::execute(args),
         Command::Map(args) => commands::map::execute(args),
+        Command::Optimize(args) => commands::optimize::execute(args),
         Command::Merge(args) => commands::merge::execute(args),
         Command::Eval(args) => commands::eval::execute(args),
         Command::Replay(args) => commands::mcap_tools::execute_replay(args),

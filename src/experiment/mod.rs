@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod map;
+pub mod optimize;
 pub mod plot;
 pub mod robustness;
 pub mod shard;

@@ -9,6 +9,7 @@ mod energy;
 mod env;
 mod gate;
 mod mcap;
+mod optimize;
 mod pd_ik;
 mod reliability;
 mod rerun;

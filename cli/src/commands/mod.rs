@@ -80,6 +80,7 @@ pub mod map;
 pub mod mcap_tools;
 pub mod pace;
 pub mod merge;
+pub mod optimize;
 pub mod robot;
 pub mod robustness;
 pub mod run;

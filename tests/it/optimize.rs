@@ -1,0 +1,123 @@
+//! `quadcpg optimize`: the penalized objective in closed form, the search deterministic for its
+//! seed and resumable from its log (the same winner, no run repeated), the winner's
+//! configuration reproducing its figures through `run --config`, and bad input refused.
+
+use quadcpg::experiment::optimize::{default_space, optimize, with_params, OptimizeSpec};
+use quadcpg::RunSpec;
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+
+const BIN: &str = env!("CARGO_BIN_EXE_quadcpg");
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("quadcpg-optimize-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn small(log: Option<std::path::PathBuf>) -> OptimizeSpec {
+    OptimizeSpec {
+        run: RunSpec { gait: quadcpg::Gait::Trot, duration: Some(4.0), ..RunSpec::default() },
+        speed: 0.5,
+        search_seeds: vec![1],
+        report_seeds: vec![7],
+        generations: 2,
+        population: Some(4),
+        sigma: 0.2,
+        seed: 3,
+        jobs: Some(2),
+        log,
+    }
+}
+
+/// Two searches from the same seed give the same winner bit for bit; a third with the first's
+/// log runs nothing and gives it again; the winner is inside the space, and its parameters set
+/// in a run's config give the search's figure on a search seed.
+#[test]
+fn the_search_is_deterministic_and_resumable() {
+    let d = scratch("resume");
+    let log = d.join("trials.jsonl");
+    let stop = AtomicBool::new(false);
+    let space = default_space(&RunSpec { speed: Some(0.5), ..small(None).run }).unwrap();
+    let a = optimize(&small(Some(log.clone())), &space, &stop, &()).unwrap();
+    let lines = std::fs::read_to_string(&log).unwrap().lines().count();
+    assert_eq!(a.trials_run, lines);
+    assert_eq!(a.trials_run, 2 * 4, "2 generations of 4");
+    let b = optimize(&small(None), &space, &stop, &()).unwrap();
+    assert_eq!(serde_json::to_value(&a.params).unwrap(), serde_json::to_value(&b.params).unwrap());
+    assert_eq!(a.objective.to_bits(), b.objective.to_bits());
+    let c = optimize(&small(Some(log.clone())), &space, &stop, &()).unwrap();
+    assert_eq!((c.trials_run, c.trials_replayed), (0, 8));
+    assert_eq!(serde_json::to_value(&a.params).unwrap(), serde_json::to_value(&c.params).unwrap());
+    for p in &space {
+        let v = a.params[&p.key];
+        assert!(v >= p.lo && v <= p.hi, "{} = {v} outside {}-{}", p.key, p.lo, p.hi);
+    }
+    // The winner's figure on the search seed is a run with its parameters.
+    let values: Vec<f64> = space.iter().map(|p| a.params[&p.key]).collect();
+    let run = with_params(&RunSpec { seed: Some(1), speed: Some(0.5), ..small(None).run }, &space, &values).unwrap();
+    let (s, _) = quadcpg::prepare(&run).unwrap().simulate(&mut (), &stop).unwrap();
+    assert_eq!(s.metrics.cost_of_transport, a.search.cost_of_transport);
+    assert_eq!(a.search.per_seed[0].seed, 1);
+    assert_eq!(a.report.per_seed[0].seed, 7);
+}
+
+/// The objective: the cost of transport when the run is good; a fall, a failed verdict and a
+/// missed speed each add their penalty (from the summary's own fields).
+#[test]
+fn the_objective_penalizes_falls_verdicts_and_missed_speed() {
+    let stop = AtomicBool::new(false);
+    let p = quadcpg::prepare(&RunSpec { gait: quadcpg::Gait::Trot, duration: Some(6.0), speed: Some(0.5), ..RunSpec::default() }).unwrap();
+    let (mut s, _) = p.simulate(&mut (), &stop).unwrap();
+    use quadcpg::experiment::optimize::objective;
+    s.gait_ok = true;
+    s.metrics.fell = false;
+    s.metrics.cost_of_transport = Some(0.7);
+    s.metrics.mean_forward_speed_mps = 0.5;
+    assert_eq!(objective(&s, 0.5), 0.7);
+    s.metrics.mean_forward_speed_mps = 0.4; // 20 % slow: 15 % beyond the 5 % allowed
+    assert!((objective(&s, 0.5) - (0.7 + 20.0 * 0.15)).abs() < 1e-12);
+    s.metrics.mean_forward_speed_mps = 0.5;
+    s.gait_ok = false;
+    assert_eq!(objective(&s, 0.5), 10.7);
+    s.metrics.fell = true;
+    s.metrics.fell_at_s = Some(s.duration_s / 2.0);
+    assert!((objective(&s, 0.5) - (10.7 + 100.0 + 5.0)).abs() < 1e-9);
+}
+
+/// The command line: `--save` writes a configuration that `run --config` takes, and whose run
+/// on a report seed gives the reported cost of transport; report seeds that are search seeds,
+/// and no --speed, are refused.
+#[test]
+fn the_saved_configuration_reproduces_the_report() {
+    let d = scratch("cli");
+    let (cfg, json) = (d.join("best.toml"), d.join("r.json"));
+    let out = Command::new(BIN)
+        .args(["optimize", "--gait", "trot", "--speed", "0.5", "--duration", "4", "--generations", "1", "--population", "3", "--search-seeds", "1", "--report-seeds", "5", "--json", "--save"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for k in ["params", "cost_of_transport", "achieved_speed_mps", "gait_ok"] {
+        assert!(r.get(k).is_some(), "{k} missing: {r}");
+    }
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    assert!(text.contains("[gait]") && text.contains("kp = "), "{text}");
+    let run = Command::new(BIN)
+        .args(["run", "--no-record", "--quiet", "--gait", "trot", "--speed", "0.5", "--duration", "4", "--seed", "5", "--config"])
+        .arg(&cfg)
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(s["cost_of_transport"], r["cost_of_transport"], "the saved configuration's run differs from the report");
+    for bad in [vec!["optimize", "--speed", "0.5", "--search-seeds", "1-3", "--report-seeds", "3-4"], vec!["optimize"]] {
+        let out = Command::new(BIN).args(&bad).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert_eq!(String::from_utf8_lossy(&out.stderr).lines().count(), 1);
+    }
+}
