@@ -66,6 +66,9 @@ pub struct MapRow {
     pub note: String,
     /// The run's mean hip height, m.
     pub mean_hip_height_m: Option<f64>,
+    /// `map --optimize`: the gait's optimized parameters at this speed (config keys).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub params: Option<std::collections::BTreeMap<String, f64>>,
 }
 
 /// The cheapest gait at one speed (`None` when no gait reached it).
@@ -246,6 +249,7 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
                 reached: false,
                 note,
                 mean_hip_height_m: None,
+                params: None,
             },
             Some(r) => {
                 let a = r.mean_forward_speed_mps;
@@ -275,6 +279,7 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
                     reached,
                     note,
                     mean_hip_height_m: r.mean_hip_height_m,
+                    params: None,
                 }
             }
         });

@@ -79,6 +79,8 @@ pub struct SeedFigures {
     pub fell: bool,
     /// Physics diverged.
     pub diverged: bool,
+    /// The run's mean hip height, m (the Froude number's h).
+    pub mean_hip_height_m: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -185,12 +187,13 @@ fn figures(run: &RunSpec, seeds: &[u64], speed: f64, stop: &AtomicBool) -> Resul
                     gait_ok: s.gait_ok && !m.fell,
                     fell: m.fell,
                     diverged: false,
+                    mean_hip_height_m: Some(m.mean_hip_height_m).filter(|h| h.is_finite()),
                 });
             }
             // Diverged: as bad as a fall at the start.
             Err(Error::Physics { .. }) => {
                 obj += 160.0;
-                per.push(SeedFigures { seed, cost_of_transport: None, cost_of_transport_positive: None, achieved_speed_mps: None, gait_ok: false, fell: true, diverged: true });
+                per.push(SeedFigures { seed, cost_of_transport: None, cost_of_transport_positive: None, achieved_speed_mps: None, gait_ok: false, fell: true, diverged: true, mean_hip_height_m: None });
             }
             Err(e) => return Err(e),
         }
@@ -409,4 +412,114 @@ pub fn to_toml(r: &OptimizeReport, command: &str) -> String {
         }
     }
     out
+}
+
+/// `map --optimize`: the budget of each cell's search.
+#[derive(Clone, Debug)]
+pub struct MapBudget {
+    pub search_seeds: Vec<u64>,
+    pub report_seeds: Vec<u64>,
+    pub generations: usize,
+    pub population: Option<usize>,
+    pub sigma: f64,
+    pub seed: u64,
+    /// A folder for each cell's trial log (`GAIT-SPEED.jsonl`): a map started again resumes.
+    pub log_dir: Option<PathBuf>,
+}
+
+/// The energy map from optimized gaits: each gait at each speed in its cheapest form
+/// ([`optimize`], one search per cell, its figures from the report seeds), a row reached when
+/// the winner kept the gait on every report seed, did not fall and went within
+/// [`super::map::REACH_TOLERANCE`] of the speed; then the cheapest gait per speed and where it
+/// changes, as the map has them ([`super::map::cheapest_per_speed`], [`super::map::crossings`]).
+pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &AtomicBool, progress: &dyn Progress) -> Result<super::map::MapReport> {
+    use super::map::{cheapest_per_speed, crossings, MapReport, MapRow, REACH_TOLERANCE};
+    let wall = std::time::Instant::now();
+    let speeds: Vec<f64> =
+        spec.speeds.points(1000).map_err(|e| Error::input(format!("--speeds: {e}")))?.into_iter().map(|v| (v * 1e9).round() / 1e9).collect();
+    if speeds.iter().any(|v| *v <= 0.0) {
+        return Err(Error::input("--speeds: every speed must be > 0 m/s"));
+    }
+    if let Some(d) = &budget.log_dir {
+        std::fs::create_dir_all(d).map_err(|e| Error::io("cannot create the log folder", d, e))?;
+    }
+    struct Quiet<'a>(&'a dyn Progress);
+    impl Progress for Quiet<'_> {
+        fn advance(&self, n: u64) {
+            self.0.advance(n);
+        }
+    }
+    let population = |n: usize| budget.population.unwrap_or(4 + (3.0 * (n as f64).ln()).floor() as usize);
+    let mut rows = Vec::new();
+    let mut total = 0u64;
+    let mut spaces = Vec::new();
+    for g in &spec.gaits {
+        let run = RunSpec { gait: *g, omega1: None, ..spec.run.clone() };
+        let space = default_space(&RunSpec { speed: Some(speeds[0]), ..run.clone() })?;
+        total += (speeds.len() * (budget.generations * population(space.len()) * budget.search_seeds.len() + 2 * budget.report_seeds.len())) as u64;
+        spaces.push((run, space));
+    }
+    progress.start(total);
+    let mut trials = 0;
+    for (run, space) in &spaces {
+        for &v in &speeds {
+            let log = budget.log_dir.as_ref().map(|d| d.join(format!("{}-{v}.jsonl", run.gait)));
+            let o = OptimizeSpec {
+                run: run.clone(),
+                speed: v,
+                search_seeds: budget.search_seeds.clone(),
+                report_seeds: budget.report_seeds.clone(),
+                generations: budget.generations,
+                population: budget.population,
+                sigma: budget.sigma,
+                seed: budget.seed,
+                jobs: spec.jobs,
+                log,
+            };
+            let r = optimize(&o, space, stop, &Quiet(progress))?;
+            if r.interrupted {
+                return Err(Error::runtime("interrupted (a map started again with the same --log-dir resumes)"));
+            }
+            progress.note(&format!(
+                "{} at {v} m/s: cost of transport {} (the preset: {}), {}",
+                run.gait,
+                r.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.3}")),
+                r.baseline.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.3}")),
+                if r.gait_ok { "verdict ok" } else { "verdict NOT ok" }
+            ));
+            trials += (r.trials_run + 2) * o.search_seeds.len().max(o.report_seeds.len());
+            let a = r.achieved_speed_mps;
+            let close = a.is_some_and(|a| ((a - v) / v).abs() <= REACH_TOLERANCE);
+            let reached = r.gait_ok && !r.report.fell && close;
+            let note = if reached {
+                String::new()
+            } else if r.report.fell {
+                "fell on a report seed".into()
+            } else if !r.gait_ok {
+                "the gait's verdict failed on a report seed".into()
+            } else {
+                format!("went {:.3} m/s", a.unwrap_or(f64::NAN))
+            };
+            let hs: Vec<f64> = r.report.per_seed.iter().filter_map(|p| p.mean_hip_height_m).collect();
+            let h = (!hs.is_empty()).then(|| hs.iter().sum::<f64>() / hs.len() as f64);
+            rows.push(MapRow {
+                gait: run.gait,
+                speed_mps: v,
+                omega1: None,
+                achieved_speed_mps: a,
+                cost_of_transport: r.cost_of_transport,
+                cost_of_transport_positive: r.report.cost_of_transport_positive,
+                froude: h.map(|h| v * v / (crate::sim::analysis::G * h)),
+                fell: r.report.fell,
+                gait_ok: r.gait_ok,
+                reached,
+                note,
+                mean_hip_height_m: h,
+                params: Some(r.params.clone()),
+            });
+        }
+    }
+    let cheapest = cheapest_per_speed(&rows, &speeds);
+    let crossings = crossings(&rows, &cheapest);
+    Ok(MapReport { rows, cheapest, crossings, scan: Vec::new(), jobs: super::resolve_jobs(spec.jobs)?, trials, wall_s: wall.elapsed().as_secs_f64() })
 }

@@ -36,6 +36,22 @@ pub struct MapArgs {
     /// Overwrite existing output files.
     #[arg(long)]
     pub force: bool,
+    /// Each gait at each speed in its cheapest form (`quadcpg optimize` per cell, figures from
+    /// the report seeds) instead of its preset along ω₁.
+    #[arg(long)]
+    pub optimize: bool,
+    /// With --optimize: CMA-ES generations per cell.
+    #[arg(long, value_name = "N", default_value_t = 8, requires = "optimize")]
+    pub generations: usize,
+    /// With --optimize: the search's seeds (A-B or a list).
+    #[arg(long, value_name = "SEEDS", default_value = "1-2", requires = "optimize")]
+    pub search_seeds: String,
+    /// With --optimize: the reported figures' seeds, none a search seed.
+    #[arg(long, value_name = "SEEDS", default_value = "101-103", requires = "optimize")]
+    pub report_seeds: String,
+    /// With --optimize: a folder for each cell's trial log (a map started again resumes).
+    #[arg(long, value_name = "DIR", requires = "optimize")]
+    pub log_dir: Option<PathBuf>,
     #[command(flatten)]
     pub models: super::ModelFlags,
     #[command(flatten)]
@@ -77,7 +93,21 @@ pub fn execute(args: &MapArgs) -> Result<()> {
     output::check_distinct(&outputs)?;
     let stop = super::stop_flag();
     let bar = super::Bar::new("trials");
-    let r = map(&spec, &stop, &bar);
+    let r = if args.optimize {
+        let seeds = |flag: &str, text: &str| super::robustness::parse_seeds(text).map_err(|e| Error::input(e.to_string().replace("--seeds", flag)));
+        let budget = quadcpg::experiment::optimize::MapBudget {
+            search_seeds: seeds("--search-seeds", &args.search_seeds)?,
+            report_seeds: seeds("--report-seeds", &args.report_seeds)?,
+            generations: args.generations,
+            population: None,
+            sigma: 0.2,
+            seed: 1,
+            log_dir: args.log_dir.clone(),
+        };
+        quadcpg::experiment::optimize::optimized_map(&spec, &budget, &stop, &bar)
+    } else {
+        map(&spec, &stop, &bar)
+    };
     bar.finish();
     let r = r?;
     if let Some(p) = &args.csv {
