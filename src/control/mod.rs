@@ -352,6 +352,7 @@ mod tests {
             command: None,
             ground: Default::default(),
             pushes: Vec::new(),
+            motor: None,
             payload_kg: None,
             friction: None,
             warnings: Vec::new(),

@@ -94,12 +94,32 @@ pub struct RunPlan {
     pub ground: std::sync::Arc<crate::world::terrain::Ground>,
     /// Pushes on the base (`--push`), in time order.
     pub pushes: Vec<crate::world::disturb::Push>,
+    /// The joints' motor constants (`[motor]`), for the copper losses.
+    pub motor: Option<Motor>,
     /// `--payload` and `--friction`, as applied to the model (for the summary).
     pub payload_kg: Option<f64>,
     pub friction: Option<f64>,
     /// What the plan asks that it cannot do (a speed beyond the energy map's fastest gait):
     /// the summary repeats them in `request_warnings`.
     pub warnings: Vec<String>,
+}
+
+/// The joints' motors: torque constant at the joint (N·m/A, gear included) and winding
+/// resistance (Ω).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Motor {
+    pub torque_constant: f64,
+    pub resistance: f64,
+}
+
+/// The `[motor]` section, both values or neither, each > 0.
+fn motor_of(cfg: &crate::spec::config::ConfigFile) -> Result<Option<Motor>> {
+    match (cfg.motor.torque_constant, cfg.motor.resistance) {
+        (None, None) => Ok(None),
+        (Some(k), Some(r)) => Ok(Some(Motor { torque_constant: crate::error::positive("motor.torque_constant", k)?, resistance: crate::error::positive("motor.resistance", r)? })),
+        (Some(_), None) => Err(Error::field("motor.resistance", "is needed with motor.torque_constant (the copper losses need both)")),
+        (None, Some(_)) => Err(Error::field("motor.torque_constant", "is needed with motor.resistance (the copper losses need both)")),
+    }
 }
 
 fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::world::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
@@ -271,6 +291,7 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         command,
         ground,
         pushes,
+        motor: motor_of(cfg)?,
         payload_kg: c.payload,
         friction: c.friction,
         warnings: Vec::new(),

@@ -93,6 +93,8 @@ pub struct Sample {
     pub power: f64,
     /// Positive mechanical power Σ max(τ_i q̇_i, 0) of the leg joints, W.
     pub power_positive: f64,
+    /// Σ τ_i² of the leg joints, N²·m² (the copper losses' R / k² × this, W).
+    pub tau_sq: f64,
     /// A part of the robot other than the feet touches the ground.
     pub body_contact: bool,
     /// Each leg's oscillator phase, rad (wrapped or not; the analyzer unwraps it into cycles).
@@ -148,6 +150,10 @@ pub struct Analyzer {
     window_time: f64,
     energy: f64,
     energy_positive: f64,
+    /// ∫ Σ τ² dt over the window, N²·m²·s.
+    tau_sq_integral: f64,
+    /// R / k² of the motors (0: no motor constants), Ω/(N·m/A)².
+    copper: f64,
     last_t: Option<f64>,
     first: Option<Sample>,
     at_window: Option<Sample>,
@@ -196,6 +202,16 @@ pub struct GaitMetrics {
     pub cost_of_transport: Option<f64>,
     /// Σ max(τ·q̇, 0) over the window / (m g distance): positive work only.
     pub cost_of_transport_positive: Option<f64>,
+    /// Σ max(−τ·q̇, 0) / (m g distance): the negative work (absorbed by the joints), the
+    /// absolute cost's other part (`cost_of_transport` − `cost_of_transport_positive`).
+    pub cost_of_transport_negative: Option<f64>,
+    /// With motor constants (`[motor]`): the copper losses Σ τ² R / k² / (m g distance).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_copper: Option<f64>,
+    /// With motor constants: the electrical cost, positive work plus copper losses (no
+    /// regeneration).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_electrical: Option<f64>,
     /// v² / (g h) with h the mean measured hip height over the window.
     pub froude: f64,
     pub mean_body_height_m: f64,
@@ -224,6 +240,8 @@ impl Analyzer {
             window_time: 0.0,
             energy: 0.0,
             energy_positive: 0.0,
+            tau_sq_integral: 0.0,
+            copper: 0.0,
             last_t: None,
             first: None,
             at_window: None,
@@ -313,6 +331,7 @@ impl Analyzer {
             self.window_time += dt;
             self.energy += s.power * dt;
             self.energy_positive += s.power_positive * dt;
+            self.tau_sq_integral += s.tau_sq * dt;
             self.height_sum += (s.base_pos[2] - s.ground_z) * dt;
             self.hip_height_sum += s.hip_height * dt;
             self.roll_sq += s.rpy[0] * s.rpy[0] * dt;
@@ -333,6 +352,11 @@ impl Analyzer {
     }
 
     /// Whether a fall was detected (trunk low, tilted over 1 rad, or touching the ground).
+    /// Count the copper losses with `r_over_k2` = R / k² of the joints' motors (Ω per (N·m/A)²).
+    pub fn set_copper(&mut self, r_over_k2: f64) {
+        self.copper = r_over_k2;
+    }
+
     pub fn fell(&self) -> bool {
         self.fell_at.is_some()
     }
@@ -385,6 +409,9 @@ impl Analyzer {
         let mean_hip_height_m = mean(self.hip_height_sum, end.hip_height);
         let cost_of_transport = if dist > 1e-3 && self.energy > 0.0 { Some(self.energy / (self.mass * G * dist)) } else { None };
         let cost_of_transport_positive = if dist > 1e-3 && self.energy_positive > 0.0 { Some(self.energy_positive / (self.mass * G * dist)) } else { None };
+        let cost_of_transport_negative = cost_of_transport.map(|_| (self.energy - self.energy_positive).max(0.0) / (self.mass * G * dist));
+        let cost_of_transport_copper = (self.copper > 0.0 && dist > 1e-3).then(|| self.copper * self.tau_sq_integral / (self.mass * G * dist));
+        let cost_of_transport_electrical = cost_of_transport_copper.map(|c| c + self.energy_positive / (self.mass * G * dist));
         GaitMetrics {
             fell: self.fell_at.is_some(),
             fell_at_s: self.fell_at,
@@ -401,6 +428,9 @@ impl Analyzer {
             cpg_frequency_hz,
             cost_of_transport,
             cost_of_transport_positive,
+            cost_of_transport_negative,
+            cost_of_transport_copper,
+            cost_of_transport_electrical,
             froude: if mean_hip_height_m > 0.0 { speed * speed / (G * mean_hip_height_m) } else { f64::NAN },
             mean_body_height_m: mean(self.height_sum, end.base_pos[2] - end.ground_z),
             mean_hip_height_m,

@@ -203,7 +203,10 @@ impl<M: ModelType> Sim<M> {
             model.actuator_gainprm()[a][0] * model.actuator_gear()[a][0]
         });
         let warnings0 = observe::warning_counts(&data);
-        let analyzer = Analyzer::new(plan.settle_s, plan.preset.body_height, robot.mass, Thresholds::of(&plan.robot));
+        let mut analyzer = Analyzer::new(plan.settle_s, plan.preset.body_height, robot.mass, Thresholds::of(&plan.robot));
+        if let Some(m) = plan.motor {
+            analyzer.set_copper(m.resistance / (m.torque_constant * m.torque_constant));
+        }
         // Put the joints at their first targets (a standing pose) before the first step.
         let first = *controller.initial_targets(analyzer.yaw());
         for i in 0..12 {
@@ -415,12 +418,12 @@ impl<M: ModelType> Sim<M> {
     fn observe(&mut self) {
         let (normal, body_contact) = observe::foot_contacts(self.data.model(), &self.data, &self.robot, &mut self.feet);
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
-        let (power, power_positive) = observe::joint_power(&self.data, &self.robot, &self.tau);
+        let (power, power_positive, tau_sq) = observe::joint_power(&self.data, &self.robot, &self.tau);
         let ground_z = self.plan.ground.height(base_pos[0], base_pos[1]);
         let hip_height = observe::height_of(base_pos, quat, self.hip_mean) - ground_z;
         let cpg_phase = self.controller.phases();
         let t = self.data.time();
-        self.events = self.analyzer.push(Sample { t, foot_normal: normal, base_pos, rpy: rpy(quat), power, power_positive, body_contact, cpg_phase, hip_height, ground_z });
+        self.events = self.analyzer.push(Sample { t, foot_normal: normal, base_pos, rpy: rpy(quat), power, power_positive, tau_sq, body_contact, cpg_phase, hip_height, ground_z });
         if self.events[0].is_some_and(|e| e.touchdown) && self.strides.len() < self.strides.capacity() {
             self.strides.push((t, base_pos, self.analyzer.yaw()));
         }

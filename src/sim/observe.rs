@@ -124,15 +124,16 @@ pub fn yaw_rate(data: &MjData<impl ModelType>, robot: &Robot) -> f64 {
 
 /// Mechanical power of the leg joints, W: Σ|τ_i q̇_i| (absolute: negative work costs too) and
 /// Σ max(τ_i q̇_i, 0) (positive work only: negative work is not paid for, nor recovered).
-pub fn joint_power(data: &MjData<impl ModelType>, robot: &Robot, tau: &[f64; 12]) -> (f64, f64) {
+pub fn joint_power(data: &MjData<impl ModelType>, robot: &Robot, tau: &[f64; 12]) -> (f64, f64, f64) {
     let qvel = data.qvel();
-    let (mut power, mut positive) = (0.0, 0.0);
+    let (mut power, mut positive, mut tau_sq) = (0.0, 0.0, 0.0);
     for i in 0..12 {
         let p = tau[i] * qvel[robot.dof_adr[i]];
         power += p.abs();
         positive += p.max(0.0);
+        tau_sq += tau[i] * tau[i];
     }
-    (power, positive)
+    (power, positive, tau_sq)
 }
 
 /// World height (m) of a point at `p` in the base frame, the base at `base_pos` with orientation

@@ -52,6 +52,8 @@ pub struct ConfigFile {
     pub record: RecordSection,
     #[serde(default)]
     pub feedback: FeedbackSection,
+    #[serde(default)]
+    pub motor: MotorSection,
 }
 
 impl ConfigFile {
@@ -70,6 +72,7 @@ impl ConfigFile {
         take!(feedback: load_gain);
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
+        take!(motor: torque_constant, resistance);
         self
     }
 }
@@ -151,6 +154,16 @@ pub struct FeedbackSection {
     /// −load_gain × Ω × (N_i / m g) × sin(φ_i − π D), N_i the leg's ground normal force, Ω the
     /// locked rhythm, D the duty factor. Dimensionless, [0, 10]; 0 = off (the designed network).
     pub load_gain: Option<f64>,
+}
+
+/// `[motor]`: the joints' motors, for the copper losses τ² R / k² (both or neither).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotorSection {
+    /// Torque constant at the joint, N·m/A (the gear ratio included: k_t × N).
+    pub torque_constant: Option<f64>,
+    /// Winding resistance of one motor, Ω.
+    pub resistance: Option<f64>,
 }
 
 /// `[record]`: logging rate for recorders.

@@ -7,26 +7,35 @@ use quadcpg::spec::Grid;
 use quadcpg::{prepare, RunSpec};
 use std::sync::atomic::AtomicBool;
 
-/// Σ max(τ·q̇, 0) and Σ|τ·q̇| over the analysis window, integrated here from the recorded joint
-/// torques and rates of every control tick, over the weight and the recorded distance, agree with
-/// the summary's two costs; and the positive one is never above the absolute one.
+/// Σ max(τ·q̇, 0), Σ|τ·q̇|, Σ max(−τ·q̇, 0) and the copper losses Σ τ² R / k² over the analysis
+/// window, integrated here from the recorded joint torques and rates of every control tick, over
+/// the weight and the recorded distance, agree with the summary's costs; the positive one is never
+/// above the absolute one, and the parts add up (absolute = positive + negative; electrical =
+/// positive + copper).
 #[test]
 fn both_costs_of_transport_recomputed_from_the_recording() {
     for gait in ["trot", "walk"] {
         let mut spec = RunSpec::for_gait(gait.parse().unwrap(), 8.0);
         spec.overrides.record.rate_hz = Some(500.0);
+        // A Go1-class motor at the joint: k_t 0.1 N·m/A × gear 9 = 0.9 N·m/A, 0.4 Ω (made-up
+        // numbers of the right size: what matters here is R / k²).
+        let (k, r) = (0.9, 0.4);
+        spec.overrides.motor.torque_constant = Some(k);
+        spec.overrides.motor.resistance = Some(r);
         let p = prepare(&spec).unwrap();
         let base = p.robot.base_body;
         let mut rec = MemoryRecorder::default();
         let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
         let [w0, w1] = s.metrics.analysis_window_s;
         let dt = 0.002;
-        let (mut abs, mut pos) = (0.0, 0.0);
+        let (mut abs, mut pos, mut neg, mut copper) = (0.0, 0.0, 0.0, 0.0);
         for f in rec.frames.iter().filter(|f| f.t > w0 + 1e-9 && f.t <= w1 + 1e-9) {
             for i in 0..12 {
                 let pw = f.tau[i] * f.qd[i];
                 abs += pw.abs() * dt;
                 pos += pw.max(0.0) * dt;
+                neg += (-pw).max(0.0) * dt;
+                copper += f.tau[i] * f.tau[i] * r / (k * k) * dt;
             }
         }
         let at = |t: f64| rec.frames.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).unwrap().body_pos[base];
@@ -38,6 +47,11 @@ fn both_costs_of_transport_recomputed_from_the_recording() {
         assert!((cot - sc).abs() < 0.02 * sc, "{gait}: absolute {cot} vs summary {sc}");
         assert!((cotp - sp).abs() < 0.02 * sp, "{gait}: positive {cotp} vs summary {sp}");
         assert!(sp <= sc && sp > 0.0, "{gait}: {sp} {sc}");
+        let (sn, scu, se) = (s.metrics.cost_of_transport_negative.unwrap(), s.metrics.cost_of_transport_copper.unwrap(), s.metrics.cost_of_transport_electrical.unwrap());
+        let (cotn, cotc) = (neg / (weight * dist), copper / (weight * dist));
+        assert!((cotn - sn).abs() < 0.02 * sn, "{gait}: negative {cotn} vs summary {sn}");
+        assert!((cotc - scu).abs() < 0.02 * scu, "{gait}: copper {cotc} vs summary {scu}");
+        assert!((se - (sp + scu)).abs() < 1e-12 && (sc - (sp + sn)).abs() < 1e-9 * sc, "{gait}: the parts add up");
     }
 }
 
