@@ -129,11 +129,22 @@ pub fn default_space(run: &RunSpec) -> Result<Vec<Param>> {
     ])
 }
 
+/// Elastic legs in the search: hip and knee spring stiffness from 0 (the start) to half the
+/// gait's stance kp (a spring no stiffer than the PD it works beside).
+pub fn spring_space(run: &RunSpec) -> Result<Vec<Param>> {
+    let kp = crate::plan::prepare(run)?.plan.preset.kp;
+    Ok(vec![
+        Param { key: "springs.hip".into(), lo: 0.0, hi: 0.5 * kp, start: 0.0 },
+        Param { key: "springs.knee".into(), lo: 0.0, hi: 0.5 * kp, start: 0.0 },
+    ])
+}
+
 /// `run` with the parameters `values` (in `space`'s order) set in its config overrides.
 pub fn with_params(run: &RunSpec, space: &[Param], values: &[f64]) -> Result<RunSpec> {
     let mut run = run.clone();
     for (p, v) in space.iter().zip(values) {
-        let g = &mut run.overrides.gait;
+        let o = &mut run.overrides;
+        let g = &mut o.gait;
         let slot = match p.key.as_str() {
             "gait.duty_factor" => &mut g.duty_factor,
             "gait.step_length" => &mut g.step_length,
@@ -143,6 +154,8 @@ pub fn with_params(run: &RunSpec, space: &[Param], values: &[f64]) -> Result<Run
             "gait.kd" => &mut g.kd,
             "gait.foot_x_offset" => &mut g.foot_x_offset,
             "gait.weight_feedforward" => &mut g.weight_feedforward,
+            "springs.hip" => &mut o.springs.hip,
+            "springs.knee" => &mut o.springs.knee,
             k => return Err(Error::input(format!("optimize: cannot search `{k}`"))),
         };
         *slot = Some(*v);
@@ -409,6 +422,14 @@ pub fn to_toml(r: &OptimizeReport, command: &str) -> String {
     for (k, v) in &r.params {
         if let Some(name) = k.strip_prefix("gait.") {
             out.push_str(&format!("{name} = {v:?}\n"));
+        }
+    }
+    if r.params.keys().any(|k| k.starts_with("springs.")) {
+        out.push_str("[springs]\n");
+        for (k, v) in &r.params {
+            if let Some(name) = k.strip_prefix("springs.") {
+                out.push_str(&format!("{name} = {v:?}\n"));
+            }
         }
     }
     out

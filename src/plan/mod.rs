@@ -122,6 +122,35 @@ fn motor_of(cfg: &crate::spec::config::ConfigFile) -> Result<Option<Motor>> {
     }
 }
 
+/// Elastic legs (`[springs]`): each hip (thigh pitch) and knee joint gets MuJoCo's joint
+/// stiffness, with its spring at rest (`qpos_spring`) at the joint's angle in the stance pose the
+/// run starts in (the controller's first targets): τ = −k (q − q_stance) from the physics, beside
+/// the motors' PD.
+fn set_springs(model: &mut MjModel, robot: &Robot, plan: &RunPlan, cfg: &crate::spec::config::ConfigFile) -> Result<()> {
+    let k = |name: &str, v: Option<f64>| -> Result<f64> {
+        match v {
+            None => Ok(0.0),
+            Some(x) if x.is_finite() && (0.0..=1e4).contains(&x) => Ok(x),
+            Some(x) => Err(Error::field(name, format!("must be in [0, 1e4] N·m/rad, got {x}"))),
+        }
+    };
+    let (hip, knee) = (k("springs.hip", cfg.springs.hip)?, k("springs.knee", cfg.springs.knee)?);
+    if hip == 0.0 && knee == 0.0 {
+        return Ok(());
+    }
+    let geometry = crate::control::LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset, knee_forward: robot.knee_forward };
+    let mut controller = crate::control::Controller::new(plan, geometry, 0.0);
+    let first = controller.initial_targets(0.0).q_des;
+    for l in 0..4 {
+        for (j, stiffness) in [(1, hip), (2, knee)] {
+            let i = 3 * l + j;
+            model.jnt_stiffness_mut()[robot.joint_id[i]] = stiffness;
+            model.qpos_spring_mut()[robot.qpos_adr[i]] = robot.sign[i] * first[i] + robot.offset[i];
+        }
+    }
+    Ok(())
+}
+
 fn terrain_of<S: serde::Serializer>(g: &std::sync::Arc<crate::world::terrain::Ground>, s: S) -> std::result::Result<S::Ok, S::Error> {
     g.terrain.serialize(s)
 }
@@ -296,6 +325,7 @@ pub fn prepare_checked(c: &Checked) -> Result<Prepared> {
         friction: c.friction,
         warnings: Vec::new(),
     };
+    set_springs(&mut model, &robot, &plan, cfg)?;
     let model_path = c.model_path().map_or_else(|| "models/quadruped.xml (built-in)".to_string(), |p| p.display().to_string());
     let meta = RunMeta {
         gait,

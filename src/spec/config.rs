@@ -54,6 +54,8 @@ pub struct ConfigFile {
     pub feedback: FeedbackSection,
     #[serde(default)]
     pub motor: MotorSection,
+    #[serde(default)]
+    pub springs: SpringsSection,
 }
 
 impl ConfigFile {
@@ -73,6 +75,7 @@ impl ConfigFile {
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
         take!(motor: torque_constant, resistance);
+        take!(springs: hip, knee);
         self
     }
 }
@@ -164,6 +167,17 @@ pub struct MotorSection {
     pub torque_constant: Option<f64>,
     /// Winding resistance of one motor, Ω.
     pub resistance: Option<f64>,
+}
+
+/// `[springs]`: elastic legs, a parallel spring at each hip (thigh pitch) and knee joint
+/// (MuJoCo's joint `stiffness`), at rest in the stance pose the run starts in (`springref`).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpringsSection {
+    /// Hip (thigh pitch) stiffness, N·m/rad, ≥ 0.
+    pub hip: Option<f64>,
+    /// Knee stiffness, N·m/rad, ≥ 0.
+    pub knee: Option<f64>,
 }
 
 /// `[record]`: logging rate for recorders.

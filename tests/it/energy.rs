@@ -225,3 +225,74 @@ fn the_auto_gait_follows_a_velocity_command() {
     assert!((v - 0.5).abs() < 0.025, "speed {v} m/s");
     assert!((r - 0.3).abs() < 0.015, "yaw rate {r} rad/s");
 }
+
+/// Elastic legs (`[springs]`): the hip and knee joints get the stiffness asked, at rest in the
+/// pose the run starts in (the Sim's first joint angles, exactly), the abduction joints none;
+/// MuJoCo's passive force on a knee after a second of trotting is −k (q − q_rest); the motors'
+/// torques (and so the cost of transport) do not count the spring's.
+#[test]
+fn elastic_legs_are_springs_at_the_stance_pose() {
+    let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 2.0);
+    spec.overrides.springs.hip = Some(5.0);
+    spec.overrides.springs.knee = Some(20.0);
+    let p = prepare(&spec).unwrap();
+    let r = &p.robot;
+    let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
+    for i in 0..12 {
+        let want = [0.0, 5.0, 20.0][i % 3];
+        assert_eq!(p.model.jnt_stiffness()[r.joint_id[i]], want, "joint {i}");
+        if i % 3 != 0 {
+            assert_eq!(p.model.qpos_spring()[r.qpos_adr[i]], sim.data.qpos()[r.qpos_adr[i]], "joint {i}: rest angle");
+        }
+    }
+    for _ in 0..500 {
+        sim.tick().unwrap();
+    }
+    sim.data.forward();
+    for l in 0..4 {
+        let i = 3 * l + 2;
+        let q = sim.data.qpos()[r.qpos_adr[i]];
+        let f = sim.data.qfrc_spring()[r.dof_adr[i]];
+        let want = -20.0 * (q - p.model.qpos_spring()[r.qpos_adr[i]]);
+        assert!((f - want).abs() < 1e-9 * want.abs().max(1.0), "leg {l}: {f} vs {want}");
+        assert!(want.abs() > 1e-3, "leg {l}: the knee never left its rest angle");
+    }
+    let bad = RunSpec { overrides: { let mut o = spec.overrides.clone(); o.springs.knee = Some(-1.0); o }, ..spec.clone() };
+    let e = prepare(&bad).err().unwrap().to_string();
+    assert!(e.contains("springs.knee"), "{e}");
+}
+
+/// The optimized elastic trot (`examples/configs/trot-0.8-elastic.toml`, from `quadcpg optimize
+/// --springs` on seeds 1-2) on a seed neither the search nor its report saw: the cost of
+/// transport integrated here from a 500 Hz recording (the motors' τ·q̇; the springs are passive)
+/// is the summary's within 2 %, at most 0.5, with the verdict ok and the speed held.
+#[test]
+fn the_optimized_elastic_trot_costs_at_most_half() {
+    let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 20.0);
+    spec.config = Some(support_root().join("examples/configs/trot-0.8-elastic.toml"));
+    spec.speed = Some(0.8);
+    spec.seed = Some(104);
+    spec.overrides.record.rate_hz = Some(500.0);
+    let p = prepare(&spec).unwrap();
+    let base = p.robot.base_body;
+    let mut rec = MemoryRecorder::default();
+    let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
+    let [w0, w1] = s.metrics.analysis_window_s;
+    let dt = p.plan.timestep * p.plan.substeps as f64;
+    let mut abs = 0.0;
+    for f in rec.frames.iter().filter(|f| f.t > w0 + 1e-9 && f.t <= w1 + 1e-9) {
+        abs += (0..12).map(|i| (f.tau[i] * f.qd[i]).abs()).sum::<f64>() * dt;
+    }
+    let at = |t: f64| rec.frames.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).unwrap().body_pos[base];
+    let (a, b) = (at(w0), at(w1));
+    let cot = abs / (s.robot.mass_kg * 9.81 * (b[0] - a[0]).hypot(b[1] - a[1]));
+    let sc = s.metrics.cost_of_transport.unwrap();
+    assert!((cot - sc).abs() < 0.02 * sc, "recomputed {cot} vs summary {sc}");
+    assert!(cot <= 0.5, "cost of transport {cot}");
+    assert!(s.gait_ok && !s.metrics.fell, "{:?}", s.gait_warnings);
+    assert!((s.metrics.mean_forward_speed_mps - 0.8).abs() < 0.04, "{}", s.metrics.mean_forward_speed_mps);
+}
+
+fn support_root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}

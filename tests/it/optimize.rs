@@ -158,3 +158,19 @@ fn the_optimized_map_rows_are_runs_of_their_parameters() {
         assert_eq!(reached, s["gait_ok"].as_bool().unwrap() && !s["fell"].as_bool().unwrap() && speed_ok, "row {i}: {row}");
     }
 }
+
+/// The springs' space: both stiffnesses from 0 to half the stance kp, set in the run's
+/// `[springs]` by `with_params`, and a run with them has the model's joint stiffness.
+#[test]
+fn the_spring_space_sets_elastic_legs() {
+    use quadcpg::experiment::optimize::spring_space;
+    let run = RunSpec { gait: quadcpg::Gait::Trot, duration: Some(2.0), speed: Some(0.5), ..RunSpec::default() };
+    let space = spring_space(&run).unwrap();
+    let kp = quadcpg::prepare(&run).unwrap().plan.preset.kp;
+    assert_eq!(space.iter().map(|p| (p.key.as_str(), p.lo, p.hi, p.start)).collect::<Vec<_>>(), [("springs.hip", 0.0, 0.5 * kp, 0.0), ("springs.knee", 0.0, 0.5 * kp, 0.0)]);
+    let r = with_params(&run, &space, &[3.0, 7.0]).unwrap();
+    assert_eq!((r.overrides.springs.hip, r.overrides.springs.knee), (Some(3.0), Some(7.0)));
+    let p = quadcpg::prepare(&r).unwrap();
+    assert_eq!(p.model.jnt_stiffness()[p.robot.joint_id[1]], 3.0);
+    assert_eq!(p.model.jnt_stiffness()[p.robot.joint_id[2]], 7.0);
+}

@@ -42,6 +42,9 @@ pub struct OptimizeArgs {
     /// ones appended.
     #[arg(long, value_name = "PATH")]
     pub log: Option<PathBuf>,
+    /// Also search elastic legs: hip and knee spring stiffness (`[springs]`), 0 to half the stance kp.
+    #[arg(long)]
+    pub springs: bool,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -77,7 +80,11 @@ pub fn execute(args: &OptimizeArgs) -> Result<()> {
         jobs: args.trials.jobs,
         log: args.log.clone(),
     };
-    let space = default_space(&RunSpec { speed: Some(speed), ..run })?;
+    let base = RunSpec { speed: Some(speed), ..run };
+    let mut space = default_space(&base)?;
+    if args.springs {
+        space.extend(quadcpg::experiment::optimize::spring_space(&base)?);
+    }
     let bar = super::Bar::new("runs");
     let r = optimize(&spec, &space, &stop, &bar);
     bar.finish();
