@@ -300,6 +300,8 @@ struct Input {
     last_verdict: Option<Instant>,
     /// What Foxglove clients ask (`--foxglove`).
     inbox: Option<Arc<dyn Inbox>>,
+    /// Where the analysis window starts, s.
+    settle_s: f64,
 }
 
 /// A live server's requests, as the drive reads them.
@@ -395,8 +397,8 @@ impl LiveInput for Input {
         let mut st = self.status.shared.borrow_mut();
         st.verdict = if s.metrics.fell {
             format!("FELL at {:.1} s (R: new run, Esc: quit)", s.metrics.fell_at_s.unwrap_or(0.0))
-        } else if s.metrics.strides == 0 {
-            "verdict: not yet (too few strides)".into()
+        } else if s.metrics.strides == 0 || s.gait_warnings.iter().any(|w| w.starts_with("no analysis window")) {
+            format!("verdict: from t = {:.0} s on (the analysis window's start)", self.settle_s)
         } else if s.gait_ok {
             format!("verdict so far: the {}", s.final_gait)
         } else {
@@ -705,7 +707,7 @@ fn drive_one(
     if status.tty && raw.is_none() {
         *raw = Some(RawTerminal::enter()?);
     }
-    let mut input = Input { source, driver: Driver::new(args.gait, args.push_dv), signal, reset: false, ended: false, status: status.clone(), last_verdict: None, inbox };
+    let mut input = Input { source, driver: Driver::new(args.gait, args.push_dv), signal, reset: false, ended: false, status: status.clone(), last_verdict: None, inbox, settle_s: prepared.plan.settle_s };
     let mut sim = Sim::new(&prepared.model, prepared.robot.clone(), prepared.plan.clone())?;
     // The drive's own end (Esc, R, a signal) is an event of the timeline: the run loop's stop
     // flag stays down, so that the replay ends where the drive did.
