@@ -308,3 +308,18 @@ fn the_largest_kick_is_bracketed_by_a_survival_and_a_fall() {
         assert_eq!(row.trials, 5);
     }
 }
+
+/// The trot optimized for 2.5 m/s (`examples/configs/trot-2.5.toml`, from `quadcpg optimize
+/// --speed 2.5` on seeds 1-2) on a seed neither its search nor its report saw: 2.5 m/s held
+/// within 2 %, the verdict ok, no fall, the heading kept (the preset trot reaches 1.45 m/s there).
+#[test]
+fn the_optimized_trot_holds_two_and_a_half_metres_a_second() {
+    let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 20.0);
+    spec.config = Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs/trot-2.5.toml"));
+    spec.speed = Some(2.5);
+    spec.seed = Some(104);
+    let (s, _) = quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell && s.gait_ok, "{:?}", s.gait_warnings);
+    assert!((s.metrics.mean_forward_speed_mps - 2.5).abs() < 0.05, "{}", s.metrics.mean_forward_speed_mps);
+    assert!(s.metrics.yaw_change_deg.abs() < 10.0, "{}", s.metrics.yaw_change_deg);
+}
