@@ -323,3 +323,20 @@ fn the_optimized_trot_holds_two_and_a_half_metres_a_second() {
     assert!((s.metrics.mean_forward_speed_mps - 2.5).abs() < 0.05, "{}", s.metrics.mean_forward_speed_mps);
     assert!(s.metrics.yaw_change_deg.abs() < 10.0, "{}", s.metrics.yaw_change_deg);
 }
+
+/// The trot optimized under kicks (`examples/configs/trot-kick-1.0.toml`: `quadcpg optimize
+/// --speed 0.6 --push 3:1.0` on seeds 1-3) on seeds neither its search nor its report saw:
+/// 1.0 m/s kicks every 3 s for 30 s in the seed's directions, and no fall.
+#[test]
+fn the_trot_optimized_under_kicks_survives_them() {
+    for seed in [111, 112, 113] {
+        let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 30.0);
+        spec.config = Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs/trot-kick-1.0.toml"));
+        spec.speed = Some(0.6);
+        spec.push = Some("3:1.0".parse().unwrap());
+        spec.seed = Some(seed);
+        let (s, _) = quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        assert_eq!(s.pushes_applied, 9, "seed {seed}");
+        assert!(!s.metrics.fell, "seed {seed}: fell at {:?}", s.metrics.fell_at_s);
+    }
+}

@@ -56,6 +56,10 @@ pub struct OptimizeArgs {
     pub force: bool,
     #[command(flatten)]
     pub models: super::ModelFlags,
+    /// The conditions every trial runs in (terrain, pushes, payload, friction): the search then
+    /// penalizes falls under them.
+    #[command(flatten)]
+    pub world: super::WorldFlags,
     #[command(flatten)]
     pub trials: super::TrialFlags,
 }
@@ -66,7 +70,7 @@ pub fn execute(args: &OptimizeArgs) -> Result<()> {
     if let Some(p) = &args.save {
         output::check_writable("--save", p, args.force)?;
     }
-    let run = args.trials.apply(args.models.apply(RunSpec { gait: args.gait, duration: args.duration, ..RunSpec::default() }));
+    let run = args.world.apply(args.trials.apply(args.models.apply(RunSpec { gait: args.gait, duration: args.duration, ..RunSpec::default() })));
     let seeds = |flag: &str, text: &str| super::robustness::parse_seeds(text).map_err(|e| Error::input(e.to_string().replace("--seeds", flag)));
     let spec = OptimizeSpec {
         run: run.clone(),
