@@ -340,3 +340,20 @@ fn the_trot_optimized_under_kicks_survives_them() {
         assert!(!s.metrics.fell, "seed {seed}: fell at {:?}", s.metrics.fell_at_s);
     }
 }
+
+/// The walk optimized under kicks (`examples/configs/walk-kick-1.0.toml`: `quadcpg optimize
+/// --gait walk --speed 0.4 --push 3:1.0` on seeds 1-3) on seeds neither its search nor its
+/// report saw: 1.0 m/s kicks every 3 s for 30 s, and no fall.
+#[test]
+fn the_walk_optimized_under_kicks_survives_them() {
+    for seed in [111, 112, 113] {
+        let mut spec = RunSpec::for_gait(quadcpg::Gait::Walk, 30.0);
+        spec.config = Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs/walk-kick-1.0.toml"));
+        spec.speed = Some(0.4);
+        spec.push = Some("3:1.0".parse().unwrap());
+        spec.seed = Some(seed);
+        let (s, _) = quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        assert_eq!(s.pushes_applied, 9, "seed {seed}");
+        assert!(!s.metrics.fell, "seed {seed}: fell at {:?}", s.metrics.fell_at_s);
+    }
+}
