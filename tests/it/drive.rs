@@ -313,3 +313,50 @@ fn batch_commands_refuse_realtime() {
         assert!(err.contains("--realtime"), "{err}");
     }
 }
+
+/// `run --foxglove`: a plain run served live (view only): a client receives `/tf` while it
+/// runs in real time, and the run ends normally.
+#[test]
+fn a_run_can_be_watched_from_foxglove() {
+    use std::io::{BufRead, BufReader};
+    use tungstenite::client::IntoClientRequest;
+    use tungstenite::Message;
+    let mut child = Command::new(BIN)
+        .args(["run", "--no-record", "--realtime", "--duration", "4", "--foxglove", ":0"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    let url = loop {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "the run ended before its server started");
+        if let Some(rest) = line.split("Foxglove live at ").nth(1) {
+            break rest.split_whitespace().next().unwrap().to_string();
+        }
+    };
+    let mut req = url.as_str().into_client_request().unwrap();
+    req.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
+    let mut tf = None;
+    while tf.is_none() {
+        if let Message::Text(t) = ws.read().unwrap() {
+            let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+            if v["op"] == "advertise" {
+                tf = v["channels"].as_array().unwrap().iter().find(|c| c["topic"] == "/tf").and_then(|c| c["id"].as_u64());
+            }
+        }
+    }
+    ws.send(Message::text(serde_json::json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": tf.unwrap()}]}).to_string())).unwrap();
+    let mut n = 0;
+    while n < 50 {
+        match ws.read() {
+            Ok(Message::Binary(b)) if b[0] == 1 => n += 1,
+            Ok(_) => {}
+            Err(e) => panic!("after {n} messages: {e}"),
+        }
+    }
+    drop(ws);
+    assert!(child.wait().unwrap().success());
+}

@@ -553,6 +553,7 @@ impl DriveArgs {
             no_record: self.no_record,
             realtime: true,
             rate: self.rate,
+            foxglove: None,
             rerun: self.rerun.clone(),
             mcap: self.mcap.clone(),
         }

@@ -85,6 +85,11 @@ pub struct RunArgs {
     /// With --realtime: X times real time [default: 1].
     #[arg(long, value_name = "X", requires = "realtime", allow_negative_numbers = true)]
     pub rate: Option<f64>,
+    /// Serve the run live to Foxglove (WebSocket) at ADDR [default: 127.0.0.1:8765], with the
+    /// recording's channels (to watch it; `quadcpg drive --foxglove` also takes commands); best
+    /// with --realtime.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
     #[command(flatten)]
     pub rerun: RerunFlags,
     #[command(flatten)]
@@ -246,6 +251,9 @@ pub fn execute(args: &RunArgs) -> Result<()> {
     if let Some(r) = mcap.recorder(args.force)? {
         recorders.push("mcap", r);
     }
+    if let Some(addr) = &args.foxglove {
+        recorders.push("foxglove", foxglove_viewer(addr, prepared.plan.gait, quiet)?);
+    }
     let (summary, ending) = prepared.simulate(&mut recorders, &stop)?;
     for e in &recorders.errors {
         eprintln!("quadcpg: warning: {e}");
@@ -286,6 +294,22 @@ pub fn execute(args: &RunArgs) -> Result<()> {
         return Err(Error::runtime(format!("interrupted at t = {:.3} s (partial summary above)", summary.duration_s)));
     }
     Ok(())
+}
+
+/// `--foxglove ADDR`: the run's channels served live (view only: a client's commands are
+/// refused, said once).
+#[cfg(feature = "live")]
+fn foxglove_viewer(addr: &str, gait: Gait, quiet: bool) -> Result<Box<dyn quadcpg::record::Recorder>> {
+    let live = quadcpg::record::live::FoxgloveLive::start(addr, false, gait)?;
+    if !quiet {
+        eprintln!("quadcpg: Foxglove live at {} (Foxglove: Open connection → Foxglove WebSocket)", live.url());
+    }
+    Ok(Box::new(live))
+}
+
+#[cfg(not(feature = "live"))]
+fn foxglove_viewer(_addr: &str, _gait: Gait, _quiet: bool) -> Result<Box<dyn quadcpg::record::Recorder>> {
+    Err(Error::input("--foxglove: this build has no Foxglove server (built without the `live` feature)"))
 }
 
 /// `runs/<gait>-<unix seconds>.rrd`.
