@@ -114,16 +114,22 @@ pub struct MapReport {
     pub wall_s: f64,
 }
 
-/// Build the map.
-pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result<MapReport> {
-    use rayon::prelude::*;
-    let wall = std::time::Instant::now();
-    // Rounded to 1e-9 m/s: the grid's 0.30000000000000004 is 0.3.
+/// The map's wanted speeds, each > 0, rounded to 1e-9 m/s (the grid's 0.30000000000000004 is
+/// 0.3).
+pub fn speed_points(spec: &MapSpec) -> Result<Vec<f64>> {
     let speeds: Vec<f64> =
         spec.speeds.points(1000).map_err(|e| Error::input(format!("--speeds: {e}")))?.into_iter().map(|v| (v * 1e9).round() / 1e9).collect();
     if speeds.iter().any(|v| *v <= 0.0) {
         return Err(Error::input("--speeds: every speed must be > 0 m/s"));
     }
+    Ok(speeds)
+}
+
+/// Build the map.
+pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result<MapReport> {
+    use rayon::prelude::*;
+    let wall = std::time::Instant::now();
+    let speeds = speed_points(spec)?;
     if spec.scan_points < 3 {
         return Err(Error::input("the scan needs at least 3 points"));
     }

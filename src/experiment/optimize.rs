@@ -238,6 +238,11 @@ fn key(u: &[f64]) -> Vec<u64> {
     u.iter().map(|x| x.to_bits()).collect()
 }
 
+/// CMA-ES's default population for `n` parameters: 4 + ⌊3 ln n⌋ (Hansen's rule).
+pub fn default_population(n: usize) -> usize {
+    4 + (3.0 * (n as f64).ln()).floor() as usize
+}
+
 /// Run the search (see the module's docs).
 pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progress: &dyn Progress) -> Result<OptimizeReport> {
     let wall = std::time::Instant::now();
@@ -264,7 +269,7 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
     let start: Vec<f64> = space.iter().map(|p| p.start).collect();
     crate::plan::prepare(&RunSpec { speed: Some(spec.speed), ..with_params(&run, space, &start)? })?;
     let n = space.len();
-    let population = spec.population.unwrap_or(4 + (3.0 * (n as f64).ln()).floor() as usize);
+    let population = spec.population.unwrap_or_else(|| default_population(n));
     if population < 2 {
         return Err(Error::input("--population must be at least 2"));
     }
@@ -456,11 +461,7 @@ pub struct MapBudget {
 pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &AtomicBool, progress: &dyn Progress) -> Result<super::map::MapReport> {
     use super::map::{cheapest_per_speed, crossings, MapReport, MapRow, REACH_TOLERANCE};
     let wall = std::time::Instant::now();
-    let speeds: Vec<f64> =
-        spec.speeds.points(1000).map_err(|e| Error::input(format!("--speeds: {e}")))?.into_iter().map(|v| (v * 1e9).round() / 1e9).collect();
-    if speeds.iter().any(|v| *v <= 0.0) {
-        return Err(Error::input("--speeds: every speed must be > 0 m/s"));
-    }
+    let speeds = super::map::speed_points(spec)?;
     if let Some(d) = &budget.log_dir {
         std::fs::create_dir_all(d).map_err(|e| Error::io("cannot create the log folder", d, e))?;
     }
@@ -470,7 +471,7 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
             self.0.advance(n);
         }
     }
-    let population = |n: usize| budget.population.unwrap_or(4 + (3.0 * (n as f64).ln()).floor() as usize);
+    let population = |n: usize| budget.population.unwrap_or_else(|| default_population(n));
     let mut rows = Vec::new();
     let mut total = 0u64;
     let mut spaces = Vec::new();

@@ -125,10 +125,7 @@ pub(super) fn drive_schedule(
     let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(design, preset), anchors: None }];
     let mut omega1 = vec![design.omega1];
     for g in drive_gaits().filter(|g| *g != gait) {
-        let mut sp = cpg::DesignSpec::for_gait(g);
-        sp.mu = dspec.mu;
-        sp.kmax = dspec.kmax;
-        sp.method = dspec.method;
+        let mut sp = spec_like(g, dspec);
         sp.rhythm = Some(desc.preset(g).rhythm);
         let w = cpg::design(&sp)?.omega1;
         let blend = stage_blend(desc, g, w, cfg, dspec)?;
@@ -149,6 +146,11 @@ pub(super) fn drive_schedule(
     Ok(Schedule { omega1_start: w0, omega1_end: w0, ramp_s: duration, tau_s, stages, drive: None, events: Some(crate::control::schedule::GaitEvents { at, omega1 }) })
 }
 
+/// Gait `g`'s design spec with `base`'s μ, kmax and method.
+fn spec_like(g: Gait, base: &cpg::DesignSpec) -> cpg::DesignSpec {
+    cpg::DesignSpec { mu: base.mu, kmax: base.kmax, method: base.method, ..cpg::DesignSpec::for_gait(g) }
+}
+
 /// The parameters of gait `g` at ω₁ = `omega1` as a stage of a schedule: its leg mapping (the
 /// speed anchors' at ω₁ for a gait that has them, else the robot's preset; the config applied)
 /// and its design (with `base`'s μ, kmax and method), at the design's own locked rhythm.
@@ -163,10 +165,7 @@ pub(super) fn stage_blend(desc: &RobotDesc, g: Gait, omega1: f64, cfg: &ConfigFi
         }
     };
     p.validate()?;
-    let mut sp = cpg::DesignSpec::for_gait(g);
-    sp.mu = base.mu;
-    sp.kmax = base.kmax;
-    sp.method = base.method;
+    let mut sp = spec_like(g, base);
     sp.rhythm = None;
     sp.omega1 = omega1;
     let d = cpg::design(&sp)?;

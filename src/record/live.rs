@@ -96,12 +96,13 @@ impl Inbox {
 /// A `geometry_msgs/Twist` in JSON as a velocity command: linear.x, linear.y, angular.z
 /// (missing components are 0), each within [`crate::world::command::LIMITS`].
 pub fn twist(payload: &[u8]) -> std::result::Result<Command, String> {
+    // Every component is read (a wrong type is an error); linear.z and angular.x, y are unused.
     #[derive(serde::Deserialize, Default)]
     #[serde(default)]
+    #[allow(dead_code)]
     struct V3 {
         x: f64,
         y: f64,
-        #[allow(dead_code)]
         z: f64,
     }
     #[derive(serde::Deserialize)]
@@ -110,16 +111,7 @@ pub fn twist(payload: &[u8]) -> std::result::Result<Command, String> {
         #[serde(default)]
         linear: V3,
         #[serde(default)]
-        angular: V3Z,
-    }
-    #[derive(serde::Deserialize, Default)]
-    #[serde(default)]
-    struct V3Z {
-        #[allow(dead_code)]
-        x: f64,
-        #[allow(dead_code)]
-        y: f64,
-        z: f64,
+        angular: V3,
     }
     let t: Twist = serde_json::from_slice(payload).map_err(|e| format!("expected a geometry_msgs/Twist as JSON: {e}"))?;
     let c = Command { vx_mps: t.linear.x, vy_mps: t.linear.y, yaw_rate_radps: t.angular.z };

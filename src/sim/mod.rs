@@ -386,10 +386,8 @@ impl<M: ModelType> Sim<M> {
     pub fn apply_live(&mut self, ev: LiveEvent) -> Result<bool> {
         let t = self.data.time();
         let tl = self.plan.command.as_mut().filter(|tl| tl.drive.is_some()).ok_or_else(|| Error::runtime("internal: a live event for a run that is not a drive"))?;
-        let (mut c, mut g) = (tl.rows.last().map(|r| r.1).unwrap_or_default(), tl.first_gait().unwrap_or(self.plan.gait));
-        if let Some(last) = tl.drive.as_ref().and_then(|d| d.gaits.last()) {
-            g = *last;
-        }
+        let mut c = tl.rows.last().map(|r| r.1).unwrap_or_default();
+        let mut g = tl.drive.as_ref().and_then(|d| d.gaits.last().copied()).unwrap_or(self.plan.gait);
         let mut push = None;
         if ev == LiveEvent::End {
             if let Some(d) = &mut tl.drive {

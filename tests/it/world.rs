@@ -324,20 +324,26 @@ fn the_optimized_trot_holds_two_and_a_half_metres_a_second() {
     assert!(s.metrics.yaw_change_deg.abs() < 10.0, "{}", s.metrics.yaw_change_deg);
 }
 
+/// A run of `config` (under `examples/configs/`) at `speed` with 1.0 m/s kicks every 3 s for
+/// 30 s on `seed`: the kicks applied, and whether it fell.
+fn kicked(gait: quadcpg::Gait, config: &str, speed: f64, seed: u64) -> bool {
+    let mut spec = RunSpec::for_gait(gait, 30.0);
+    spec.config = Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs").join(config));
+    spec.speed = Some(speed);
+    spec.push = Some("3:1.0".parse().unwrap());
+    spec.seed = Some(seed);
+    let (s, _) = quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
+    assert_eq!(s.pushes_applied, 9, "seed {seed}");
+    s.metrics.fell
+}
+
 /// The trot optimized under kicks (`examples/configs/trot-kick-1.0.toml`: `quadcpg optimize
 /// --speed 0.6 --push 3:1.0` on seeds 1-3) on seeds neither its search nor its report saw:
 /// 1.0 m/s kicks every 3 s for 30 s in the seed's directions, and no fall.
 #[test]
 fn the_trot_optimized_under_kicks_survives_them() {
     for seed in [111, 112, 113] {
-        let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 30.0);
-        spec.config = Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs/trot-kick-1.0.toml"));
-        spec.speed = Some(0.6);
-        spec.push = Some("3:1.0".parse().unwrap());
-        spec.seed = Some(seed);
-        let (s, _) = quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
-        assert_eq!(s.pushes_applied, 9, "seed {seed}");
-        assert!(!s.metrics.fell, "seed {seed}: fell at {:?}", s.metrics.fell_at_s);
+        assert!(!kicked(quadcpg::Gait::Trot, "trot-kick-1.0.toml", 0.6, seed), "seed {seed}: fell");
     }
 }
 
@@ -347,13 +353,6 @@ fn the_trot_optimized_under_kicks_survives_them() {
 #[test]
 fn the_walk_optimized_under_kicks_survives_them() {
     for seed in [111, 112, 113] {
-        let mut spec = RunSpec::for_gait(quadcpg::Gait::Walk, 30.0);
-        spec.config = Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs/walk-kick-1.0.toml"));
-        spec.speed = Some(0.4);
-        spec.push = Some("3:1.0".parse().unwrap());
-        spec.seed = Some(seed);
-        let (s, _) = quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap();
-        assert_eq!(s.pushes_applied, 9, "seed {seed}");
-        assert!(!s.metrics.fell, "seed {seed}: fell at {:?}", s.metrics.fell_at_s);
+        assert!(!kicked(quadcpg::Gait::Walk, "walk-kick-1.0.toml", 0.4, seed), "seed {seed}: fell");
     }
 }

@@ -521,11 +521,6 @@ fn numbered(path: &Path, run: usize) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// The timeline of `timeline` as a run's file name (`NAME.timeline.csv` → `NAME.timeline-2.csv`).
-fn numbered_timeline(path: &Path, run: usize) -> PathBuf {
-    numbered(path, run)
-}
-
 impl DriveArgs {
     /// `run`'s arguments for this drive (paced, until Esc unless a duration is given).
     fn run_args(&self) -> RunArgs {
@@ -663,7 +658,7 @@ fn drive_one(
     });
     let recording = default_rrd.clone().or_else(|| mcap.mcap.clone()).or_else(|| rerun.rrd.clone());
     let timeline_path = match (&args.timeline, &recording) {
-        (Some(t), _) => numbered_timeline(t, run),
+        (Some(t), _) => numbered(t, run),
         (None, Some(r)) => beside(r),
         (None, None) => {
             let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
