@@ -113,6 +113,7 @@ class _View:
         self.camera.azimuth, self.camera.elevation = 135.0, -20.0
         self.camera.distance = 0.0  # set from the base's height at the first frame
         self.renderer = self.viewer = None
+        self._placed = False
         backend = os.environ.get("MUJOCO_GL", "(unset: GLFW, which needs a display)")
         try:
             if mode == "rgb_array":
@@ -123,6 +124,11 @@ class _View:
                 import mujoco.viewer
 
                 self.viewer = mujoco.viewer.launch_passive(self.model, self.data, show_left_ui=False, show_right_ui=False)
+                with self.viewer.lock():
+                    # The window follows the base as the offscreen frames do (the user may turn it).
+                    self.viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+                    self.viewer.cam.trackbodyid = self.camera.trackbodyid
+                    self.viewer.cam.azimuth, self.viewer.cam.elevation = self.camera.azimuth, self.camera.elevation
         except Exception as e:  # noqa: BLE001 - every backend failure says the same thing
             what = "a display for render_mode='human'" if mode == "human" else f"an OpenGL backend (MUJOCO_GL={backend})"
             raise RuntimeError(
@@ -139,21 +145,37 @@ class _View:
             renderer.close()
         if viewer is not None:
             viewer.close()
+            # close() only asks the viewer's thread to stop; wait until it has destroyed its
+            # window (its simulate object is then gone), or an exit right after would tear GLFW
+            # down under a frame being swapped (GLXBadDrawable, a segfault).
+            import time
+
+            deadline = time.monotonic() + 5.0
+            while viewer._sim() is not None and time.monotonic() < deadline:
+                time.sleep(0.01)
 
     def close(self):
         self._finalizer()
 
-    def draw(self, qpos):
-        mujoco = self.mujoco
+    def _pose(self, qpos):
         if qpos is not None:
             self.data.qpos[:] = qpos
-        mujoco.mj_forward(self.model, self.data)
+        self.mujoco.mj_forward(self.model, self.data)
         if self.camera.distance == 0.0:
             self.camera.distance = max(1.0, 4.0 * float(self.data.xpos[self.camera.trackbodyid][2]))
+
+    def draw(self, qpos):
+        mujoco = self.mujoco
         if self.viewer is not None:
             if self.viewer.is_running():
+                # The viewer's thread reads the same data: pose it under the viewer's lock.
+                with self.viewer.lock():
+                    self._pose(qpos)
+                    if not self._placed:  # once: after that the distance is the user's
+                        self.viewer.cam.distance, self._placed = self.camera.distance, True
                 self.viewer.sync()
             return None
+        self._pose(qpos)
         self.renderer.update_scene(self.data, camera=self.camera)
         return self.renderer.render()
 

@@ -1,6 +1,7 @@
 """The Gymnasium environments: Gymnasium's own checker, determinism, a random policy, the vector
 form against single copies, and errors."""
 
+import os
 import warnings
 
 import numpy as np
@@ -326,3 +327,61 @@ def test_the_sb3_adapter_resets_in_the_same_step():
         assert callable(getattr(sb, name))
     sb.close()
     ref.close()
+
+
+_HUMAN_CHILD = r"""
+import os, sys, time
+import numpy as np
+import gymnasium as gym
+import quadcpg
+from PIL import ImageGrab
+
+env = gym.make("quadcpg/Cpg-v0", gait="trot", duration=5, render_mode="human")
+env.reset(seed=0)
+frames = []
+for k in range(40):
+    env.step(np.zeros(8))
+    env.render()
+    if k in (4, 39):
+        time.sleep(0.5)  # the viewer's own thread draws what sync() handed it
+        frames.append(np.asarray(ImageGrab.grab(xdisplay=os.environ["DISPLAY"]).convert("RGB")))
+assert env.unwrapped._view.viewer.is_running()
+env.close()
+np.savez(sys.argv[1], first=frames[0], later=frames[1])
+"""
+
+
+def test_render_human_opens_a_window_that_follows_the_robot(tmp_path):
+    """render_mode="human" on a display: MuJoCo's viewer window shows the robot and its picture
+    changes as the robot moves. The test starts its own X server (Xvfb, Mesa's GL)."""
+    import shutil
+    import subprocess
+    import sys
+
+    pytest.importorskip("PIL.ImageGrab")
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("no X server to open a window on: install Debian's xvfb to test render_mode='human'")
+    r, w = os.pipe()
+    server = subprocess.Popen([xvfb, "-displayfd", str(w), "-screen", "0", "800x600x24", "-nolisten", "tcp"], pass_fds=(w,), stderr=subprocess.DEVNULL)
+    os.close(w)
+    try:
+        with os.fdopen(r) as f:
+            display = ":" + f.readline().strip()
+        env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+        env["DISPLAY"] = display
+        out = tmp_path / "frames.npz"
+        child = subprocess.run([sys.executable, "-c", _HUMAN_CHILD, str(out)], env=env, capture_output=True, text=True, timeout=120)
+        assert child.returncode == 0, child.stderr[-2000:]
+        frames = np.load(out)
+        first, later = frames["first"], frames["later"]
+        assert first.shape == (600, 800, 3)
+        # A window with a scene in it (the root window alone is black), and the scene moved.
+        lit = first.max(axis=2) > 0
+        assert lit.mean() > 0.2, lit.mean()
+        assert first[lit].std(axis=0).max() > 5
+        changed = np.any(first != later, axis=2).mean()
+        assert changed > 0.005, changed
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
