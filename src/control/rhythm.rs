@@ -72,15 +72,22 @@ impl RhythmDriver {
                 self.stage = stage;
                 self.gait = sch.stages[stage].gait;
             }
-            match &sch.stages[stage].anchors {
-                // The trot's leg mapping at the ω₁ in force (as the map measured it).
-                Some(a) if sch.drive.is_some() => {
-                    let mut to = sch.stages[stage].blend;
-                    to.preset = a.at(self.omega1);
-                    to.preset.rhythm = sch.stages[stage].blend.preset.rhythm;
+            let st = &sch.stages[stage];
+            match &sch.drive {
+                Some(drive) if st.anchors.is_some() || st.tuned.is_some() => {
+                    let mut to = st.blend;
+                    if let Some(a) = &st.anchors {
+                        // The trot's leg mapping at the ω₁ in force (as the map measured it).
+                        to.preset = a.at(self.omega1);
+                        to.preset.rhythm = st.blend.preset.rhythm;
+                    }
+                    if let Some(tu) = &st.tuned {
+                        // An optimized map's parameters at the commanded speed.
+                        tu.apply(drive.speed(t), &mut to.preset);
+                    }
                     self.blend.relax(&to, dt / sch.tau_s);
                 }
-                _ => self.blend.relax(&sch.stages[stage].blend, dt / sch.tau_s),
+                _ => self.blend.relax(&st.blend, dt / sch.tau_s),
             }
         }
         if let Some(ctl) = &mut self.speed_ctl {

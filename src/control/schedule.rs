@@ -117,6 +117,53 @@ pub struct Stage {
     /// drive; `None`: `blend.preset` at every ω₁.
     #[serde(skip)]
     pub anchors: Option<PresetSchedule>,
+    /// An optimized map's parameters for this gait as a function of the commanded speed,
+    /// applied over the leg mapping under a speed drive; `None`: the mapping as it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tuned: Option<TunedRows>,
+}
+
+/// The gait's parameters that `quadcpg optimize` tuned at each speed of an optimized map
+/// (`map --optimize`), by `[gait]` key: linear interpolation in the commanded speed between the
+/// rows, the nearest row's beyond them. Each value replaces the leg mapping's, as the row's
+/// winning run had it (`[gait]` overrides applied over every anchor).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TunedRows {
+    /// The rows' speeds, m/s, ascending.
+    pub speeds: Vec<f64>,
+    /// The tuned keys (`gait.kp` …) and, per key, its value at each speed.
+    pub values: Vec<(String, Vec<f64>)>,
+}
+
+impl TunedRows {
+    /// `values[k].1[i]` at `speeds[i]`; `None` without rows. The keys must be `[gait]` keys that
+    /// [`crate::spec::config::ConfigFile::slot_mut`] knows (the caller checks).
+    pub fn new(speeds: Vec<f64>, values: Vec<(String, Vec<f64>)>) -> Option<Self> {
+        (!speeds.is_empty()).then_some(TunedRows { speeds, values })
+    }
+
+    /// The tuned values at speed `v` as a `[gait]` section.
+    pub fn at(&self, v: f64) -> crate::spec::config::ConfigFile {
+        let s = &self.speeds;
+        let (i, u) = match s.iter().position(|&x| x > v) {
+            Some(0) => (0, 0.0),
+            None => (s.len() - 1, 0.0),
+            Some(j) => (j - 1, (v - s[j - 1]) / (s[j] - s[j - 1]).max(1e-12)),
+        };
+        let mut cfg = crate::spec::config::ConfigFile::default();
+        for (key, col) in &self.values {
+            let x = if u > 0.0 { col[i] + u * (col[i + 1] - col[i]) } else { col[i] };
+            if let Some(slot) = cfg.slot_mut(key) {
+                *slot = Some(x);
+            }
+        }
+        cfg
+    }
+
+    /// `preset` with the tuned values at speed `v` in place of its own.
+    pub fn apply(&self, v: f64, preset: &mut GaitPreset) {
+        preset.apply(&self.at(v).gait);
+    }
 }
 
 /// `--speed-ramp A:B --auto-gait`: the commanded speed ramps from A to B over the run and the
@@ -380,8 +427,8 @@ mod tests {
             ramp_s: 10.0,
             tau_s: 0.5,
             stages: vec![
-                Stage { gait: Gait::Walk, from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk), anchors: None },
-                Stage { gait: Gait::Trot, from_omega1: 14.0, blend: blend(Gait::Trot), anchors: None },
+                Stage { gait: Gait::Walk, from_omega1: f64::NEG_INFINITY, blend: blend(Gait::Walk), anchors: None, tuned: None },
+                Stage { gait: Gait::Trot, from_omega1: 14.0, blend: blend(Gait::Trot), anchors: None, tuned: None },
             ],
             drive: None,
             events: None,

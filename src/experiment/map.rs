@@ -21,6 +21,7 @@ use super::trial::run_trial;
 use super::{Progress, SweepRow};
 use crate::error::{Error, Result};
 use crate::gait::Gait;
+use crate::sim::analysis::Cost;
 use crate::spec::{Grid, RunSpec};
 
 /// ω₁ points of each gait's scan.
@@ -57,6 +58,11 @@ pub struct MapRow {
     pub cost_of_transport: Option<f64>,
     /// Σ max(τ·q̇, 0) / (m g d).
     pub cost_of_transport_positive: Option<f64>,
+    /// With motor constants (`[motor]`): positive work plus the copper losses, and that part.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_electrical: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_copper: Option<f64>,
     pub froude: Option<f64>,
     pub fell: bool,
     pub gait_ok: bool,
@@ -71,11 +77,23 @@ pub struct MapRow {
     pub params: Option<std::collections::BTreeMap<String, f64>>,
 }
 
+impl MapRow {
+    /// The row's figure of `cost`.
+    pub fn cost(&self, cost: Cost) -> Option<f64> {
+        match cost {
+            Cost::Mechanical => self.cost_of_transport,
+            Cost::Positive => self.cost_of_transport_positive,
+            Cost::Electrical => self.cost_of_transport_electrical,
+        }
+    }
+}
+
 /// The cheapest gait at one speed (`None` when no gait reached it).
 #[derive(Clone, Debug, Serialize)]
 pub struct Cheapest {
     pub speed_mps: f64,
     pub gait: Option<Gait>,
+    /// Its cost of transport: the map's `cost` (mechanical unless the map says otherwise).
     pub cost_of_transport: Option<f64>,
 }
 
@@ -104,6 +122,8 @@ pub enum CrossingKind {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct MapReport {
+    /// The cost compared (the cheapest gait, crossings, the auto gait's choice).
+    pub cost: Cost,
     pub rows: Vec<MapRow>,
     pub cheapest: Vec<Cheapest>,
     pub crossings: Vec<Crossing>,
@@ -249,6 +269,8 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
                 achieved_speed_mps: None,
                 cost_of_transport: None,
                 cost_of_transport_positive: None,
+                cost_of_transport_electrical: None,
+                cost_of_transport_copper: None,
                 froude: None,
                 fell: false,
                 gait_ok: false,
@@ -279,6 +301,8 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
                     achieved_speed_mps: a,
                     cost_of_transport: r.cost_of_transport,
                     cost_of_transport_positive: r.cost_of_transport_positive,
+                    cost_of_transport_electrical: None,
+                    cost_of_transport_copper: None,
                     froude: r.froude,
                     fell: r.fell,
                     gait_ok: r.gait_ok,
@@ -293,7 +317,7 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
     let cheapest = cheapest_per_speed(&rows, &speeds);
     let crossings = crossings(&rows, &cheapest);
     let trials = tasks.len() + verify.len() + refine.len();
-    Ok(MapReport { rows, cheapest, crossings, scan, jobs, trials, wall_s: wall.elapsed().as_secs_f64() })
+    Ok(MapReport { cost: Cost::Mechanical, rows, cheapest, crossings, scan, jobs, trials, wall_s: wall.elapsed().as_secs_f64() })
 }
 
 /// Gaits of the energy map the auto gait computes when it is given none.
@@ -359,13 +383,18 @@ pub fn cached_map(spec: &RunSpec, stop: &AtomicBool, progress: &dyn Progress) ->
 
 /// Per speed, the reached row with the lowest cost of transport.
 pub fn cheapest_per_speed(rows: &[MapRow], speeds: &[f64]) -> Vec<Cheapest> {
+    cheapest_by(rows, speeds, Cost::Mechanical)
+}
+
+/// [`cheapest_per_speed`] by `cost`.
+pub fn cheapest_by(rows: &[MapRow], speeds: &[f64], cost: Cost) -> Vec<Cheapest> {
     speeds
         .iter()
         .map(|&v| {
             let best = rows
                 .iter()
                 .filter(|r| r.speed_mps == v && r.reached)
-                .filter_map(|r| r.cost_of_transport.map(|c| (r, c)))
+                .filter_map(|r| r.cost(cost).map(|c| (r, c)))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             Cheapest { speed_mps: v, gait: best.map(|(r, _)| r.gait), cost_of_transport: best.map(|(_, c)| c) }
         })
@@ -374,6 +403,11 @@ pub fn cheapest_per_speed(rows: &[MapRow], speeds: &[f64]) -> Vec<Cheapest> {
 
 /// Where the cheapest gait changes between neighbouring speeds.
 pub fn crossings(rows: &[MapRow], cheapest: &[Cheapest]) -> Vec<Crossing> {
+    crossings_by(rows, cheapest, Cost::Mechanical)
+}
+
+/// [`crossings`] by `cost`.
+pub fn crossings_by(rows: &[MapRow], cheapest: &[Cheapest], by: Cost) -> Vec<Crossing> {
     let at = |g: Gait, v: f64| rows.iter().find(|r| r.gait == g && r.speed_mps == v && r.reached);
     let mut out = Vec::new();
     for w in cheapest.windows(2) {
@@ -386,7 +420,7 @@ pub fn crossings(rows: &[MapRow], cheapest: &[Cheapest]) -> Vec<Crossing> {
         let (v0, v1) = (w[0].speed_mps, w[1].speed_mps);
         // A crossing of the two cost curves when both gaits reached both speeds (linear between
         // them); otherwise one gait's speed range ends or starts there (the midpoint).
-        let cost = |r: Option<&MapRow>| r.and_then(|r| r.cost_of_transport);
+        let cost = |r: Option<&MapRow>| r.and_then(|r| r.cost(by));
         let (speed, kind) = match (cost(at(a, v0)), cost(at(a, v1)), cost(at(b, v0)), cost(at(b, v1))) {
             (Some(ca0), Some(ca1), Some(cb0), Some(cb1)) => {
                 let (d0, d1) = (ca0 - cb0, ca1 - cb1);

@@ -33,6 +33,8 @@ pub struct Param {
     pub start: f64,
 }
 
+pub use crate::sim::analysis::Cost;
+
 /// The search.
 #[derive(Clone, Debug)]
 pub struct OptimizeSpec {
@@ -52,6 +54,8 @@ pub struct OptimizeSpec {
     pub jobs: Option<usize>,
     /// The trial log (JSON lines): read first (resume), appended to.
     pub log: Option<PathBuf>,
+    /// The cost minimized [default: mechanical].
+    pub cost: Cost,
 }
 
 /// A search's outcome on its seeds, or a reported figure on other seeds.
@@ -60,11 +64,27 @@ pub struct Figures {
     /// Mean over the seeds; `None` if a run made no forward progress.
     pub cost_of_transport: Option<f64>,
     pub cost_of_transport_positive: Option<f64>,
+    /// With motor constants (`[motor]`): positive work plus copper losses, and the copper part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_electrical: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_copper: Option<f64>,
     pub achieved_speed_mps: Option<f64>,
     /// Every seed's run kept the gait (verdict ok) and did not fall.
     pub gait_ok: bool,
     pub fell: bool,
     pub per_seed: Vec<SeedFigures>,
+}
+
+impl Figures {
+    /// The mean of `cost` over the seeds.
+    pub fn cost(&self, cost: Cost) -> Option<f64> {
+        match cost {
+            Cost::Mechanical => self.cost_of_transport,
+            Cost::Positive => self.cost_of_transport_positive,
+            Cost::Electrical => self.cost_of_transport_electrical,
+        }
+    }
 }
 
 /// One seed's run.
@@ -73,6 +93,10 @@ pub struct SeedFigures {
     pub seed: u64,
     pub cost_of_transport: Option<f64>,
     pub cost_of_transport_positive: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_electrical: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_of_transport_copper: Option<f64>,
     pub achieved_speed_mps: Option<f64>,
     /// The gait verdict ok and no fall.
     pub gait_ok: bool,
@@ -81,6 +105,8 @@ pub struct SeedFigures {
     pub diverged: bool,
     /// The run's mean hip height, m (the Froude number's h).
     pub mean_hip_height_m: Option<f64>,
+    /// ω₁ at the run's end, rad/s: where the closed loop on the speed held it.
+    pub omega1: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -93,6 +119,12 @@ pub struct OptimizeReport {
     pub cost_of_transport: Option<f64>,
     pub achieved_speed_mps: Option<f64>,
     pub gait_ok: bool,
+    /// The cost the search minimized, and the winner's figure of it on the report seeds.
+    pub cost: Cost,
+    pub minimized_cost_of_transport: Option<f64>,
+    /// The motors' constants the costs were computed with (`[motor]`), N·m/A and Ω.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motor: Option<[f64; 2]>,
     pub report: Figures,
     /// The gait's preset (nothing overridden) on the report seeds.
     pub baseline: Figures,
@@ -143,21 +175,7 @@ pub fn spring_space(run: &RunSpec) -> Result<Vec<Param>> {
 pub fn with_params(run: &RunSpec, space: &[Param], values: &[f64]) -> Result<RunSpec> {
     let mut run = run.clone();
     for (p, v) in space.iter().zip(values) {
-        let o = &mut run.overrides;
-        let g = &mut o.gait;
-        let slot = match p.key.as_str() {
-            "gait.duty_factor" => &mut g.duty_factor,
-            "gait.step_length" => &mut g.step_length,
-            "gait.step_height" => &mut g.step_height,
-            "gait.body_height" => &mut g.body_height,
-            "gait.kp" => &mut g.kp,
-            "gait.kd" => &mut g.kd,
-            "gait.foot_x_offset" => &mut g.foot_x_offset,
-            "gait.weight_feedforward" => &mut g.weight_feedforward,
-            "springs.hip" => &mut o.springs.hip,
-            "springs.knee" => &mut o.springs.knee,
-            k => return Err(Error::input(format!("optimize: cannot search `{k}`"))),
-        };
+        let slot = run.overrides.slot_mut(&p.key).ok_or_else(|| Error::input(format!("optimize: cannot search `{}`", p.key)))?;
         *slot = Some(*v);
     }
     Ok(run)
@@ -167,8 +185,13 @@ pub fn with_params(run: &RunSpec, space: &[Param], values: &[f64]) -> Result<Run
 /// cost of transport, plus 100 and up to 10 more the earlier it fell, 10 if the gait verdict
 /// failed, 20 per unit of relative speed error beyond 5 %; a run without progress costs 50.
 pub fn objective(s: &Summary, speed: f64) -> f64 {
+    objective_of(s, speed, Cost::Mechanical)
+}
+
+/// [`objective`] with `cost` in place of the mechanical cost of transport.
+pub fn objective_of(s: &Summary, speed: f64, cost: Cost) -> f64 {
     let m = &s.metrics;
-    let mut f = m.cost_of_transport.filter(|c| c.is_finite()).unwrap_or(50.0);
+    let mut f = cost.of(m).filter(|c| c.is_finite()).unwrap_or(50.0);
     if m.fell {
         f += 100.0 + 10.0 * (1.0 - m.fell_at_s.unwrap_or(0.0) / s.duration_s.max(1e-9)).clamp(0.0, 1.0);
     }
@@ -181,7 +204,7 @@ pub fn objective(s: &Summary, speed: f64) -> f64 {
 }
 
 /// Figures of `run` over `seeds`, and its mean objective (`None` when interrupted).
-fn figures(run: &RunSpec, seeds: &[u64], speed: f64, stop: &AtomicBool) -> Result<Option<(Figures, f64)>> {
+fn figures(run: &RunSpec, seeds: &[u64], speed: f64, cost: Cost, stop: &AtomicBool) -> Result<Option<(Figures, f64)>> {
     let mut per = Vec::new();
     let mut obj = 0.0;
     for &seed in seeds {
@@ -190,23 +213,26 @@ fn figures(run: &RunSpec, seeds: &[u64], speed: f64, stop: &AtomicBool) -> Resul
         match p.simulate(&mut (), stop) {
             Ok((_, Ending::Interrupted)) => return Ok(None),
             Ok((s, _)) => {
-                obj += objective(&s, speed);
+                obj += objective_of(&s, speed, cost);
                 let m = &s.metrics;
                 per.push(SeedFigures {
                     seed,
                     cost_of_transport: m.cost_of_transport,
                     cost_of_transport_positive: m.cost_of_transport_positive,
+                    cost_of_transport_electrical: m.cost_of_transport_electrical,
+                    cost_of_transport_copper: m.cost_of_transport_copper,
                     achieved_speed_mps: Some(m.mean_forward_speed_mps).filter(|v| v.is_finite()),
                     gait_ok: s.gait_ok && !m.fell,
                     fell: m.fell,
                     diverged: false,
                     mean_hip_height_m: Some(m.mean_hip_height_m).filter(|h| h.is_finite()),
+                    omega1: Some(s.omega1).filter(|w| w.is_finite()),
                 });
             }
             // Diverged: as bad as a fall at the start.
             Err(Error::Physics { .. }) => {
                 obj += 160.0;
-                per.push(SeedFigures { seed, cost_of_transport: None, cost_of_transport_positive: None, achieved_speed_mps: None, gait_ok: false, fell: true, diverged: true, mean_hip_height_m: None });
+                per.push(SeedFigures { seed, cost_of_transport: None, cost_of_transport_positive: None, cost_of_transport_electrical: None, cost_of_transport_copper: None, achieved_speed_mps: None, gait_ok: false, fell: true, diverged: true, mean_hip_height_m: None, omega1: None });
             }
             Err(e) => return Err(e),
         }
@@ -218,6 +244,8 @@ fn figures(run: &RunSpec, seeds: &[u64], speed: f64, stop: &AtomicBool) -> Resul
     let f = Figures {
         cost_of_transport: mean(&|r| r.cost_of_transport),
         cost_of_transport_positive: mean(&|r| r.cost_of_transport_positive),
+        cost_of_transport_electrical: mean(&|r| r.cost_of_transport_electrical),
+        cost_of_transport_copper: mean(&|r| r.cost_of_transport_copper),
         achieved_speed_mps: mean(&|r| r.achieved_speed_mps),
         gait_ok: per.iter().all(|r| r.gait_ok),
         fell: per.iter().any(|r| r.fell),
@@ -232,6 +260,13 @@ struct LogLine {
     u: Vec<f64>,
     objective: f64,
     params: Vec<f64>,
+    /// The cost minimized (logs written before the choice existed: mechanical).
+    #[serde(default, skip_serializing_if = "is_mechanical")]
+    cost: Cost,
+}
+
+fn is_mechanical(c: &Cost) -> bool {
+    *c == Cost::Mechanical
 }
 
 fn key(u: &[f64]) -> Vec<u64> {
@@ -267,7 +302,10 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
     let run = spec.run.clone().with_inputs_read()?;
     // The starting point must be a valid run.
     let start: Vec<f64> = space.iter().map(|p| p.start).collect();
-    crate::plan::prepare(&RunSpec { speed: Some(spec.speed), ..with_params(&run, space, &start)? })?;
+    let p0 = crate::plan::prepare(&RunSpec { speed: Some(spec.speed), ..with_params(&run, space, &start)? })?;
+    if spec.cost == Cost::Electrical && p0.plan.motor.is_none() {
+        return Err(Error::input("--cost electrical needs the motors' constants: a config's [motor] torque_constant and resistance"));
+    }
     let n = space.len();
     let population = spec.population.unwrap_or_else(|| default_population(n));
     if population < 2 {
@@ -281,6 +319,9 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
                 let l: LogLine = serde_json::from_str(line).map_err(|e| Error::input(format!("{}:{}: not a trial of optimize's log: {e}", path.display(), i + 1)))?;
                 if l.u.len() != n {
                     return Err(Error::input(format!("{}:{}: a trial of {} parameters, this search has {n}: another search's log", path.display(), i + 1, l.u.len())));
+                }
+                if l.cost != spec.cost {
+                    return Err(Error::input(format!("{}:{}: a trial that minimized the {} cost, this search minimizes the {} one: another search's log", path.display(), i + 1, l.cost, spec.cost)));
                 }
                 cache.insert(key(&l.u), l.objective);
             }
@@ -319,7 +360,7 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
             return f64::NAN;
         }
         let (values, out) = to_params(&u);
-        let f = match with_params(&run, space, &values).and_then(|r| figures(&r, &spec.search_seeds, spec.speed, stop)) {
+        let f = match with_params(&run, space, &values).and_then(|r| figures(&r, &spec.search_seeds, spec.speed, spec.cost, stop)) {
             Ok(Some((_, f))) => f + 10.0 * out,
             Ok(None) => return f64::NAN,
             // A point the gate refuses (a body height past the leg, say) is the worst.
@@ -334,7 +375,7 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
         run_count.fetch_add(1, Ordering::Relaxed);
         progress.advance(spec.search_seeds.len() as u64);
         if let Some(l) = &log {
-            if let (Ok(mut w), Ok(line)) = (l.lock(), serde_json::to_string(&LogLine { u: u.clone(), objective: f, params: values })) {
+            if let (Ok(mut w), Ok(line)) = (l.lock(), serde_json::to_string(&LogLine { u: u.clone(), objective: f, params: values, cost: spec.cost })) {
                 let _ = writeln!(w, "{line}");
                 let _ = w.flush();
             }
@@ -381,10 +422,10 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
     let (best_u, objective_best) = best.ok_or_else(|| Error::runtime("optimize: interrupted before any trial finished"))?;
     let (values, _) = to_params(&best_u);
     let best_run = with_params(&run, space, &values)?;
-    let search = figures(&best_run, &spec.search_seeds, spec.speed, stop)?;
-    let report = figures(&best_run, &spec.report_seeds, spec.speed, stop)?;
+    let search = figures(&best_run, &spec.search_seeds, spec.speed, spec.cost, stop)?;
+    let report = figures(&best_run, &spec.report_seeds, spec.speed, spec.cost, stop)?;
     progress.advance(spec.report_seeds.len() as u64);
-    let baseline = figures(&run, &spec.report_seeds, spec.speed, stop)?;
+    let baseline = figures(&run, &spec.report_seeds, spec.speed, spec.cost, stop)?;
     progress.advance(spec.report_seeds.len() as u64);
     let (Some((search, _)), Some((report, _)), Some((baseline, _))) = (search, report, baseline) else {
         return Err(Error::runtime("interrupted while the winner was measured on the report seeds"));
@@ -396,6 +437,9 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
         cost_of_transport: report.cost_of_transport,
         achieved_speed_mps: report.achieved_speed_mps,
         gait_ok: report.gait_ok,
+        cost: spec.cost,
+        minimized_cost_of_transport: report.cost(spec.cost),
+        motor: p0.plan.motor.as_ref().map(|m| [m.torque_constant, m.resistance]),
         report,
         baseline,
         search,
@@ -415,12 +459,13 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
 /// The winner as a run configuration (`run --gait G --config PATH --speed V` runs it).
 pub fn to_toml(r: &OptimizeReport, command: &str) -> String {
     let mut out = format!(
-        "# quadcpg optimize: the {} at {} m/s, cost of transport {} on seeds {:?} (the preset: {}).\n# {command}\n# Run it with: quadcpg run --gait {} --config THIS_FILE --speed {}\n[gait]\n",
+        "# quadcpg optimize: the {} at {} m/s, {} cost of transport {} on seeds {:?} (the preset: {}).\n# {command}\n# Run it with: quadcpg run --gait {} --config THIS_FILE --speed {}\n[gait]\n",
         r.gait,
         r.speed_mps,
-        r.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.4}")),
+        r.cost,
+        r.report.cost(r.cost).map_or("n/a".into(), |c| format!("{c:.4}")),
         r.report_seeds,
-        r.baseline.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.4}")),
+        r.baseline.cost(r.cost).map_or("n/a".into(), |c| format!("{c:.4}")),
         r.gait,
         r.speed_mps
     );
@@ -437,6 +482,10 @@ pub fn to_toml(r: &OptimizeReport, command: &str) -> String {
             }
         }
     }
+    if let Some([k, r]) = r.motor {
+        // The constants the costs were computed with, so that the run reports them too.
+        out.push_str(&format!("[motor]\ntorque_constant = {k:?}\nresistance = {r:?}\n"));
+    }
     out
 }
 
@@ -451,6 +500,8 @@ pub struct MapBudget {
     pub seed: u64,
     /// A folder for each cell's trial log (`GAIT-SPEED.jsonl`): a map started again resumes.
     pub log_dir: Option<PathBuf>,
+    /// The cost each cell's search minimizes and the map compares.
+    pub cost: Cost,
 }
 
 /// The energy map from optimized gaits: each gait at each speed in its cheapest form
@@ -459,7 +510,7 @@ pub struct MapBudget {
 /// [`super::map::REACH_TOLERANCE`] of the speed; then the cheapest gait per speed and where it
 /// changes, as the map has them ([`super::map::cheapest_per_speed`], [`super::map::crossings`]).
 pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &AtomicBool, progress: &dyn Progress) -> Result<super::map::MapReport> {
-    use super::map::{cheapest_per_speed, crossings, MapReport, MapRow, REACH_TOLERANCE};
+    use super::map::{cheapest_by, crossings_by, MapReport, MapRow, REACH_TOLERANCE};
     let wall = std::time::Instant::now();
     let speeds = super::map::speed_points(spec)?;
     if let Some(d) = &budget.log_dir {
@@ -497,16 +548,19 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
                 seed: budget.seed,
                 jobs: spec.jobs,
                 log,
+                cost: budget.cost,
             };
             let r = optimize(&o, space, stop, &Quiet(progress))?;
             if r.interrupted {
                 return Err(Error::runtime("interrupted (a map started again with the same --log-dir resumes)"));
             }
+            let fig = |f: &Figures| f.cost(budget.cost);
             progress.note(&format!(
-                "{} at {v} m/s: cost of transport {} (the preset: {}), {}",
+                "{} at {v} m/s: {} cost of transport {} (the preset: {}), {}",
                 run.gait,
-                r.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.3}")),
-                r.baseline.cost_of_transport.map_or("n/a".into(), |c| format!("{c:.3}")),
+                budget.cost,
+                fig(&r.report).map_or("n/a".into(), |c| format!("{c:.3}")),
+                fig(&r.baseline).map_or("n/a".into(), |c| format!("{c:.3}")),
                 if r.gait_ok { "verdict ok" } else { "verdict NOT ok" }
             ));
             trials += (r.trials_run + 2) * o.search_seeds.len().max(o.report_seeds.len());
@@ -524,13 +578,19 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
             };
             let hs: Vec<f64> = r.report.per_seed.iter().filter_map(|p| p.mean_hip_height_m).collect();
             let h = (!hs.is_empty()).then(|| hs.iter().sum::<f64>() / hs.len() as f64);
+            // The ω₁ the closed loop held the speed at (mean over the report seeds): the auto
+            // gait's feed-forward for this row.
+            let ws: Vec<f64> = r.report.per_seed.iter().filter_map(|p| p.omega1).collect();
+            let omega1 = (!ws.is_empty()).then(|| ws.iter().sum::<f64>() / ws.len() as f64);
             rows.push(MapRow {
                 gait: run.gait,
                 speed_mps: v,
-                omega1: None,
+                omega1,
                 achieved_speed_mps: a,
                 cost_of_transport: r.cost_of_transport,
                 cost_of_transport_positive: r.report.cost_of_transport_positive,
+                cost_of_transport_electrical: r.report.cost_of_transport_electrical,
+                cost_of_transport_copper: r.report.cost_of_transport_copper,
                 froude: h.map(|h| v * v / (crate::sim::analysis::G * h)),
                 fell: r.report.fell,
                 gait_ok: r.gait_ok,
@@ -541,7 +601,7 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
             });
         }
     }
-    let cheapest = cheapest_per_speed(&rows, &speeds);
-    let crossings = crossings(&rows, &cheapest);
-    Ok(MapReport { rows, cheapest, crossings, scan: Vec::new(), jobs: super::resolve_jobs(spec.jobs)?, trials, wall_s: wall.elapsed().as_secs_f64() })
+    let cheapest = cheapest_by(&rows, &speeds, budget.cost);
+    let crossings = crossings_by(&rows, &cheapest, budget.cost);
+    Ok(MapReport { cost: budget.cost, rows, cheapest, crossings, scan: Vec::new(), jobs: super::resolve_jobs(spec.jobs)?, trials, wall_s: wall.elapsed().as_secs_f64() })
 }

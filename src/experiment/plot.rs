@@ -300,7 +300,7 @@ where
     }
     let (vmin, vmax) = m.rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.speed_mps), b.max(r.speed_mps)));
     let (xlo, xhi) = padded(vmin, vmax);
-    let costs: Vec<f64> = m.rows.iter().filter(|r| r.reached).filter_map(|r| r.cost_of_transport).collect();
+    let costs: Vec<f64> = m.rows.iter().filter(|r| r.reached).filter_map(|r| r.cost(m.cost)).collect();
     let cmax = costs.iter().fold(0.0f64, |a, &c| a.max(c));
     let (_, yhi) = padded(0.0, if cmax > 0.0 { cmax } else { 1.0 });
     let hs: Vec<f64> = m.rows.iter().filter(|r| r.reached).filter_map(|r| r.mean_hip_height_m).collect();
@@ -313,7 +313,11 @@ where
     }
     let mut chart = builder.build_cartesian_2d(xlo..xhi, 0.0..yhi).map_err(|e| e.to_string())?.set_secondary_coord(xlo..xhi, 0.0..yhi);
     if text {
-        chart.configure_mesh().x_desc("speed (m/s)").y_desc("cost of transport Σ|τ·q̇| / (m g d)").label_style(("sans-serif", 15)).draw().map_err(|e| e.to_string())?;
+        chart.configure_mesh().x_desc("speed (m/s)").y_desc(match m.cost {
+            crate::sim::analysis::Cost::Mechanical => "cost of transport Σ|τ·q̇| / (m g d)",
+            crate::sim::analysis::Cost::Positive => "cost of transport Σ max(τ·q̇, 0) / (m g d)",
+            crate::sim::analysis::Cost::Electrical => "electrical cost of transport (positive work + τ²R/k²) / (m g d)",
+        }).label_style(("sans-serif", 15)).draw().map_err(|e| e.to_string())?;
         let fr = move |v: &f64| format!("{:.2}", v * v / (crate::sim::analysis::G * h));
         chart
             .configure_secondary_axes()
@@ -331,7 +335,7 @@ where
         let mine: Vec<_> = m.rows.iter().filter(|r| r.gait == *g).collect();
         let mut stretches: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
         for r in &mine {
-            match r.cost_of_transport.filter(|_| r.reached) {
+            match r.cost(m.cost).filter(|_| r.reached) {
                 Some(cst) => stretches.last_mut().unwrap().push((r.achieved_speed_mps.unwrap_or(r.speed_mps), cst.min(yhi))),
                 None => stretches.push(Vec::new()),
             }
@@ -344,7 +348,7 @@ where
         }
         let dots: Vec<((f64, f64), bool)> = mine
             .iter()
-            .filter_map(|r| Some(((r.achieved_speed_mps.unwrap_or(r.speed_mps), r.cost_of_transport?.min(yhi)), r.reached)))
+            .filter_map(|r| Some(((r.achieved_speed_mps.unwrap_or(r.speed_mps), r.cost(m.cost)?.min(yhi)), r.reached)))
             .collect();
         chart.draw_series(dots.iter().map(|&(p, ok)| Circle::new(p, 4, if ok { c.filled() } else { c.stroke_width(1) }))).map_err(|e| e.to_string())?;
     }

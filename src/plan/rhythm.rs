@@ -87,13 +87,13 @@ pub(super) fn schedule(
         let d = design.with_omega1(w).map_err(|e| Error::field("omega1_ramp", e.to_string()))?;
         check_rhythm("omega1_ramp", d.locked_frequency, control_period)?;
     }
-    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset), anchors: None }];
+    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(&design.with_omega1(a)?, preset), anchors: None, tuned: None }];
     for (i, t) in transitions.iter().enumerate() {
         let g = t.gait;
         // A gait whose leg mapping follows ω₁ takes the mapping of the ω₁ it switches at.
         let blend = stage_blend(desc, g, t.omega1, cfg, dspec)?;
         check_rhythm(&format!("transitions[{i}]"), t.omega1 + blend.rhythm_offset, control_period)?;
-        stages.push(Stage { gait: g, from_omega1: t.omega1, blend, anchors: None });
+        stages.push(Stage { gait: g, from_omega1: t.omega1, blend, anchors: None, tuned: None });
     }
     stages[1..].sort_by(|x, y| x.from_omega1.total_cmp(&y.from_omega1));
     Ok(Schedule { omega1_start: a, omega1_end: b, ramp_s: duration, tau_s, stages, drive: None, events: None })
@@ -122,7 +122,7 @@ pub(super) fn drive_schedule(
     desc: &RobotDesc,
     control_period: f64,
 ) -> Result<Schedule> {
-    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(design, preset), anchors: None }];
+    let mut stages = vec![Stage { gait, from_omega1: f64::NEG_INFINITY, blend: Blend::new(design, preset), anchors: None, tuned: None }];
     let mut omega1 = vec![design.omega1];
     for g in drive_gaits().filter(|g| *g != gait) {
         let mut sp = spec_like(g, dspec);
@@ -130,7 +130,7 @@ pub(super) fn drive_schedule(
         let w = cpg::design(&sp)?.omega1;
         let blend = stage_blend(desc, g, w, cfg, dspec)?;
         check_rhythm(&format!("cmd_schedule ({g})"), w + blend.rhythm_offset, control_period)?;
-        stages.push(Stage { gait: g, from_omega1: f64::INFINITY, blend, anchors: None });
+        stages.push(Stage { gait: g, from_omega1: f64::INFINITY, blend, anchors: None, tuned: None });
         omega1.push(w);
     }
     let mut at = Vec::new();

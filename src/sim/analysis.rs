@@ -636,3 +636,61 @@ pub fn gait_verdict(e: &GaitEvidence) -> Vec<String> {
     }
     out
 }
+
+/// Which cost of transport a search minimizes (and a map compares).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cost {
+    /// Σ|τ·q̇| / (m g d): the summary's `cost_of_transport`.
+    #[default]
+    Mechanical,
+    /// Σ max(τ·q̇, 0) / (m g d): `cost_of_transport_positive`.
+    Positive,
+    /// Positive work plus the copper losses Σ τ² R / k² (`[motor]` constants), / (m g d):
+    /// `cost_of_transport_electrical`.
+    Electrical,
+}
+
+impl Cost {
+    pub const ALL: [Cost; 3] = [Cost::Mechanical, Cost::Positive, Cost::Electrical];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Cost::Mechanical => "mechanical",
+            Cost::Positive => "positive",
+            Cost::Electrical => "electrical",
+        }
+    }
+
+    /// The summary's (and a map row's) field that holds this cost.
+    pub fn field(self) -> &'static str {
+        match self {
+            Cost::Mechanical => "cost_of_transport",
+            Cost::Positive => "cost_of_transport_positive",
+            Cost::Electrical => "cost_of_transport_electrical",
+        }
+    }
+
+    /// This cost in a run's metrics (`None`: no progress, or no motor constants).
+    pub fn of(self, m: &GaitMetrics) -> Option<f64> {
+        match self {
+            Cost::Mechanical => m.cost_of_transport,
+            Cost::Positive => m.cost_of_transport_positive,
+            Cost::Electrical => m.cost_of_transport_electrical,
+        }
+    }
+}
+
+impl std::str::FromStr for Cost {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Cost::ALL.into_iter().find(|c| c.name() == s).ok_or_else(|| format!("expected mechanical, positive or electrical, got `{s}`"))
+    }
+}
+
+impl std::fmt::Display for Cost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+

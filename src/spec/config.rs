@@ -64,6 +64,25 @@ impl ConfigFile {
         parse_toml(&text, path)
     }
 
+    /// The number a searchable key (`gait.duty_factor`, `springs.hip` …: the keys `quadcpg
+    /// optimize` searches and an optimized map's rows carry) names; `None` for any other key.
+    pub fn slot_mut(&mut self, key: &str) -> Option<&mut Option<f64>> {
+        let g = &mut self.gait;
+        Some(match key {
+            "gait.duty_factor" => &mut g.duty_factor,
+            "gait.step_length" => &mut g.step_length,
+            "gait.step_height" => &mut g.step_height,
+            "gait.body_height" => &mut g.body_height,
+            "gait.kp" => &mut g.kp,
+            "gait.kd" => &mut g.kd,
+            "gait.foot_x_offset" => &mut g.foot_x_offset,
+            "gait.weight_feedforward" => &mut g.weight_feedforward,
+            "springs.hip" => &mut self.springs.hip,
+            "springs.knee" => &mut self.springs.knee,
+            _ => return None,
+        })
+    }
+
     /// This config with every field that `over` sets replaced by `over`'s value.
     pub fn merged(mut self, over: &ConfigFile) -> Self {
         macro_rules! take {

@@ -138,6 +138,67 @@ fn auto_gait_changes_where_the_map_says() {
     assert_eq!(s.final_gait, quadcpg::Gait::Trot);
 }
 
+/// An optimized map's rows carry their winners' parameters (`params`), and the auto gait
+/// follows them along the commanded speed: two trot rows at 0.4 and 0.8 m/s whose only tuned
+/// parameter is the step height (0.03 and 0.08 m; the same ω₁), run at a constant commanded
+/// 0.4, 0.6 and 0.8 m/s, against plain trots at that ω₁ with `gait.step_height` 0.03, 0.055 and
+/// 0.08 in their config. Read from each run's 500 Hz recording, the feet's mean swing apex (the
+/// highest point of each foot between liftoff and touchdown, over its stance height) is the
+/// plain run's at each speed (0.6 m/s: the rows' interpolation), and rises with the step height;
+/// a row with springs is refused, naming the key.
+#[test]
+fn the_auto_gait_follows_an_optimized_maps_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("map.json");
+    let row = |v: f64, h: f64| serde_json::json!({"gait": "trot", "speed_mps": v, "omega1": 14.0, "cost_of_transport": 1.0, "reached": true, "params": {"gait.step_height": h}});
+    std::fs::write(&path, serde_json::json!({ "rows": [row(0.4, 0.03), row(0.8, 0.08)] }).to_string()).unwrap();
+    let apex = |mut spec: RunSpec| -> f64 {
+        spec.overrides.record.rate_hz = Some(500.0);
+        let p = prepare(&spec).unwrap();
+        let mut rec = MemoryRecorder::default();
+        let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
+        assert!(!s.metrics.fell);
+        // Per foot: the stance height (its contact frames' mean z), then each swing's highest z.
+        let frames: Vec<_> = rec.frames.iter().filter(|f| f.t > 3.0).collect();
+        let mut apexes = Vec::new();
+        for l in 0..4 {
+            let ground: Vec<f64> = frames.iter().filter(|f| f.feet[l].contact).map(|f| f.feet[l].pos[2]).collect();
+            let z0 = ground.iter().sum::<f64>() / ground.len() as f64;
+            let mut top: Option<f64> = None;
+            for f in &frames {
+                if f.feet[l].contact {
+                    apexes.extend(top.take().map(|t| t - z0));
+                } else {
+                    top = Some(top.unwrap_or(f64::MIN).max(f.feet[l].pos[2]));
+                }
+            }
+        }
+        assert!(apexes.len() > 20, "{} swings", apexes.len());
+        apexes.iter().sum::<f64>() / apexes.len() as f64
+    };
+    let auto = |v: f64| {
+        apex(RunSpec { speed_ramp: Some(format!("{v}:{v}").parse().unwrap()), auto_gait: true, gait_map: Some(path.clone()), ..RunSpec::for_gait(quadcpg::Gait::Trot, 8.0) })
+    };
+    let plain = |h: f64| {
+        let mut spec = RunSpec { omega1: Some(14.0), ..RunSpec::for_gait(quadcpg::Gait::Trot, 8.0) };
+        spec.overrides.gait.step_height = Some(h);
+        apex(spec)
+    };
+    let (a4, a6, a8) = (auto(0.4), auto(0.6), auto(0.8));
+    let (p4, p6, p8) = (plain(0.03), plain(0.055), plain(0.08));
+    assert!(p8 - p4 > 0.01, "the plain runs' apex {p4} and {p8}");
+    for (a, p, v) in [(a4, p4, 0.4), (a6, p6, 0.6), (a8, p8, 0.8)] {
+        assert!((a - p).abs() < 0.15 * (p8 - p4), "at {v} m/s: the auto gait's apex {a}, the plain run's {p} (plain 0.03 m: {p4}, 0.08 m: {p8})");
+    }
+    let bad = dir.path().join("springs.json");
+    let mut r = row(0.4, 0.03);
+    r["params"]["springs.hip"] = serde_json::json!(5.0);
+    std::fs::write(&bad, serde_json::json!({ "rows": [r] }).to_string()).unwrap();
+    let spec = RunSpec { speed_ramp: Some("0.4:0.4".parse().unwrap()), auto_gait: true, gait_map: Some(bad), ..RunSpec::for_gait(quadcpg::Gait::Trot, 2.0) };
+    let e = prepare(&spec).err().expect("a map with springs is refused").to_string();
+    assert!(e.contains("springs.hip") && e.contains("springs.json"), "{e}");
+}
+
 /// docs/energy.md's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
 /// built-in model's map as a file, `tests/data/map-builtin.json`: the rows of `quadcpg map`
 /// over those speeds): it changes gait at least twice without a fall, every change locks within

@@ -28,6 +28,7 @@ fn small(log: Option<std::path::PathBuf>) -> OptimizeSpec {
         seed: 3,
         jobs: Some(2),
         log,
+        cost: Default::default(),
     }
 }
 
@@ -84,6 +85,53 @@ fn the_objective_penalizes_falls_verdicts_and_missed_speed() {
     s.metrics.fell = true;
     s.metrics.fell_at_s = Some(s.duration_s / 2.0);
     assert!((objective(&s, 0.5) - (10.7 + 100.0 + 5.0)).abs() < 1e-9);
+}
+
+/// `--cost electrical`: the search minimizes positive work plus copper losses. Its objective is
+/// that figure (the summary's own, recomputed here from its parts: the positive-work and the
+/// copper cost, the latter Σ τ² R / k² ∝ R / k², so doubling R doubles it); the winner's
+/// saved configuration carries the motor constants, and its run on a report seed gives the
+/// reported electrical figure; without motor constants, and with another cost's log, the search
+/// is refused.
+#[test]
+fn the_electrical_cost_is_minimized_with_the_motor_constants() {
+    let d = scratch("electrical");
+    let cfg = d.join("motor.toml");
+    std::fs::write(&cfg, "[motor]\ntorque_constant = 0.9\nresistance = 0.4\n").unwrap();
+    let stop = AtomicBool::new(false);
+    use quadcpg::experiment::optimize::{objective_of, Cost};
+    let mut spec = small(Some(d.join("e.jsonl")));
+    spec.run.config = Some(cfg.clone());
+    spec.cost = Cost::Electrical;
+    let space = default_space(&RunSpec { speed: Some(spec.speed), ..spec.run.clone() }).unwrap();
+    let r = optimize(&spec, &space, &stop, &()).unwrap();
+    assert_eq!(r.cost, Cost::Electrical);
+    assert_eq!(r.motor, Some([0.9, 0.4]));
+    let (e, pos, cu) = (r.report.cost_of_transport_electrical.unwrap(), r.report.cost_of_transport_positive.unwrap(), r.report.cost_of_transport_copper.unwrap());
+    assert!((e - (pos + cu)).abs() < 1e-12 * e && r.minimized_cost_of_transport == Some(e));
+    // The objective of one of the winner's runs is its electrical figure (it kept the gait).
+    let values: Vec<f64> = space.iter().map(|p| r.params[&p.key]).collect();
+    let run = with_params(&RunSpec { seed: Some(7), speed: Some(0.5), ..spec.run.clone() }, &space, &values).unwrap();
+    let (s, _) = quadcpg::prepare(&run).unwrap().simulate(&mut (), &stop).unwrap();
+    assert_eq!(s.metrics.cost_of_transport_electrical, Some(e));
+    if s.gait_ok && !s.metrics.fell && (s.metrics.mean_forward_speed_mps - 0.5).abs() <= 0.025 {
+        assert_eq!(objective_of(&s, 0.5, Cost::Electrical), e);
+    }
+    // Twice the resistance: twice the copper part, the same positive work.
+    std::fs::write(&cfg, "[motor]\ntorque_constant = 0.9\nresistance = 0.8\n").unwrap();
+    let (s2, _) = quadcpg::prepare(&run).unwrap().simulate(&mut (), &stop).unwrap();
+    let cu2 = s2.metrics.cost_of_transport_copper.unwrap();
+    assert!((cu2 - 2.0 * cu).abs() < 1e-9 * cu && s2.metrics.cost_of_transport_positive == Some(pos), "{cu} {cu2}");
+    // The same log for a mechanical search: refused, naming both costs.
+    let mut mech = spec.clone();
+    mech.cost = Cost::Mechanical;
+    let err = optimize(&mech, &space, &stop, &()).err().unwrap().to_string();
+    assert!(err.contains("electrical") && err.contains("mechanical"), "{err}");
+    // No motor constants: refused before any run.
+    let mut none = small(None);
+    none.cost = Cost::Electrical;
+    let err = optimize(&none, &space, &stop, &()).err().unwrap().to_string();
+    assert!(err.contains("[motor]"), "{err}");
 }
 
 /// The command line: `--save` writes a configuration that `run --config` takes, and whose run

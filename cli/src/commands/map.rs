@@ -52,6 +52,10 @@ pub struct MapArgs {
     /// With --optimize: a folder for each cell's trial log (a map started again resumes).
     #[arg(long, value_name = "DIR", requires = "optimize")]
     pub log_dir: Option<PathBuf>,
+    /// With --optimize: the cost each cell minimizes and the map compares: mechanical
+    /// (Σ|τ·q̇|), positive, or electrical (positive work + copper losses: needs [motor]).
+    #[arg(long, value_name = "COST", default_value = "mechanical", requires = "optimize")]
+    pub cost: quadcpg::experiment::optimize::Cost,
     #[command(flatten)]
     pub models: super::ModelFlags,
     #[command(flatten)]
@@ -103,6 +107,7 @@ pub fn execute(args: &MapArgs) -> Result<()> {
             sigma: 0.2,
             seed: 1,
             log_dir: args.log_dir.clone(),
+            cost: args.cost,
         };
         quadcpg::experiment::optimize::optimized_map(&spec, &budget, &stop, &bar)
     } else {
@@ -133,9 +138,9 @@ pub fn execute(args: &MapArgs) -> Result<()> {
             .map(|g| {
                 let row = r.rows.iter().find(|x| x.gait == *g && x.speed_mps == c.speed_mps);
                 match row {
-                    Some(x) if x.reached => format!("{:>18}", o(x.cost_of_transport, 3)),
-                    Some(x) if x.cost_of_transport.is_some() => {
-                        format!("{:>18}", format!("({})", o(x.cost_of_transport, 3)))
+                    Some(x) if x.reached => format!("{:>18}", o(x.cost(r.cost), 3)),
+                    Some(x) if x.cost(r.cost).is_some() => {
+                        format!("{:>18}", format!("({})", o(x.cost(r.cost), 3)))
                     }
                     _ => format!("{:>18}", "–"),
                 }
@@ -148,7 +153,8 @@ pub fn execute(args: &MapArgs) -> Result<()> {
         out!("cheapest gait changes: {} -> {} at {:.3} m/s (Froude {:.3}): {why}", x.from, x.to, x.speed_mps, x.froude);
     }
     out!(
-        "cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs",
+        "{} cost of transport per gait and speed; (…) not reached (see --csv or --json for why); {} trials in {:.1} s on {} jobs",
+        r.cost,
         r.trials,
         r.wall_s,
         r.jobs

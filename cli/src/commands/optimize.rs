@@ -45,6 +45,10 @@ pub struct OptimizeArgs {
     /// Also search elastic legs: hip and knee spring stiffness (`[springs]`), 0 to half the stance kp.
     #[arg(long)]
     pub springs: bool,
+    /// The cost of transport to minimize: mechanical (Σ|τ·q̇|), positive (positive work only) or
+    /// electrical (positive work + copper losses τ²R/k²: needs a config's [motor] constants).
+    #[arg(long, value_name = "COST", default_value = "mechanical")]
+    pub cost: quadcpg::experiment::optimize::Cost,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -83,6 +87,7 @@ pub fn execute(args: &OptimizeArgs) -> Result<()> {
         seed: args.seed,
         jobs: args.trials.jobs,
         log: args.log.clone(),
+        cost: args.cost,
     };
     let base = RunSpec { speed: Some(speed), ..run };
     let mut space = default_space(&base)?;
@@ -107,14 +112,22 @@ pub fn execute(args: &OptimizeArgs) -> Result<()> {
         for p in &r.space {
             out!("{:>20}  {:>10.4}  {:>10.4}  {:.4}-{:.4}", p.key, p.start, r.params[&p.key], p.lo, p.hi);
         }
+        let what = match r.cost {
+            quadcpg::experiment::optimize::Cost::Mechanical => "cost of transport (Σ|τ·q̇|/mgd)",
+            quadcpg::experiment::optimize::Cost::Positive => "positive-work cost of transport (Σ max(τ·q̇, 0)/mgd)",
+            quadcpg::experiment::optimize::Cost::Electrical => "electrical cost of transport ((positive work + Σ τ²R/k²)/mgd)",
+        };
         out!(
-            "cost of transport (Σ|τ·q̇|/mgd) on report seeds {:?}: {} (the preset: {}); search seeds {:?}: {}",
+            "{what} on report seeds {:?}: {} (the preset: {}); search seeds {:?}: {}",
             r.report_seeds,
-            c(r.cost_of_transport),
-            c(r.baseline.cost_of_transport),
+            c(r.report.cost(r.cost)),
+            c(r.baseline.cost(r.cost)),
             r.search_seeds,
-            c(r.search.cost_of_transport)
+            c(r.search.cost(r.cost))
         );
+        if r.cost != quadcpg::experiment::optimize::Cost::Mechanical {
+            out!("mechanical cost of transport (Σ|τ·q̇|/mgd) on the report seeds: {} (the preset: {})", c(r.cost_of_transport), c(r.baseline.cost_of_transport));
+        }
         out!(
             "speed {} m/s (the preset: {}); verdict {} (the preset: {})",
             c(r.achieved_speed_mps),
