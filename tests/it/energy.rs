@@ -199,6 +199,72 @@ fn the_auto_gait_follows_an_optimized_maps_parameters() {
     assert!(e.contains("springs.hip") && e.contains("springs.json"), "{e}");
 }
 
+/// A map says which cost it compares (`map --optimize --cost`): the auto gait chooses by that
+/// column. Two gaits whose mechanical costs favour the trot at 0.3 m/s and whose electrical
+/// costs favour the walk there: the run starts in the trot from the map without `cost`, in the
+/// walk from the same map with `"cost": "electrical"`; a map that names a cost its rows lack is
+/// refused, naming the column.
+#[test]
+fn the_auto_gait_compares_the_maps_cost() {
+    let dir = tempfile::tempdir().unwrap();
+    let row = |g: &str, v: f64, w: f64, mech: f64, elec: f64| {
+        serde_json::json!({"gait": g, "speed_mps": v, "omega1": w, "cost_of_transport": mech, "cost_of_transport_electrical": elec, "reached": true})
+    };
+    let rows = vec![row("walk", 0.3, 8.0, 1.4, 3.0), row("walk", 0.6, 12.7, 1.5, 2.8), row("trot", 0.3, 10.6, 1.0, 3.5), row("trot", 0.6, 14.7, 0.9, 2.9)];
+    let first = |map: serde_json::Value| {
+        let path = dir.path().join("map.json");
+        std::fs::write(&path, map.to_string()).unwrap();
+        let spec = RunSpec { speed_ramp: Some("0.3:0.6".parse().unwrap()), auto_gait: true, gait_map: Some(path), ..RunSpec::for_gait(quadcpg::Gait::Trot, 4.0) };
+        prepare(&spec).map(|p| p.plan.gait)
+    };
+    assert_eq!(first(serde_json::json!({ "rows": rows })).unwrap(), quadcpg::Gait::Trot);
+    assert_eq!(first(serde_json::json!({ "rows": rows, "cost": "electrical" })).unwrap(), quadcpg::Gait::Walk);
+    let e = first(serde_json::json!({ "rows": rows, "cost": "positive" })).err().unwrap().to_string();
+    assert!(e.contains("cost_of_transport_positive"), "{e}");
+}
+
+/// docs/energy.md's electrical map (`examples/maps/electrical-walk-trot.json`: walk and trot
+/// optimized for the electrical cost with `examples/configs/motor-illustrative.toml`'s
+/// constants): its cheapest gait changes walk → trot where the two curves cross, and a
+/// `--speed-ramp 0.2:1.0 --auto-gait` run on it (40 s) starts in the walk and changes once, to
+/// the trot, where the walk costs 10 % (the hysteresis) more than the trot: the closed form from
+/// the map's rows, linear between its speeds, solved here; the change locks, nothing falls.
+#[test]
+fn the_electrical_map_changes_walk_to_trot_where_the_curves_cross() {
+    let path = support_root().join("examples/maps/electrical-walk-trot.json");
+    let map: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(map["cost"], "electrical");
+    let curve = |g: &str| -> Vec<(f64, f64)> {
+        map["rows"].as_array().unwrap().iter().filter(|r| r["gait"] == g && r["reached"] == true).map(|r| (r["speed_mps"].as_f64().unwrap(), r["cost_of_transport_electrical"].as_f64().unwrap())).collect()
+    };
+    let (walk, trot) = (curve("walk"), curve("trot"));
+    // Where the walk's cost first exceeds 1.1 × the trot's, linear between grid speeds.
+    let mut v_change = None;
+    for (w, t) in walk.windows(2).zip(trot.windows(2)) {
+        assert_eq!((w[0].0, w[1].0), (t[0].0, t[1].0));
+        let d = |k: usize| w[k].1 - 1.1 * t[k].1;
+        if d(0) < 0.0 && d(1) >= 0.0 {
+            v_change = Some(w[0].0 + (w[1].0 - w[0].0) * d(0) / (d(0) - d(1)));
+            break;
+        }
+    }
+    let v = v_change.expect("the walk is cheaper at the low speeds and the trot at the high ones");
+    let x = &map["crossings"][0];
+    assert_eq!((x["from"].as_str(), x["to"].as_str(), x["kind"].as_str()), (Some("walk"), Some("trot"), Some("crossing")));
+    let cfg = support_root().join("examples/configs/motor-illustrative.toml");
+    let spec = RunSpec { speed_ramp: Some("0.2:1.0".parse().unwrap()), auto_gait: true, gait_map: Some(path), config: Some(cfg), ..RunSpec::for_gait(quadcpg::Gait::Walk, 40.0) };
+    let p = prepare(&spec).unwrap();
+    assert_eq!(p.plan.gait, quadcpg::Gait::Walk);
+    let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell);
+    assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
+    let tr = &s.transitions[0];
+    assert_eq!((tr.from, tr.to), (quadcpg::Gait::Walk, quadcpg::Gait::Trot));
+    assert!((tr.speed_mps.unwrap() - v).abs() < 2e-3, "changed at {:?} m/s, the map says {v}", tr.speed_mps);
+    assert!(tr.t_locked.is_some() && tr.strides.unwrap() <= 3, "{tr:?}");
+    assert!(s.metrics.cost_of_transport_electrical.is_some());
+}
+
 /// docs/energy.md's auto gait (`run --speed-ramp 0.2:2.0 --auto-gait --duration 90`, here with the
 /// built-in model's map as a file, `tests/data/map-builtin.json`: the rows of `quadcpg map`
 /// over those speeds): it changes gait at least twice without a fall, every change locks within
