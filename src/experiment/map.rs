@@ -124,6 +124,9 @@ pub enum CrossingKind {
 pub struct MapReport {
     /// The cost compared (the cheapest gait, crossings, the auto gait's choice).
     pub cost: Cost,
+    /// The robot's mass, kg (the plot's animal anchor of this mass).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot_mass_kg: Option<f64>,
     pub rows: Vec<MapRow>,
     pub cheapest: Vec<Cheapest>,
     pub crossings: Vec<Crossing>,
@@ -317,7 +320,7 @@ pub fn map(spec: &MapSpec, stop: &AtomicBool, progress: &dyn Progress) -> Result
     let cheapest = cheapest_per_speed(&rows, &speeds);
     let crossings = crossings(&rows, &cheapest);
     let trials = tasks.len() + verify.len() + refine.len();
-    Ok(MapReport { cost: Cost::Mechanical, rows, cheapest, crossings, scan, jobs, trials, wall_s: wall.elapsed().as_secs_f64() })
+    Ok(MapReport { cost: Cost::Mechanical, robot_mass_kg: robot_mass(spec), rows, cheapest, crossings, scan, jobs, trials, wall_s: wall.elapsed().as_secs_f64() })
 }
 
 /// Gaits of the energy map the auto gait computes when it is given none.
@@ -379,6 +382,12 @@ pub fn cached_map(spec: &RunSpec, stop: &AtomicBool, progress: &dyn Progress) ->
     let text = serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?;
     crate::record::output::write_atomic("gait map cache", &path, text.as_bytes())?;
     Ok(path)
+}
+
+/// The mass of the map's robot, kg (`None` if its first gait does not prepare).
+pub fn robot_mass(spec: &MapSpec) -> Option<f64> {
+    let gait = *spec.gaits.first()?;
+    crate::plan::prepare(&RunSpec { gait, omega1: None, ..spec.run.clone() }).ok().map(|p| p.robot.mass)
 }
 
 /// Per speed, the reached row with the lowest cost of transport.

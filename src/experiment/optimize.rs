@@ -603,5 +603,5 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
     }
     let cheapest = cheapest_by(&rows, &speeds, budget.cost);
     let crossings = crossings_by(&rows, &cheapest, budget.cost);
-    Ok(MapReport { cost: budget.cost, rows, cheapest, crossings, scan: Vec::new(), jobs: super::resolve_jobs(spec.jobs)?, trials, wall_s: wall.elapsed().as_secs_f64() })
+    Ok(MapReport { cost: budget.cost, robot_mass_kg: super::map::robot_mass(spec), rows, cheapest, crossings, scan: Vec::new(), jobs: super::resolve_jobs(spec.jobs)?, trials, wall_s: wall.elapsed().as_secs_f64() })
 }

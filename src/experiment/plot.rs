@@ -352,6 +352,49 @@ where
             .collect();
         chart.draw_series(dots.iter().map(|&(p, ok)| Circle::new(p, 4, if ok { c.filled() } else { c.stroke_width(1) }))).map_err(|e| e.to_string())?;
     }
+    // Each gait's minimum over its reached rows, marked (interior: the curve is U-shaped there;
+    // at the first or last reached speed: "edge").
+    for (gi, g) in gaits.iter().enumerate() {
+        let c = palette[gi % palette.len()];
+        let reached: Vec<(f64, f64)> = m.rows.iter().filter(|r| r.gait == *g && r.reached).filter_map(|r| Some((r.achieved_speed_mps.unwrap_or(r.speed_mps), r.cost(m.cost)?))).collect();
+        let Some((k, &(v, cst))) = reached.iter().enumerate().min_by(|a, b| a.1 .1.total_cmp(&b.1 .1)) else { continue };
+        let interior = k > 0 && k + 1 < reached.len();
+        chart.draw_series(std::iter::once(TriangleMarker::new((v, cst.min(yhi)), 9, c.stroke_width(2)))).map_err(|e| e.to_string())?;
+        if text {
+            let label = format!(" min {cst:.2}{}", if interior { "" } else { " (edge)" });
+            chart.draw_series(std::iter::once(Text::new(label, (v, (cst + 0.04 * yhi).min(yhi)), ("sans-serif", 13).into_font().color(&c)))).map_err(|e| e.to_string())?;
+        }
+    }
+    // Animal anchors, placed by Froude number with this map's hip height h (v = √(Fr g h)):
+    // the horses' walk → trot at Fr 0.35 (Griffin, Kram, Wickler & Hoyt 2004), trot → gallop at
+    // Fr 2-3 (Alexander & Jayes 1983); and the metabolic cost of transport of animals of the
+    // robot's mass, 10.7 M^-0.32 J kg⁻¹ m⁻¹ / g (Taylor, Heglund & Maloiy 1982).
+    if h.is_finite() {
+        let at = |fr: f64| (fr * crate::sim::analysis::G * h).sqrt();
+        let anchor = RGBColor(130, 80, 0);
+        let mut lines: Vec<(f64, String)> = vec![(at(0.35), "horse walk→trot, Fr 0.35".into())];
+        lines.extend([(at(2.0), "trot→gallop, Fr 2".to_string()), (at(3.0), "Fr 3".to_string())]);
+        for (k, (v, label)) in lines.iter().enumerate().filter(|(_, (v, _))| *v > xlo && *v < xhi) {
+            let dash: Vec<(f64, f64)> = (0..40).filter(|i| i % 2 == 0).flat_map(|i| [(*v, yhi * i as f64 / 40.0), (*v, yhi * (i + 1) as f64 / 40.0)]).collect();
+            for seg in dash.chunks(2) {
+                chart.draw_series(std::iter::once(PathElement::new(seg.to_vec(), anchor.stroke_width(1)))).map_err(|e| e.to_string())?;
+            }
+            if text {
+                chart.draw_series(std::iter::once(Text::new(format!(" {label}"), (*v, yhi * (0.80 - 0.04 * k as f64)), ("sans-serif", 13).into_font().color(&anchor)))).map_err(|e| e.to_string())?;
+            }
+        }
+        if let Some(mass) = m.robot_mass_kg.filter(|m| *m > 0.0) {
+            let cot = 10.7 * mass.powf(-0.32) / crate::sim::analysis::G;
+            if cot < yhi {
+                chart.draw_series(std::iter::once(PathElement::new(vec![(xlo, cot), (xhi, cot)], anchor.mix(0.7).stroke_width(1)))).map_err(|e| e.to_string())?;
+                if text {
+                    chart
+                        .draw_series(std::iter::once(Text::new(format!(" animals of {mass:.1} kg, metabolic: {cot:.2} (Taylor et al. 1982)"), (xlo, cot + 0.03 * yhi), ("sans-serif", 13).into_font().color(&anchor))))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+        }
+    }
     for (k, x) in m.crossings.iter().enumerate() {
         chart
             .draw_series(std::iter::once(PathElement::new(vec![(x.speed_mps, 0.0), (x.speed_mps, yhi)], BLACK.mix(0.5).stroke_width(1))))
