@@ -80,11 +80,7 @@ pub struct MapRow {
 impl MapRow {
     /// The row's figure of `cost`.
     pub fn cost(&self, cost: Cost) -> Option<f64> {
-        match cost {
-            Cost::Mechanical => self.cost_of_transport,
-            Cost::Positive => self.cost_of_transport_positive,
-            Cost::Electrical => self.cost_of_transport_electrical,
-        }
+        cost.pick(self.cost_of_transport, self.cost_of_transport_positive, self.cost_of_transport_electrical)
     }
 }
 

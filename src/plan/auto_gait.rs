@@ -65,12 +65,7 @@ fn read_curves(path: &std::path::Path) -> Result<Vec<Curve>> {
         let num = |v: Option<f64>, k: &str| {
             v.filter(|x| x.is_finite()).ok_or_else(|| Error::input(format!("the gait map's row {i} has no {k}: {}", path.display())))
         };
-        use crate::sim::analysis::Cost;
-        let cost = match map.cost {
-            Cost::Mechanical => r.cost_of_transport,
-            Cost::Positive => r.cost_of_transport_positive,
-            Cost::Electrical => r.cost_of_transport_electrical,
-        };
+        let cost = map.cost.pick(r.cost_of_transport, r.cost_of_transport_positive, r.cost_of_transport_electrical);
         let point = (num(r.speed_mps, "speed_mps")?, num(r.omega1, "omega1")?, num(cost, map.cost.field())?);
         if !(point.1 > 0.0) {
             return Err(Error::input(format!("the gait map's row {i}: omega1 must be > 0 rad/s, got {}: {}", point.1, path.display())));

@@ -673,10 +673,16 @@ impl Cost {
 
     /// This cost in a run's metrics (`None`: no progress, or no motor constants).
     pub fn of(self, m: &GaitMetrics) -> Option<f64> {
+        self.pick(m.cost_of_transport, m.cost_of_transport_positive, m.cost_of_transport_electrical)
+    }
+
+    /// Of the three figures (mechanical, positive, electrical) of anything that has them (a
+    /// run's metrics, a map row, a search's figures), this cost's.
+    pub fn pick(self, mechanical: Option<f64>, positive: Option<f64>, electrical: Option<f64>) -> Option<f64> {
         match self {
-            Cost::Mechanical => m.cost_of_transport,
-            Cost::Positive => m.cost_of_transport_positive,
-            Cost::Electrical => m.cost_of_transport_electrical,
+            Cost::Mechanical => mechanical,
+            Cost::Positive => positive,
+            Cost::Electrical => electrical,
         }
     }
 }
