@@ -389,16 +389,15 @@ fn elastic_legs_are_springs_at_the_stance_pose() {
     assert!(e.contains("springs.knee"), "{e}");
 }
 
-/// The optimized elastic trot (`examples/configs/trot-0.8-elastic.toml`, from `quadcpg optimize
-/// --springs` on seeds 1-2) on a seed neither the search nor its report saw: the cost of
-/// transport integrated here from a 500 Hz recording (the motors' τ·q̇; the springs are passive)
-/// is the summary's within 2 %, at most 0.5, with the verdict ok and the speed held.
-#[test]
-fn the_optimized_elastic_trot_costs_at_most_half() {
+/// An optimized trot config (`examples/configs/…`) at 0.8 m/s on a seed neither its search nor
+/// its report saw: the cost of transport integrated here from a 500 Hz recording (the motors'
+/// τ·q̇; springs are passive) is the summary's within 2 %, at most 0.5, with the verdict ok and
+/// the speed held.
+fn optimized_trot_costs_at_most_half(config: &str, seed: u64) {
     let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 20.0);
-    spec.config = Some(support_root().join("examples/configs/trot-0.8-elastic.toml"));
+    spec.config = Some(support_root().join("examples/configs").join(config));
     spec.speed = Some(0.8);
-    spec.seed = Some(104);
+    spec.seed = Some(seed);
     spec.overrides.record.rate_hz = Some(500.0);
     let p = prepare(&spec).unwrap();
     let base = p.robot.base_body;
@@ -414,10 +413,23 @@ fn the_optimized_elastic_trot_costs_at_most_half() {
     let (a, b) = (at(w0), at(w1));
     let cot = abs / (s.robot.mass_kg * 9.81 * (b[0] - a[0]).hypot(b[1] - a[1]));
     let sc = s.metrics.cost_of_transport.unwrap();
-    assert!((cot - sc).abs() < 0.02 * sc, "recomputed {cot} vs summary {sc}");
-    assert!(cot <= 0.5, "cost of transport {cot}");
-    assert!(s.gait_ok && !s.metrics.fell, "{:?}", s.gait_warnings);
-    assert!((s.metrics.mean_forward_speed_mps - 0.8).abs() < 0.04, "{}", s.metrics.mean_forward_speed_mps);
+    assert!((cot - sc).abs() < 0.02 * sc, "{config}: recomputed {cot} vs summary {sc}");
+    assert!(cot <= 0.5, "{config}: cost of transport {cot}");
+    assert!(s.gait_ok && !s.metrics.fell, "{config}: {:?}", s.gait_warnings);
+    assert!((s.metrics.mean_forward_speed_mps - 0.8).abs() < 0.04, "{config}: {}", s.metrics.mean_forward_speed_mps);
+}
+
+/// The elastic trot (`trot-0.8-elastic.toml`, `optimize --springs`), on seed 104.
+#[test]
+fn the_optimized_elastic_trot_costs_at_most_half() {
+    optimized_trot_costs_at_most_half("trot-0.8-elastic.toml", 104);
+}
+
+/// The tall trot without springs (`trot-0.8-tall.toml`: the search's body-height range centred
+/// on 0.30 m by a config), on seed 105.
+#[test]
+fn the_optimized_tall_trot_costs_at_most_half_without_springs() {
+    optimized_trot_costs_at_most_half("trot-0.8-tall.toml", 105);
 }
 
 fn support_root() -> std::path::PathBuf {
