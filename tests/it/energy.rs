@@ -121,13 +121,8 @@ fn auto_gait_changes_where_the_map_says() {
         transition_tau: Some(0.2),
         ..RunSpec::for_gait(quadcpg::Gait::Trot, 20.0)
     };
-    let p = prepare(&spec).unwrap();
-    assert_eq!(p.plan.gait, quadcpg::Gait::Walk);
-    let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
-    assert!(!s.metrics.fell);
-    assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
-    let tr = &s.transitions[0];
-    assert_eq!((tr.from, tr.to), (quadcpg::Gait::Walk, quadcpg::Gait::Trot));
+    let (s, tr) = one_walk_to_trot_change(&spec);
+    let tr = &tr;
     // walk(v) = 1.638 + 2.73 (v − 0.4), trot(v) = 1.7 − (v − 0.4): walk = 1.1 trot at u = 0.232 / 3.83.
     let v = 0.4 + 0.232 / 3.83;
     assert!((tr.speed_mps.unwrap() - v).abs() < 1e-3, "{tr:?} against {v}");
@@ -253,13 +248,8 @@ fn the_electrical_map_changes_walk_to_trot_where_the_curves_cross() {
     assert_eq!((x["from"].as_str(), x["to"].as_str(), x["kind"].as_str()), (Some("walk"), Some("trot"), Some("crossing")));
     let cfg = support_root().join("examples/configs/motor-illustrative.toml");
     let spec = RunSpec { speed_ramp: Some("0.2:1.0".parse().unwrap()), auto_gait: true, gait_map: Some(path), config: Some(cfg), ..RunSpec::for_gait(quadcpg::Gait::Walk, 40.0) };
-    let p = prepare(&spec).unwrap();
-    assert_eq!(p.plan.gait, quadcpg::Gait::Walk);
-    let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
-    assert!(!s.metrics.fell);
-    assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
-    let tr = &s.transitions[0];
-    assert_eq!((tr.from, tr.to), (quadcpg::Gait::Walk, quadcpg::Gait::Trot));
+    let (s, tr) = one_walk_to_trot_change(&spec);
+    let tr = &tr;
     assert!((tr.speed_mps.unwrap() - v).abs() < 2e-3, "changed at {:?} m/s, the map says {v}", tr.speed_mps);
     assert!(tr.t_locked.is_some() && tr.strides.unwrap() <= 3, "{tr:?}");
     assert!(s.metrics.cost_of_transport_electrical.is_some());
@@ -430,6 +420,19 @@ fn the_optimized_elastic_trot_costs_at_most_half() {
 #[test]
 fn the_optimized_tall_trot_costs_at_most_half_without_springs() {
     optimized_trot_costs_at_most_half("trot-0.8-tall.toml", 105);
+}
+
+/// An auto-gait run of `spec` that starts in the walk, does not fall and changes gait once, walk
+/// → trot: its summary and that change.
+fn one_walk_to_trot_change(spec: &RunSpec) -> (quadcpg::sim::Summary, quadcpg::control::schedule::Transition) {
+    let p = prepare(spec).unwrap();
+    assert_eq!(p.plan.gait, quadcpg::Gait::Walk);
+    let (s, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
+    assert!(!s.metrics.fell);
+    assert_eq!(s.transitions.len(), 1, "{:?}", s.transitions);
+    let tr = s.transitions[0].clone();
+    assert_eq!((tr.from, tr.to), (quadcpg::Gait::Walk, quadcpg::Gait::Trot));
+    (s, tr)
 }
 
 fn support_root() -> std::path::PathBuf {
