@@ -498,6 +498,8 @@ pub struct MapBudget {
     pub log_dir: Option<PathBuf>,
     /// The cost each cell's search minimizes and the map compares.
     pub cost: Cost,
+    /// Also search elastic legs ([`spring_space`]) in every cell.
+    pub springs: bool,
 }
 
 /// The energy map from optimized gaits: each gait at each speed in its cheapest form
@@ -524,7 +526,11 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
     let mut spaces = Vec::new();
     for g in &spec.gaits {
         let run = RunSpec { gait: *g, omega1: None, ..spec.run.clone() };
-        let space = default_space(&RunSpec { speed: Some(speeds[0]), ..run.clone() })?;
+        let base = RunSpec { speed: Some(speeds[0]), ..run.clone() };
+        let mut space = default_space(&base)?;
+        if budget.springs {
+            space.extend(spring_space(&base)?);
+        }
         total += (speeds.len() * (budget.generations * population(space.len()) * budget.search_seeds.len() + 2 * budget.report_seeds.len())) as u64;
         spaces.push((run, space));
     }

@@ -172,38 +172,49 @@ fn the_saved_configuration_reproduces_the_report() {
 
 /// `map --optimize`: one search per gait and speed; each row carries its winner's parameters,
 /// and its cost of transport is a run of those parameters on the report seed (recomputed here
-/// through `run`, not taken from the map).
+/// through `run`, not taken from the map), as are its `omega1` (the run's final ω₁, the closed
+/// loop's on the speed) and the map's `robot_mass_kg`. With `--springs` the rows tune the
+/// springs too, and the same holds with them in the run's `[springs]`.
 #[test]
 fn the_optimized_map_rows_are_runs_of_their_parameters() {
     let d = scratch("map");
-    let out = Command::new(BIN)
-        .args(["map", "--optimize", "--gaits", "trot", "--speeds", "0.4:0.6:0.2", "--duration", "4", "--generations", "1", "--search-seeds", "1", "--report-seeds", "9", "--json"])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let rows = r["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2);
-    for (i, row) in rows.iter().enumerate() {
-        let params = row["params"].as_object().unwrap();
-        let mut toml = String::from("[gait]\n");
-        for (k, v) in params {
-            toml.push_str(&format!("{} = {}\n", k.strip_prefix("gait.").unwrap(), v));
+    for springs in [false, true] {
+        let mut args = vec!["map", "--optimize", "--gaits", "trot", "--speeds", "0.4:0.6:0.2", "--duration", "4", "--generations", "1", "--search-seeds", "1", "--report-seeds", "9", "--json"];
+        if springs {
+            args.push("--springs");
         }
-        let cfg = d.join(format!("{i}.toml"));
-        std::fs::write(&cfg, toml).unwrap();
-        let v = row["speed_mps"].as_f64().unwrap().to_string();
-        let run = Command::new(BIN)
-            .args(["run", "--no-record", "--quiet", "--gait", "trot", "--duration", "4", "--seed", "9", "--speed", &v, "--summary-json", "-", "--config"])
-            .arg(&cfg)
-            .output()
-            .unwrap();
-        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-        let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
-        assert_eq!(s["cost_of_transport"], row["cost_of_transport"], "row {i}");
-        let reached = row["reached"].as_bool().unwrap();
-        let speed_ok = ((s["mean_forward_speed_mps"].as_f64().unwrap() - row["speed_mps"].as_f64().unwrap()) / row["speed_mps"].as_f64().unwrap()).abs() <= 0.03;
-        assert_eq!(reached, s["gait_ok"].as_bool().unwrap() && !s["fell"].as_bool().unwrap() && speed_ok, "row {i}: {row}");
+        let out = Command::new(BIN).args(&args).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let rows = r["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 2);
+        for (i, row) in rows.iter().enumerate() {
+            let params = row["params"].as_object().unwrap();
+            assert_eq!(params.contains_key("springs.hip") && params.contains_key("springs.knee"), springs, "row {i}: {row}");
+            let mut toml = String::from("[gait]\n");
+            for (k, v) in params.iter().filter(|(k, _)| k.starts_with("gait.")) {
+                toml.push_str(&format!("{} = {}\n", k.strip_prefix("gait.").unwrap(), v));
+            }
+            if springs {
+                toml.push_str(&format!("[springs]\nhip = {}\nknee = {}\n", params["springs.hip"], params["springs.knee"]));
+            }
+            let cfg = d.join(format!("{i}-{springs}.toml"));
+            std::fs::write(&cfg, toml).unwrap();
+            let v = row["speed_mps"].as_f64().unwrap().to_string();
+            let run = Command::new(BIN)
+                .args(["run", "--no-record", "--quiet", "--gait", "trot", "--duration", "4", "--seed", "9", "--speed", &v, "--summary-json", "-", "--config"])
+                .arg(&cfg)
+                .output()
+                .unwrap();
+            assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+            let s: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+            assert_eq!(s["cost_of_transport"], row["cost_of_transport"], "row {i}");
+            assert_eq!(s["omega1"], row["omega1"], "row {i}");
+            assert_eq!(s["robot"]["mass_kg"], r["robot_mass_kg"]);
+            let reached = row["reached"].as_bool().unwrap();
+            let speed_ok = ((s["mean_forward_speed_mps"].as_f64().unwrap() - row["speed_mps"].as_f64().unwrap()) / row["speed_mps"].as_f64().unwrap()).abs() <= 0.03;
+            assert_eq!(reached, s["gait_ok"].as_bool().unwrap() && !s["fell"].as_bool().unwrap() && speed_ok, "row {i}: {row}");
+        }
     }
 }
 

@@ -56,6 +56,10 @@ pub struct MapArgs {
     /// (Σ|τ·q̇|), positive, or electrical (positive work + copper losses: needs [motor]).
     #[arg(long, value_name = "COST", default_value = "mechanical", requires = "optimize")]
     pub cost: quadcpg::experiment::optimize::Cost,
+    /// With --optimize: also search elastic legs in every cell (hip and knee springs, 0 to half
+    /// the stance kp; such a map cannot drive --auto-gait, whose runs cannot change springs).
+    #[arg(long, requires = "optimize")]
+    pub springs: bool,
     #[command(flatten)]
     pub models: super::ModelFlags,
     #[command(flatten)]
@@ -108,6 +112,7 @@ pub fn execute(args: &MapArgs) -> Result<()> {
             seed: 1,
             log_dir: args.log_dir.clone(),
             cost: args.cost,
+            springs: args.springs,
         };
         quadcpg::experiment::optimize::optimized_map(&spec, &budget, &stop, &bar)
     } else {
