@@ -140,7 +140,7 @@ pub struct OptimizeReport {
 }
 
 /// The default search space of `spec`'s gait: each parameter around its preset value for this
-/// robot (duty factor 0.3-0.85; step length 0.3-1.7 ×; step height 0.5-2 ×, below 0.3 m; body
+/// robot (duty factor 0.3-0.85, the walks' 0.5-0.85; step length 0.3-1.7 ×; step height 0.5-2 ×, below 0.3 m; body
 /// height 0.8-1.1 × and below 0.95 of the leg; kp and kd 0.5-2 ×), clipped to the gate's bounds.
 pub fn default_space(run: &RunSpec) -> Result<Vec<Param>> {
     let p = crate::plan::prepare(run)?;
@@ -148,7 +148,9 @@ pub fn default_space(run: &RunSpec) -> Result<Vec<Param>> {
     let leg = p.plan.robot.leg_length_m;
     let param = |key: &str, lo: f64, hi: f64, start: f64| Param { key: key.into(), lo, hi, start: start.clamp(lo, hi) };
     Ok(vec![
-        param("gait.duty_factor", 0.3, 0.85, g.duty_factor),
+        // A walk keeps each foot down for more than half the stride (Hildebrand's walking
+        // gaits): below that its footfall sequence is a running walk, not a walk.
+        param("gait.duty_factor", if matches!(run.gait, Gait::Walk | Gait::WalkDiagonal) { 0.5 } else { 0.3 }, 0.85, g.duty_factor),
         param("gait.step_length", 0.3 * g.step_length, (1.7 * g.step_length).min(0.59), g.step_length),
         param("gait.step_height", 0.5 * g.step_height, (2.0 * g.step_height).min(0.29), g.step_height),
         param("gait.body_height", 0.8 * g.body_height, (1.1 * g.body_height).min(0.95 * leg), g.body_height),

@@ -233,3 +233,15 @@ fn the_spring_space_sets_elastic_legs() {
     assert_eq!(p.model.jnt_stiffness()[p.robot.joint_id[1]], 3.0);
     assert_eq!(p.model.jnt_stiffness()[p.robot.joint_id[2]], 7.0);
 }
+
+/// The walks' duty factor stays above one half in the search (a walk keeps each foot down for
+/// more than half the stride; below that it is a running walk), the other gaits' from 0.3.
+#[test]
+fn the_walks_search_keeps_walking_duty_factors() {
+    for (gait, lo) in [(quadcpg::Gait::Walk, 0.5), (quadcpg::Gait::WalkDiagonal, 0.5), (quadcpg::Gait::Trot, 0.3), (quadcpg::Gait::Bound, 0.3)] {
+        let space = default_space(&RunSpec { gait, duration: Some(2.0), speed: Some(0.4), ..RunSpec::default() }).unwrap();
+        let duty = space.iter().find(|p| p.key == "gait.duty_factor").unwrap();
+        assert_eq!((duty.lo, duty.hi), (lo, 0.85), "{gait}");
+        assert!(duty.start >= duty.lo && duty.start <= duty.hi, "{gait}");
+    }
+}
