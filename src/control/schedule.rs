@@ -130,39 +130,69 @@ pub struct Stage {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TunedRows {
     /// The rows' speeds, m/s, ascending.
-    pub speeds: Vec<f64>,
+    speeds: Vec<f64>,
     /// The tuned keys (`gait.kp` …) and, per key, its value at each speed.
-    pub values: Vec<(String, Vec<f64>)>,
+    values: Vec<(String, Vec<f64>)>,
+    /// Each row's values as a `[gait]` section, resolved once from `values` so that a control
+    /// tick applies them without looking keys up.
+    #[serde(skip)]
+    sections: Vec<crate::spec::config::GaitSection>,
 }
 
 impl TunedRows {
     /// `values[k].1[i]` at `speeds[i]`; `None` without rows. The keys must be `[gait]` keys that
     /// [`crate::spec::config::ConfigFile::slot_mut`] knows (the caller checks).
     pub fn new(speeds: Vec<f64>, values: Vec<(String, Vec<f64>)>) -> Option<Self> {
-        (!speeds.is_empty()).then_some(TunedRows { speeds, values })
+        let sections = (0..speeds.len()).map(|i| Self::section(&values, |col| col[i]).gait).collect();
+        (!speeds.is_empty()).then_some(TunedRows { speeds, values, sections })
     }
 
-    /// The tuned values at speed `v` as a `[gait]` section.
-    pub fn at(&self, v: f64) -> crate::spec::config::ConfigFile {
-        let s = &self.speeds;
-        let (i, u) = match s.iter().position(|&x| x > v) {
-            Some(0) => (0, 0.0),
-            None => (s.len() - 1, 0.0),
-            Some(j) => (j - 1, (v - s[j - 1]) / (s[j] - s[j - 1]).max(1e-12)),
-        };
+    /// The rows' speeds, m/s, ascending.
+    pub fn speeds(&self) -> &[f64] {
+        &self.speeds
+    }
+
+    /// A config holding, for each tuned key, `pick` of its column.
+    fn section(values: &[(String, Vec<f64>)], pick: impl Fn(&[f64]) -> f64) -> crate::spec::config::ConfigFile {
         let mut cfg = crate::spec::config::ConfigFile::default();
-        for (key, col) in &self.values {
-            let x = if u > 0.0 { col[i] + u * (col[i + 1] - col[i]) } else { col[i] };
+        for (key, col) in values {
             if let Some(slot) = cfg.slot_mut(key) {
-                *slot = Some(x);
+                *slot = Some(pick(col));
             }
         }
         cfg
     }
 
-    /// `preset` with the tuned values at speed `v` in place of its own.
+    /// The row below `v` and how far `v` is towards the next, in [0, 1) (0 beyond the ends).
+    fn bracket(&self, v: f64) -> (usize, f64) {
+        let s = &self.speeds;
+        match s.iter().position(|&x| x > v) {
+            Some(0) => (0, 0.0),
+            None => (s.len() - 1, 0.0),
+            Some(j) => (j - 1, (v - s[j - 1]) / (s[j] - s[j - 1]).max(1e-12)),
+        }
+    }
+
+    /// The tuned values at speed `v` as a `[gait]` section.
+    pub fn at(&self, v: f64) -> crate::spec::config::ConfigFile {
+        let (i, u) = self.bracket(v);
+        Self::section(&self.values, |col| if u > 0.0 { col[i] + u * (col[i + 1] - col[i]) } else { col[i] })
+    }
+
+    /// `preset` with the tuned values at speed `v` in place of its own: the two rows around `v`
+    /// applied to it and interpolated ([`GaitPreset::lerp`], which leaves the untuned fields as
+    /// they are).
     pub fn apply(&self, v: f64, preset: &mut GaitPreset) {
-        preset.apply(&self.at(v).gait);
+        let (i, u) = self.bracket(v);
+        let mut lo = *preset;
+        lo.apply(&self.sections[i]);
+        *preset = if u > 0.0 {
+            let mut hi = *preset;
+            hi.apply(&self.sections[i + 1]);
+            lo.lerp(&hi, u)
+        } else {
+            lo
+        };
     }
 }
 

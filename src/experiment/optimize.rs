@@ -115,9 +115,8 @@ pub struct OptimizeReport {
     pub cost_of_transport: Option<f64>,
     pub achieved_speed_mps: Option<f64>,
     pub gait_ok: bool,
-    /// The cost the search minimized, and the winner's figure of it on the report seeds.
+    /// The cost the search minimized (its figures: `report`'s).
     pub cost: Cost,
-    pub minimized_cost_of_transport: Option<f64>,
     /// The motors' constants the costs were computed with (`[motor]`), N·m/A and Ω.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub motor: Option<[f64; 2]>,
@@ -436,7 +435,6 @@ pub fn optimize(spec: &OptimizeSpec, space: &[Param], stop: &AtomicBool, progres
         achieved_speed_mps: report.achieved_speed_mps,
         gait_ok: report.gait_ok,
         cost: spec.cost,
-        minimized_cost_of_transport: report.cost(spec.cost),
         motor: p0.plan.motor.as_ref().map(|m| [m.torque_constant, m.resistance]),
         report,
         baseline,
@@ -580,12 +578,14 @@ pub fn optimized_map(spec: &super::map::MapSpec, budget: &MapBudget, stop: &Atom
             } else {
                 format!("went {:.3} m/s", a.unwrap_or(f64::NAN))
             };
-            let hs: Vec<f64> = r.report.per_seed.iter().filter_map(|p| p.mean_hip_height_m).collect();
-            let h = (!hs.is_empty()).then(|| hs.iter().sum::<f64>() / hs.len() as f64);
-            // The ω₁ the closed loop held the speed at (mean over the report seeds): the auto
-            // gait's feed-forward for this row.
-            let ws: Vec<f64> = r.report.per_seed.iter().filter_map(|p| p.omega1).collect();
-            let omega1 = (!ws.is_empty()).then(|| ws.iter().sum::<f64>() / ws.len() as f64);
+            // Means over the report seeds that have the figure: the hip height (the Froude
+            // number's h), and the ω₁ the closed loop held the speed at (the auto gait's
+            // feed-forward for this row).
+            let seeds_mean = |k: fn(&SeedFigures) -> Option<f64>| {
+                let xs: Vec<f64> = r.report.per_seed.iter().filter_map(k).collect();
+                (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+            };
+            let (h, omega1) = (seeds_mean(|p| p.mean_hip_height_m), seeds_mean(|p| p.omega1));
             rows.push(MapRow {
                 gait: run.gait,
                 speed_mps: v,

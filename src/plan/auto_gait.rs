@@ -172,7 +172,7 @@ pub(super) fn prepare_auto_gait(c: &Checked, by: &AutoSpeed, path: &Path, h: f64
             if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, cfg, &design_spec(g, cfg)?)? };
         if let Some(tu) = &tuned[i] {
             // Each row's parameters over the gait's own mapping must make a valid preset.
-            for &v in &tu.speeds {
+            for &v in tu.speeds() {
                 let mut p = blend.preset;
                 tu.apply(v, &mut p);
                 p.validate().map_err(|e| Error::input(format!("the gait map's {g} row at {v} m/s: {e}: {}", path.display())))?;

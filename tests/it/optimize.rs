@@ -108,7 +108,7 @@ fn the_electrical_cost_is_minimized_with_the_motor_constants() {
     assert_eq!(r.cost, Cost::Electrical);
     assert_eq!(r.motor, Some([0.9, 0.4]));
     let (e, pos, cu) = (r.report.cost_of_transport_electrical.unwrap(), r.report.cost_of_transport_positive.unwrap(), r.report.cost_of_transport_copper.unwrap());
-    assert!((e - (pos + cu)).abs() < 1e-12 * e && r.minimized_cost_of_transport == Some(e));
+    assert!((e - (pos + cu)).abs() < 1e-12 * e && r.report.cost(Cost::Electrical) == Some(e));
     // The objective of one of the winner's runs is its electrical figure (it kept the gait).
     let values: Vec<f64> = space.iter().map(|p| r.params[&p.key]).collect();
     let run = with_params(&RunSpec { seed: Some(7), speed: Some(0.5), ..spec.run.clone() }, &space, &values).unwrap();
