@@ -24,6 +24,7 @@ mod legs;
 pub mod leg;
 pub mod pd;
 pub mod schedule;
+pub mod stance;
 mod lock;
 mod rhythm;
 
@@ -108,6 +109,16 @@ pub struct JointTargets {
     pub stance: [bool; 4],
     /// [`GaitPreset::weight_feedforward`].
     pub weight_feedforward: f64,
+    /// [`GaitPreset::balance`].
+    pub balance: f64,
+    /// The stance time, s (the balance loop's time scale).
+    pub stance_time: f64,
+    /// The stride's period, s.
+    pub stride_time: f64,
+    /// The trunk's velocity the balance servo holds, forward and left of the heading, m/s: a
+    /// velocity command's; `None`: its own mean over the last stride (so the servo rejects what
+    /// pushes it off its pace, not the pace the foot paths make).
+    pub body_velocity: Option<[f64; 2]>,
 }
 
 impl JointTargets {

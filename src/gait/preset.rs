@@ -53,6 +53,11 @@ pub struct GaitPreset {
     /// with J the foot's Jacobian, so that the PD's stiffness is not spent holding the robot up.
     /// In [0, 1.5]; 0: off.
     pub weight_feedforward: f64,
+    /// Balance: the stance feet make this fraction of the trunk's wrench (weight, a velocity
+    /// servo, roll and pitch held at the ground plane's), shared by least squares inside the
+    /// friction cones and applied through the feet's Jacobians ([`crate::control::stance`]). In
+    /// [0, 1.5]; 0: off. Where it is on, it takes the weight feed-forward's place.
+    pub balance: f64,
 }
 
 impl GaitPreset {
@@ -77,6 +82,7 @@ impl GaitPreset {
             load_gain: m(self.load_gain, other.load_gain),
             stiffness_scale: std::array::from_fn(|j| m(self.stiffness_scale[j], other.stiffness_scale[j])),
             weight_feedforward: m(self.weight_feedforward, other.weight_feedforward),
+            balance: m(self.balance, other.balance),
         }
     }
 
@@ -86,7 +92,7 @@ impl GaitPreset {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward);
+        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward, balance);
         // The config's gains are the gains, on every joint.
         if s.kp.is_some() || s.kd.is_some() {
             self.stiffness_scale = [1.0; 3];
@@ -136,6 +142,9 @@ impl GaitPreset {
         }
         if !(self.weight_feedforward.is_finite() && (0.0..=1.5).contains(&self.weight_feedforward)) {
             return Err(Error::field("gait.weight_feedforward", format!("must be in [0, 1.5], got {}", self.weight_feedforward)));
+        }
+        if !(self.balance.is_finite() && (0.0..=1.5).contains(&self.balance)) {
+            return Err(Error::field("gait.balance", format!("must be in [0, 1.5], got {}", self.balance)));
         }
         if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
             return Err(Error::field("gait.heading_gain", format!("must be a finite number >= 0, got {}", self.heading_gain)));

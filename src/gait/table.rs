@@ -96,6 +96,7 @@ const BASE: GaitPreset = GaitPreset {
     load_gain: 0.0,
     stiffness_scale: [1.0; 3],
     weight_feedforward: 0.0,
+    balance: 0.0,
 };
 
 /// The walk: soft legs and a sway over the support triangle (the open-loop prototype walked at

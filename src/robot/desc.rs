@@ -331,6 +331,7 @@ impl GaitPreset {
             load_gain: self.load_gain,
             stiffness_scale: self.stiffness_scale,
             weight_feedforward: self.weight_feedforward,
+            balance: self.balance,
         }
     }
 }

@@ -28,7 +28,7 @@ pub use report::{CmdReport, CmdTracking, FallAfterPush, Segment, Summary};
 use report::Boundary;
 
 use crate::sim::analysis::{Analyzer, Event, Sample, Thresholds};
-use crate::control::{Controller, LegGeometry, Observation};
+use crate::control::{stance, Controller, LegGeometry, Observation};
 pub use crate::plan::RunPlan;
 use crate::plan::Prepared;
 use crate::error::{Error, Result};
@@ -127,8 +127,19 @@ pub struct Sim<M: ModelType> {
     /// Per joint, the gains an explicit PD at the control period can take (from the joint's
     /// inertia: [`crate::control::pd::PdLimit`]).
     pd_limit: [crate::control::pd::PdLimit; 12],
-    /// The foot Jacobian's buffer (3 × nv, row-major) for the weight feed-forward.
+    /// The foot Jacobian's buffer (3 × nv, row-major) for the weight feed-forward and balance.
     jacp: Vec<f64>,
+    /// The trunk the balance controller holds (mass, composite inertia at the standing pose).
+    body: stance::Body,
+    /// Per foot, the friction cone's coefficient the balance controller keeps inside.
+    foot_mu: [f64; 4],
+    /// Per foot, where it last touched the ground (its sphere's lowest point), m.
+    ground_points: [[f64; 3]; 4],
+    /// The ground's plane through `ground_points` (the balance controller's).
+    ground: stance::Ground,
+    /// The base's mean velocity over the last stride, world frame, m/s (the balance servo's
+    /// target without a velocity command).
+    mean_velocity: [f64; 3],
     pub analyzer: Analyzer,
     pub tau: [f64; 12],
     feet: [FootFrame; 4],
@@ -152,6 +163,25 @@ pub struct Sim<M: ModelType> {
     /// LF's reported touchdowns: (t, base position, unwrapped yaw) at the tick each was reported
     /// (the stride-by-stride velocities of the summary).
     strides: Vec<(f64, [f64; 3], f64)>,
+}
+
+/// The composite inertia of the tree under `base` about its centre of mass, world axes, at
+/// `data`'s pose (after a forward pass): Σ Rᵢ Iᵢ Rᵢᵀ + mᵢ (|dᵢ|² 1 − dᵢ dᵢᵀ); the diagonal,
+/// kg·m².
+fn composite_inertia(data: &MjData<impl ModelType>, base: usize) -> [f64; 3] {
+    let model = data.model();
+    let root = model.body_rootid()[base];
+    let com = data.subtree_com()[base];
+    let mut i = nalgebra::Matrix3::<f64>::zeros();
+    for b in (0..model.nbody() as usize).filter(|&b| model.body_rootid()[b] == root) {
+        let m = model.body_mass()[b];
+        let x = data.ximat()[b];
+        let r = nalgebra::Matrix3::from_row_slice(&x);
+        let d = nalgebra::Vector3::from(data.xipos()[b]) - nalgebra::Vector3::from(com);
+        let own = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(model.body_inertia()[b]));
+        i += r * own * r.transpose() + m * (nalgebra::Matrix3::identity() * d.norm_squared() - d * d.transpose());
+    }
+    [i[(0, 0)], i[(1, 1)], i[(2, 2)]]
 }
 
 /// Roll, pitch, yaw of a (w, x, y, z) quaternion, rad.
@@ -228,6 +258,14 @@ impl<M: ModelType> Sim<M> {
             }
         }
         let hip_mean = std::array::from_fn(|k| robot.hip_pos.iter().map(|h| h[k]).sum::<f64>() / 4.0);
+        let ground_points = std::array::from_fn(|l| {
+            let p = data.geom_xpos()[robot.foot_geom[l]];
+            [p[0], p[1], p[2] - robot.foot_radius[l]]
+        });
+        let body = stance::Body { mass: robot.mass, inertia: composite_inertia(&data, robot.base_body) };
+        // MuJoCo's default mixes a contact's friction by the maximum of the two geoms', so the
+        // foot's own is a floor for the pair's; a fifth of it is kept in reserve.
+        let foot_mu = std::array::from_fn(|l| 0.8 * data.model().geom_friction()[robot.foot_geom[l]][0]);
         let weight = robot.mass * crate::sim::analysis::G;
         // At most ten minutes' worth up front (a run until stopped asks for 1e6 s).
         let strides = Vec::with_capacity((plan.duration.min(600.0) * 12.0) as usize + 16);
@@ -241,6 +279,11 @@ impl<M: ModelType> Sim<M> {
             gain,
             pd_limit,
             jacp: vec![0.0; 3 * nv],
+            body,
+            foot_mu,
+            ground_points,
+            ground: stance::Ground::LEVEL,
+            mean_velocity: [0.0; 3],
             analyzer,
             tau: [0.0; 12],
             feet: [FootFrame::default(); 4],
@@ -256,6 +299,12 @@ impl<M: ModelType> Sim<M> {
             next_push: 0,
             strides,
         })
+    }
+
+    /// The ground plane's unit normal as the balance controller last estimated it from the
+    /// feet's contact points (world frame; straight up until it is first asked for).
+    pub fn ground_normal(&self) -> [f64; 3] {
+        self.ground.normal
     }
 
     /// Sim time, s.
@@ -284,11 +333,13 @@ impl<M: ModelType> Sim<M> {
             None => ([0.0; 2], [0.0; 4]),
         };
         let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
-        let cmd = self.controller.tick(&obs, dt_ctrl);
+        let cmd = *self.controller.tick(&obs, dt_ctrl);
         // Weight feed-forward: each stance leg's share of the weight through its foot's
         // Jacobian, τ = −Jᵀ (0, 0, w m g / n) (MuJoCo's kinematics of the step's start).
         let mut ff = [0.0f64; 12];
-        if cmd.weight_feedforward > 0.0 {
+        if cmd.balance > 0.0 {
+            self.balance_torques(&cmd, dt_ctrl, &mut ff);
+        } else if cmd.weight_feedforward > 0.0 {
             let n = cmd.stance.iter().filter(|&&s| s).count();
             if n > 0 {
                 let fz = cmd.weight_feedforward * self.weight / n as f64;
@@ -359,6 +410,59 @@ impl<M: ModelType> Sim<M> {
         Ok(())
     }
 
+    /// The balance controller's joint torques ([`crate::control::stance`]) into `ff`: the trunk's
+    /// wrench from what MuJoCo measured at the tick's start, shared over the feet that are in
+    /// stance by the CPG's phase, τ = −Jᵀ f per foot. (Not the feet that touch: a stance foot
+    /// still above the ground is pushed down to it, as the weight feed-forward does, and one
+    /// early foot does not take the whole weight. Measured on the built-in trot: sharing over the
+    /// touching feet fell within 2 s.)
+    fn balance_torques(&mut self, cmd: &crate::control::JointTargets, h: f64, ff: &mut [f64; 12]) {
+        let on = cmd.stance;
+        if !on.iter().any(|&o| o) {
+            return;
+        }
+        let d = self.robot.base_dof;
+        let qvel = self.data.qvel();
+        let r = self.data.xmat()[self.robot.base_body];
+        // A free joint's angular velocity is in the body's frame.
+        let wl = [qvel[d + 3], qvel[d + 4], qvel[d + 5]];
+        let omega = std::array::from_fn(|k| r[3 * k] * wl[0] + r[3 * k + 1] * wl[1] + r[3 * k + 2] * wl[2]);
+        let state = stance::BodyState { velocity: [qvel[d], qvel[d + 1], qvel[d + 2]], rpy: rpy(observe::base_pose(&self.data, &self.robot).1), omega };
+        self.ground = stance::Ground::fit(&self.ground_points).unwrap_or(self.ground);
+        let gains = stance::BodyGains::of(cmd.stance_time, h, cmd.balance);
+        // The mean velocity over the last stride (exponential, time constant one stride).
+        let a = (h / cmd.stride_time.max(h)).min(1.0);
+        for k in 0..3 {
+            self.mean_velocity[k] += a * (state.velocity[k] - self.mean_velocity[k]);
+        }
+        let v_des = match cmd.body_velocity {
+            Some(v) => self.ground.velocity(state.rpy[2], v),
+            None => self.mean_velocity,
+        };
+        let wrench = gains.wrench(&self.body, &state, v_des, &self.ground);
+        let com = self.data.subtree_com()[self.robot.base_body];
+        let feet: [[f64; 3]; 4] = std::array::from_fn(|l| {
+            let p = self.data.geom_xpos()[self.robot.foot_geom[l]];
+            [p[0] - com[0], p[1] - com[1], p[2] - self.robot.foot_radius[l] - com[2]]
+        });
+        let forces = stance::distribute(&feet, on, self.foot_mu, wrench, &self.ground);
+        let nv = self.jacp.len() / 3;
+        for l in (0..4).filter(|&l| on[l]) {
+            let g = self.robot.foot_geom[l];
+            let mut point = self.data.geom_xpos()[g];
+            point[2] -= self.robot.foot_radius[l];
+            let body = self.data.model().geom_bodyid()[g];
+            // SAFETY: `jacp` holds 3 × nv numbers; `point` and the model and data are valid.
+            unsafe { mujoco_rs::mujoco_c::mj_jac(self.data.model().ffi(), self.data.ffi(), self.jacp.as_mut_ptr(), std::ptr::null_mut(), &point, body) };
+            let f = forces[l];
+            for j in 0..3 {
+                let i = 3 * l + j;
+                let a = self.robot.dof_adr[i];
+                ff[i] = -self.robot.sign[i] * (self.jacp[a] * f[0] + self.jacp[nv + a] * f[1] + self.jacp[2 * nv + a] * f[2]);
+            }
+        }
+    }
+
     /// Set the base's applied force for the push acting now (zero between pushes).
     fn apply_push(&mut self) {
         let t = self.data.time();
@@ -415,6 +519,10 @@ impl<M: ModelType> Sim<M> {
     /// Foot forces, body contact, posture and power, fed to the analyzer.
     fn observe(&mut self) {
         let (normal, body_contact) = observe::foot_contacts(self.data.model(), &self.data, &self.robot, &mut self.feet);
+        for l in (0..4).filter(|&l| normal[l] > 0.0) {
+            let p = self.data.geom_xpos()[self.robot.foot_geom[l]];
+            self.ground_points[l] = [p[0], p[1], p[2] - self.robot.foot_radius[l]];
+        }
         let (base_pos, quat) = observe::base_pose(&self.data, &self.robot);
         let (power, power_positive, tau_sq) = observe::joint_power(&self.data, &self.robot, &self.tau);
         let ground_z = self.plan.ground.height(base_pos[0], base_pos[1]);

@@ -356,3 +356,96 @@ fn the_walk_optimized_under_kicks_survives_them() {
         assert!(!kicked(quadcpg::Gait::Walk, "walk-kick-1.0.toml", 0.4, seed), "seed {seed}: fell");
     }
 }
+
+/// The built-in walk with the balance controller on (`gait.balance`, here 0.5).
+fn balanced_walk(duration: f64) -> RunSpec {
+    let mut spec = RunSpec::for_gait(quadcpg::Gait::Walk, duration);
+    spec.overrides.gait.balance = Some(0.5);
+    spec
+}
+
+/// The balance controller's ground plane, fitted to the feet's last contact points, against
+/// the terrain's own geometry: on a 15° slope rising along +x (from x = START_X), whenever every
+/// foot last touched the slope itself, the estimated normal is within 0.5° of the slope's true
+/// normal (−sin 15°, 0, cos 15°) on average and 2° at worst (the feet sink into the soft
+/// contact by their loads: 1.4° is 9 mm over the feet's 0.38 m); while every foot is on the
+/// flat before it, the same bounds from straight up.
+#[test]
+fn the_ground_plane_the_feet_find_is_the_terrains() {
+    use quadcpg::world::terrain::{LENGTH, START_X};
+    let spec = RunSpec { terrain: "slope:15".parse().unwrap(), ..balanced_walk(14.0) };
+    let p = prepare(&spec).unwrap();
+    let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
+    let th = 15f64.to_radians();
+    let slope = [-th.sin(), 0.0, th.cos()];
+    let angle = |a: [f64; 3], b: [f64; 3]| (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).clamp(-1.0, 1.0).acos().to_degrees();
+    let (mut on_slope, mut on_flat, mut worst_slope, mut worst_flat, mut sum_slope, mut sum_flat) = (0, 0, 0.0f64, 0.0f64, 0.0, 0.0);
+    // The feet's contact points, read here from MuJoCo's contacts (the lowest point of each
+    // foot's contacts), independently of the controller's bookkeeping.
+    let (mut last_x, mut prev_x) = ([0.0f64; 4], [0.0f64; 4]);
+    while sim.time() < 14.0 {
+        sim.tick().unwrap();
+        for c in sim.data.contact() {
+            for l in 0..4 {
+                let g = sim.robot.foot_geom[l] as i32;
+                if c.geom[0] == g || c.geom[1] == g {
+                    last_x[l] = c.pos[0];
+                }
+            }
+        }
+        // The controller fits the points at its next tick's start: a foot's new point counts
+        // from the tick after it touched.
+        let n = sim.ground_normal();
+        if prev_x.iter().all(|&x| x > START_X + 0.03 && x < START_X + LENGTH) {
+            on_slope += 1;
+            worst_slope = worst_slope.max(angle(n, slope));
+            sum_slope += angle(n, slope);
+        } else if sim.time() > 1.0 && prev_x.iter().all(|&x| x < START_X - 0.03) {
+            on_flat += 1;
+            worst_flat = worst_flat.max(angle(n, [0.0, 0.0, 1.0]));
+            sum_flat += angle(n, [0.0, 0.0, 1.0]);
+        }
+        prev_x = last_x;
+    }
+    assert!(on_slope > 1000 && on_flat > 100, "ticks on the slope {on_slope}, on the flat {on_flat}");
+    let mean = sum_slope / on_slope as f64;
+    let mean_flat = sum_flat / on_flat as f64;
+    assert!(mean < 0.5 && worst_slope < 2.0, "on the slope the estimate was {mean:.2}° off the true normal on average, {worst_slope:.2}° at worst");
+    assert!(mean_flat < 0.5 && worst_flat < 2.0, "on the flat the estimate was {mean_flat:.2}° off vertical on average, {worst_flat:.2}° at worst");
+}
+
+/// A kick's recovery, read from a 500 Hz recording: the built-in walk with the balance
+/// controller takes 1.0 m/s kicks every 3 s (seed 7's directions) without a fall, and after each
+/// kick its velocity averaged over a stride (from the recorded base positions) comes back within
+/// 10 % of the walk's speed (of the stride before the kick) within 3 strides (measured: 2.2,
+/// then 1.0; the walk without it took 3.03 after the first kick).
+#[test]
+fn a_kicked_walk_is_back_on_its_pace_within_three_strides() {
+    let spec = RunSpec { push: Some("3:1.0".parse().unwrap()), seed: Some(7), ..balanced_walk(16.0) };
+    let base = base_body(&spec);
+    let (s, rec) = recorded(spec, 500.0);
+    assert!(!s.metrics.fell, "fell at {:?}", s.metrics.fell_at_s);
+    assert!(s.pushes_applied >= 4, "{}", s.pushes_applied);
+    let stride = 1.0 / s.metrics.cpg_frequency_hz;
+    let path = base_path(&rec, base);
+    let vel = |t0: f64| {
+        let a = path.iter().find(|p| p.0 >= t0).unwrap();
+        let b = path.iter().find(|p| p.0 >= t0 + stride).unwrap();
+        [(b.1[0] - a.1[0]) / (b.0 - a.0), (b.1[1] - a.1[1]) / (b.0 - a.0)]
+    };
+    for p in s.pushes.iter().filter(|p| p.t_s + 4.0 * stride < 16.0) {
+        let v0 = vel(p.t_s - stride);
+        let tol = 0.1 * v0[0].hypot(v0[1]);
+        let end = p.t_s + p.duration_s;
+        // The first stride-long window, starting at the kick's end or later, on the pace again.
+        let back = (0..)
+            .map(|k| end + k as f64 * 0.01)
+            .take_while(|&t| t + stride < 16.0)
+            .find(|&t| {
+                let v = vel(t);
+                (v[0] - v0[0]).hypot(v[1] - v0[1]) <= tol
+            });
+        let after = back.map(|t| (t + stride - end) / stride);
+        assert!(after.is_some_and(|n| n <= 3.0), "kick at {:.1} s ({:.0}°): back on pace after {after:?} strides", p.t_s, p.direction_deg);
+    }
+}
