@@ -161,11 +161,9 @@ impl LegMapping {
         self.out.scale = preset.stiffness_scale;
         self.out.weight_feedforward = preset.weight_feedforward;
         self.out.balance = preset.balance;
-        if preset.balance > 0.0 {
-            self.out.stride_time = TAU / omega.max(1e-6);
-            self.out.stance_time = preset.duty_factor * self.out.stride_time;
-            self.out.body_velocity = command.map(|c| [c.now.vx_mps, c.now.vy_mps]);
-        }
+        self.out.stride_time = TAU / omega.max(1e-6);
+        self.out.stance_time = preset.duty_factor * self.out.stride_time;
+        self.out.body_velocity = command.map(|c| [c.now.vx_mps, c.now.vy_mps]);
     }
 }
 

@@ -95,6 +95,12 @@ impl Blend {
             mix(&mut p.stiffness_scale[j], q.stiffness_scale[j]);
         }
         mix(&mut p.weight_feedforward, q.weight_feedforward);
+        // The balance switches the stance's code path: it reaches its target exactly once the
+        // relaxation is within 1e-9 of it (a trot after a walk runs without it, as a trot).
+        mix(&mut p.balance, q.balance);
+        if (p.balance - q.balance).abs() < 1e-9 {
+            p.balance = q.balance;
+        }
         p.load_gain += (q.load_gain - p.load_gain) * a_feedback;
     }
 

@@ -113,6 +113,12 @@ const WALK: GaitPreset = GaitPreset {
     // The hind shift: footfalls within 0.001 here, and the hind pair on the table for larger
     // third-party robots (HyQReal 1: 0.12 off without it).
     footfall_gain: 0.1,
+    // Half the trunk's wrench from the stance feet (control::stance; docs/world.md, "Balance"):
+    // built-in model, 30 s, held-out seeds 41-50: 1.0 m/s kicks every 3 s survived on 7 instead
+    // of 1, a 20° climb on 10 instead of 5, 10 cm stairs up on 4 instead of 1; on the flat every
+    // seed's verdict ok as before, 15 % faster and 7 % cheaper. The whole wrench (1.0) lost the
+    // climb (0 of 10).
+    balance: 0.5,
     ..BASE
 };
 
@@ -125,8 +131,10 @@ pub(super) fn row(g: Gait) -> GaitRow {
         // where torques saturate (Spot's trot).
         Gait::Trot => GaitPreset { load_gain: 0.2, footfall_gain: 0.1, placement_gain: 0.3, ..BASE },
         Gait::Walk => WALK,
-        // The walk with a smaller sway and the foot paths 2.5 cm forward.
-        Gait::WalkDiagonal => GaitPreset { sway: 0.025, foot_x_offset: 0.025, ..WALK },
+        // The walk with a smaller sway and the foot paths 2.5 cm forward, without the balance:
+        // with it, 1.0 m/s kicks every 3 s were survived on 1 of seeds 1-10 instead of 8
+        // (docs/world.md, "Balance").
+        Gait::WalkDiagonal => GaitPreset { sway: 0.025, foot_x_offset: 0.025, balance: 0.0, ..WALK },
         Gait::Pace => GaitPreset {
             // 3.5 Hz (the prototype's pace: 1.35 m/s at 3.5 Hz, kp 150).
             rhythm: TAU * 3.5,

@@ -160,6 +160,7 @@ pub(super) fn describe(c: &Checked, model: &MjModel, robot: &Robot) -> Result<Ro
             desc.walk_stiffness = crate::robot::desc::walk_stiffness(robot, builtin_robot, &s);
             desc.trot_stiffness = crate::robot::desc::trot_stiffness(robot, builtin_robot, &s);
             desc.walk_weight_feedforward = crate::robot::desc::WALK_WEIGHT_FEEDFORWARD;
+            desc.walk_balance = Some(crate::robot::desc::WALK_BALANCE);
         }
         // Soft feet: the sink beyond the built-in model's, measured the same way, raises the swing.
         use crate::robot::desc::foot_sink;

@@ -324,6 +324,23 @@ impl<M: ModelType> Sim<M> {
     /// One control tick, calling `hook` before every physics step.
     pub fn tick_with(&mut self, mut hook: Option<StepHook<'_, '_>>) -> Result<()> {
         let dt_ctrl = self.plan.timestep * self.plan.substeps as f64;
+        // Stance forces read MuJoCo's kinematics, which after a physics step are those of the
+        // step's start (unless a recorded frame refreshed them). Where the last tick's commands
+        // used them, the tick's first physics step is split: `mj_step1` (position and velocity
+        // stages: the kinematics of the state now) before the controller, `mj_step2` after it,
+        // the same computation as `mj_step` (`mj_step2` integrates as `mj_step` does for the
+        // Euler and implicit integrators; under the others the run keeps `mj_step` and refreshes
+        // the kinematics instead). So a recorded run and an unrecorded one are the same.
+        let split = {
+            let last = self.controller.targets();
+            (last.balance > 0.0 || last.weight_feedforward > 0.0) && {
+                use mujoco_rs::mujoco_c::mjtIntegrator::*;
+                [mjINT_EULER as i32, mjINT_IMPLICIT as i32, mjINT_IMPLICITFAST as i32].contains(&self.data.model().opt().integrator)
+            }
+        };
+        if split {
+            self.data.step1();
+        }
         // 1. Controller, on what the previous tick measured.
         let yaw = self.analyzer.yaw();
         // The speed only matters to speed control (two trigonometric calls saved otherwise).
@@ -334,9 +351,24 @@ impl<M: ModelType> Sim<M> {
         };
         let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
         let cmd = *self.controller.tick(&obs, dt_ctrl);
+        // The base's mean velocity over the last stride (exponential, time constant one stride;
+        // the balance servo's target), kept whether or not the balance is on, so that it is the
+        // walk's own when a walk takes it up.
+        {
+            let a = (dt_ctrl / cmd.stride_time.max(dt_ctrl)).min(1.0);
+            let d = self.robot.base_dof;
+            let v = &self.data.qvel()[d..d + 3];
+            for k in 0..3 {
+                self.mean_velocity[k] += a * (v[k] - self.mean_velocity[k]);
+            }
+        }
         // Weight feed-forward: each stance leg's share of the weight through its foot's
         // Jacobian, τ = −Jᵀ (0, 0, w m g / n) (MuJoCo's kinematics of the step's start).
         let mut ff = [0.0f64; 12];
+        if (cmd.balance > 0.0 || cmd.weight_feedforward > 0.0) && !split {
+            // Taken up this tick (or under RK4): the kinematics refreshed instead.
+            self.data.forward_kinematics();
+        }
         if cmd.balance > 0.0 {
             self.balance_torques(&cmd, dt_ctrl, &mut ff);
         } else if cmd.weight_feedforward > 0.0 {
@@ -397,11 +429,15 @@ impl<M: ModelType> Sim<M> {
             self.apply_push();
         }
         // 3. Physics.
-        for _ in 0..self.plan.substeps {
+        for k in 0..self.plan.substeps {
             if let Some(h) = hook.as_mut() {
                 h(self.data.ctrl());
             }
-            self.data.step();
+            if k == 0 && split {
+                self.data.step2();
+            } else {
+                self.data.step();
+            }
             self.steps += 1;
         }
         // 4. Divergence, then observation.
@@ -430,11 +466,6 @@ impl<M: ModelType> Sim<M> {
         let state = stance::BodyState { velocity: [qvel[d], qvel[d + 1], qvel[d + 2]], rpy: rpy(observe::base_pose(&self.data, &self.robot).1), omega };
         self.ground = stance::Ground::fit(&self.ground_points).unwrap_or(self.ground);
         let gains = stance::BodyGains::of(cmd.stance_time, h, cmd.balance);
-        // The mean velocity over the last stride (exponential, time constant one stride).
-        let a = (h / cmd.stride_time.max(h)).min(1.0);
-        for k in 0..3 {
-            self.mean_velocity[k] += a * (state.velocity[k] - self.mean_velocity[k]);
-        }
         let v_des = match cmd.body_velocity {
             Some(v) => self.ground.velocity(state.rpy[2], v),
             None => self.mean_velocity,

@@ -380,6 +380,8 @@ fn soft_feet_touchdowns_are_dated_from_first_load_as_offline() {
     let row = quadcpg::Gait::Walk.preset();
     (spec.overrides.gait.kp, spec.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
     spec.overrides.gait.weight_feedforward = Some(row.weight_feedforward);
+    // Nor the balance's stance forces (they push a landing foot down as the feed-forward does).
+    spec.overrides.gait.balance = Some(0.0);
     let (summary, robot, frames) = run_500hz("soft-walk", spec);
     let (steps, _, slow) = offline_steps(&frames, &robot);
     let total: usize = steps.iter().map(Vec::len).sum();

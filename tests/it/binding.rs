@@ -183,11 +183,13 @@ fn flipped_joint_axes_give_the_same_robot() {
     for gait in ["trot", "walk"] {
         let mut a = run_args(gait, 6.0);
         a.model = Some(path.clone());
-        // As another model its walk would have the stiffness margin and the weight feed-forward;
-        // the built-in rows' gains and none make it the built-in robot's walk.
+        // As another model its walk would have the stiffness margin and the weight feed-forward
+        // instead of the balance; the built-in rows' gains, none and the row's balance make it
+        // the built-in robot's walk (the balance's torques through the flipped joints).
         let row = gait.parse::<quadcpg::Gait>().unwrap().preset();
         (a.overrides.gait.kp, a.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
         a.overrides.gait.weight_feedforward = Some(row.weight_feedforward);
+        a.overrides.gait.balance = Some(row.balance);
         let p = prepare(&a).unwrap();
         assert_eq!(p.robot.sign, [-1.0; 12]);
         let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();

@@ -85,6 +85,8 @@ fn the_weight_feed_forward_takes_the_sag_out_of_the_stance() {
         let sag = |w: f64| {
             let mut spec = super::support::run_args(gait, 10.0);
             spec.overrides.gait.weight_feedforward = Some(w);
+            // The feed-forward alone (the walk's balance would take its place).
+            spec.overrides.gait.balance = Some(0.0);
             let p = prepare(&spec).unwrap();
             let (s, _) = simulate(&p, &mut (), &AtomicBool::new(false)).unwrap();
             assert!(!s.metrics.fell, "{gait} w = {w}");

@@ -127,6 +127,8 @@ fn soft_feet_are_measured_and_the_swing_clears_them() {
                     let row = gait.parse::<quadcpg::Gait>().unwrap().preset();
                     (a.overrides.gait.kp, a.overrides.gait.kd) = (Some(row.kp), Some(row.kd));
                     a.overrides.gait.weight_feedforward = Some(row.weight_feedforward);
+                    // And the PD's stance alone (no balance forces), as the raise was measured.
+                    a.overrides.gait.balance = Some(0.0);
                     let p = prepare(&a).unwrap();
                     let sink = p.plan.robot.foot_sink_m;
                     assert!((p.plan.robot.step_height_extra_m - (sink - 0.001)).abs() < 5e-4, "{:?}", p.plan.robot);

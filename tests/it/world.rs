@@ -449,3 +449,21 @@ fn a_kicked_walk_is_back_on_its_pace_within_three_strides() {
         assert!(after.is_some_and(|n| n <= 3.0), "kick at {:.1} s ({:.0}°): back on pace after {after:?} strides", p.t_s, p.direction_deg);
     }
 }
+
+/// The stance forces read MuJoCo's kinematics of the state they act on, so recording (which
+/// refreshes the kinematics for its frames) does not change the run: the built-in walk with the
+/// balance controller, and with the weight feed-forward instead, give the same summary recorded
+/// at 50 Hz and unrecorded, bit for bit.
+#[test]
+fn recording_does_not_change_a_run_with_stance_forces() {
+    for (balance, w) in [(0.5, 0.0), (0.0, 1.0)] {
+        let mut spec = RunSpec::for_gait(quadcpg::Gait::Walk, 6.0);
+        spec.overrides.gait.balance = Some(balance);
+        spec.overrides.gait.weight_feedforward = Some(w);
+        let p = prepare(&spec).unwrap();
+        let (plain, _) = p.simulate(&mut (), &AtomicBool::new(false)).unwrap();
+        let (s, rec) = recorded(spec, 50.0);
+        assert!(rec.frames.len() >= 250, "{} frames", rec.frames.len());
+        assert_eq!(format!("{:?}", plain.metrics), format!("{:?}", s.metrics), "balance {balance}, feed-forward {w}");
+    }
+}
