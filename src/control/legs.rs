@@ -26,6 +26,10 @@ pub struct LegMapping {
     pub out: JointTargets,
     /// The oscillator phases the last targets were made from, rad.
     pub phases: [f64; 4],
+    /// Per leg, the stumble reflex's state in this swing.
+    pub stumble: [Stumble; 4],
+    /// Per leg, how many times the stumble reflex fired.
+    pub stumbles: [u64; 4],
 }
 
 /// How this tick's strokes are shaped.
@@ -45,7 +49,7 @@ impl LegMapping {
     /// hind pair's shift `hind_shift` (cycles), the command stage when a command is followed,
     /// the modulation's stroke caps, the yaw `yaw` (rad) and the balance corrections.
     #[allow(clippy::too_many_arguments)]
-    pub fn map(&mut self, net: &Network, blend: &Blend, omega1: f64, hind_shift: f64, command: Option<&CommandFollower>, modulation: Option<&Modulation>, yaw: f64, balance: Option<Balance>) {
+    pub fn map(&mut self, net: &Network, blend: &Blend, omega1: f64, hind_shift: f64, command: Option<&CommandFollower>, modulation: Option<&Modulation>, yaw: f64, balance: Option<Balance>, stumble: Option<(&[[f64; 3]; 4], f64)>) {
         let phases = net.phases();
         self.phases = phases;
         let amps = net.amplitudes();
@@ -89,7 +93,10 @@ impl LegMapping {
                         foot_radius: self.geometry.foot_radius[l],
                         x_offset: preset.foot_x_offset,
                     };
-                    let f = traj.foot(phi, a * side);
+                    let mut f = traj.foot(phi, a * side);
+                    if let Some((force, yaw)) = stumble {
+                        self.stumble_lift(l, &mut f, phi, &preset, force[l], yaw);
+                    }
                     self.out.stance[l] = f.stance;
                     let (x, z, abd) = match &balance {
                         None => (f.x, f.z, abduction),
@@ -119,7 +126,10 @@ impl LegMapping {
                         foot_radius: self.geometry.foot_radius[l],
                         x_offset: 0.0,
                     };
-                    let f = traj.foot(phi, a);
+                    let mut f = traj.foot(phi, a);
+                    if let Some((force, yaw)) = stumble {
+                        self.stumble_lift(l, &mut f, phi, &preset, force[l], yaw);
+                    }
                     self.out.stance[l] = f.stance;
                     // The hip at (x_h, y_h) moves at (vx − r y_h, vy + r x_h): the foot sweeps
                     // that × the stance time backwards (and sideways) under it.
@@ -164,6 +174,63 @@ impl LegMapping {
         self.out.stride_time = TAU / omega.max(1e-6);
         self.out.stance_time = preset.duty_factor * self.out.stride_time;
         self.out.body_velocity = command.map(|c| [c.now.vx_mps, c.now.vy_mps]);
+    }
+}
+
+/// A swinging leg's state for the stumble reflex.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Stumble {
+    /// In stance, or swinging with the foot not yet off the ground.
+    #[default]
+    Down,
+    /// Swinging, the foot off the ground.
+    Airborne,
+    /// The reflex fired at this fraction of the swing, with the foot target this far forward of
+    /// the hip, m.
+    Fired(f64, f64),
+}
+
+impl LegMapping {
+    /// The stumble reflex on leg `l`'s foot target `f` at phase `phi`, with the foot's measured
+    /// contact force `force` (ground on foot, world frame, over the robot's weight) and the
+    /// heading `yaw`: a swinging foot that has left the ground and meets resistance before the
+    /// last tenth of its swing, a contact force above the contact threshold pushing it back
+    /// (against the heading) more than up, as a riser's face does and the ground it scuffs or
+    /// lands on does not, fires the reflex once for that swing. The foot is then lifted by
+    /// `stumble_height` within the first quarter of what is left of the swing, held there, and
+    /// set down onto its path by touchdown (so the stance starts where the path does), and held
+    /// back where it met the obstacle until it is half way up (Tekken's flexion, then extension).
+    fn stumble_lift(&mut self, l: usize, f: &mut crate::control::leg::FootTarget, phi: f64, preset: &GaitPreset, force: [f64; 3], yaw: f64) {
+        if f.stance {
+            self.stumble[l] = Stumble::Down;
+            return;
+        }
+        let s = crate::angle::rem_tau(phi) / TAU;
+        let d = preset.duty_factor;
+        let u = ((s - d) / (1.0 - d)).clamp(0.0, 1.0);
+        let size = (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt();
+        let touching = size > self.geometry.contact_load;
+        let back = -(force[0] * yaw.cos() + force[1] * yaw.sin());
+        match self.stumble[l] {
+            Stumble::Down if !touching => self.stumble[l] = Stumble::Airborne,
+            Stumble::Airborne if touching && u < 0.9 && back > force[2].max(0.0) => {
+                self.stumble[l] = Stumble::Fired(u, f.x);
+                self.stumbles[l] += 1;
+            }
+            _ => {}
+        }
+        if let Stumble::Fired(u0, x0) = self.stumble[l] {
+            // w: the fraction of the swing left when it fired that has gone since.
+            let w = ((u - u0) / (1.0 - u0).max(1e-9)).clamp(0.0, 1.0);
+            let smooth = |a: f64, b: f64, x: f64| {
+                let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+                t * t * (3.0 - 2.0 * t)
+            };
+            // Up within the first quarter, held, down to the path by touchdown; the foot held
+            // back where it met the obstacle until it is half up, then on along its path.
+            f.z += preset.stumble_height * (smooth(0.0, 0.25, w) - smooth(0.75, 1.0, w));
+            f.x = x0 + (f.x - x0) * smooth(0.15, 0.4, w);
+        }
     }
 }
 

@@ -64,12 +64,15 @@ pub struct Observation<'a> {
     pub lateral_speed: f64,
     /// Each foot's ground normal force over the robot's weight (read by load feedback).
     pub load: [f64; 4],
+    /// Each foot's contact force (ground on foot, world frame) over the robot's weight, as a
+    /// foot's three-axis force sensor gives it (read by the stumble reflex).
+    pub foot_force: [[f64; 3]; 4],
 }
 
 impl<'a> Observation<'a> {
     /// An observation with only time and yaw (the rest zero, no events).
     pub fn at(t: f64, yaw: f64, events: &'a [Option<Event>; 4], lf_touchdowns: &'a [f64]) -> Self {
-        Observation { t, yaw, forward_speed: 0.0, events, lf_touchdowns, attitude: [0.0; 2], lateral_speed: 0.0, load: [0.0; 4] }
+        Observation { t, yaw, forward_speed: 0.0, events, lf_touchdowns, attitude: [0.0; 2], lateral_speed: 0.0, load: [0.0; 4], foot_force: [[0.0; 3]; 4] }
     }
 }
 
@@ -89,6 +92,9 @@ pub struct LegGeometry {
     /// Per leg, whether the knee bends forward (q2 > 0 in the controller's convention; read
     /// from the knee's joint range), which picks the IK's branch.
     pub knee_forward: [bool; 4],
+    /// A foot's load (normal force over the robot's weight) above which it is in contact: the
+    /// analyzer's contact-on threshold (read by the stumble reflex).
+    pub contact_load: f64,
 }
 
 /// Twelve joint commands, binding order (per leg: abduction, hip, knee).
@@ -194,7 +200,7 @@ impl Controller {
             footfall: FootfallFeedback::default(),
             rhythm: RhythmDriver::new(Blend::new(d, p), d.omega1, plan.gait, plan.schedule.clone(), plan.speed, plan.preset_schedule.clone()),
             command: plan.command.clone().map(|tl| CommandFollower::new(tl, yaw0, d.omega1, p.step_length, d.locked_frequency, p.duty_factor)),
-            legs: LegMapping { geometry, yaw0, ik_clamped: 0, out: JointTargets::default(), phases: [0.0; 4] },
+            legs: LegMapping { geometry, yaw0, ik_clamped: 0, out: JointTargets::default(), phases: [0.0; 4], stumble: [legs::Stumble::Down; 4], stumbles: [0; 4] },
         }
     }
 
@@ -218,7 +224,8 @@ impl Controller {
         self.step_cpg(obs, dt);
         let p = &self.rhythm.blend.preset;
         let balance = (p.posture_gain > 0.0 || p.placement_gain > 0.0).then(|| Balance::of(obs, p, self.rhythm.rhythm(), self.command.as_ref()));
-        self.map_legs(obs.yaw, balance);
+        let stumble = (p.stumble_height > 0.0).then_some((&obs.foot_force, obs.yaw));
+        self.legs.map(&self.net, &self.rhythm.blend, self.rhythm.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), obs.yaw, balance, stumble);
         &self.legs.out
     }
 
@@ -244,7 +251,7 @@ impl Controller {
 
     fn map_legs(&mut self, yaw: f64, balance: Option<Balance>) {
         let r = &self.rhythm;
-        self.legs.map(&self.net, &r.blend, r.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), yaw, balance);
+        self.legs.map(&self.net, &r.blend, r.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), yaw, balance, None);
     }
 
     /// A drive's row at sim time `t` (s, at the start of the tick about to run): command `c`
@@ -310,6 +317,10 @@ impl Controller {
     /// Ticks on which a foot target was out of the leg's reach (clamped by the IK).
     pub fn ik_clamped(&self) -> u64 {
         self.legs.ik_clamped
+    }
+    /// How many times each leg's stumble reflex fired.
+    pub fn stumbles(&self) -> [u64; 4] {
+        self.legs.stumbles
     }
     /// The hind pair's footfall shift, cycles.
     pub fn hind_shift(&self) -> f64 {
@@ -377,6 +388,7 @@ mod tests {
             hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]],
             abd: [[0.08, 0.0], [-0.08, 0.0], [0.08, 0.0], [-0.08, 0.0]],
             knee_forward: [false; 4],
+            contact_load: 0.04,
         }
     }
 

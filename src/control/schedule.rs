@@ -97,6 +97,7 @@ impl Blend {
         mix(&mut p.weight_feedforward, q.weight_feedforward);
         // The balance switches the stance's code path: it reaches its target exactly once the
         // relaxation is within 1e-9 of it (a trot after a walk runs without it, as a trot).
+        mix(&mut p.stumble_height, q.stumble_height);
         mix(&mut p.balance, q.balance);
         if (p.balance - q.balance).abs() < 1e-9 {
             p.balance = q.balance;

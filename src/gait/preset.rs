@@ -58,6 +58,10 @@ pub struct GaitPreset {
     /// friction cones and applied through the feet's Jacobians ([`crate::control::stance`]). In
     /// [0, 1.5]; 0: off. Where it is on, it takes the weight feed-forward's place.
     pub balance: f64,
+    /// Stumble reflex (Tekken's, Fukuoka et al.): a swinging foot that has left the ground and
+    /// meets resistance (a contact force pushing it back more than up) before the last tenth of
+    /// its swing is lifted by up to this much more for the rest of that swing, m. 0: off.
+    pub stumble_height: f64,
 }
 
 impl GaitPreset {
@@ -83,6 +87,7 @@ impl GaitPreset {
             stiffness_scale: std::array::from_fn(|j| m(self.stiffness_scale[j], other.stiffness_scale[j])),
             weight_feedforward: m(self.weight_feedforward, other.weight_feedforward),
             balance: m(self.balance, other.balance),
+            stumble_height: m(self.stumble_height, other.stumble_height),
         }
     }
 
@@ -92,7 +97,7 @@ impl GaitPreset {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = s.$f { self.$f = v; } )* };
         }
-        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward, balance);
+        set!(duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward, balance, stumble_height);
         // The config's gains are the gains, on every joint.
         if s.kp.is_some() || s.kd.is_some() {
             self.stiffness_scale = [1.0; 3];
@@ -145,6 +150,9 @@ impl GaitPreset {
         }
         if !(self.balance.is_finite() && (0.0..=1.5).contains(&self.balance)) {
             return Err(Error::field("gait.balance", format!("must be in [0, 1.5], got {}", self.balance)));
+        }
+        if !(self.stumble_height.is_finite() && (0.0..=0.5).contains(&self.stumble_height)) {
+            return Err(Error::field("gait.stumble_height", format!("must be in [0, 0.5] m, got {}", self.stumble_height)));
         }
         if !(self.heading_gain.is_finite() && self.heading_gain >= 0.0) {
             return Err(Error::field("gait.heading_gain", format!("must be a finite number >= 0, got {}", self.heading_gain)));

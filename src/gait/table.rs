@@ -97,6 +97,7 @@ const BASE: GaitPreset = GaitPreset {
     stiffness_scale: [1.0; 3],
     weight_feedforward: 0.0,
     balance: 0.0,
+    stumble_height: 0.0,
 };
 
 /// The walk: soft legs and a sway over the support triangle (the open-loop prototype walked at

@@ -348,6 +348,7 @@ impl GaitPreset {
             stiffness_scale: self.stiffness_scale,
             weight_feedforward: self.weight_feedforward,
             balance: self.balance,
+            stumble_height: s.length(self.stumble_height),
         }
     }
 }

@@ -225,7 +225,8 @@ impl<M: ModelType> Sim<M> {
         // Start from the mapping's own stance pose so that the first tick does not jerk.
         data.forward();
         let yaw0 = rpy(observe::base_pose(&data, &robot).1)[2];
-        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset, knee_forward: robot.knee_forward };
+        let contact_load = plan.robot.contact_on_n / (robot.mass * crate::sim::analysis::G);
+        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset, knee_forward: robot.knee_forward, contact_load };
         let mut controller = Controller::new(&plan, geometry, yaw0);
         let gain = std::array::from_fn(|i| {
             let a = robot.actuator[i];
@@ -349,7 +350,8 @@ impl<M: ModelType> Sim<M> {
             Some(s) => ([s.rpy[0], s.rpy[1]], s.foot_normal.map(|f| f / self.weight)),
             None => ([0.0; 2], [0.0; 4]),
         };
-        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load };
+        let foot_force = std::array::from_fn(|l| self.feet[l].force.map(|f| f / self.weight));
+        let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load, foot_force };
         let cmd = *self.controller.tick(&obs, dt_ctrl);
         // The base's mean velocity over the last stride (exponential, time constant one stride;
         // the balance servo's target), kept whether or not the balance is on, so that it is the

@@ -24,6 +24,8 @@ pub struct Summary {
     pub wall_s: f64,
     pub realtime_factor: f64,
     pub ik_clamped_ticks: u64,
+    /// Per leg (LF, RF, LH, RH), how many times its stumble reflex fired (`gait.stumble_height`).
+    pub stumble_reflexes: [u64; 4],
     /// Control ticks on which at least one joint's torque was at its limit.
     pub torque_limited_ticks: u64,
     /// That count over all control ticks, in [0, 1].
@@ -246,6 +248,7 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
             wall_s,
             realtime_factor: if wall_s > 0.0 { t / wall_s } else { 0.0 },
             ik_clamped_ticks: self.controller.ik_clamped(),
+            stumble_reflexes: self.controller.stumbles(),
             torque_limited_ticks: self.torque_limited,
             torque_limited_fraction: self.torque_limited as f64 / (self.steps / self.plan.substeps as u64).max(1) as f64,
             omega1_initial: self.plan.design.omega1,

@@ -78,6 +78,7 @@ impl ConfigFile {
             "gait.foot_x_offset" => &mut g.foot_x_offset,
             "gait.weight_feedforward" => &mut g.weight_feedforward,
             "gait.balance" => &mut g.balance,
+            "gait.stumble_height" => &mut g.stumble_height,
             "springs.hip" => &mut self.springs.hip,
             "springs.knee" => &mut self.springs.knee,
             _ => return None,
@@ -90,7 +91,7 @@ impl ConfigFile {
             ($sec:ident: $($f:ident),*) => { $( if over.$sec.$f.is_some() { self.$sec.$f.clone_from(&over.$sec.$f); } )* };
         }
         take!(sim: timestep, substeps, duration, seed);
-        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward, balance, speed_anchors);
+        take!(gait: omega1, duty_factor, step_length, step_height, body_height, foot_x_offset, kp, kd, heading_gain, sway, footfall_gain, posture_gain, placement_gain, weight_feedforward, balance, stumble_height, speed_anchors);
         take!(feedback: load_gain);
         take!(cpg: mu, kmax, method, initial_amplitude);
         take!(record: rate_hz);
@@ -155,6 +156,9 @@ pub struct GaitSection {
     /// through their Jacobians, shared by least squares inside the friction cones, [0, 1.5]
     /// (0 = off). It replaces the weight feed-forward where both are set.
     pub balance: Option<f64>,
+    /// Stumble reflex: how much higher a swinging foot that meets resistance is lifted for the
+    /// rest of its swing, m, [0, 0.5] (0 = off).
+    pub stumble_height: Option<f64>,
     /// Whether a gait whose leg mapping follows ω₁ (the trot's speed anchors) does so
     /// (default true; false: the preset's one mapping at every ω₁, as the first presets did).
     pub speed_anchors: Option<bool>,

@@ -467,3 +467,49 @@ fn recording_does_not_change_a_run_with_stance_forces() {
         assert_eq!(format!("{:?}", plain.metrics), format!("{:?}", s.metrics), "balance {balance}, feed-forward {w}");
     }
 }
+
+/// The stumble reflex (`gait.stumble_height`): on flat ground it never fires (the walk and the
+/// trot, 20 s); walking into 10 cm stairs with the preset's 5 cm swing (a config's `step_height`,
+/// so that the swing is not raised for the terrain), it fires, and every time it fires the foot
+/// was touching a riser: MuJoCo's contact of that foot in the tick before (what the reflex felt)
+/// has a normal that is more horizontal than vertical or lies within 3 cm of a step's edge.
+#[test]
+fn the_stumble_reflex_fires_on_a_riser_and_not_on_flat_ground() {
+    use quadcpg::world::terrain::START_X;
+    for gait in [quadcpg::Gait::Walk, quadcpg::Gait::Trot] {
+        let mut spec = RunSpec::for_gait(gait, 20.0);
+        spec.overrides.gait.stumble_height = Some(0.05);
+        let (s, _) = prepare(&spec).unwrap().simulate(&mut (), &AtomicBool::new(false)).unwrap();
+        assert_eq!(s.stumble_reflexes, [0; 4], "{gait} on flat ground");
+    }
+    let (rise, tread) = (0.1, 0.3);
+    let mut spec = RunSpec { terrain: format!("stairs:{rise}:{tread}").parse().unwrap(), ..RunSpec::for_gait(quadcpg::Gait::Walk, 8.0) };
+    spec.overrides.gait.stumble_height = Some(0.05);
+    spec.overrides.gait.step_height = Some(0.05);
+    let p = prepare(&spec).unwrap();
+    let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();
+    let mut fired = 0;
+    while sim.time() < 8.0 {
+        // Each foot's contacts now (what the next tick's controller reads): position x, normal z.
+        let feet: Vec<Vec<(f64, f64)>> = (0..4)
+            .map(|l| {
+                let g = sim.robot.foot_geom[l] as i32;
+                sim.data.contact().iter().filter(|c| c.geom[0] == g || c.geom[1] == g).map(|c| (c.pos[0], c.frame[2])).collect()
+            })
+            .collect();
+        let before = sim.controller.stumbles();
+        if sim.tick().is_err() {
+            break;
+        }
+        let after = sim.controller.stumbles();
+        for l in (0..4).filter(|&l| after[l] > before[l]) {
+            fired += 1;
+            let on_riser = feet[l].iter().any(|&(x, nz)| {
+                let k = ((x - START_X) / tread).round();
+                nz.abs() < std::f64::consts::FRAC_1_SQRT_2 || (k >= 0.0 && (x - (START_X + k * tread)).abs() < 0.03)
+            });
+            assert!(on_riser, "leg {l} at {:.2} s: the reflex fired on contacts {:?} (x, normal z), not on a riser", sim.time(), feet[l]);
+        }
+    }
+    assert!(fired > 0, "the reflex never fired walking into the stairs");
+}
