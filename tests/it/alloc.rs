@@ -57,6 +57,8 @@ fn control_ticks_allocate_nothing() {
             // A schedule and speed control exercise the blending path too.
             args.omega1_ramp = Some(quadcpg::spec::OmegaPair { start: 11.0, end: 14.0 });
             args.transitions = vec!["trot@12.5".parse().unwrap()];
+            // The walk's balance is on in its row; the stumble reflex's path too.
+            args.overrides.gait.stumble_height = Some(0.05);
         }
         let p = prepare(&args).unwrap();
         let mut sim = quadcpg::sim::Sim::new(&p.model, p.robot.clone(), p.plan.clone()).unwrap();

@@ -513,3 +513,22 @@ fn the_stumble_reflex_fires_on_a_riser_and_not_on_flat_ground() {
     }
     assert!(fired > 0, "the reflex never fired walking into the stairs");
 }
+
+/// The walk with foot placement at the capture point (`examples/configs/walk-kicks.toml`:
+/// `placement_gain = 1.0` on the preset walk, whose balance is on) under 1.0 m/s kicks every 3 s
+/// for 30 s, in each seed's directions, on seeds its choice never ran (it was measured on seeds
+/// 1-10 and 41-50): no fall.
+#[test]
+fn the_walk_with_capture_point_placement_survives_one_metre_a_second_kicks() {
+    for seed in [61, 62, 63] {
+        let spec = RunSpec {
+            push: Some("3:1.0".parse().unwrap()),
+            seed: Some(seed),
+            config: Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/configs/walk-kicks.toml")),
+            ..RunSpec::for_gait(quadcpg::Gait::Walk, 30.0)
+        };
+        let (s, _) = prepare(&spec).unwrap().simulate(&mut (), &AtomicBool::new(false)).unwrap();
+        assert_eq!(s.pushes_applied, 9, "seed {seed}");
+        assert!(!s.metrics.fell, "seed {seed}: fell at {:?}", s.metrics.fell_at_s);
+    }
+}
