@@ -314,3 +314,74 @@ pub fn sway_abduction(preset: &GaitPreset, phases: [f64; 4], amps: [f64; 4], loc
     }
     (-sway / preset.body_height).clamp(-0.5, 0.5).asin()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::leg::{FootTarget, TwoLink};
+    use crate::control::LegGeometry;
+
+    fn mapping() -> LegMapping {
+        let geometry = LegGeometry {
+            leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4],
+            foot_radius: [0.023; 4],
+            hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]],
+            abd: [[0.08, 0.0], [-0.08, 0.0], [0.08, 0.0], [-0.08, 0.0]],
+            knee_forward: [false; 4],
+            contact_load: 0.04,
+        };
+        LegMapping { geometry, yaw0: 0.0, ik_clamped: 0, out: JointTargets::default(), phases: [0.0; 4], stumble: [Stumble::Down; 4], stumbles: [0; 4] }
+    }
+
+    /// The phase at swing fraction `u` for duty factor `d`.
+    fn phase(u: f64, d: f64) -> f64 {
+        TAU * (d + u * (1.0 - d))
+    }
+
+    fn swing(x: f64) -> FootTarget {
+        FootTarget { x, z: -0.2, dx: 0.0, dz: 0.0, stance: false }
+    }
+
+    #[test]
+    fn the_stumble_reflex_fires_once_on_a_backward_push_after_lift_off() {
+        let p = GaitPreset { stumble_height: 0.06, ..crate::gait::Gait::Walk.preset() };
+        let d = p.duty_factor;
+        let (air, riser, ground) = ([0.0; 3], [-0.3, 0.0, 0.1], [0.02, 0.0, 0.3]);
+        let mut m = mapping();
+        // Still loaded at the swing's start (lift-off lags the phase): not a stumble, even when
+        // pushed back.
+        let mut f = swing(0.0);
+        m.stumble_lift(0, &mut f, phase(0.05, d), &p, riser, 0.0);
+        assert_eq!((m.stumble[0], m.stumbles[0], f.z), (Stumble::Down, 0, -0.2));
+        // Off the ground, then landing on the ground (pushed up more than back): not a stumble.
+        m.stumble_lift(0, &mut swing(0.0), phase(0.1, d), &p, air, 0.0);
+        assert_eq!(m.stumble[0], Stumble::Airborne);
+        m.stumble_lift(0, &mut swing(0.0), phase(0.3, d), &p, ground, 0.0);
+        assert_eq!(m.stumbles[0], 0);
+        // Pushed back against the heading (+y here: yaw 90°, a riser facing −y): fires once.
+        m.stumble_lift(0, &mut swing(0.04), phase(0.4, d), &p, [0.0, -0.3, 0.1], std::f64::consts::FRAC_PI_2);
+        assert!(matches!(m.stumble[0], Stumble::Fired(u0, x0) if (u0 - 0.4).abs() < 1e-12 && x0 == 0.04) && m.stumbles[0] == 1, "{:?}", m.stumble[0]);
+        m.stumble_lift(0, &mut swing(0.05), phase(0.45, d), &p, riser, std::f64::consts::FRAC_PI_2);
+        assert_eq!(m.stumbles[0], 1, "once per swing");
+        // The lift: full height from a quarter of what is left of the swing to three quarters,
+        // none at touchdown; the foot held back at x0 while it rises, on its path later.
+        let at = |m: &mut LegMapping, u: f64, x: f64| {
+            let mut f = swing(x);
+            m.stumble_lift(0, &mut f, phase(u, d), &p, air, 0.0);
+            f
+        };
+        let w = |frac: f64| 0.4 + frac * 0.6;
+        let f = at(&mut m, w(0.1), 0.2);
+        assert!(f.z > -0.2 && f.z < -0.2 + 0.06 && (f.x - 0.04).abs() < 1e-12, "{f:?}");
+        let f = at(&mut m, w(0.5), 0.2);
+        assert!((f.z - (-0.2 + 0.06)).abs() < 1e-12 && (f.x - 0.2).abs() < 1e-12, "{f:?}");
+        let f = at(&mut m, 1.0, 0.2);
+        assert!((f.z + 0.2).abs() < 1e-12, "{f:?}");
+        // A new stance resets it; the next swing can fire again.
+        let mut st = FootTarget { stance: true, ..swing(0.0) };
+        m.stumble_lift(0, &mut st, 0.1, &p, ground, 0.0);
+        assert_eq!(m.stumble[0], Stumble::Down);
+        // Another leg is untouched throughout.
+        assert_eq!((m.stumble[1], m.stumbles[1]), (Stumble::Down, 0));
+    }
+}

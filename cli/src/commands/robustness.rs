@@ -10,8 +10,26 @@ use quadcpg::experiment::robustness::{robustness, to_csv, Condition, RobustnessS
 use quadcpg::record::output;
 use quadcpg::spec::{parse_gaits, RunSpec};
 
-/// The conditions run when none is given (docs/world.md, the robustness table).
-pub const DEFAULT_CONDITIONS: [&str; 7] = ["flat", "slope:10", "slope:-10", "rough:0.03", "stairs:0.05:0.3", "push:2:0.5", "payload:50%"];
+/// The conditions run when none is given (docs/world.md, the robustness table): the first table's,
+/// then issue #26's (kicks of 1.0 and 1.5 m/s every 3 s, 10 cm stairs up and down, ±20° slopes,
+/// 6 cm rough ground, a payload of 125 %).
+pub const DEFAULT_CONDITIONS: [&str; 15] = [
+    "flat",
+    "slope:10",
+    "slope:-10",
+    "rough:0.03",
+    "stairs:0.05:0.3",
+    "push:2:0.5",
+    "payload:50%",
+    "push:3:1.0",
+    "push:3:1.5",
+    "stairs:0.1:0.3",
+    "stairs:-0.1:0.3",
+    "slope:20",
+    "slope:-20",
+    "rough:0.06",
+    "payload:125%",
+];
 
 /// `quadcpg robustness` arguments.
 #[derive(Args, Debug, Clone)]
@@ -22,7 +40,8 @@ pub struct RobustnessArgs {
     /// A condition (repeatable): flat, slope:DEG, rough:A[:SEED], stairs:RISE:TREAD,
     /// push:PERIOD:DV[:DURATION], payload:KG or payload:P%, friction:MU, cmd:VX[,VY[,YAW_RATE]];
     /// join several with + [default: flat, slope:10, slope:-10, rough:0.03, stairs:0.05:0.3,
-    /// push:2:0.5, payload:50%].
+    /// push:2:0.5, payload:50%, push:3:1.0, push:3:1.5, stairs:0.1:0.3, stairs:-0.1:0.3, slope:20,
+    /// slope:-20, rough:0.06, payload:125%].
     #[arg(long, value_name = "COND", allow_hyphen_values = true, value_parser = clap::value_parser!(Condition))]
     pub condition: Vec<Condition>,
     /// Seeds: A-B or a comma-separated list.
