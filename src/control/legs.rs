@@ -318,18 +318,10 @@ pub fn sway_abduction(preset: &GaitPreset, phases: [f64; 4], amps: [f64; 4], loc
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::leg::{FootTarget, TwoLink};
-    use crate::control::LegGeometry;
+    use crate::control::leg::FootTarget;
 
     fn mapping() -> LegMapping {
-        let geometry = LegGeometry {
-            leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4],
-            foot_radius: [0.023; 4],
-            hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]],
-            abd: [[0.08, 0.0], [-0.08, 0.0], [0.08, 0.0], [-0.08, 0.0]],
-            knee_forward: [false; 4],
-            contact_load: 0.04,
-        };
+        let geometry = crate::control::tests::geometry();
         LegMapping { geometry, yaw0: 0.0, ik_clamped: 0, out: JointTargets::default(), phases: [0.0; 4], stumble: [Stumble::Down; 4], stumbles: [0; 4] }
     }
 

@@ -381,7 +381,8 @@ mod tests {
         }
     }
 
-    fn geometry() -> LegGeometry {
+    /// A Go1-class robot's leg geometry (also the leg mapping's tests').
+    pub(super) fn geometry() -> LegGeometry {
         LegGeometry {
             leg: [TwoLink { thigh: 0.213, calf: 0.213 }; 4],
             foot_radius: [0.023; 4],
