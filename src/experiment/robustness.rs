@@ -154,6 +154,7 @@ pub struct RobustnessCell {
     pub seeds: usize,
     pub survived: usize,
     pub earliest_fall_s: Option<f64>,
+    /// The mean speed along the ground of the trials that survived, m/s (`None` when none did).
     pub mean_ground_speed_mps: Option<f64>,
     pub footfall_error_max_cycles: Option<f64>,
     pub gait_ok: usize,
@@ -234,7 +235,9 @@ pub fn robustness(spec: &RobustnessSpec, stop: &AtomicBool, progress: &dyn Progr
             if rs.is_empty() {
                 continue;
             }
-            let speeds: Vec<f64> = rs.iter().filter_map(|r| r.ground_speed_mps).filter(|v| v.is_finite()).collect();
+            // The speed of the trials that survived: a run that fell within its first seconds
+            // has the speed of its fall (the trot's 10 cm stairs: −2.3 and 12.2 m/s).
+            let speeds: Vec<f64> = rs.iter().filter(|r| r.survived).filter_map(|r| r.ground_speed_mps).filter(|v| v.is_finite()).collect();
             cells.push(RobustnessCell {
                 gait: *g,
                 condition: c.name.clone(),

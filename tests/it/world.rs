@@ -276,6 +276,12 @@ fn robustness_cells_summarise_their_rows() {
         let mine: Vec<_> = rows.iter().filter(|r| r["condition"] == c["condition"]).collect();
         assert_eq!(c["seeds"].as_u64().unwrap() as usize, mine.len());
         assert_eq!(c["survived"].as_u64().unwrap() as usize, mine.iter().filter(|r| r["survived"] == true).count());
+        // The cell's speed: the mean over the trials that survived.
+        let alive: Vec<f64> = mine.iter().filter(|r| r["survived"] == true).map(|r| r["ground_speed_mps"].as_f64().unwrap()).collect();
+        match c["mean_ground_speed_mps"].as_f64() {
+            Some(v) => assert!((v - alive.iter().sum::<f64>() / alive.len() as f64).abs() < 1e-12, "{c:?}"),
+            None => assert!(alive.is_empty(), "{c:?}"),
+        }
     }
     let pushed: Vec<_> = rows.iter().filter(|r| r["condition"] == "push:1:0.3").collect();
     assert!(pushed.iter().all(|r| r["pushes_applied"] == 2), "{pushed:?}");
