@@ -47,9 +47,10 @@ enum Stroke {
 impl LegMapping {
     /// Joint targets from the network's state, with the parameters `blend` at ω₁ = `omega1`, the
     /// hind pair's shift `hind_shift` (cycles), the command stage when a command is followed,
-    /// the modulation's stroke caps, the yaw `yaw` (rad) and the balance corrections.
+    /// the modulation's stroke caps, the yaw `yaw` (rad), the balance corrections and, for the
+    /// stumble reflex, the feet's contact forces.
     #[allow(clippy::too_many_arguments)]
-    pub fn map(&mut self, net: &Network, blend: &Blend, omega1: f64, hind_shift: f64, command: Option<&CommandFollower>, modulation: Option<&Modulation>, yaw: f64, balance: Option<Balance>, stumble: Option<(&[[f64; 3]; 4], f64)>) {
+    pub fn map(&mut self, net: &Network, blend: &Blend, omega1: f64, hind_shift: f64, command: Option<&CommandFollower>, modulation: Option<&Modulation>, yaw: f64, balance: Option<Balance>, foot_force: Option<&[[f64; 3]; 4]>) {
         let phases = net.phases();
         self.phases = phases;
         let amps = net.amplitudes();
@@ -94,7 +95,7 @@ impl LegMapping {
                         x_offset: preset.foot_x_offset,
                     };
                     let mut f = traj.foot(phi, a * side);
-                    if let Some((force, yaw)) = stumble {
+                    if let Some(force) = foot_force {
                         self.stumble_lift(l, &mut f, phi, &preset, force[l], yaw);
                     }
                     self.out.stance[l] = f.stance;
@@ -127,7 +128,7 @@ impl LegMapping {
                         x_offset: 0.0,
                     };
                     let mut f = traj.foot(phi, a);
-                    if let Some((force, yaw)) = stumble {
+                    if let Some(force) = foot_force {
                         self.stumble_lift(l, &mut f, phi, &preset, force[l], yaw);
                     }
                     self.out.stance[l] = f.stance;
@@ -192,7 +193,7 @@ pub enum Stumble {
 
 impl LegMapping {
     /// The stumble reflex on leg `l`'s foot target `f` at phase `phi`, with the foot's measured
-    /// contact force `force` (ground on foot, world frame, over the robot's weight) and the
+    /// contact force `force` (ground on foot, world frame, N) and the
     /// heading `yaw`: a swinging foot that has left the ground and meets resistance before the
     /// last tenth of its swing, a contact force above the contact threshold pushing it back
     /// (against the heading) more than up, as a riser's face does and the ground it scuffs or
@@ -205,11 +206,9 @@ impl LegMapping {
             self.stumble[l] = Stumble::Down;
             return;
         }
-        let s = crate::angle::rem_tau(phi) / TAU;
-        let d = preset.duty_factor;
-        let u = ((s - d) / (1.0 - d)).clamp(0.0, 1.0);
+        let u = swing_fraction(phi, preset.duty_factor);
         let size = (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt();
-        let touching = size > self.geometry.contact_load;
+        let touching = size > self.geometry.contact_on_n;
         let back = -(force[0] * yaw.cos() + force[1] * yaw.sin());
         match self.stumble[l] {
             Stumble::Down if !touching => self.stumble[l] = Stumble::Airborne,
@@ -283,12 +282,17 @@ fn set_leg(out: &mut JointTargets, l: usize, q: [f64; 3], qd: [f64; 3]) {
     out.qd_des[3 * l..3 * l + 3].copy_from_slice(&qd);
 }
 
+/// The fraction of its swing a leg at phase `phi` has gone through, in [0, 1] (linear in the
+/// phase; 0 through the stance).
+fn swing_fraction(phi: f64, duty: f64) -> f64 {
+    let s = crate::angle::rem_tau(phi) / TAU;
+    ((s - duty) / (1.0 - duty)).clamp(0.0, 1.0)
+}
+
 /// How far a leg at phase `phi` is through its swing, in [0, 1] (smooth: 0 at liftoff, 1 at
 /// touchdown).
 fn swing_progress(phi: f64, duty: f64) -> f64 {
-    let s = crate::angle::rem_tau(phi) / TAU;
-    let u = ((s - duty) / (1.0 - duty)).clamp(0.0, 1.0);
-    0.5 * (1.0 - (std::f64::consts::PI * u).cos())
+    0.5 * (1.0 - (std::f64::consts::PI * swing_fraction(phi, duty)).cos())
 }
 
 /// Heading correction: the relative step-length difference between the sides for a yaw error
@@ -338,7 +342,7 @@ mod tests {
     fn the_stumble_reflex_fires_once_on_a_backward_push_after_lift_off() {
         let p = GaitPreset { stumble_height: 0.06, ..crate::gait::Gait::Walk.preset() };
         let d = p.duty_factor;
-        let (air, riser, ground) = ([0.0; 3], [-0.3, 0.0, 0.1], [0.02, 0.0, 0.3]);
+        let (air, riser, ground) = ([0.0; 3], [-30.0, 0.0, 10.0], [2.0, 0.0, 30.0]);
         let mut m = mapping();
         // Still loaded at the swing's start (lift-off lags the phase): not a stumble, even when
         // pushed back.
@@ -351,7 +355,7 @@ mod tests {
         m.stumble_lift(0, &mut swing(0.0), phase(0.3, d), &p, ground, 0.0);
         assert_eq!(m.stumbles[0], 0);
         // Pushed back against the heading (+y here: yaw 90°, a riser facing −y): fires once.
-        m.stumble_lift(0, &mut swing(0.04), phase(0.4, d), &p, [0.0, -0.3, 0.1], std::f64::consts::FRAC_PI_2);
+        m.stumble_lift(0, &mut swing(0.04), phase(0.4, d), &p, [0.0, -30.0, 10.0], std::f64::consts::FRAC_PI_2);
         assert!(matches!(m.stumble[0], Stumble::Fired(u0, x0) if (u0 - 0.4).abs() < 1e-12 && x0 == 0.04) && m.stumbles[0] == 1, "{:?}", m.stumble[0]);
         m.stumble_lift(0, &mut swing(0.05), phase(0.45, d), &p, riser, std::f64::consts::FRAC_PI_2);
         assert_eq!(m.stumbles[0], 1, "once per swing");

@@ -64,8 +64,8 @@ pub struct Observation<'a> {
     pub lateral_speed: f64,
     /// Each foot's ground normal force over the robot's weight (read by load feedback).
     pub load: [f64; 4],
-    /// Each foot's contact force (ground on foot, world frame) over the robot's weight, as a
-    /// foot's three-axis force sensor gives it (read by the stumble reflex).
+    /// Each foot's contact force (ground on foot, world frame), N, as a foot's three-axis force
+    /// sensor gives it (read by the stumble reflex).
     pub foot_force: [[f64; 3]; 4],
 }
 
@@ -92,9 +92,9 @@ pub struct LegGeometry {
     /// Per leg, whether the knee bends forward (q2 > 0 in the controller's convention; read
     /// from the knee's joint range), which picks the IK's branch.
     pub knee_forward: [bool; 4],
-    /// A foot's load (normal force over the robot's weight) above which it is in contact: the
-    /// analyzer's contact-on threshold (read by the stumble reflex).
-    pub contact_load: f64,
+    /// The force above which a foot is in contact, N: the analyzer's contact-on threshold (read
+    /// by the stumble reflex).
+    pub contact_on_n: f64,
 }
 
 /// Twelve joint commands, binding order (per leg: abduction, hip, knee).
@@ -207,7 +207,7 @@ impl Controller {
     /// The commands for the state the controller starts in (the standing pose of the first
     /// tick), without advancing anything.
     pub fn initial_targets(&mut self, yaw: f64) -> &JointTargets {
-        self.map_legs(yaw, None);
+        self.map_legs(yaw, None, None);
         &self.legs.out
     }
 
@@ -224,8 +224,8 @@ impl Controller {
         self.step_cpg(obs, dt);
         let p = &self.rhythm.blend.preset;
         let balance = (p.posture_gain > 0.0 || p.placement_gain > 0.0).then(|| Balance::of(obs, p, self.rhythm.rhythm(), self.command.as_ref()));
-        let stumble = (p.stumble_height > 0.0).then_some((&obs.foot_force, obs.yaw));
-        self.legs.map(&self.net, &self.rhythm.blend, self.rhythm.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), obs.yaw, balance, stumble);
+        let stumble = (p.stumble_height > 0.0).then_some(&obs.foot_force);
+        self.map_legs(obs.yaw, balance, stumble);
         &self.legs.out
     }
 
@@ -249,9 +249,9 @@ impl Controller {
         }
     }
 
-    fn map_legs(&mut self, yaw: f64, balance: Option<Balance>) {
+    fn map_legs(&mut self, yaw: f64, balance: Option<Balance>, foot_force: Option<&[[f64; 3]; 4]>) {
         let r = &self.rhythm;
-        self.legs.map(&self.net, &r.blend, r.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), yaw, balance, None);
+        self.legs.map(&self.net, &r.blend, r.omega1, self.footfall.hind_shift, self.command.as_ref(), self.modulation.as_ref(), yaw, balance, foot_force);
     }
 
     /// A drive's row at sim time `t` (s, at the start of the tick about to run): command `c`
@@ -389,7 +389,7 @@ mod tests {
             hip: [[0.19, 0.05, 0.0], [0.19, -0.05, 0.0], [-0.19, 0.05, 0.0], [-0.19, -0.05, 0.0]],
             abd: [[0.08, 0.0], [-0.08, 0.0], [0.08, 0.0], [-0.08, 0.0]],
             knee_forward: [false; 4],
-            contact_load: 0.04,
+            contact_on_n: 5.0,
         }
     }
 

@@ -138,7 +138,7 @@ fn set_springs(model: &mut MjModel, robot: &Robot, plan: &RunPlan, cfg: &crate::
     if hip == 0.0 && knee == 0.0 {
         return Ok(());
     }
-    let geometry = crate::control::LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset, knee_forward: robot.knee_forward, contact_load: 0.0 };
+    let geometry = robot.leg_geometry(plan.robot.contact_on_n);
     let mut controller = crate::control::Controller::new(plan, geometry, 0.0);
     let first = controller.initial_targets(0.0).q_des;
     for l in 0..4 {

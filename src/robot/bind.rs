@@ -263,6 +263,11 @@ pub fn to_torque_motors(model: &mut MjModel, map: &RobotMap) -> Vec<String> {
 }
 
 impl Robot {
+    /// The leg facts the controller needs, with the contact-on threshold `contact_on_n` (N).
+    pub fn leg_geometry(&self, contact_on_n: f64) -> crate::control::LegGeometry {
+        crate::control::LegGeometry { leg: self.leg, foot_radius: self.foot_radius, hip: self.hip_pos, abd: self.abd_offset, knee_forward: self.knee_forward, contact_on_n }
+    }
+
     /// Bind `map` to `model`; the error lists everything that is missing or unusable.
     pub fn bind(model: &MjModel, map: &RobotMap) -> Result<Self> {
         let mut missing: Vec<String> = Vec::new();

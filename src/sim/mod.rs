@@ -28,7 +28,7 @@ pub use report::{CmdReport, CmdTracking, FallAfterPush, Segment, Summary};
 use report::Boundary;
 
 use crate::sim::analysis::{Analyzer, Event, Sample, Thresholds};
-use crate::control::{stance, Controller, LegGeometry, Observation};
+use crate::control::{stance, Controller, Observation};
 pub use crate::plan::RunPlan;
 use crate::plan::Prepared;
 use crate::error::{Error, Result};
@@ -225,8 +225,7 @@ impl<M: ModelType> Sim<M> {
         // Start from the mapping's own stance pose so that the first tick does not jerk.
         data.forward();
         let yaw0 = rpy(observe::base_pose(&data, &robot).1)[2];
-        let contact_load = plan.robot.contact_on_n / (robot.mass * crate::sim::analysis::G);
-        let geometry = LegGeometry { leg: robot.leg, foot_radius: robot.foot_radius, hip: robot.hip_pos, abd: robot.abd_offset, knee_forward: robot.knee_forward, contact_load };
+        let geometry = robot.leg_geometry(plan.robot.contact_on_n);
         let mut controller = Controller::new(&plan, geometry, yaw0);
         let gain = std::array::from_fn(|i| {
             let a = robot.actuator[i];
@@ -350,7 +349,7 @@ impl<M: ModelType> Sim<M> {
             Some(s) => ([s.rpy[0], s.rpy[1]], s.foot_normal.map(|f| f / self.weight)),
             None => ([0.0; 2], [0.0; 4]),
         };
-        let foot_force = std::array::from_fn(|l| self.feet[l].force.map(|f| f / self.weight));
+        let foot_force = std::array::from_fn(|l| self.feet[l].force);
         let obs = Observation { t: self.data.time(), yaw, forward_speed, events: &self.events, lf_touchdowns: self.analyzer.touchdowns(0), attitude, lateral_speed, load, foot_force };
         let cmd = *self.controller.tick(&obs, dt_ctrl);
         // The base's mean velocity over the last stride (exponential, time constant one stride;
@@ -364,8 +363,8 @@ impl<M: ModelType> Sim<M> {
                 self.mean_velocity[k] += a * (v[k] - self.mean_velocity[k]);
             }
         }
-        // Weight feed-forward: each stance leg's share of the weight through its foot's
-        // Jacobian, τ = −Jᵀ (0, 0, w m g / n) (MuJoCo's kinematics of the step's start).
+        // Stance forces: the balance's, else the weight feed-forward's (each stance leg's share of
+        // the weight, (0, 0, w m g / n)), through the feet's Jacobians.
         let mut ff = [0.0f64; 12];
         if (cmd.balance > 0.0 || cmd.weight_feedforward > 0.0) && !split {
             // Taken up this tick (or under RK4): the kinematics refreshed instead.
@@ -377,20 +376,7 @@ impl<M: ModelType> Sim<M> {
             let n = cmd.stance.iter().filter(|&&s| s).count();
             if n > 0 {
                 let fz = cmd.weight_feedforward * self.weight / n as f64;
-                let nv = self.jacp.len() / 3;
-                for l in (0..4).filter(|&l| cmd.stance[l]) {
-                    let g = self.robot.foot_geom[l];
-                    let point = self.data.geom_xpos()[g];
-                    let body = self.data.model().geom_bodyid()[g];
-                    // SAFETY: `jacp` holds 3 × nv numbers; `point` and the model and data are valid.
-                    unsafe {
-                        mujoco_rs::mujoco_c::mj_jac(self.data.model().ffi(), self.data.ffi(), self.jacp.as_mut_ptr(), std::ptr::null_mut(), &point, body)
-                    };
-                    for j in 0..3 {
-                        let i = 3 * l + j;
-                        ff[i] = -self.robot.sign[i] * self.jacp[2 * nv + self.robot.dof_adr[i]] * fz;
-                    }
-                }
+                self.stance_torques(cmd.stance, &[[0.0, 0.0, fz]; 4], &mut ff);
             }
         }
         // 2. PD, clamped to the actuator limits.
@@ -461,11 +447,11 @@ impl<M: ModelType> Sim<M> {
         }
         let d = self.robot.base_dof;
         let qvel = self.data.qvel();
-        let r = self.data.xmat()[self.robot.base_body];
-        // A free joint's angular velocity is in the body's frame.
-        let wl = [qvel[d + 3], qvel[d + 4], qvel[d + 5]];
-        let omega = std::array::from_fn(|k| r[3 * k] * wl[0] + r[3 * k + 1] * wl[1] + r[3 * k + 2] * wl[2]);
-        let state = stance::BodyState { velocity: [qvel[d], qvel[d + 1], qvel[d + 2]], rpy: rpy(observe::base_pose(&self.data, &self.robot).1), omega };
+        let state = stance::BodyState {
+            velocity: [qvel[d], qvel[d + 1], qvel[d + 2]],
+            rpy: rpy(observe::base_pose(&self.data, &self.robot).1),
+            omega: observe::angular_velocity(&self.data, &self.robot),
+        };
         self.ground = stance::Ground::fit(&self.ground_points).unwrap_or(self.ground);
         let gains = stance::BodyGains::of(cmd.stance_time, h, cmd.balance);
         let v_des = match cmd.body_velocity {
@@ -479,6 +465,14 @@ impl<M: ModelType> Sim<M> {
             [p[0] - com[0], p[1] - com[1], p[2] - self.robot.foot_radius[l] - com[2]]
         });
         let forces = stance::distribute(&feet, on, self.foot_mu, wrench, &self.ground);
+        self.stance_torques(on, &forces, ff);
+    }
+
+    /// The joint torques into `ff` that make each foot `on[l]` push on the ground with `forces[l]`
+    /// (the ground's force on the foot, world frame, N), τ = −Jᵀ f with J the Jacobian of the
+    /// foot's lowest point (MuJoCo's `mj_jac`; its vertical row is the foot centre's, so a vertical
+    /// force acts the same at either).
+    fn stance_torques(&mut self, on: [bool; 4], forces: &[[f64; 3]; 4], ff: &mut [f64; 12]) {
         let nv = self.jacp.len() / 3;
         for l in (0..4).filter(|&l| on[l]) {
             let g = self.robot.foot_geom[l];

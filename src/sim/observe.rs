@@ -113,13 +113,18 @@ pub fn planar_velocity(data: &MjData<impl ModelType>, robot: &Robot, yaw: f64) -
     (vx * c + vy * s, -vx * s + vy * c)
 }
 
-/// Yaw rate of the base (world z component of its angular velocity), rad/s.
-pub fn yaw_rate(data: &MjData<impl ModelType>, robot: &Robot) -> f64 {
+/// Angular velocity of the base, world axes, rad/s.
+pub fn angular_velocity(data: &MjData<impl ModelType>, robot: &Robot) -> [f64; 3] {
     // A free joint's angular velocity is in the body's own frame: turn it into the world's.
     let d = robot.base_dof;
     let w = &data.qvel()[d + 3..d + 6];
     let r = data.xmat()[robot.base_body];
-    r[6] * w[0] + r[7] * w[1] + r[8] * w[2]
+    std::array::from_fn(|k| r[3 * k] * w[0] + r[3 * k + 1] * w[1] + r[3 * k + 2] * w[2])
+}
+
+/// Yaw rate of the base (world z component of its angular velocity), rad/s.
+pub fn yaw_rate(data: &MjData<impl ModelType>, robot: &Robot) -> f64 {
+    angular_velocity(data, robot)[2]
 }
 
 /// Mechanical power of the leg joints, W: Σ|τ_i q̇_i| (absolute: negative work costs too) and
