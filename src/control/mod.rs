@@ -306,6 +306,11 @@ impl Controller {
     pub fn rhythm(&self) -> f64 {
         self.rhythm.rhythm()
     }
+    /// The ceiling the speed control's step guard put on ω₁ (rad/s), if the legs missed steps
+    /// ([`schedule::SpeedControl::guard`]).
+    pub fn speed_ceiling(&self) -> Option<f64> {
+        self.rhythm.speed_ctl.as_ref().and_then(|c| c.steps.ceiling)
+    }
     /// The gait in force.
     pub fn gait(&self) -> Gait {
         self.rhythm.gait

@@ -92,6 +92,7 @@ impl RhythmDriver {
         }
         if let Some(ctl) = &mut self.speed_ctl {
             self.omega1 = ctl.update(self.omega1, obs.forward_speed, dt);
+            self.omega1 = ctl.guard(self.omega1, self.omega1 + self.blend.rhythm_offset, obs.events, dt);
             if let Some(s) = &self.preset_schedule {
                 // The leg mapping follows ω₁ (the trot's speed anchors).
                 let rhythm = self.blend.preset.rhythm;

@@ -19,6 +19,7 @@
 use serde::Serialize;
 
 use crate::gait::{Gait, GaitPreset};
+use crate::sim::analysis::Event;
 use crate::cpg::{Design, Graph, Params};
 
 /// Every parameter that moves during a transition.
@@ -399,11 +400,81 @@ pub struct SpeedControl {
     pub elapsed_s: f64,
     /// `--speed-ramp A:B`: the target ramps from A to B over the given time (v0, v1, s).
     pub ramp: Option<(f64, f64, f64)>,
+    /// The legs' guard on the rhythm ([`SpeedControl::guard`]).
+    #[serde(skip)]
+    pub steps: StepGuard,
+}
+
+/// Rhythm cycles over which the step guard counts each leg's touchdowns.
+pub const STEP_GUARD_CYCLES: f64 = 10.0;
+/// The fraction by which the step guard lowers ω₁'s ceiling each time it finds missed steps.
+pub const STEP_GUARD_CUT: f64 = 0.05;
+
+/// What the step guard counts: the rhythm's cycles and each leg's touchdowns in the current
+/// window, and the ceiling on ω₁ it has found.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepGuard {
+    cycles: f64,
+    touchdowns: [u32; 4],
+    /// The window's highest ω₁, rad/s.
+    window_omega1: f64,
+    /// The highest ω₁ of a window in which every leg kept up, rad/s.
+    pub kept_up: Option<f64>,
+    /// The highest ω₁ speed control may ask for, rad/s: `None` until a leg missed steps.
+    pub ceiling: Option<f64>,
 }
 
 impl SpeedControl {
     pub fn new(target_mps: f64, (omega1_min, omega1_max): (f64, f64)) -> Self {
-        SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0, hold_s: 0.0, elapsed_s: 0.0, ramp: None }
+        SpeedControl { target_mps, ki: 8.0, filter_s: 0.8, omega1_min, omega1_max, speed_filtered: 0.0, hold_s: 0.0, elapsed_s: 0.0, ramp: None, steps: StepGuard::default() }
+    }
+
+    /// The step guard, after [`SpeedControl::update`]: ω₁ kept below the rhythm the legs can
+    /// follow. A leg that lands at most N − 2 times in N = [`STEP_GUARD_CYCLES`] cycles of the
+    /// rhythm (`rhythm`, rad/s: at most 1 − 1/N steps per cycle, which a leg stepping once a
+    /// cycle cannot show whatever the window's phase) while the speed is short of the target
+    /// means that a faster rhythm no longer makes the robot faster: the feet cannot keep up (the
+    /// torque limits, the swing's time), the gait breaks up and the speed falls, so that an
+    /// integral loop would wind ω₁ up to the top of its band. The guard then caps ω₁ at
+    /// (1 − [`STEP_GUARD_CUT`]) × its value, again each window that the legs still miss steps,
+    /// but never below the highest ω₁ of a window in which they kept up (below that, missed
+    /// steps are not the rhythm's pace); the ceiling holds for the rest of the run. `events`: the
+    /// touchdowns found in the last
+    /// tick. The guard counts from [`SPEED_START_HOLD_S`] (or the end of the hold). Returns ω₁
+    /// (unchanged while the legs keep up: the same run as without the guard).
+    pub fn guard(&mut self, omega1: f64, rhythm: f64, events: &[Option<Event>; 4], dt: f64) -> f64 {
+        // Not in the soft start's first strides, whose steps are short and may be missed.
+        if self.elapsed_s < self.hold_s.max(SPEED_START_HOLD_S) {
+            return omega1;
+        }
+        let g = &mut self.steps;
+        for e in events.iter().flatten().filter(|e| e.touchdown) {
+            g.touchdowns[e.leg] += 1;
+        }
+        g.cycles += rhythm.max(0.0) * dt / std::f64::consts::TAU;
+        let mut w = match g.ceiling {
+            Some(c) => omega1.min(c),
+            None => omega1,
+        };
+        g.window_omega1 = g.window_omega1.max(w);
+        if g.cycles >= STEP_GUARD_CYCLES {
+            let fewest = g.touchdowns.iter().copied().min().unwrap_or(0) as f64;
+            let top = g.window_omega1;
+            if fewest <= STEP_GUARD_CYCLES - 2.0 {
+                // Steps missed below a rhythm the legs kept up with are not the rhythm's pace
+                // (a slow bound loses its pattern too): the ceiling stays above that rhythm.
+                if self.speed_filtered < self.target_mps && g.kept_up.is_none_or(|k| top > k) {
+                    w = (w * (1.0 - STEP_GUARD_CUT)).max(g.kept_up.unwrap_or(self.omega1_min));
+                    g.ceiling = Some(w);
+                }
+            } else {
+                g.kept_up = Some(g.kept_up.map_or(top, |k| k.max(top)));
+            }
+            g.cycles = 0.0;
+            g.touchdowns = [0; 4];
+            g.window_omega1 = 0.0;
+        }
+        w
     }
 
     /// Update with the measured speed `v` over `dt`; returns the new ω₁ from the current one.
@@ -500,6 +571,91 @@ mod tests {
         assert!((d.omega1(0, 0.4).unwrap() - 12.0).abs() < 1e-12);
         assert_eq!(d.omega1(0, 0.9), Some(14.0));
         assert_eq!(d.cost(0, 0.9), None);
+    }
+
+    /// A closed loop on a plant whose speed peaks: v(ω₁) rises to 1.5 m/s at ω₁ = 30 rad/s and
+    /// falls above it, where the legs land only 0.7 times a cycle. Each leg's touchdowns come
+    /// from its own phase, which turns at the rhythm × its stepping rate, from `offset` cycles.
+    /// Returns the last ω₁, speed and the controller.
+    fn peaked_plant(target: f64, offset: f64, guarded: bool, seconds: f64) -> (f64, f64, SpeedControl) {
+        const PEAK: f64 = 30.0;
+        let speed = |w: f64| if w <= PEAK { 0.05 * w } else { 1.5 - 0.1 * (w - PEAK) };
+        let mut c = SpeedControl::new(target, (10.0, 60.0));
+        let (dt, mut w, mut t) = (0.002, 20.0, 0.0);
+        let mut phase = [offset, offset + 0.25, offset + 0.5, offset + 0.75];
+        while t < seconds {
+            let rate = if w <= PEAK { 1.0 } else { 0.7 };
+            let mut events = [None; 4];
+            for (l, p) in phase.iter_mut().enumerate() {
+                let before = p.floor();
+                *p += rate * w * dt / std::f64::consts::TAU;
+                if p.floor() > before {
+                    events[l] = Some(Event { leg: l, t, touchdown: true });
+                }
+            }
+            w = c.update(w, speed(w), dt);
+            if guarded {
+                w = c.guard(w, w, &events, dt);
+            }
+            t += dt;
+        }
+        (w, speed(w), c)
+    }
+
+    /// Past its peak the plant's speed falls as ω₁ rises: an integral loop alone winds ω₁ up to
+    /// the top of its band, where the speed is least; the step guard stops it within one cut of
+    /// the peak, where the legs step once a cycle, and the speed there is the peak's.
+    #[test]
+    fn the_step_guard_holds_omega1_where_the_legs_keep_up() {
+        let (w, _, c) = peaked_plant(2.0, 0.0, false, 120.0);
+        assert_eq!(w, 60.0);
+        assert_eq!(c.steps.ceiling, None);
+        for offset in [0.0, 0.13, 0.5, 0.87] {
+            let (w, v, c) = peaked_plant(2.0, offset, true, 120.0);
+            let ceiling = c.steps.ceiling.unwrap();
+            assert!(ceiling <= 30.0 && ceiling > 30.0 * (1.0 - STEP_GUARD_CUT), "ceiling {ceiling} for offset {offset}");
+            assert!((w - ceiling).abs() < 1e-9, "ω₁ {w} below its ceiling {ceiling}");
+            assert!(v > 1.5 * (1.0 - STEP_GUARD_CUT), "speed {v}");
+        }
+    }
+
+    /// Legs that step once a cycle never trip the guard, whatever their phase against the
+    /// window's start (a window of N cycles holds N − 1 to N + 1 of their touchdowns), and a
+    /// speed it reaches is reached exactly as without the guard.
+    #[test]
+    fn the_step_guard_leaves_legs_that_keep_up_alone() {
+        for k in 0..20 {
+            let offset = k as f64 / 20.0;
+            let (w, v, c) = peaked_plant(1.2, offset, true, 60.0);
+            assert_eq!(c.steps.ceiling, None, "offset {offset}");
+            let (w0, _, _) = peaked_plant(1.2, offset, false, 60.0);
+            assert_eq!(w.to_bits(), w0.to_bits());
+            assert!((v - 1.2).abs() < 1e-3, "speed {v}");
+        }
+    }
+
+    /// Missed steps at or above the target speed do not cut ω₁: the guard acts only when the
+    /// loop asks for more speed than it gets.
+    #[test]
+    fn the_step_guard_waits_for_a_speed_shortfall() {
+        let mut c = SpeedControl::new(0.5, (10.0, 60.0));
+        c.elapsed_s = SPEED_START_HOLD_S;
+        c.speed_filtered = 1.0;
+        let none = [None; 4];
+        let only_lf = [Some(Event { leg: 0, t: 0.0, touchdown: true }), None, None, None];
+        let dt = 0.01;
+        // 40 rad/s: 10 cycles in π/2 s; only LF lands, once.
+        for i in 0..200 {
+            let w = c.guard(40.0, 40.0, if i == 0 { &only_lf } else { &none }, dt);
+            assert_eq!(w, 40.0);
+        }
+        assert_eq!(c.steps.ceiling, None);
+        c.speed_filtered = 0.2;
+        let mut w = 40.0;
+        for _ in 0..200 {
+            w = c.guard(w, w, &none, dt);
+        }
+        assert!(c.steps.ceiling.is_some() && w < 40.0);
     }
 
     #[test]

@@ -46,6 +46,10 @@ pub struct Summary {
     pub segments: Vec<Segment>,
     /// Commanded speed of `--speed`, m/s.
     pub speed_command_mps: Option<f64>,
+    /// The ceiling speed control's step guard put on ω₁ where the legs stopped keeping up with
+    /// the rhythm (missed touchdowns), rad/s; `None` when it never acted
+    /// ([`crate::control::schedule::SpeedControl::guard`]).
+    pub speed_ceiling_omega1: Option<f64>,
     /// The feet walked the gait in force at the end, over its segment, and did not fall (see
     /// [`crate::sim::analysis::gait_verdict`]).
     pub gait_ok: bool,
@@ -190,13 +194,19 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
         };
         let mut request_warnings = self.plan.warnings.clone();
         if let Some(ctl) = self.plan.speed {
-            let at_top = self.controller.omega1() >= ctl.omega1_max - 1e-9;
+            let w = self.controller.omega1();
+            let at_top = w >= ctl.omega1_max - 1e-9;
+            let ceiling = self.controller.speed_ceiling();
             match ctl.ramp {
                 // A ramp's speed changes all along: what can be said is that ω₁ ended at the
-                // top of its band, so the speed asked at the end was out of reach.
+                // top of its band (or at the step guard's ceiling), so the speed asked at the end
+                // was out of reach.
                 Some((_, end, _)) if at_top => request_warnings.push(format!(
                     "speed_ramp asked up to {end} m/s, but ω₁ ended at the top of its band ({:.2} rad/s): the speed was capped below that",
                     ctl.omega1_max
+                )),
+                Some((_, end, _)) if ceiling.is_some_and(|c| w >= c - 1e-9) => request_warnings.push(format!(
+                    "speed_ramp asked up to {end} m/s, but ω₁ ended at {w:.2} rad/s, above which the legs missed steps (the rhythm was faster than the feet could follow): the speed was capped below that"
                 )),
                 Some(_) => {}
                 None => {
@@ -204,7 +214,11 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
                     // The speed loop's integral settles on the target: a mean further off than a
                     // tenth of it (or 5 cm/s) over the window is a speed the gait did not reach.
                     if !(v.is_finite() && (v - ctl.target_mps).abs() <= (0.1 * ctl.target_mps).max(0.05)) {
-                        let top = if at_top { format!(", ω₁ at the top of its band ({:.2} rad/s)", ctl.omega1_max) } else { String::new() };
+                        let top = match self.controller.speed_ceiling() {
+                            Some(c) => format!(", ω₁ held at {c:.2} rad/s and below: above it the legs missed steps (the rhythm was faster than the feet could follow)"),
+                            None if at_top => format!(", ω₁ at the top of its band ({:.2} rad/s)", ctl.omega1_max),
+                            None => String::new(),
+                        };
                         request_warnings.push(format!("speed {} m/s was not reached: {v:.3} m/s over the analysis window{top}", ctl.target_mps));
                     }
                 }
@@ -261,6 +275,7 @@ impl<M: mujoco_rs::wrappers::mj_model::traits::ModelType> Sim<M> {
                 trs
             },
             speed_command_mps: self.plan.speed.map(|c| c.target_mps),
+            speed_ceiling_omega1: self.controller.speed_ceiling(),
         }
     }
 
