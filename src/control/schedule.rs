@@ -409,6 +409,10 @@ pub struct SpeedControl {
 pub const STEP_GUARD_CYCLES: f64 = 10.0;
 /// The fraction by which the step guard lowers ω₁'s ceiling each time it finds missed steps.
 pub const STEP_GUARD_CUT: f64 = 0.05;
+/// The step guard acts when the speed is short of the target by more than this fraction (an
+/// integral loop's speed hovers about its target: a trot on target at 2.3 m/s, one foot
+/// scuffing instead of landing, was cut down to 23 rad/s and 1.4 m/s by shortfalls of 1 %).
+pub const STEP_GUARD_SHORTFALL: f64 = 0.05;
 
 /// What the step guard counts: the rhythm's cycles and each leg's touchdowns in the current
 /// window, and the ceiling on ω₁ it has found.
@@ -432,7 +436,8 @@ impl SpeedControl {
     /// The step guard, after [`SpeedControl::update`]: ω₁ kept below the rhythm the legs can
     /// follow. A leg that lands at most N − 2 times in N = [`STEP_GUARD_CYCLES`] cycles of the
     /// rhythm (`rhythm`, rad/s: at most 1 − 1/N steps per cycle, which a leg stepping once a
-    /// cycle cannot show whatever the window's phase) while the speed is short of the target
+    /// cycle cannot show whatever the window's phase) while the speed is short of the target (by
+    /// more than [`STEP_GUARD_SHORTFALL`])
     /// means that a faster rhythm no longer makes the robot faster: the feet cannot keep up (the
     /// torque limits, the swing's time), the gait breaks up and the speed falls, so that an
     /// integral loop would wind ω₁ up to the top of its band. The guard then caps ω₁ at
@@ -463,7 +468,7 @@ impl SpeedControl {
             if fewest <= STEP_GUARD_CYCLES - 2.0 {
                 // Steps missed below a rhythm the legs kept up with are not the rhythm's pace
                 // (a slow bound loses its pattern too): the ceiling stays above that rhythm.
-                if self.speed_filtered < self.target_mps && g.kept_up.is_none_or(|k| top > k) {
+                if self.speed_filtered < (1.0 - STEP_GUARD_SHORTFALL) * self.target_mps && g.kept_up.is_none_or(|k| top > k) {
                     w = (w * (1.0 - STEP_GUARD_CUT)).max(g.kept_up.unwrap_or(self.omega1_min));
                     g.ceiling = Some(w);
                 }
@@ -634,8 +639,8 @@ mod tests {
         }
     }
 
-    /// Missed steps at or above the target speed do not cut ω₁: the guard acts only when the
-    /// loop asks for more speed than it gets.
+    /// Missed steps at the target speed, or within [`STEP_GUARD_SHORTFALL`] of it, do not cut
+    /// ω₁: the guard acts only when the loop asks for more speed than it gets.
     #[test]
     fn the_step_guard_waits_for_a_speed_shortfall() {
         let mut c = SpeedControl::new(0.5, (10.0, 60.0));
@@ -650,6 +655,10 @@ mod tests {
             assert_eq!(w, 40.0);
         }
         assert_eq!(c.steps.ceiling, None);
+        c.speed_filtered = 0.5 * (1.0 - STEP_GUARD_SHORTFALL) + 1e-9;
+        for _ in 0..200 {
+            assert_eq!(c.guard(40.0, 40.0, &none, dt), 40.0);
+        }
         c.speed_filtered = 0.2;
         let mut w = 40.0;
         for _ in 0..200 {

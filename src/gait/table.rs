@@ -235,7 +235,14 @@ fn trot_anchors() -> Vec<(f64, GaitPreset)> {
     let mid = GaitPreset { duty_factor: 0.65, step_length: 0.16, kp: 150.0, kd: 6.0, load_gain: 0.5, footfall_gain: 0.1, ..trot };
     let mid_long = GaitPreset { step_length: 0.17, ..mid };
     let fast = GaitPreset { step_length: 0.2, body_height: 0.24, kd: 8.0, placement_gain: 0.3, load_gain: 0.5, footfall_gain: 0.1, ..trot };
-    vec![(12.0, slow), (13.5, mid), (15.45, mid_long), (15.65, trot), (22.0, trot), (28.0, fast)]
+    // The trot optimized for 2.5 m/s (`quadcpg optimize --gait trot --speed 2.5`,
+    // examples/configs/trot-2.5.toml, rounded): a flying trot of duty 0.34 on shorter, lower
+    // steps. From 33.5 rad/s, the top of the steady range of `fast` (docs/gaits.md), the mapping
+    // moves to it within 1 rad/s; the two have the same L / D, so the nominal speed L f / D runs
+    // on without a step. On its own (the config) it holds 1.8-2.5 m/s with the verdict ok on
+    // seeds 1-3; a blend over 33.5-39.2 rad/s lost a foot's steps at 2.3 m/s on two seeds.
+    let sprint = GaitPreset { duty_factor: 0.337, step_length: 0.135, step_height: 0.041, body_height: 0.222, kp: 214.0, kd: 9.2, ..fast };
+    vec![(12.0, slow), (13.5, mid), (15.45, mid_long), (15.65, trot), (22.0, trot), (28.0, fast), (33.5, fast), (34.5, sprint)]
 }
 
 #[cfg(test)]

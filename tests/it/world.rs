@@ -330,6 +330,34 @@ fn the_optimized_trot_holds_two_and_a_half_metres_a_second() {
     assert!(s.metrics.yaw_change_deg.abs() < 10.0, "{}", s.metrics.yaw_change_deg);
 }
 
+/// Issue #26's speed: `run --gait trot --speed 2.5`, 30 s, seeds 1-5, with no config: the trot's
+/// mapping above 33.5 rad/s is the optimized 2.5 m/s trot (`GaitRow`'s speed anchors): held
+/// within 1 %, the verdict ok, no fall, the heading kept. (Before, on seeds 1-3: 1.90 m/s with
+/// the verdict failed, a fall at 0.95 s, 1.59 m/s with the verdict failed.)
+#[test]
+fn the_preset_trot_holds_two_and_a_half_metres_a_second() {
+    let runs: Vec<_> = std::thread::scope(|sc| {
+        let hs: Vec<_> = [1, 2, 3, 4, 5]
+            .map(|seed| {
+                sc.spawn(move || {
+                    let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 30.0);
+                    spec.speed = Some(2.5);
+                    spec.seed = Some(seed);
+                    (seed, quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap().0)
+                })
+            })
+            .into_iter()
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, s) in runs {
+        assert!(!s.metrics.fell && s.gait_ok, "seed {seed}: {:?}", s.gait_warnings);
+        assert!((s.metrics.mean_forward_speed_mps - 2.5).abs() < 0.025, "seed {seed}: {}", s.metrics.mean_forward_speed_mps);
+        assert!(s.metrics.yaw_change_deg.abs() < 10.0, "seed {seed}: {}", s.metrics.yaw_change_deg);
+        assert!(s.request_warnings.is_empty(), "seed {seed}: {:?}", s.request_warnings);
+    }
+}
+
 /// A run of `config` (under `examples/configs/`) at `speed` with 1.0 m/s kicks every 3 s for
 /// 30 s on `seed`: the kicks applied, and whether it fell.
 fn kicked(gait: quadcpg::Gait, config: &str, speed: f64, seed: u64) -> bool {
