@@ -14,7 +14,7 @@ mod preset;
 mod table;
 
 pub use preset::GaitPreset;
-pub use table::{FixedDesign, GaitRow, SpeedAnchors, StiffnessRule};
+pub use table::{FixedDesign, GaitRow, SpeedAnchors, StiffnessRule, TROT_SPRINT_FROM};
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::f64::consts::TAU;

@@ -242,8 +242,15 @@ fn trot_anchors() -> Vec<(f64, GaitPreset)> {
     // on without a step. On its own (the config) it holds 1.8-2.5 m/s with the verdict ok on
     // seeds 1-3; a blend over 33.5-39.2 rad/s lost a foot's steps at 2.3 m/s on two seeds.
     let sprint = GaitPreset { duty_factor: 0.337, step_length: 0.135, step_height: 0.041, body_height: 0.222, kp: 214.0, kd: 9.2, ..fast };
-    vec![(12.0, slow), (13.5, mid), (15.45, mid_long), (15.65, trot), (22.0, trot), (28.0, fast), (33.5, fast), (34.5, sprint)]
+    vec![(12.0, slow), (13.5, mid), (15.45, mid_long), (15.65, trot), (22.0, trot), (28.0, fast), (TROT_SPRINT_FROM, fast), (34.5, sprint)]
 }
+
+/// The ω₁ (rad/s, built-in model) above which the trot's mapping moves to the sprint, the trot
+/// optimized for 2.5 m/s on the built-in model. Other robots keep the anchors up to here (the
+/// fast step held beyond): scaled by similarity, the sprint lost speed on held-out robots (at
+/// 2.2 m/s: example-robot-data's Go1 1.77 m/s instead of 2.17, B1 1.74 instead of 2.20, pybullet's
+/// Mini Cheetah 1.37 instead of 1.90; docs/gaits.md).
+pub const TROT_SPRINT_FROM: f64 = 33.5;
 
 #[cfg(test)]
 mod tests {

@@ -287,7 +287,9 @@ impl RobotDesc {
         let anchors = gait.speed_anchors();
         let anchors = match self.similarity {
             None => anchors,
-            Some(s) => anchors.into_iter().map(|(w, p)| (s.frequency(w), self.with_margin(gait, self.with_sink(p.scaled(&s))))).collect(),
+            // The built-in model's own optimized sprint is not scaled to other robots
+            // ([`crate::gait::TROT_SPRINT_FROM`]).
+            Some(s) => anchors.into_iter().filter(|(w, _)| *w <= crate::gait::TROT_SPRINT_FROM).map(|(w, p)| (s.frequency(w), self.with_margin(gait, self.with_sink(p.scaled(&s))))).collect(),
         };
         crate::control::schedule::PresetSchedule::new(anchors)
     }
