@@ -221,9 +221,11 @@ fn the_auto_gait_compares_the_maps_cost() {
 /// docs/energy.md's electrical map (`examples/maps/electrical-walk-trot.json`: walk and trot
 /// optimized for the electrical cost with `examples/configs/motor-illustrative.toml`'s
 /// constants): its cheapest gait changes walk → trot where the two curves cross, and a
-/// `--speed-ramp 0.2:1.0 --auto-gait` run on it (40 s) starts in the walk and changes once, to
-/// the trot, where the walk costs 10 % (the hysteresis) more than the trot: the closed form from
-/// the map's rows, linear between its speeds, solved here; the change locks, nothing falls.
+/// `--speed-ramp 0.2:1.0 --auto-gait --gait-hysteresis 0.05` run on it (40 s) starts in the walk
+/// and changes once, to the trot, where the walk costs 5 % (the hysteresis) more than the trot:
+/// the closed form from the map's rows, linear between its speeds, solved here; the change
+/// locks, nothing falls. (With the default 10 % the walk is kept to 1.0 m/s, where it costs 8.5 %
+/// more.)
 #[test]
 fn the_electrical_map_changes_walk_to_trot_where_the_curves_cross() {
     let path = support_root().join("examples/maps/electrical-walk-trot.json");
@@ -233,11 +235,12 @@ fn the_electrical_map_changes_walk_to_trot_where_the_curves_cross() {
         map["rows"].as_array().unwrap().iter().filter(|r| r["gait"] == g && r["reached"] == true).map(|r| (r["speed_mps"].as_f64().unwrap(), r["cost_of_transport_electrical"].as_f64().unwrap())).collect()
     };
     let (walk, trot) = (curve("walk"), curve("trot"));
-    // Where the walk's cost first exceeds 1.1 × the trot's, linear between grid speeds.
+    // Where the walk's cost first exceeds (1 + h) × the trot's, linear between grid speeds.
+    let h = 0.05;
     let mut v_change = None;
     for (w, t) in walk.windows(2).zip(trot.windows(2)) {
         assert_eq!((w[0].0, w[1].0), (t[0].0, t[1].0));
-        let d = |k: usize| w[k].1 - 1.1 * t[k].1;
+        let d = |k: usize| w[k].1 - (1.0 + h) * t[k].1;
         if d(0) < 0.0 && d(1) >= 0.0 {
             v_change = Some(w[0].0 + (w[1].0 - w[0].0) * d(0) / (d(0) - d(1)));
             break;
@@ -247,7 +250,7 @@ fn the_electrical_map_changes_walk_to_trot_where_the_curves_cross() {
     let x = &map["crossings"][0];
     assert_eq!((x["from"].as_str(), x["to"].as_str(), x["kind"].as_str()), (Some("walk"), Some("trot"), Some("crossing")));
     let cfg = support_root().join("examples/configs/motor-illustrative.toml");
-    let spec = RunSpec { speed_ramp: Some("0.2:1.0".parse().unwrap()), auto_gait: true, gait_map: Some(path), config: Some(cfg), ..RunSpec::for_gait(quadcpg::Gait::Walk, 40.0) };
+    let spec = RunSpec { speed_ramp: Some("0.2:1.0".parse().unwrap()), auto_gait: true, gait_map: Some(path), config: Some(cfg), gait_hysteresis: h, ..RunSpec::for_gait(quadcpg::Gait::Walk, 40.0) };
     let (s, tr) = one_walk_to_trot_change(&spec);
     let tr = &tr;
     assert!((tr.speed_mps.unwrap() - v).abs() < 2e-3, "changed at {:?} m/s, the map says {v}", tr.speed_mps);
@@ -437,4 +440,73 @@ fn one_walk_to_trot_change(spec: &RunSpec) -> (quadcpg::sim::Summary, quadcpg::c
 
 fn support_root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The electrical cost of transport of one run of `spec`, integrated here from the joint torques
+/// and rates of a 500 Hz recording (positive work + τ² R / k², the `[motor]` constants `k`, `r`)
+/// over the weight and the recorded distance of its analysis window; and the run's summary.
+fn electrical_from_recording(mut spec: RunSpec, k: f64, r: f64) -> (f64, quadcpg::sim::Summary) {
+    spec.overrides.record.rate_hz = Some(500.0);
+    let p = prepare(&spec).unwrap();
+    let base = p.robot.base_body;
+    let mut rec = MemoryRecorder::default();
+    let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
+    let [w0, w1] = s.metrics.analysis_window_s;
+    // The frames' spacing (the gains may have halved the timestep: a frame every other tick).
+    let dt = rec.frames[1].t - rec.frames[0].t;
+    assert!((dt - 0.002).abs() < 1e-9, "{dt}");
+    let mut e = 0.0;
+    for f in rec.frames.iter().filter(|f| f.t > w0 + 1e-9 && f.t <= w1 + 1e-9) {
+        e += (0..12).map(|i| (f.tau[i] * f.qd[i]).max(0.0) + f.tau[i] * f.tau[i] * r / (k * k)).sum::<f64>() * dt;
+    }
+    let at = |t: f64| rec.frames.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).unwrap().body_pos[base];
+    let (a, b) = (at(w0), at(w1));
+    (e / (s.robot.mass_kg * 9.81 * (b[0] - a[0]).hypot(b[1] - a[1])), s)
+}
+
+/// docs/energy.md's bound (`examples/maps/electrical-bound.json`: `map --optimize --gaits bound
+/// --speeds 0.2:2.2:0.2 --cost electrical` with `motor-illustrative.toml`): its curve has an
+/// interior minimum, a U. Its cheapest reached cell and the reached cells on either side are run
+/// again here from their rows' parameters, on the map's report seeds, and their electrical cost
+/// integrated from 500 Hz recordings (not taken from the map or the summary): each within 2 % of
+/// the map's figure, the minimum below both neighbours, every run a bound at the speed.
+#[test]
+fn the_bounds_optimized_electrical_curve_is_u_shaped() {
+    let map: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(support_root().join("examples/maps/electrical-bound.json")).unwrap()).unwrap();
+    assert_eq!(map["cost"], "electrical");
+    let rows: Vec<&serde_json::Value> = map["rows"].as_array().unwrap().iter().filter(|r| r["gait"] == "bound" && r["reached"] == true).collect();
+    let cost = |r: &serde_json::Value| r["cost_of_transport_electrical"].as_f64().unwrap();
+    let i = (0..rows.len()).min_by(|&a, &b| cost(rows[a]).total_cmp(&cost(rows[b]))).unwrap();
+    assert!(i > 0 && i + 1 < rows.len(), "the minimum is at the edge of the reached speeds");
+    let (k, r) = (0.9, 0.4);
+    let recomputed: Vec<f64> = std::thread::scope(|sc| {
+        let hs: Vec<_> = [rows[i - 1], rows[i], rows[i + 1]]
+            .into_iter()
+            .map(|row| {
+                sc.spawn(move || {
+                    let v = row["speed_mps"].as_f64().unwrap();
+                    let mut toml = format!("[motor]\ntorque_constant = {k}\nresistance = {r}\n[gait]\n");
+                    for (key, val) in row["params"].as_object().unwrap() {
+                        toml.push_str(&format!("{} = {val}\n", key.strip_prefix("gait.").unwrap()));
+                    }
+                    let cfg = crate::support::model_file("bound-u", &format!("{v}.toml"), &toml);
+                    let costs: Vec<f64> = [101, 102, 103]
+                        .into_iter()
+                        .map(|seed| {
+                            let spec = RunSpec { speed: Some(v), seed: Some(seed), config: Some(cfg.clone()), ..RunSpec::for_gait(quadcpg::Gait::Bound, 20.0) };
+                            let (e, s) = electrical_from_recording(spec, k, r);
+                            assert!(s.gait_ok && !s.metrics.fell, "{v} m/s, seed {seed}: {:?}", s.gait_warnings);
+                            assert!((s.metrics.mean_forward_speed_mps - v).abs() <= 0.03 * v, "{v} m/s, seed {seed}: {}", s.metrics.mean_forward_speed_mps);
+                            e
+                        })
+                        .collect();
+                    let mean = costs.iter().sum::<f64>() / 3.0;
+                    assert!((mean - cost(row)).abs() < 0.02 * cost(row), "{v} m/s: recomputed {mean}, the map {}", cost(row));
+                    mean
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert!(recomputed[1] < recomputed[0] && recomputed[1] < recomputed[2], "{recomputed:?}");
 }
