@@ -391,20 +391,7 @@ fn optimized_trot_costs_at_most_half(config: &str, seed: u64) {
     spec.config = Some(support_root().join("examples/configs").join(config));
     spec.speed = Some(0.8);
     spec.seed = Some(seed);
-    spec.overrides.record.rate_hz = Some(500.0);
-    let p = prepare(&spec).unwrap();
-    let base = p.robot.base_body;
-    let mut rec = MemoryRecorder::default();
-    let (s, _) = p.simulate(&mut rec, &AtomicBool::new(false)).unwrap();
-    let [w0, w1] = s.metrics.analysis_window_s;
-    let dt = p.plan.timestep * p.plan.substeps as f64;
-    let mut abs = 0.0;
-    for f in rec.frames.iter().filter(|f| f.t > w0 + 1e-9 && f.t <= w1 + 1e-9) {
-        abs += (0..12).map(|i| (f.tau[i] * f.qd[i]).abs()).sum::<f64>() * dt;
-    }
-    let at = |t: f64| rec.frames.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).unwrap().body_pos[base];
-    let (a, b) = (at(w0), at(w1));
-    let cot = abs / (s.robot.mass_kg * 9.81 * (b[0] - a[0]).hypot(b[1] - a[1]));
+    let (s, cot) = cost_from_recording(spec, |tau, qd| (tau * qd).abs());
     let sc = s.metrics.cost_of_transport.unwrap();
     assert!((cot - sc).abs() < 0.02 * sc, "{config}: recomputed {cot} vs summary {sc}");
     assert!(cot <= 0.5, "{config}: cost of transport {cot}");
@@ -442,10 +429,10 @@ fn support_root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// The electrical cost of transport of one run of `spec`, integrated here from the joint torques
-/// and rates of a 500 Hz recording (positive work + τ² R / k², the `[motor]` constants `k`, `r`)
-/// over the weight and the recorded distance of its analysis window; and the run's summary.
-fn electrical_from_recording(mut spec: RunSpec, k: f64, r: f64) -> (f64, quadcpg::sim::Summary) {
+/// A cost of transport of one run of `spec`, integrated here from the joint torques and rates of
+/// a 500 Hz recording (Σ `power(τ, q̇)` dt over the joints and the analysis window's frames) over
+/// the weight and the recorded distance of that window; and the run's summary.
+fn cost_from_recording(mut spec: RunSpec, power: impl Fn(f64, f64) -> f64) -> (quadcpg::sim::Summary, f64) {
     spec.overrides.record.rate_hz = Some(500.0);
     let p = prepare(&spec).unwrap();
     let base = p.robot.base_body;
@@ -457,11 +444,12 @@ fn electrical_from_recording(mut spec: RunSpec, k: f64, r: f64) -> (f64, quadcpg
     assert!((dt - 0.002).abs() < 1e-9, "{dt}");
     let mut e = 0.0;
     for f in rec.frames.iter().filter(|f| f.t > w0 + 1e-9 && f.t <= w1 + 1e-9) {
-        e += (0..12).map(|i| (f.tau[i] * f.qd[i]).max(0.0) + f.tau[i] * f.tau[i] * r / (k * k)).sum::<f64>() * dt;
+        e += (0..12).map(|i| power(f.tau[i], f.qd[i])).sum::<f64>() * dt;
     }
     let at = |t: f64| rec.frames.iter().min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs())).unwrap().body_pos[base];
     let (a, b) = (at(w0), at(w1));
-    (e / (s.robot.mass_kg * 9.81 * (b[0] - a[0]).hypot(b[1] - a[1])), s)
+    let cot = e / (s.robot.mass_kg * 9.81 * (b[0] - a[0]).hypot(b[1] - a[1]));
+    (s, cot)
 }
 
 /// docs/energy.md's bound (`examples/maps/electrical-bound.json`: `map --optimize --gaits bound
@@ -494,7 +482,8 @@ fn the_bounds_optimized_electrical_curve_is_u_shaped() {
                         .into_iter()
                         .map(|seed| {
                             let spec = RunSpec { speed: Some(v), seed: Some(seed), config: Some(cfg.clone()), ..RunSpec::for_gait(quadcpg::Gait::Bound, 20.0) };
-                            let (e, s) = electrical_from_recording(spec, k, r);
+                            // The electrical power: positive work + copper losses τ² R / k².
+                            let (s, e) = cost_from_recording(spec, |tau, qd| (tau * qd).max(0.0) + tau * tau * r / (k * k));
                             assert!(s.gait_ok && !s.metrics.fell, "{v} m/s, seed {seed}: {:?}", s.gait_warnings);
                             assert!((s.metrics.mean_forward_speed_mps - v).abs() <= 0.03 * v, "{v} m/s, seed {seed}: {}", s.metrics.mean_forward_speed_mps);
                             e
