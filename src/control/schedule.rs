@@ -639,6 +639,35 @@ mod tests {
         }
     }
 
+    /// The window's rule at its edge: over 10 cycles a leg landing 9 times keeps ω₁, one landing 8
+    /// times cuts it by [`STEP_GUARD_CUT`], when the speed is short.
+    #[test]
+    fn the_step_guard_cuts_at_eight_steps_in_ten_cycles() {
+        for (landed, cut) in [(9, false), (8, true)] {
+            let mut c = SpeedControl::new(1.0, (10.0, 60.0));
+            c.elapsed_s = SPEED_START_HOLD_S;
+            c.speed_filtered = 0.5;
+            // 20π rad/s: 10 cycles in one second, ticks of 1 ms; the other legs land every
+            // cycle, RH `landed` times.
+            let (w, dt) = (20.0 * std::f64::consts::PI, 1e-3);
+            let mut out = w;
+            for tick in 0..1001 {
+                let mut events = [None; 4];
+                if tick % 100 == 50 {
+                    for l in 0..3 {
+                        events[l] = Some(Event { leg: l, t: 0.0, touchdown: true });
+                    }
+                    if tick / 100 < landed {
+                        events[3] = Some(Event { leg: 3, t: 0.0, touchdown: true });
+                    }
+                }
+                out = c.guard(w, w, &events, dt);
+            }
+            assert_eq!(c.steps.ceiling.is_some(), cut, "{landed} landings");
+            assert_eq!(out, if cut { w * (1.0 - STEP_GUARD_CUT) } else { w }, "{landed} landings");
+        }
+    }
+
     /// Missed steps at the target speed, or within [`STEP_GUARD_SHORTFALL`] of it, do not cut
     /// ω₁: the guard acts only when the loop asks for more speed than it gets.
     #[test]

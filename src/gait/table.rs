@@ -50,7 +50,7 @@ pub enum StiffnessRule {
 pub enum SpeedAnchors {
     /// One mapping at every ω₁.
     None,
-    /// The trot's anchors from 0.3 to 2 m/s ([`trot_anchors`]).
+    /// The trot's anchors from 0.3 to 2.6 m/s ([`trot_anchors`]).
     Trot,
 }
 
@@ -227,8 +227,9 @@ const PAPER_TARGET: [f64; 3] = [-PI, PI / 4.0, -PI];
 
 /// The trot's speed anchors on the built-in model (rad/s): it steps long and slow (duty 0.7: most
 /// of the stride on the ground) below ω₁ = 12, as its preset from ω₁ = 15 to 22, and with longer,
-/// stiffer-damped steps from ω₁ = 28, linear in between (docs/gaits.md, "The trot from 0.3 to
-/// 2 m/s"; found by random search at each end, checked over the whole range by `quadcpg sweep`).
+/// stiffer-damped steps from ω₁ = 28, and as the trot optimized for 2.5 m/s from 34.5, linear in
+/// between (docs/gaits.md, "The trot from 0.3 to 2.6 m/s"; found by random search at each end and
+/// by `quadcpg optimize` at the top, checked over the whole range by `quadcpg sweep`).
 fn trot_anchors() -> Vec<(f64, GaitPreset)> {
     let trot = row(Gait::Trot).preset;
     let slow = GaitPreset { duty_factor: 0.7, step_length: 0.14, step_height: 0.04, kp: 100.0, kd: 4.0, placement_gain: 0.3, load_gain: 0.5, footfall_gain: 0.0, ..trot };

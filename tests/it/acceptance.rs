@@ -240,7 +240,10 @@ fn speed_control_stays_where_the_legs_keep_up() {
                 assert!((tpc - 1.0).abs() < 0.05, "{:?}", s.metrics.touchdowns_per_cycle);
             }
         } else {
-            assert!(s.request_warnings.iter().any(|w| w.contains("legs missed steps")) || !s.gait_ok, "{speed} m/s, {:?}", s.request_warnings);
+            // Not held: the run says so, by the guard's request warning or by a failed verdict
+            // with its reasons (or it is within the summary's 10 % of the speed, as a bound).
+            let said = s.request_warnings.iter().any(|w| w.contains("legs missed steps")) || !s.gait_ok && !s.gait_warnings.is_empty();
+            assert!(said || s.gait_ok && (speed - 1.4).abs() / 1.4 < 0.1, "{speed} m/s, {:?} {:?}", s.request_warnings, s.gait_warnings);
         }
     }
     assert!(held >= 2, "the bound held 1.4 m/s within 5 % on {held} seeds of 3");

@@ -466,7 +466,10 @@ fn the_bounds_optimized_electrical_curve_is_u_shaped() {
     let cost = |r: &serde_json::Value| r["cost_of_transport_electrical"].as_f64().unwrap();
     let i = (0..rows.len()).min_by(|&a, &b| cost(rows[a]).total_cmp(&cost(rows[b]))).unwrap();
     assert!(i > 0 && i + 1 < rows.len(), "the minimum is at the edge of the reached speeds");
-    let (k, r) = (0.9, 0.4);
+    // The map's motor constants, from the config it was made with.
+    let motor_path = support_root().join("examples/configs/motor-illustrative.toml");
+    let motor: quadcpg::spec::config::ConfigFile = quadcpg::spec::config::parse_toml(&std::fs::read_to_string(&motor_path).unwrap(), &motor_path).unwrap();
+    let (k, r) = (motor.motor.torque_constant.unwrap(), motor.motor.resistance.unwrap());
     let recomputed: Vec<f64> = std::thread::scope(|sc| {
         let hs: Vec<_> = [rows[i - 1], rows[i], rows[i + 1]]
             .into_iter()
