@@ -77,11 +77,9 @@ impl RhythmDriver {
                 Some(drive) if st.anchors.is_some() || st.tuned.is_some() => {
                     let mut to = st.blend;
                     if let Some(a) = &st.anchors {
-                        // The trot's leg mapping at the ω₁ in force (as the map measured it), at
-                        // most the fastest ω₁ the map ran the gait at: after a change from a
-                        // faster gait ω₁ relaxes down through rhythms the map never ran it at.
-                        let top = drive.curves.get(stage).map_or(f64::INFINITY, |c| c.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max));
-                        to.preset = a.at(if top.is_finite() { self.omega1.min(top) } else { self.omega1 });
+                        // The trot's leg mapping at the ω₁ in force (as the map measured it; held
+                        // above the fastest ω₁ the map ran the gait at).
+                        to.preset = a.at(self.omega1);
                         to.preset.rhythm = st.blend.preset.rhythm;
                     }
                     if let Some(tu) = &st.tuned {

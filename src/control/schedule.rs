@@ -436,16 +436,15 @@ impl SpeedControl {
     /// The step guard, after [`SpeedControl::update`]: ω₁ kept below the rhythm the legs can
     /// follow. A leg that lands at most N − 2 times in N = [`STEP_GUARD_CYCLES`] cycles of the
     /// rhythm (`rhythm`, rad/s: at most 1 − 1/N steps per cycle, which a leg stepping once a
-    /// cycle cannot show whatever the window's phase) while the speed is short of the target (by
-    /// more than [`STEP_GUARD_SHORTFALL`])
-    /// means that a faster rhythm no longer makes the robot faster: the feet cannot keep up (the
-    /// torque limits, the swing's time), the gait breaks up and the speed falls, so that an
-    /// integral loop would wind ω₁ up to the top of its band. The guard then caps ω₁ at
-    /// (1 − [`STEP_GUARD_CUT`]) × its value, again each window that the legs still miss steps,
-    /// but never below the highest ω₁ of a window in which they kept up (below that, missed
-    /// steps are not the rhythm's pace); the ceiling holds for the rest of the run. `events`: the
-    /// touchdowns found in the last
-    /// tick. The guard counts from [`SPEED_START_HOLD_S`] (or the end of the hold). Returns ω₁
+    /// cycle cannot show whatever the window's phase) while the speed is short of the target by
+    /// more than [`STEP_GUARD_SHORTFALL`] means that a faster rhythm no longer makes the robot
+    /// faster: the feet cannot keep up (the torque limits, the swing's time), the gait breaks up
+    /// and the speed falls, so that an integral loop would wind ω₁ up to the top of its band.
+    /// The guard then caps ω₁ at (1 − [`STEP_GUARD_CUT`]) × its value, again each window that
+    /// the legs still miss steps, but never below the highest ω₁ of a window in which they kept
+    /// up (below that, missed steps are not the rhythm's pace); the ceiling holds for the rest of
+    /// the run. `events`: the touchdowns found in the last tick.
+    /// The guard counts from [`SPEED_START_HOLD_S`] (or the end of the hold). Returns ω₁
     /// (unchanged while the legs keep up: the same run as without the guard).
     pub fn guard(&mut self, omega1: f64, rhythm: f64, events: &[Option<Event>; 4], dt: f64) -> f64 {
         // Not in the soft start's first strides, whose steps are short and may be missed.
@@ -457,6 +456,8 @@ impl SpeedControl {
             g.touchdowns[e.leg] += 1;
         }
         g.cycles += rhythm.max(0.0) * dt / std::f64::consts::TAU;
+        // (The cycles above are counted at the rhythm `update` asked for, before this ceiling:
+        // when ω₁ is pinned at it, a hair fast; the maps of docs/energy.md were made so.)
         let mut w = match g.ceiling {
             Some(c) => omega1.min(c),
             None => omega1,
@@ -715,12 +716,23 @@ mod tests {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PresetSchedule {
     anchors: Vec<(f64, GaitPreset)>,
+    /// The mapping is held at the one of this ω₁ above it, rad/s ([`PresetSchedule::held_above`];
+    /// +∞: not held).
+    #[serde(skip)]
+    cap: f64,
 }
 
 impl PresetSchedule {
     /// The schedule of `anchors` (ascending ω₁); `None` when there are none.
     pub fn new(anchors: Vec<(f64, GaitPreset)>) -> Option<Self> {
-        (!anchors.is_empty()).then_some(PresetSchedule { anchors })
+        (!anchors.is_empty()).then_some(PresetSchedule { anchors, cap: f64::INFINITY })
+    }
+
+    /// The schedule with the mapping at ω₁ `cap` (rad/s) in force at every faster ω₁ (the auto
+    /// gait's stage: the fastest ω₁ its map ran the gait at).
+    pub fn held_above(mut self, cap: f64) -> Self {
+        self.cap = cap;
+        self
     }
 
     /// The anchors' presets, to change in place (their number and ω₁ stay).
@@ -761,6 +773,7 @@ impl PresetSchedule {
 
     /// The preset at `omega1`; its rhythm is the first anchor's (the caller sets the designed one).
     pub fn at(&self, omega1: f64) -> GaitPreset {
+        let omega1 = omega1.min(self.cap);
         let a = &self.anchors;
         let first = a[0];
         if omega1 <= first.0 {

@@ -167,7 +167,11 @@ pub(super) fn prepare_auto_gait(c: &Checked, by: &AutoSpeed, path: &Path, h: f64
     let mut stages = Vec::with_capacity(order.len());
     for &i in &order {
         let g = gaits[i].0;
-        let anchors = preset_schedule(&desc, g, cfg)?;
+        // Held above the fastest ω₁ the map ran the gait at: after a change from a faster gait ω₁
+        // relaxes down through rhythms the map never ran it at (from the transverse gallop's 43
+        // rad/s through the trot's sprint: the auto-gait run's verdict was lost there).
+        let top = curves[i].iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        let anchors = preset_schedule(&desc, g, cfg)?.map(|a| if top.is_finite() { a.held_above(top) } else { a });
         let blend =
             if i == first { Blend::new(&base.plan.design, &base.plan.preset) } else { stage_blend(&desc, g, curves[i][0].1, cfg, &design_spec(g, cfg)?)? };
         if let Some(tu) = &tuned[i] {

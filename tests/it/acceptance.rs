@@ -4,7 +4,8 @@
 use quadcpg::{prepare, simulate};
 use std::sync::atomic::AtomicBool;
 
-use super::support::run_args;
+use super::support::{run_args, simulate_all};
+use quadcpg::RunSpec;
 
 #[test]
 fn trot_smoke_moves_forward_without_falling() {
@@ -211,20 +212,7 @@ fn duration_is_exact_and_a_plain_run_is_one_segment() {
 /// top, and each run holds the speed as a bound or says that the legs missed steps.
 #[test]
 fn speed_control_stays_where_the_legs_keep_up() {
-    let runs: Vec<_> = std::thread::scope(|sc| {
-        let hs: Vec<_> = [1, 2, 3]
-            .map(|seed| {
-                sc.spawn(move || {
-                    let mut a = run_args("bound", 30.0);
-                    a.speed = Some(1.4);
-                    a.seed = Some(seed);
-                    simulate(&prepare(&a).unwrap(), &mut (), &AtomicBool::new(false)).unwrap().0
-                })
-            })
-            .into_iter()
-            .collect();
-        hs.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    let runs = simulate_all((1..=3).map(|seed| RunSpec { speed: Some(1.4), seed: Some(seed), ..run_args("bound", 30.0) }).collect());
     let top = quadcpg::control::schedule::omega1_band(quadcpg::Gait::Bound.rhythm()).1;
     let mut held = 0;
     for s in runs {
@@ -252,20 +240,8 @@ fn speed_control_stays_where_the_legs_keep_up() {
 #[test]
 fn speed_command_is_held_in_closed_loop() {
     // From the slow trot to the fast one: held within 2 % and still a trot.
-    let runs: Vec<_> = std::thread::scope(|sc| {
-        let hs: Vec<_> = [0.3, 0.9, 2.0]
-            .map(|v| {
-                sc.spawn(move || {
-                    let mut a = run_args("trot", 40.0);
-                    a.speed = Some(v);
-                    let p = prepare(&a).unwrap();
-                    (v, simulate(&p, &mut (), &AtomicBool::new(false)).unwrap().0)
-                })
-            })
-            .into_iter()
-            .collect();
-        hs.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    let speeds = [0.3, 0.9, 2.0];
+    let runs = speeds.into_iter().zip(simulate_all(speeds.map(|v| RunSpec { speed: Some(v), ..run_args("trot", 40.0) }).to_vec()));
     for (v, s) in runs {
         assert!(!s.metrics.fell);
         let err = (s.metrics.mean_forward_speed_mps - v).abs() / v;

@@ -336,21 +336,8 @@ fn the_optimized_trot_holds_two_and_a_half_metres_a_second() {
 /// the verdict failed, a fall at 0.95 s, 1.59 m/s with the verdict failed.)
 #[test]
 fn the_preset_trot_holds_two_and_a_half_metres_a_second() {
-    let runs: Vec<_> = std::thread::scope(|sc| {
-        let hs: Vec<_> = [1, 2, 3, 4, 5]
-            .map(|seed| {
-                sc.spawn(move || {
-                    let mut spec = RunSpec::for_gait(quadcpg::Gait::Trot, 30.0);
-                    spec.speed = Some(2.5);
-                    spec.seed = Some(seed);
-                    (seed, quadcpg::prepare(&spec).unwrap().simulate(&mut (), &std::sync::atomic::AtomicBool::new(false)).unwrap().0)
-                })
-            })
-            .into_iter()
-            .collect();
-        hs.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    for (seed, s) in runs {
+    let runs = crate::support::simulate_all((1..=5).map(|seed| RunSpec { speed: Some(2.5), seed: Some(seed), ..RunSpec::for_gait(quadcpg::Gait::Trot, 30.0) }).collect());
+    for (seed, s) in (1..=5).zip(runs) {
         assert!(!s.metrics.fell && s.gait_ok, "seed {seed}: {:?}", s.gait_warnings);
         assert!((s.metrics.mean_forward_speed_mps - 2.5).abs() < 0.025, "seed {seed}: {}", s.metrics.mean_forward_speed_mps);
         assert!(s.metrics.yaw_change_deg.abs() < 10.0, "seed {seed}: {}", s.metrics.yaw_change_deg);
